@@ -1,0 +1,323 @@
+"""Public entry points of the minimum-jerk planner: validate, solve, wrap as a :class:`Trajectory`.
+
+:func:`min_jerk_spline` is the pure, jittable core (a function of a :class:`MinJerkProblem`
+and the static span count). :func:`solve_min_jerk` and :func:`plan_waypoints` are the
+user-facing wrappers: they validate every argument on the host and raise :class:`InputError`
+naming it, check that JAX runs in float64, and check the result is finite.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import Array
+
+from .errors import InputError, PrecisionError, SolverError
+from .objective import MinJerkProblem, boundary_indices, fit_cost, jerk_cost, qp_data
+from .qp import solve_elimination, solve_kkt
+from .spline import DEGREE, Spline, evaluate
+from .trajectory import Trajectory, contact_intervals
+
+__all__ = [
+    "DEFAULT_KNOT_INTERVAL",
+    "DEFAULT_W_G",
+    "MinJerkSolution",
+    "default_spans",
+    "make_problem",
+    "min_jerk_spline",
+    "plan_waypoints",
+    "require_x64",
+    "solve_min_jerk",
+]
+
+DEFAULT_W_G = 1e-3
+"""Default jerk weight ``w_g`` in s^5.
+
+For a character about 1 m across written at about 0.1 m/s with the default knot spacing
+(:data:`DEFAULT_KNOT_INTERVAL`), this keeps the fit to the turning points at the millimetre level
+(measured: 1.6 mm worst case on a test path of corners) while the jerk term still rounds the
+corners; 1e-4 fits to about 0.2 mm with higher peak acceleration."""
+
+METHODS = ("kkt", "elimination")
+
+
+class MinJerkSolution(NamedTuple):
+    """Result of a minimum-jerk solve.
+
+    Attributes:
+        spline: the optimal spline (control points ``(m + 3, 3)`` m, duration s).
+        value: ``()`` optimal objective ``J = w_g * jerk + fit`` (m^2).
+        jerk_cost: ``()`` jerk integral ``integral |S'''|^2 dt`` (m^2/s^5).
+        fit_cost: ``()`` weighted fit ``sum_k w_k |S(t_k) - d_k|^2`` (m^2).
+        multipliers: ``(6, 3)`` Lagrange multipliers of the six fixed boundary control points.
+    """
+
+    spline: Spline
+    value: Array
+    jerk_cost: Array
+    fit_cost: Array
+    multipliers: Array
+
+
+DEFAULT_KNOT_INTERVAL = 0.5
+"""Longest default knot spacing in seconds (the time resolution of the default spline)."""
+
+
+def default_spans(n_waypoints: int, duration: float) -> int:
+    """Default span count ``max(4, 2 (N - 1), ceil(T / 0.5 s))``.
+
+    Two spans per waypoint segment on average, and knots at most
+    :data:`DEFAULT_KNOT_INTERVAL` apart, so long pen-down segments stay straight.
+    """
+    by_time = int(np.ceil(float(duration) / DEFAULT_KNOT_INTERVAL - 1e-9))
+    return max(4, 2 * (int(n_waypoints) - 1), by_time)
+
+
+def require_x64() -> None:
+    """Raise :class:`PrecisionError` unless JAX is in float64 mode."""
+    if jnp.asarray(1.0).dtype != jnp.float64:
+        raise PrecisionError(
+            "jaxcalli plans in float64: call jax.config.update('jax_enable_x64', True) "
+            "once at start-up, before any JAX computation (the jaxcalli CLI does this itself)"
+        )
+
+
+def _as_float_array(value: Any, name: str) -> np.ndarray:
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be an array of numbers, got {type(value).__name__}") from None
+    if not np.all(np.isfinite(array)):
+        raise InputError(f"{name} contains NaN or infinite values")
+    return array
+
+
+def make_problem(
+    waypoints: Any,
+    times: Any,
+    weights: Any = None,
+    *,
+    w_g: float = DEFAULT_W_G,
+    spans: int | None = None,
+) -> tuple[MinJerkProblem, int]:
+    """Validate the arguments and build the problem and its span count.
+
+    Args:
+        waypoints: ``(N, 3)`` positions in metres, ``N >= 2``.
+        times: ``(N,)`` seconds, ``times[0] == 0``, strictly increasing.
+        weights: ``(N,)`` fit weights ``>= 0``, default all 1.
+        w_g: jerk weight ``> 0`` in s^5.
+        spans: span count ``m >= 4`` (``m + 3`` control points per axis), default
+            :func:`default_spans`.
+
+    Raises:
+        InputError: naming the argument and what to change.
+    """
+    p = _as_float_array(waypoints, "waypoints")
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise InputError(f"waypoints must have shape (N, 3) (x, y, z in metres), got {p.shape}")
+    n = p.shape[0]
+    if n < 2:
+        raise InputError(f"waypoints needs at least 2 points (start and end), got {n}")
+    t = _as_float_array(times, "times")
+    if t.shape != (n,):
+        raise InputError(f"times must have shape ({n},) to match waypoints, got {t.shape}")
+    if t[0] != 0.0:
+        raise InputError(f"times must start at 0 s (the first waypoint), got times[0] = {t[0]:g}")
+    steps = np.diff(t)
+    if np.any(steps <= 0):
+        k = int(np.argmax(steps <= 0))
+        raise InputError(
+            f"times must increase strictly: times[{k + 1}] = {t[k + 1]:g} s is not after "
+            f"times[{k}] = {t[k]:g} s (every segment duration must be positive)"
+        )
+    if weights is None:
+        w = np.ones(n)
+    else:
+        w = _as_float_array(weights, "weights")
+        if w.shape != (n,):
+            raise InputError(f"weights must have shape ({n},) to match waypoints, got {w.shape}")
+        if np.any(w < 0):
+            raise InputError(f"weights must be >= 0, got weights[{int(np.argmin(w))}] = {w.min():g}")
+    w_g_value = _as_float_array(w_g, "w_g")
+    if w_g_value.shape != () or not w_g_value > 0:
+        raise InputError(f"w_g must be a positive number (jerk weight in s^5), got {w_g!r}")
+    if spans is None:
+        spans = default_spans(n, t[-1])
+    if isinstance(spans, bool) or not isinstance(spans, (int, np.integer)) or spans < 4:
+        raise InputError(
+            f"spans must be an integer >= 4 (the rest boundary fixes 6 of the m + 3 control points), got {spans!r}"
+        )
+    problem = MinJerkProblem(
+        waypoints=jnp.asarray(p), times=jnp.asarray(t), weights=jnp.asarray(w), w_g=jnp.asarray(w_g_value)
+    )
+    return problem, int(spans)
+
+
+@functools.partial(jax.jit, static_argnames=("spans", "method"))
+def min_jerk_spline(problem: MinJerkProblem, spans: int, method: str = "kkt") -> MinJerkSolution:
+    """Pure core: the minimum-jerk spline for ``problem`` (equality constraints only).
+
+    Jittable, differentiable with ``jax.grad`` in every field of ``problem`` (times included),
+    and ``vmap``-able over a batch of problems of the same shapes.
+
+    Args:
+        problem: the data; no validation here (see :func:`make_problem`).
+        spans: static span count ``m >= 4``.
+        method: ``"kkt"`` (one LU solve of the KKT system) or ``"elimination"`` (Cholesky of
+            the free block, the paper's eq. 38-43).
+    """
+    data = qp_data(problem, spans)
+    if method == "kkt":
+        solution = solve_kkt(data)
+    elif method == "elimination":
+        solution = solve_elimination(data, *boundary_indices(spans))
+    else:
+        raise InputError(f"method must be one of {METHODS}, got {method!r}")
+    spline = Spline(control_points=solution.x, duration=problem.duration)
+    return MinJerkSolution(
+        spline=spline,
+        value=solution.value,
+        jerk_cost=jerk_cost(spline),
+        fit_cost=fit_cost(spline, problem),
+        multipliers=solution.multipliers,
+    )
+
+
+def solve_min_jerk(
+    waypoints: Any,
+    times: Any,
+    weights: Any = None,
+    *,
+    w_g: float = DEFAULT_W_G,
+    spans: int | None = None,
+    method: str = "kkt",
+) -> MinJerkSolution:
+    """Solve the minimum-jerk problem for waypoints reached at given times (at rest at both ends).
+
+    Minimises ``w_g * integral |S'''(t)|^2 dt + sum_k w_k |S(t_k) - d_k|^2`` over clamped uniform
+    cubic B-splines with ``spans`` spans on ``[0, times[-1]]``, with zero velocity and acceleration
+    at the first and last waypoint. See :func:`make_problem` for the arguments.
+
+    Raises:
+        PrecisionError: JAX is not in float64 mode.
+        InputError: a bad argument (named in the message).
+        SolverError: the solve produced non-finite values.
+    """
+    problem, spans = make_problem(waypoints, times, weights, w_g=w_g, spans=spans)
+    return _solve_checked(problem, spans, method)
+
+
+def _solve_checked(problem: MinJerkProblem, spans: int, method: str) -> MinJerkSolution:
+    require_x64()
+    if method not in METHODS:
+        raise InputError(f"method must be one of {METHODS}, got {method!r}")
+    solution = min_jerk_spline(problem, spans, method)
+    if not bool(jnp.all(jnp.isfinite(solution.spline.control_points))):
+        raise SolverError(
+            "the minimum-jerk solve returned non-finite control points; the problem is badly "
+            "conditioned (try fewer spans, a larger w_g, or longer segment times)"
+        )
+    return solution
+
+
+def _stats(solution: MinJerkSolution, problem: MinJerkProblem, pen_down: np.ndarray) -> dict:
+    spline = solution.spline
+    samples = 32 * spline.spans + 1
+    t = jnp.linspace(0.0, spline.duration, samples)
+    v = np.asarray(evaluate(spline, t, 1))
+    a = np.asarray(evaluate(spline, t, 2))
+    residual = np.linalg.norm(np.asarray(evaluate(spline, problem.times) - problem.waypoints), axis=1)
+    stats = {
+        "duration_s": float(spline.duration),
+        "spans": spline.spans,
+        "control_points": spline.spans + DEGREE,
+        "waypoints": int(problem.times.shape[0]),
+        "objective_m2": float(solution.value),
+        "jerk_cost_m2_per_s5": float(solution.jerk_cost),
+        "fit_cost_m2": float(solution.fit_cost),
+        "fit_rms_m": float(np.sqrt(np.mean(residual**2))),
+        "fit_max_m": float(residual.max()),
+        "peak_speed_m_per_s": float(np.linalg.norm(v, axis=1).max()),
+        "peak_acceleration_m_per_s2": np.abs(a).max(axis=0).tolist(),
+        "peak_acceleration_norm_m_per_s2": float(np.linalg.norm(a, axis=1).max()),
+        "dense_samples": samples,
+    }
+    if pen_down.any():
+        stats["fit_max_pen_down_m"] = float(residual[pen_down].max())
+    return stats
+
+
+def plan_waypoints(
+    waypoints: Any,
+    times: Any,
+    weights: Any = None,
+    pen_down: Any = None,
+    *,
+    w_g: float = DEFAULT_W_G,
+    spans: int | None = None,
+    name: str = "",
+    board_z: float = 0.0,
+    strokes: Any = None,
+    method: str = "kkt",
+) -> Trajectory:
+    """Plan a :class:`Trajectory` through waypoints (the minimum-jerk solve plus bookkeeping).
+
+    Args:
+        waypoints, times, weights, w_g, spans, method: as :func:`solve_min_jerk`.
+        pen_down: ``(N,)`` booleans, True where the waypoint has the brush on the board
+            (recorded in the file; default all False).
+        name: what is written (e.g. the character).
+        board_z: board surface height in metres; the brush touches where ``z <= board_z``.
+        strokes: optional input strokes on the board, a sequence of ``(K, 2)`` arrays in metres.
+
+    Returns:
+        The trajectory, with ``problem`` (so it can be re-verified), ``pen`` (contact intervals
+        from the planned z) and ``stats`` (fit, jerk, peak speed and acceleration).
+    """
+    problem, spans = make_problem(waypoints, times, weights, w_g=w_g, spans=spans)
+    solution = _solve_checked(problem, spans, method)
+    n = problem.times.shape[0]
+    if pen_down is None:
+        flags = np.zeros(n, dtype=bool)
+    else:
+        flags = np.asarray(pen_down)
+        if flags.shape != (n,) or flags.dtype != np.bool_:
+            raise InputError(f"pen_down must be {n} booleans to match waypoints, got shape {flags.shape} of {flags.dtype}")
+    board_z = float(_as_float_array(board_z, "board_z"))
+    stroke_arrays = None
+    if strokes is not None:
+        stroke_arrays = []
+        for i, stroke in enumerate(strokes):
+            s = _as_float_array(stroke, f"strokes[{i}]")
+            if s.ndim != 2 or s.shape[1] != 2 or s.shape[0] < 1:
+                raise InputError(f"strokes[{i}] must have shape (K, 2) with K >= 1, got {s.shape}")
+            stroke_arrays.append(s)
+        stroke_arrays = tuple(stroke_arrays)
+    problem_block = {
+        "w_g": float(problem.w_g),
+        "spans": spans,
+        "waypoints": {
+            "t": np.asarray(problem.times).tolist(),
+            "p": np.asarray(problem.waypoints).tolist(),
+            "w": np.asarray(problem.weights).tolist(),
+            "pen_down": flags.tolist(),
+        },
+        "boundary": "rest",
+        "bounds": None,
+    }
+    stats = _stats(solution, problem, flags)
+    stats["solver"] = method
+    return Trajectory(
+        spline=solution.spline,
+        name=str(name),
+        board_z=board_z,
+        problem=problem_block,
+        pen=contact_intervals(solution.spline, board_z),
+        strokes=stroke_arrays,
+        stats=stats,
+    )

@@ -1,0 +1,308 @@
+"""Clamped, uniform, cubic B-splines on ``[0, T]`` as JAX functions (paper sec. 5, eq. 16-31, 45-52).
+
+A spline with ``m`` spans lives on the normalised parameter ``u = alpha t`` with ``alpha = m / T``
+and the clamped knot vector ``[0, 0, 0, 0, 1, 2, ..., m - 1, m, m, m, m]`` (``m + 7`` knots,
+``m + 3`` basis functions ``F_i``, so ``m + 3`` control points per axis). On span ``j``
+(``u in [j, j + 1]``, local parameter ``r = u - j``) exactly four basis functions,
+``F_j .. F_{j+3}``, are non-zero, and each is a cubic polynomial in ``r``. Those polynomials are
+built once per ``m`` by the Cox-de Boor recursion (exact rational arithmetic on integer knots),
+and cached; everything that depends on the times or on ``T`` is a JAX expression, so it works
+under ``jit``, ``vmap`` and ``grad`` (also with respect to ``t`` and ``T``).
+
+Shapes are static: the number of spans ``m`` is a Python int (for a :class:`Spline`, it is
+``control_points.shape[0] - 3``). Time derivatives carry the chain-rule factor ``alpha**order``.
+"""
+
+from __future__ import annotations
+
+import functools
+from fractions import Fraction
+from typing import NamedTuple
+
+import jax.numpy as jnp
+import numpy as np
+from jax import Array
+from jax.typing import ArrayLike
+
+__all__ = [
+    "DEGREE",
+    "Spline",
+    "acceleration_map",
+    "basis_matrix",
+    "evaluate",
+    "jerk_gram",
+    "knot_vector",
+    "span_coefficients",
+    "span_polynomials",
+    "velocity_map",
+]
+
+DEGREE = 3
+"""Polynomial degree of every spline in jaxcalli (cubic: C2, so the RPT controller gets p, v, a)."""
+
+
+class Spline(NamedTuple):
+    """A clamped uniform cubic B-spline on ``[0, duration]``.
+
+    Attributes:
+        control_points: ``(m + 3, d)`` control points (metres for a trajectory).
+        duration: ``()`` total time ``T`` in seconds.
+    """
+
+    control_points: Array
+    duration: Array
+
+    @property
+    def spans(self) -> int:
+        """The static number of spans ``m``."""
+        return self.control_points.shape[0] - DEGREE
+
+    def knots(self) -> Array:
+        """``(m + 7,)`` knot vector in seconds."""
+        return knot_vector(self.spans, self.duration)
+
+    def __call__(self, t: ArrayLike, order: int = 0) -> Array:
+        return evaluate(self, t, order)
+
+
+def _check_spans(spans: int) -> int:
+    if not isinstance(spans, (int, np.integer)) or isinstance(spans, bool) or spans < 1:
+        from .errors import InputError
+
+        raise InputError(f"spans must be an integer >= 1, got {spans!r}")
+    return int(spans)
+
+
+@functools.lru_cache(maxsize=64)
+def _span_coefficients_np(spans: int) -> np.ndarray:
+    """``(m, 4, 4)`` array ``C``: ``F_{j+a}(j + r) = sum_p C[j, a, p] r**p`` on span ``j``."""
+    m = spans
+    knots = [0] * DEGREE + list(range(m + 1)) + [m] * DEGREE  # m + 7 integer knots
+    out = np.zeros((m, DEGREE + 1, DEGREE + 1))
+    for j in range(m):
+        mu = j + DEGREE  # knots[mu] == j, knots[mu + 1] == j + 1
+        # Polynomials in r as lists of Fractions, lowest power first.
+        basis = {mu: [Fraction(1)]}
+        for p in range(1, DEGREE + 1):
+            new = {}
+            for i in range(mu - p, mu + 1):
+                acc = [Fraction(0)] * (p + 1)
+                left, right = basis.get(i), basis.get(i + 1)
+                den = knots[i + p] - knots[i]
+                if left is not None and den != 0:
+                    # (u - k_i) / den, u = j + r
+                    lin = [Fraction(j - knots[i], den), Fraction(1, den)]
+                    acc = _poly_add(acc, _poly_mul(lin, left))
+                den = knots[i + p + 1] - knots[i + 1]
+                if right is not None and den != 0:
+                    # (k_{i+p+1} - u) / den
+                    lin = [Fraction(knots[i + p + 1] - j, den), Fraction(-1, den)]
+                    acc = _poly_add(acc, _poly_mul(lin, right))
+                new[i] = acc
+            basis = new
+        for a in range(DEGREE + 1):
+            coeffs = basis[j + a]
+            out[j, a, : len(coeffs)] = [float(c) for c in coeffs]
+    out.setflags(write=False)
+    return out
+
+
+def _poly_mul(a: list[Fraction], b: list[Fraction]) -> list[Fraction]:
+    out = [Fraction(0)] * (len(a) + len(b) - 1)
+    for i, x in enumerate(a):
+        for k, y in enumerate(b):
+            out[i + k] += x * y
+    return out
+
+
+def _poly_add(a: list[Fraction], b: list[Fraction]) -> list[Fraction]:
+    n = max(len(a), len(b))
+    a = a + [Fraction(0)] * (n - len(a))
+    b = b + [Fraction(0)] * (n - len(b))
+    return [x + y for x, y in zip(a, b)]
+
+
+def span_coefficients(spans: int) -> np.ndarray:
+    """Per-span polynomial coefficients of the basis in the local parameter (a constant).
+
+    Returns:
+        ``(m, 4, 4)`` read-only numpy array ``C`` with ``F_{j+a}(j + r) = sum_p C[j, a, p] r**p``
+        for ``r in [0, 1]``.
+    """
+    return _span_coefficients_np(_check_spans(spans))
+
+
+def knot_vector(spans: int, duration: ArrayLike) -> Array:
+    """``(m + 7,)`` clamped uniform knot vector on ``[0, duration]``, in seconds."""
+    m = _check_spans(spans)
+    unit = np.concatenate([np.zeros(DEGREE), np.arange(m + 1.0), np.full(DEGREE, float(m))])
+    return jnp.asarray(duration) / m * unit
+
+
+def _locate(t: Array, spans: int, duration: Array) -> tuple[Array, Array, Array]:
+    """Span index ``(K,)`` int, local parameter ``r`` ``(K,)`` and ``alpha = m / T``.
+
+    Times outside ``[0, T]`` are evaluated on the first or last span's polynomial (extrapolated);
+    the right end ``t = T`` belongs to the last span, so it is exact there. At an inner knot the
+    span on the right is used (right-continuous, like scipy), which matters only for the jerk.
+    """
+    alpha = spans / duration
+    u = t * alpha
+    # A time on a knot belongs to the span on its right (as in scipy), also when rounding puts u
+    # a few ulps below the integer; r may then be -1e-15, which the polynomial does not mind.
+    nudge = 16 * jnp.finfo(u.dtype).eps * max(1, spans)
+    index = jnp.clip(jnp.floor(u + nudge), 0, spans - 1)
+    r = u - index
+    return index.astype(jnp.int32), r, alpha
+
+
+_FALLING = ((1, 1, 1, 1), (0, 1, 2, 3), (0, 0, 2, 6), (0, 0, 0, 6))
+
+
+def _local_basis(t: Array, spans: int, duration: Array, order: int) -> tuple[Array, Array]:
+    """Non-zero basis values: span index ``(K,)`` and ``(K, 4)`` values of ``d^order F / dt^order``."""
+    if order not in (0, 1, 2, 3):
+        from .errors import InputError
+
+        raise InputError(f"order must be 0, 1, 2 or 3 (position .. jerk), got {order!r}")
+    coeffs = jnp.asarray(span_coefficients(spans))  # (m, 4, 4)
+    index, r, alpha = _locate(t, spans, duration)
+    # d^order/dr^order of [1, r, r^2, r^3]: p!/(p - order)! r^(p - order) for p >= order.
+    powers = [jnp.ones_like(r), r, r * r, r * r * r]
+    zero = jnp.zeros_like(r)
+    dpowers = jnp.stack(
+        [_FALLING[order][p] * powers[p - order] if p >= order else zero for p in range(DEGREE + 1)],
+        axis=-1,
+    )  # (K, 4)
+    values = jnp.einsum("kap,kp->ka", coeffs[index], dpowers) * alpha**order
+    return index, values
+
+
+def basis_matrix(t: ArrayLike, spans: int, duration: ArrayLike, order: int = 0) -> Array:
+    """The design matrix of basis values or their time derivatives.
+
+    Args:
+        t: ``(K,)`` times in seconds (``0 <= t <= duration``; the right end is exact).
+        spans: number of spans ``m`` (static).
+        duration: ``()`` total time ``T`` in seconds.
+        order: 0 for ``F_i(t)``, 1, 2, 3 for the 1st, 2nd, 3rd time derivative (units 1/s**order).
+
+    Returns:
+        ``(K, m + 3)`` matrix ``H`` with ``H[k, i] = d^order F_i / dt^order (t_k)``.
+    """
+    t = jnp.atleast_1d(jnp.asarray(t))
+    duration = jnp.asarray(duration, dtype=t.dtype)
+    index, values = _local_basis(t, spans, duration, order)
+    rows = jnp.arange(t.shape[0])[:, None]
+    cols = index[:, None] + jnp.arange(DEGREE + 1)[None, :]
+    return jnp.zeros((t.shape[0], spans + DEGREE), values.dtype).at[rows, cols].set(values)
+
+
+def evaluate(spline: Spline, t: ArrayLike, order: int = 0) -> Array:
+    """Position (``order=0``) or its 1st, 2nd, 3rd time derivative at times ``t``.
+
+    Args:
+        spline: the spline, control points ``(m + 3, d)``.
+        t: ``(K,)`` times in seconds (a scalar gives ``(1, d)``).
+        order: derivative order 0..3.
+
+    Returns:
+        ``(K, d)`` values, in control-point units per second**order.
+    """
+    t = jnp.atleast_1d(jnp.asarray(t, dtype=spline.control_points.dtype))
+    duration = jnp.asarray(spline.duration, dtype=t.dtype)
+    index, values = _local_basis(t, spline.spans, duration, order)
+    gathered = spline.control_points[index[:, None] + jnp.arange(DEGREE + 1)[None, :]]  # (K, 4, d)
+    return jnp.einsum("ka,kad->kd", values, gathered)
+
+
+@functools.lru_cache(maxsize=64)
+def _jerk_gram_unit(spans: int) -> np.ndarray:
+    coeffs = span_coefficients(spans)
+    third = 6.0 * coeffs[:, :, 3]  # d^3 F / du^3 on each span: a constant
+    gram = np.zeros((spans + DEGREE, spans + DEGREE))
+    for j in range(spans):
+        gram[j : j + 4, j : j + 4] += np.outer(third[j], third[j])
+    gram.setflags(write=False)
+    return gram
+
+
+def jerk_gram(spans: int, duration: ArrayLike) -> Array:
+    """Exact jerk Gram matrix ``G_ij = integral_0^T F_i'''(t) F_j'''(t) dt`` (eq. 34-37).
+
+    The third derivative of a cubic is piecewise constant, so the integral is a finite sum;
+    in time it is ``alpha**5`` times the Gram matrix in ``u``.
+
+    Returns:
+        ``(m + 3, m + 3)`` symmetric positive semi-definite matrix, units 1/s**5.
+    """
+    m = _check_spans(spans)
+    alpha = m / jnp.asarray(duration)
+    return alpha**5 * jnp.asarray(_jerk_gram_unit(m))
+
+
+@functools.lru_cache(maxsize=64)
+def _derivative_maps_unit(spans: int) -> tuple[np.ndarray, np.ndarray]:
+    m = spans
+    knots = np.concatenate([np.zeros(DEGREE), np.arange(m + 1.0), np.full(DEGREE, float(m))])
+    # Degree 3 -> 2: Q_i = 3 (P_{i+1} - P_i) / (k_{i+4} - k_{i+1}), i = 0..m+1.
+    vel = np.zeros((m + 2, m + 3))
+    for i in range(m + 2):
+        scale = 3.0 / (knots[i + 4] - knots[i + 1])
+        vel[i, i], vel[i, i + 1] = -scale, scale
+    # Degree 2 -> 1 on knots[1:-1]: R_i = 2 (Q_{i+1} - Q_i) / (k_{i+4} - k_{i+2}), i = 0..m.
+    diff = np.zeros((m + 1, m + 2))
+    for i in range(m + 1):
+        scale = 2.0 / (knots[i + 4] - knots[i + 2])
+        diff[i, i], diff[i, i + 1] = -scale, scale
+    acc = diff @ vel
+    vel.setflags(write=False)
+    acc.setflags(write=False)
+    return vel, acc
+
+
+def velocity_map(spans: int, duration: ArrayLike) -> Array:
+    """Velocity control-point map ``K`` (eq. 45-49).
+
+    ``K s`` are the control points of the velocity, a clamped quadratic B-spline on the inner knots
+    ``knots[1:-1]``. Rows: ``alpha [-3, 3]``, ``alpha [-3/2, 3/2]``, then ``alpha [-1, 1]``, mirrored
+    at the end. By the convex hull property, bounding ``K s`` bounds the velocity everywhere, but
+    conservatively (sufficient, not necessary).
+
+    Returns:
+        ``(m + 2, m + 3)`` matrix, units 1/s.
+    """
+    m = _check_spans(spans)
+    return (m / jnp.asarray(duration)) * jnp.asarray(_derivative_maps_unit(m)[0])
+
+
+def acceleration_map(spans: int, duration: ArrayLike) -> Array:
+    """Acceleration control-point map ``L`` (eq. 50-52).
+
+    ``L s`` are the control points of the acceleration, a linear B-spline (piecewise linear) with
+    breakpoints at the knots ``0, T/m, ..., T``: ``(L s)_i`` is exactly the acceleration at
+    ``t = i T / m``, and bounding ``L s`` bounds the acceleration everywhere, exactly.
+    First rows ``alpha**2 [6, -9, 3]``, ``alpha**2 [3/2, -5/2, 1]``, then ``alpha**2 [1, -2, 1]``.
+
+    Returns:
+        ``(m + 1, m + 3)`` matrix, units 1/s**2.
+    """
+    m = _check_spans(spans)
+    return (m / jnp.asarray(duration)) ** 2 * jnp.asarray(_derivative_maps_unit(m)[1])
+
+
+def span_polynomials(spline: Spline) -> Array:
+    """Each span as a polynomial in local time, for export.
+
+    On span ``j``, for ``tau = t - j T / m`` in ``[0, T / m]``,
+    ``S(t) = sum_p coeffs[j, p] * tau**p``.
+
+    Returns:
+        ``(m, 4, d)`` coefficients, lowest power first (units: control-point units / s**p).
+    """
+    m = spline.spans
+    coeffs = jnp.asarray(span_coefficients(m))  # (m, 4 basis, 4 powers)
+    alpha = m / jnp.asarray(spline.duration)
+    windows = spline.control_points[jnp.arange(m)[:, None] + jnp.arange(DEGREE + 1)[None, :]]  # (m, 4, d)
+    in_r = jnp.einsum("jap,jad->jpd", coeffs, windows)
+    return in_r * (alpha ** jnp.arange(DEGREE + 1.0))[None, :, None]
