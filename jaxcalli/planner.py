@@ -16,9 +16,11 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
-from .errors import InputError, PrecisionError, SolverError
+from .bounds import BoundSpec, verify_bounds
+from .errors import InfeasibleError, InputError, PrecisionError, SolverError
 from .objective import MinJerkProblem, boundary_indices, fit_cost, jerk_cost, qp_data
 from .qp import solve_elimination, solve_kkt
+from .qp_bounded import STATUS, BoundedMinJerkSolution, check_feasible, min_jerk_bounded
 from .spline import DEGREE, Spline, evaluate
 from .trajectory import Trajectory, contact_intervals
 
@@ -34,13 +36,14 @@ __all__ = [
     "solve_min_jerk",
 ]
 
-DEFAULT_W_G = 1e-3
+DEFAULT_W_G = 1e-4
 """Default jerk weight ``w_g`` in s^5.
 
 For a character about 1 m across written at about 0.1 m/s with the default knot spacing
-(:data:`DEFAULT_KNOT_INTERVAL`), this keeps the fit to the turning points at the millimetre level
-(measured: 1.6 mm worst case on a test path of corners) while the jerk term still rounds the
-corners; 1e-4 fits to about 0.2 mm with higher peak acceleration."""
+(:data:`DEFAULT_KNOT_INTERVAL`), this keeps the pen-down path within a few millimetres of the
+input strokes (measured for 光, 成, 永 by ``jaxcalli write``: 3.1, 5.2, 3.5 mm) while the jerk term
+still rounds the corners; 1e-3 gives a smoother but looser path (8.7 to 12.7 mm on the same
+characters)."""
 
 METHODS = ("kkt", "elimination")
 
@@ -196,20 +199,55 @@ def solve_min_jerk(
     w_g: float = DEFAULT_W_G,
     spans: int | None = None,
     method: str = "kkt",
-) -> MinJerkSolution:
+    bounds: BoundSpec | None = None,
+) -> MinJerkSolution | BoundedMinJerkSolution:
     """Solve the minimum-jerk problem for waypoints reached at given times (at rest at both ends).
 
     Minimises ``w_g * integral |S'''(t)|^2 dt + sum_k w_k |S(t_k) - d_k|^2`` over clamped uniform
     cubic B-splines with ``spans`` spans on ``[0, times[-1]]``, with zero velocity and acceleration
     at the first and last waypoint. See :func:`make_problem` for the arguments.
 
+    With ``bounds`` (a :class:`~jaxcalli.bounds.BoundSpec` that sets at least one bound), the
+    acceleration / thrust / velocity bounds are imposed and the bounded QP is solved by proxsuite
+    (:func:`jaxcalli.qp_bounded.min_jerk_bounded`); ``method`` is then ignored and the result is a
+    :class:`~jaxcalli.qp_bounded.BoundedMinJerkSolution` (the same leading fields).
+
     Raises:
         PrecisionError: JAX is not in float64 mode.
         InputError: a bad argument (named in the message).
-        SolverError: the solve produced non-finite values.
+        InfeasibleError: the bounds cannot be met in ``times[-1]``; ``min_duration`` is the
+            shortest total time (all times scaled alike) at which they can.
+        SolverError: the solve produced non-finite values or did not converge.
     """
     problem, spans = make_problem(waypoints, times, weights, w_g=w_g, spans=spans)
+    spec = _check_bounds(bounds)
+    if spec is not None:
+        return _solve_bounded_checked(problem, spans, spec)
     return _solve_checked(problem, spans, method)
+
+
+def _check_bounds(bounds: Any) -> BoundSpec | None:
+    if bounds is None:
+        return None
+    if not isinstance(bounds, BoundSpec):
+        raise InputError(f"bounds must be a jaxcalli.bounds.BoundSpec or None, got {type(bounds).__name__}")
+    return None if bounds.is_empty else bounds
+
+
+def _solve_bounded_checked(problem: MinJerkProblem, spans: int, spec: BoundSpec) -> BoundedMinJerkSolution:
+    require_x64()
+    check_feasible(problem, spec, spans)
+    solution = min_jerk_bounded(problem, spec.bounds(), spans, velocity=spec.has_velocity, on_failure="nan")
+    status = np.asarray(solution.status)
+    if np.any(status != 0):
+        axis = int(np.flatnonzero(status)[0])
+        reason = STATUS[int(status[axis])]
+        if reason == "infeasible":
+            raise InfeasibleError(f"the bounds cannot be met on axis {'xyz'[axis]} (the bounded QP is infeasible)")
+        raise SolverError(f"the bounded QP did not converge on axis {'xyz'[axis]} ({reason}); try fewer spans or looser bounds")
+    if not bool(jnp.all(jnp.isfinite(solution.spline.control_points))):
+        raise SolverError("the bounded QP returned non-finite control points")
+    return solution
 
 
 def _solve_checked(problem: MinJerkProblem, spans: int, method: str) -> MinJerkSolution:
@@ -225,13 +263,16 @@ def _solve_checked(problem: MinJerkProblem, spans: int, method: str) -> MinJerkS
     return solution
 
 
+@jax.jit
+def _dense_samples(spline: Spline, problem: MinJerkProblem) -> tuple[Array, Array, Array]:
+    t = jnp.linspace(0.0, spline.duration, 32 * spline.spans + 1)
+    residual = jnp.linalg.norm(evaluate(spline, problem.times) - problem.waypoints, axis=1)
+    return evaluate(spline, t, 1), evaluate(spline, t, 2), residual
+
+
 def _stats(solution: MinJerkSolution, problem: MinJerkProblem, pen_down: np.ndarray) -> dict:
     spline = solution.spline
-    samples = 32 * spline.spans + 1
-    t = jnp.linspace(0.0, spline.duration, samples)
-    v = np.asarray(evaluate(spline, t, 1))
-    a = np.asarray(evaluate(spline, t, 2))
-    residual = np.linalg.norm(np.asarray(evaluate(spline, problem.times) - problem.waypoints), axis=1)
+    v, a, residual = (np.asarray(x) for x in _dense_samples(spline, problem))
     stats = {
         "duration_s": float(spline.duration),
         "spans": spline.spans,
@@ -245,7 +286,7 @@ def _stats(solution: MinJerkSolution, problem: MinJerkProblem, pen_down: np.ndar
         "peak_speed_m_per_s": float(np.linalg.norm(v, axis=1).max()),
         "peak_acceleration_m_per_s2": np.abs(a).max(axis=0).tolist(),
         "peak_acceleration_norm_m_per_s2": float(np.linalg.norm(a, axis=1).max()),
-        "dense_samples": samples,
+        "dense_samples": int(v.shape[0]),
     }
     if pen_down.any():
         stats["fit_max_pen_down_m"] = float(residual[pen_down].max())
@@ -264,6 +305,7 @@ def plan_waypoints(
     board_z: float = 0.0,
     strokes: Any = None,
     method: str = "kkt",
+    bounds: BoundSpec | None = None,
 ) -> Trajectory:
     """Plan a :class:`Trajectory` through waypoints (the minimum-jerk solve plus bookkeeping).
 
@@ -274,13 +316,17 @@ def plan_waypoints(
         name: what is written (e.g. the character).
         board_z: board surface height in metres; the brush touches where ``z <= board_z``.
         strokes: optional input strokes on the board, a sequence of ``(K, 2)`` arrays in metres.
+        bounds: optional :class:`~jaxcalli.bounds.BoundSpec` (see :func:`solve_min_jerk`); the
+            file's ``problem.bounds`` then records the effective per-axis boxes and ``stats.bounds``
+            their check on dense samples (:func:`~jaxcalli.bounds.verify_bounds`).
 
     Returns:
         The trajectory, with ``problem`` (so it can be re-verified), ``pen`` (contact intervals
         from the planned z) and ``stats`` (fit, jerk, peak speed and acceleration).
     """
     problem, spans = make_problem(waypoints, times, weights, w_g=w_g, spans=spans)
-    solution = _solve_checked(problem, spans, method)
+    spec = _check_bounds(bounds)
+    solution = _solve_checked(problem, spans, method) if spec is None else _solve_bounded_checked(problem, spans, spec)
     n = problem.times.shape[0]
     if pen_down is None:
         flags = np.zeros(n, dtype=bool)
@@ -308,10 +354,15 @@ def plan_waypoints(
             "pen_down": flags.tolist(),
         },
         "boundary": "rest",
-        "bounds": None,
+        "bounds": None if spec is None else spec.to_dict(),
     }
     stats = _stats(solution, problem, flags)
     stats["solver"] = method
+    if spec is not None:
+        stats["solver"] = "proxsuite"
+        stats["bounds"] = verify_bounds(solution.spline, spec)
+        stats["bounds"]["active_rows"] = int(np.count_nonzero(np.asarray(solution.active)))
+        stats["bounds"]["proxsuite_iterations"] = np.asarray(solution.iterations).tolist()
     return Trajectory(
         spline=solution.spline,
         name=str(name),

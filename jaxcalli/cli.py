@@ -1,0 +1,356 @@
+"""The ``jaxcalli`` command.
+
+    jaxcalli write 光                    # built-in character -> out/光.trajectory.json, out/光.png
+    jaxcalli write 一马当先 --out plans   # one plan per character (马 needs a file, see below)
+    jaxcalli plan drawing.svg pad.json --out plans
+
+Exit codes: 0 success, 2 bad input or a plan that fails its checks (one line on stderr naming
+the file and the problem), 1 an unexpected internal error (one line; ``--debug`` shows the
+traceback). Outputs are written to a temporary folder inside ``--out`` and moved into place only
+when every requested plan succeeded, so ``--out`` never holds half-written files.
+
+Adding a subcommand: write ``_add_NAME(sub, parents)`` that builds its parser and sets
+``func=_run_NAME``, and list it in :data:`_SUBCOMMANDS`. Adding an option to every planning
+command: add it to :func:`_planning_parent` and read it in :func:`_options`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import sys
+import tempfile
+import time
+import unicodedata
+from pathlib import Path
+from typing import NamedTuple, Sequence
+
+# Heavy modules (jax, numpy, matplotlib, jaxcalli's own) are imported inside the functions that
+# need them, after x64 is enabled, so `jaxcalli --help` stays quick.
+
+__all__ = ["main", "build_parser", "PlanJob", "plan_job"]
+
+DEFAULT_OUT = "out"
+#: Jerk weight w_g (s^5) used for writing: keeps the pen-down path within a few mm of the
+#: strokes at the default speeds. The same value as ``jaxcalli.planner.DEFAULT_W_G``, repeated here
+#: so that ``--help`` need not import JAX (tests/test_cli.py checks that the two agree).
+DEFAULT_W_G_WRITING = 1e-4
+#: How often a plan that fails its check is retried, each time 1.5 times slower.
+RETRIES = 2
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (v > 0 and v < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return v
+
+
+def _nonnegative(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (v >= 0 and v < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return v
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that exits with code 2 and one line (argparse's own convention) on bad usage."""
+
+    def error(self, message):  # noqa: D102
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _common_parent() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(add_help=False)
+    g = p.add_argument_group("output")
+    g.add_argument("--out", metavar="DIR", default=DEFAULT_OUT,
+                   help=f"folder for NAME.trajectory.json and NAME.png (default: {DEFAULT_OUT})")
+    g.add_argument("--no-plot", action="store_true", help="do not draw the PNG figures")
+    g.add_argument("-q", "--quiet", action="store_true", help="print only errors")
+    g.add_argument("--debug", action="store_true", help="show a traceback on internal errors")
+    return p
+
+
+def _planning_parent() -> argparse.ArgumentParser:
+    from_defaults = _defaults()
+    p = argparse.ArgumentParser(add_help=False)
+    g = p.add_argument_group("character box on the board")
+    g.add_argument("--box", type=_positive, default=1.0, metavar="M",
+                   help="side of the square box each character fills, metres (default: 1.0)")
+    g.add_argument("--margin", type=_nonnegative, default=0.05, metavar="M",
+                   help="free band inside the box, metres (default: 0.05)")
+    g.add_argument("--fit", choices=("frame", "strokes"), default="frame",
+                   help="fit the source's writing area (frame: characters keep their size as "
+                        "written) or the strokes' own bounding box to the box (default: frame)")
+    g = p.add_argument_group("brush path")
+    g.add_argument("--writing-speed", type=_positive, default=from_defaults.writing_speed, metavar="M/S",
+                   help=f"mean brush speed on the board (default: {from_defaults.writing_speed})")
+    g.add_argument("--transit-speed", type=_positive, default=from_defaults.transit_speed, metavar="M/S",
+                   help=f"speed between strokes, brush lifted (default: {from_defaults.transit_speed})")
+    g.add_argument("--vertical-speed", type=_positive, default=from_defaults.vertical_speed, metavar="M/S",
+                   help=f"speed of lifting and lowering the brush (default: {from_defaults.vertical_speed})")
+    g.add_argument("--lift-height", type=_positive, default=from_defaults.lift_height, metavar="M",
+                   help=f"brush-tip height above the board between strokes (default: {from_defaults.lift_height})")
+    g.add_argument("--threshold", type=_positive, default=from_defaults.threshold * 1e3, metavar="MM",
+                   help="split-and-merge threshold: largest distance of the input to the "
+                        f"turning-point polyline, millimetres on the board (default: {from_defaults.threshold * 1e3:g})")
+    g = p.add_argument_group("planner")
+    g.add_argument("--w-g", type=_positive, default=DEFAULT_W_G_WRITING, metavar="S^5",
+                   help="jerk weight: larger is smoother but strays further from the strokes "
+                        f"(default: {DEFAULT_W_G_WRITING:g})")
+    return p
+
+
+def _defaults():
+    from .path import PathOptions  # numpy only
+
+    return PathOptions()
+
+
+def _add_write(sub, parents):
+    p = sub.add_parser(
+        "write", parents=parents, help="plan built-in characters (KanjiVG), e.g. jaxcalli write 光",
+        description="Plan a trajectory for each character of TEXT, from the built-in KanjiVG stroke "
+                    "data (about 6,700 characters: kanji, kana, Latin letters, digits). Characters "
+                    "not built in (simplified ones such as 马) can be given as files with "
+                    "`jaxcalli plan FILE`.",
+    )
+    p.add_argument("text", metavar="TEXT", help="the characters to write (spaces are skipped)")
+    p.add_argument("--shared-board", action="store_true",
+                   help="write all characters side by side in one trajectory instead of one each")
+    p.set_defaults(func=_run_write)
+
+
+def _add_plan(sub, parents):
+    p = sub.add_parser(
+        "plan", parents=parents, help="plan handwriting files (SVG, JSON, InkML, Make Me a Hanzi)",
+        description="Plan a trajectory for each handwriting FILE. Formats: SVG (every path is a "
+                    "stroke, in document order), jaxcalli JSON ({\"strokes\": [{\"points\": "
+                    "[[x, y], ...], \"t\": [...], \"pressure\": [...]}]}), InkML (<trace> elements) "
+                    "and Make Me a Hanzi / hanzi-writer JSON (the medians). The format comes from "
+                    "the extension or, failing that, from the content.",
+    )
+    p.add_argument("files", metavar="FILE", nargs="+", help="handwriting files")
+    p.add_argument("--format", choices=("svg", "json", "inkml", "mmah"), default=None,
+                   help="read every FILE in this format instead of detecting it")
+    p.set_defaults(func=_run_plan)
+
+
+#: Subcommands: name -> function adding its parser. Each parser gets the common and planning options.
+_SUBCOMMANDS = {"write": _add_write, "plan": _add_plan}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``jaxcalli``."""
+    parser = _Parser(
+        prog="jaxcalli",
+        description="Turn handwriting into jerk-optimal, flyable B-spline trajectories for a "
+                    "calligraphy drone: strokes -> turning points -> pen-up path -> minimum-jerk "
+                    "plan, written as NAME.trajectory.json plus a NAME.png picture.",
+        epilog="examples:\n  jaxcalli write 光\n  jaxcalli write 永 --box 0.5 --out plans\n"
+               "  jaxcalli plan drawing.svg tablet.json ma.json\n\n"
+               "units: metres and seconds unless an option says otherwise. Exit code 0 on success, "
+               "2 on bad input (one line naming the file and the problem).",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parents = [_common_parent(), _planning_parent()]
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+    for add in _SUBCOMMANDS.values():
+        add(sub, parents)
+    return parser
+
+
+# --------------------------------------------------------------------------- the pipeline
+
+
+class PlanJob(NamedTuple):
+    """One plan to make: an output name and a character in source units."""
+
+    name: str
+    character: object  # jaxcalli.strokes.Character
+    label: str  # where it came from, for messages
+
+
+def _safe_name(text: str) -> str:
+    ok = all(c.isalnum() or c in "-_" for c in text) and text not in ("", ".", "..")
+    if ok:
+        return unicodedata.normalize("NFC", text)
+    return "-".join(f"U+{ord(c):04X}" if not (c.isalnum() or c in "-_") else c for c in text) or "character"
+
+
+def _unique(names):
+    seen = {}
+    out = []
+    for n in names:
+        k = seen.get(n, 0) + 1
+        seen[n] = k
+        out.append(n if k == 1 else f"{n}-{k}")
+    return out
+
+
+def _options(args):
+    from .layout import LayoutOptions
+    from .path import PathOptions
+
+    layout = LayoutOptions(box=args.box, margin=args.margin, fit=args.fit)
+    path = PathOptions(
+        writing_speed=args.writing_speed,
+        transit_speed=args.transit_speed,
+        vertical_speed=args.vertical_speed,
+        lift_height=args.lift_height,
+        threshold=args.threshold * 1e-3,
+    )
+    return layout, path
+
+
+def plan_job(job: PlanJob, layout_opts, path_opts, *, w_g: float, shared: bool = False, log=print):
+    """Lay out, find turning points, build waypoints, plan and check one job.
+
+    Returns ``(trajectory, board, waypoints, check)``. A plan that fails its check is retried
+    :data:`RETRIES` times with all times 1.5 times longer; if it still fails, raises
+    :class:`~jaxcalli.errors.JaxcalliError` naming the job.
+    """
+    from .errors import JaxcalliError
+    from .layout import layout_character
+    from .path import build_waypoints, check_plan
+    from .planner import plan_waypoints
+
+    board = job.character if shared else layout_character(job.character, layout_opts)
+    wp = build_waypoints(board, path_opts)
+    n_turn = sum(len(q) for q in wp.turning)
+    log(f"{job.name}: {len(board.strokes)} strokes, {n_turn} turning points, {len(wp.times)} waypoints; planning ...")
+    strokes = [s.points for s in board.strokes]
+    slow = 1.0
+    for attempt in range(RETRIES + 1):
+        t0 = time.perf_counter()
+        times = wp.times * slow
+        traj = plan_waypoints(wp.points, times, wp.weights, wp.pen_down, w_g=w_g, name=job.name,
+                              board_z=path_opts.board_z, strokes=strokes)
+        used = wp._replace(times=times, windows=wp.windows * slow)
+        chk = check_plan(traj, board, used, path_opts)
+        dt = time.perf_counter() - t0
+        if chk.ok:
+            traj = traj.replace(stats={**traj.stats, "ink_error_m": chk.ink_error,
+                                       "min_transit_height_m": chk.min_transit_height,
+                                       "time_scale": slow})
+            log(f"{job.name}: {traj.duration:.1f} s, pen-down path within {chk.ink_error * 1e3:.1f} mm "
+                f"of the strokes, lowest transit {chk.min_transit_height * 1e3:.0f} mm, "
+                f"peak |a| {traj.stats['peak_acceleration_norm_m_per_s2']:.2f} m/s² ({dt:.1f} s)")
+            return traj, board, used, chk
+        if attempt < RETRIES:
+            log(f"{job.name}: check failed ({chk.messages[0]}); retrying 1.5x slower")
+            slow *= 1.5
+    raise JaxcalliError(f"{job.label}: the plan fails its checks: {'; '.join(chk.messages)} "
+                        "(try a smaller --w-g or lower speeds)")
+
+
+def _run_jobs(jobs: Sequence[PlanJob], args, *, shared: bool = False) -> int:
+    from .errors import InputError
+    from .trajectory import write_trajectory
+
+    log = (lambda *a: None) if args.quiet else (lambda msg: print(msg, flush=True))
+    layout_opts, path_opts = _options(args)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".jaxcalli-", dir=out))
+    try:
+        written = []
+        for job in jobs:
+            traj, board, wp, _ = plan_job(job, layout_opts, path_opts, w_g=args.w_g, shared=shared, log=log)
+            files = [write_trajectory(traj, tmp / f"{job.name}.trajectory.json")]
+            if not args.no_plot:
+                from .plots import plot_plan
+
+                files.append(plot_plan(traj, tmp / f"{job.name}.png", turning=wp.turning))
+            written.append(files)
+        umask = os.umask(0)
+        os.umask(umask)
+        for files in written:
+            for f in files:
+                os.chmod(f, 0o666 & ~umask)  # temporary files are private; results are not
+                os.replace(f, out / f.name)
+                log(f"wrote {out / f.name}")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return 0
+
+
+def _run_write(args) -> int:
+    from .errors import InputError
+    from .layout import layout_text
+    from .sources import builtin_character
+    from .strokes import Character, Frame
+
+    text = "".join(args.text.split())
+    if not text:
+        raise InputError("TEXT is empty: give the characters to write, e.g. jaxcalli write 光")
+    chars = [builtin_character(c, box=args.box) for c in text]  # all found before any planning
+    if args.shared_board:
+        layout_opts, _ = _options(args)
+        boards = layout_text(chars, layout_opts, shared=True)
+        strokes = tuple(s for b in boards for s in b.strokes)
+        width = len(boards) * layout_opts.box + (len(boards) - 1) * layout_opts.gap
+        joined = Character(text, strokes, Frame(width, layout_opts.box, y_down=False))
+        return _run_jobs([PlanJob(_safe_name(text), joined, f"'{text}'")], args, shared=True)
+    names = _unique([_safe_name(c) for c in text])
+    return _run_jobs([PlanJob(n, ch, f"'{c}'") for n, ch, c in zip(names, chars, text)], args)
+
+
+def _run_plan(args) -> int:
+    from .sources import load
+
+    jobs = []
+    for f in args.files:
+        chars = load(f, format=args.format, box=args.box)  # all read before any planning
+        stem = Path(f).stem
+        for ch in chars:
+            base = stem if len(chars) == 1 else f"{stem}-{ch.name}"
+            jobs.append(PlanJob(_safe_name(base), ch, str(f)))
+    names = _unique([j.name for j in jobs])
+    return _run_jobs([j._replace(name=n) for j, n in zip(jobs, names)], args)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``jaxcalli`` command; returns the exit code."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # --help (0) or a usage error (2), already printed
+        return int(e.code or 0)
+    import jax
+
+    jax.config.update("jax_enable_x64", True)  # once, before any JAX work
+    from .errors import JaxcalliError
+
+    try:
+        return args.func(args)
+    except JaxcalliError as e:
+        print(f"jaxcalli: error: {_one_line(str(e))}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("jaxcalli: interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:  # never a traceback unless asked
+        if args.debug:
+            raise
+        print(f"jaxcalli: internal error: {type(e).__name__}: {_one_line(str(e))} (rerun with --debug for details)",
+              file=sys.stderr)
+        return 1
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,101 @@
+"""Figures of a planned trajectory (reads plans only).
+
+:func:`plot_plan` draws one PNG: the input strokes, the turning points and the planned xy path
+(pen down solid, pen up dashed) on the left; on the right z(t) against the board surface with
+the contact intervals shaded, and |a(t)| per axis. Matplotlib is imported only when a figure is
+drawn, through its object API (no pyplot, no global backend state).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["plot_plan"]
+
+
+def plot_plan(trajectory: Any, path: str | os.PathLike, *, turning=None, title: str | None = None,
+              samples_per_second: float = 200.0) -> Path:
+    """Write the PNG of ``trajectory`` (a :class:`jaxcalli.trajectory.Trajectory`) to ``path``, atomically.
+
+    Args:
+        trajectory: the plan; its ``strokes`` (input strokes on the board) are drawn when present.
+        path: the PNG file.
+        turning: optional per-stroke ``(M, 2)`` turning points, m.
+        title: figure title (default: the trajectory's name and duration).
+        samples_per_second: sampling rate of the curves.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    T = float(trajectory.duration)
+    t = np.linspace(0.0, T, max(int(T * samples_per_second), 2) + 1)
+    p = np.asarray(trajectory.position(t))
+    a = np.asarray(trajectory.acceleration(t))
+    bz = float(trajectory.board_z)
+    down = p[:, 2] <= bz
+
+    fig = Figure(figsize=(12, 6.5), layout="constrained")
+    FigureCanvasAgg(fig)
+    grid = fig.add_gridspec(2, 2, width_ratios=(1.1, 1))
+    ax = fig.add_subplot(grid[:, 0])
+    if trajectory.strokes is not None:
+        for k, s in enumerate(trajectory.strokes):
+            s = np.asarray(s)
+            ax.plot(s[:, 0], s[:, 1], color="0.75", lw=6, solid_capstyle="round", zorder=1,
+                    label="input strokes" if k == 0 else None)
+    up_xy = np.where(down[:, None], np.nan, p[:, :2])
+    dn_xy = np.where(down[:, None], p[:, :2], np.nan)
+    ax.plot(up_xy[:, 0], up_xy[:, 1], color="tab:blue", lw=0.8, ls="--", zorder=2, label="pen up (z > board)")
+    ax.plot(dn_xy[:, 0], dn_xy[:, 1], color="black", lw=1.6, zorder=3, label="pen down (z <= board)")
+    if turning is not None:
+        tp = np.concatenate([np.asarray(q).reshape(-1, 2) for q in turning])
+        ax.plot(tp[:, 0], tp[:, 1], "o", ms=3.5, mfc="none", color="tab:red", zorder=4, label="turning points")
+    ax.plot(*p[0, :2], "^", color="tab:green", ms=8, zorder=5, label="start")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m), up the board")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=3, fontsize=8)
+    ax.grid(alpha=0.3)
+
+    az = fig.add_subplot(grid[0, 1])
+    az.plot(t, (p[:, 2] - bz) * 1e3, color="black", lw=1)
+    az.axhline(0.0, color="tab:brown", lw=1, label="board surface")
+    for t0, t1 in trajectory.pen:
+        az.axvspan(t0, t1, color="tab:orange", alpha=0.2, lw=0)
+    az.set_ylabel("z above board (mm)")
+    az.set_title("brush tip height (shaded: brush on the board)", fontsize=9)
+    az.grid(alpha=0.3)
+
+    aa = fig.add_subplot(grid[1, 1], sharex=az)
+    for i, (name, color) in enumerate(zip("xyz", ("tab:red", "tab:green", "tab:blue"))):
+        aa.plot(t, np.abs(a[:, i]), color=color, lw=0.9, label=f"|a_{name}|")
+    aa.set_xlabel("t (s)")
+    aa.set_ylabel("|acceleration| (m/s²)")
+    aa.legend(fontsize=8, ncol=3)
+    aa.grid(alpha=0.3)
+
+    stats = getattr(trajectory, "stats", {}) or {}
+    if title is None:
+        # Matplotlib's default font has no CJK glyphs: name such characters by code point.
+        name = "".join(c if c.isascii() else f" U+{ord(c):04X} " for c in trajectory.name).strip()
+        title = f"{name or 'trajectory'}: {T:.1f} s, {len(trajectory.pen)} pen-down intervals"
+        if "peak_acceleration_norm_m_per_s2" in stats:
+            title += f", peak |a| {stats['peak_acceleration_norm_m_per_s2']:.2f} m/s²"
+    fig.suptitle(title)
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp.png", dir=path.parent)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=100, format="png")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path

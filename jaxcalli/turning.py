@@ -1,0 +1,120 @@
+"""Turning points by split-and-merge (paper sec. 4; Borges & Aldon 2000).
+
+Run on board coordinates (metres), so the threshold is physical: every input point of a stroke
+lies within ``threshold`` of the polyline through its turning points. The distance used is the
+distance to the *segment* (not to the infinite line through it), which is what that guarantee
+needs, and which also gives the degenerate cases a meaning:
+
+- a closed loop (first point == last point): the chord is a point; the split takes the point
+  farthest from it, and the loop comes out as at least two segments;
+- repeated consecutive points: they are equivalent to one point and never become two turning
+  points at the same place (the first index of a run is kept);
+- a dot (one point, or all points equal): one turning point, index 0; a short dab whose points
+  all lie within ``threshold`` of its ends keeps its two endpoints.
+
+Split: recursively split ``A..B`` at the point farthest from segment ``AB`` while that distance
+exceeds the threshold. Merge: repeatedly drop an interior turning point when the segment joining
+its neighbours still holds every point between them within the threshold. Endpoints and the
+chronological order are always kept.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = ["segment_distance", "polyline_distance", "split_and_merge", "DEFAULT_THRESHOLD"]
+
+#: Default threshold on the board, metres (2 mm: a tenth of a brush stroke's width).
+DEFAULT_THRESHOLD = 2e-3
+
+
+def segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance of the points ``p`` ``(K, 2)`` to the segment ``a-b`` (a point when ``a == b``)."""
+    ab = b - a
+    den = float(ab @ ab)
+    ap = p - a
+    if den == 0.0:
+        return np.hypot(ap[:, 0], ap[:, 1])
+    s = np.clip(ap @ ab / den, 0.0, 1.0)
+    d = ap - s[:, None] * ab
+    return np.hypot(d[:, 0], d[:, 1])
+
+
+def polyline_distance(p: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Distance of each point of ``p`` ``(K, 2)`` to the polyline ``poly`` ``(M, 2)``, ``M >= 1``."""
+    p = np.asarray(p, dtype=np.float64)
+    poly = np.asarray(poly, dtype=np.float64)
+    if poly.shape[0] == 1:
+        return segment_distance(p, poly[0], poly[0])
+    out = np.full(p.shape[0], np.inf)
+    for i in range(poly.shape[0] - 1):
+        out = np.minimum(out, segment_distance(p, poly[i], poly[i + 1]))
+    return out
+
+
+def _fits(pts: np.ndarray, i: int, j: int, threshold: float) -> tuple[bool, int]:
+    """Whether ``pts[i..j]`` lie within ``threshold`` of segment ``i-j``, and the farthest interior index."""
+    if j - i < 2:
+        return True, i
+    d = segment_distance(pts[i + 1 : j], pts[i], pts[j])
+    k = int(np.argmax(d))
+    return bool(d[k] <= threshold), i + 1 + k
+
+
+def split_and_merge(points, threshold: float = DEFAULT_THRESHOLD) -> np.ndarray:
+    """Indices (sorted, ``int``) of the turning points of one stroke.
+
+    Args:
+        points: ``(K, 2)`` stroke points in board metres, chronological, ``K >= 1``.
+        threshold: largest distance (metres) of any input point to the output polyline; > 0.
+
+    Returns:
+        Indices into ``points``: starts with 0, ends with ``K - 1``, strictly increasing; a
+        single ``[0]`` when every point is the same point (a dot).
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] == 0:
+        raise InputError(f"points must have shape (K, 2) with K >= 1, got {pts.shape}")
+    if not np.isfinite(pts).all():
+        raise InputError("points must be finite")
+    if not (np.isfinite(threshold) and threshold > 0):
+        raise InputError(f"threshold must be a positive distance in metres, got {threshold}")
+    # Collapse runs of repeated points; work on the distinct points, map indices back at the end.
+    if pts.shape[0] > 1:
+        step = np.any(pts[1:] != pts[:-1], axis=1)
+        keep = np.concatenate([[True], step])
+        idx = np.flatnonzero(keep)
+    else:
+        idx = np.array([0])
+    q = pts[idx]
+    n = q.shape[0]
+    last = pts.shape[0] - 1
+    if n == 1:  # a dot: every point is the same point
+        return np.array([0])
+    # Split.
+    breaks = {0, n - 1}
+    stack = [(0, n - 1)]
+    while stack:
+        i, j = stack.pop()
+        ok, k = _fits(q, i, j, threshold)
+        if not ok:
+            breaks.add(k)
+            stack.append((i, k))
+            stack.append((k, j))
+    b = sorted(breaks)
+    # Merge: drop interior breakpoints whose neighbours' segment still fits.
+    changed = True
+    while changed and len(b) > 2:
+        changed = False
+        r = 1
+        while r < len(b) - 1:
+            if _fits(q, b[r - 1], b[r + 1], threshold)[0]:
+                del b[r]
+                changed = True
+            else:
+                r += 1
+    out = idx[np.array(b)]
+    out[-1] = last
+    return out

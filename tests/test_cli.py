@@ -1,0 +1,143 @@
+"""The jaxcalli command: in-process runs of main(), one subprocess smoke run, and bad input."""
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import jaxcalli.cli as cli
+from jaxcalli.trajectory import read_trajectory
+
+DATA = Path(__file__).parent / "data"
+
+
+def _files(d):
+    return sorted(p.name for p in Path(d).iterdir()) if Path(d).exists() else []
+
+
+def test_help_names_the_commands(capsys):
+    assert cli.main(["--help"]) == 0
+    out = capsys.readouterr().out
+    assert "write" in out and "plan" in out and "examples" in out
+    assert cli.main(["write", "--help"]) == 0
+    out = capsys.readouterr().out
+    for opt in ("--box", "--writing-speed", "--transit-speed", "--lift-height", "--threshold", "--w-g", "--out"):
+        assert opt in out
+
+
+def test_write_one_character(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert cli.main(["write", "一", "--out", str(out)]) == 0
+    assert _files(out) == ["一.png", "一.trajectory.json"]
+    traj = read_trajectory(out / "一.trajectory.json")
+    assert traj.name == "一" and len(traj.pen) == 1
+    assert traj.strokes is not None and len(traj.strokes) == 1
+    assert (out / "一.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    printed = capsys.readouterr().out
+    assert "planning" in printed and "wrote" in printed
+
+
+def test_plan_a_file_of_each_format_with_options(tmp_path):
+    out = tmp_path / "o"
+    files = [str(DATA / f) for f in ("drawing.svg", "tablet.json", "pen.inkml", "ma.json")]
+    args = ["plan", *files, "--out", str(out), "--no-plot", "-q", "--box", "0.5", "--lift-height", "0.05"]
+    assert cli.main(args) == 0
+    assert _files(out) == ["drawing.trajectory.json", "ma.trajectory.json", "pen.trajectory.json", "tablet.trajectory.json"]
+    for f in out.iterdir():
+        traj = read_trajectory(f)
+        assert len(traj.pen) == len(traj.strokes)  # one contact per stroke
+        assert traj.stats["ink_error_m"] < 0.008
+        p = json.loads(f.read_text(encoding="utf-8"))["problem"]["waypoints"]["p"]
+        assert 0 < min(q[0] for q in p) and max(q[0] for q in p) < 0.5  # fits the 0.5 m box
+        assert max(q[2] for q in p) == pytest.approx(0.05)  # lift height
+
+
+def test_nothing_half_written_when_a_later_step_fails(tmp_path, monkeypatch, capsys):
+    import jaxcalli.plots
+
+    def boom(*a, **k):
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(jaxcalli.plots, "plot_plan", boom)
+    out = tmp_path / "o"
+    assert cli.main(["write", "一", "--out", str(out), "-q"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "disk full" in err and "Traceback" not in err
+    assert _files(out) == []
+
+
+BAD = {
+    "empty.json": "",
+    "truncated.json": '{"strokes": [{"points": [[0, 0], [1',
+    "types.json": '{"strokes": [{"points": [[0, "a"]]}]}',
+    "nan.json": '{"strokes": [{"points": [[0, 0], [NaN, 1]]}]}',
+    "empty.svg": "",
+    "truncated.svg": '<svg xmlns="http://www.w3.org/2000/svg"><path d="M0 0 L',
+    "types.svg": '<svg xmlns="http://www.w3.org/2000/svg"><path d="M0 0 L a b"/></svg>',
+    "nan.svg": '<svg xmlns="http://www.w3.org/2000/svg"><path d="M0 0 L nan 1"/></svg>',
+    "empty.inkml": "",
+    "truncated.inkml": '<ink xmlns="http://www.w3.org/2003/InkML"><trace>0 0, 1',
+    "types.inkml": '<ink xmlns="http://www.w3.org/2003/InkML"><trace>0 0, a b</trace></ink>',
+    "nan.inkml": '<ink xmlns="http://www.w3.org/2003/InkML"><trace>0 0, nan 1</trace></ink>',
+    "empty.mmah.json": '{"character": "x", "medians": []}',
+    "truncated.mmah.json": '{"character": "x", "medians": [[[0, 0], [1',
+    "types.mmah.json": '{"character": "x", "medians": [[[0, 0], [true, 1]]]}',
+    "nan.mmah.json": '{"character": "x", "medians": [[[0, 0], [NaN, 1]]]}',
+}
+
+
+@pytest.mark.parametrize("name", sorted(BAD))
+def test_malformed_file_exit_2_one_line(tmp_path, capsys, name):
+    f = tmp_path / name
+    f.write_text(BAD[name], encoding="utf-8")
+    out = tmp_path / "o"
+    t0 = time.perf_counter()
+    assert cli.main(["plan", str(DATA / "tablet.json"), str(f), "--out", str(out)]) == 2
+    assert time.perf_counter() - t0 < 2.0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and name in err and err.startswith("jaxcalli: error:")
+    assert _files(out) == []  # the good file before it is not planned either
+
+
+def test_unknown_character_and_usage_errors(tmp_path, capsys):
+    assert cli.main(["write", "一马", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "马" in err and "jaxcalli plan FILE" in err and err.count("\n") == 1
+    assert _files(tmp_path) == []
+    assert cli.main(["write", "  ", "--out", str(tmp_path)]) == 2
+    assert cli.main(["plan", str(tmp_path / "missing.json")]) == 2
+    assert "no such file" in capsys.readouterr().err
+    assert cli.main(["write", "光", "--box", "-1"]) == 2
+    assert cli.main([]) == 2
+    capsys.readouterr()
+
+
+def test_ten_million_point_file_exit_2_quickly(tmp_path, capsys):
+    f = tmp_path / "huge.json"
+    f.write_bytes(b'{"strokes": [{"points": [[0, 0]' + b",[1,1]" * 9_999_999 + b"]}]}")
+    t0 = time.perf_counter()
+    assert cli.main(["plan", str(f), "--out", str(tmp_path / "o")]) == 2
+    assert time.perf_counter() - t0 < 1.0
+    assert "limit" in capsys.readouterr().err
+
+
+def test_subprocess_smoke(tmp_path):
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    r = subprocess.run([sys.executable, "-m", "jaxcalli.cli", "write", "一", "--out", str(tmp_path), "--no-plot"],
+                       capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "一.trajectory.json").exists()
+    r = subprocess.run([sys.executable, "-m", "jaxcalli.cli", "plan", str(tmp_path / "nope.svg")],
+                       capture_output=True, text=True, env=env, timeout=60)
+    assert r.returncode == 2 and "Traceback" not in r.stderr and r.stderr.count("\n") == 1
+
+
+def test_cli_default_w_g_is_the_planners():
+    from jaxcalli.cli import DEFAULT_W_G_WRITING
+    from jaxcalli.planner import DEFAULT_W_G
+
+    assert DEFAULT_W_G_WRITING == DEFAULT_W_G

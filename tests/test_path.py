@@ -1,0 +1,112 @@
+"""Pen-up path: waypoint structure, times, pressure, and the guarantee on planned trajectories."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from jaxcalli.errors import InputError
+from jaxcalli.layout import layout_character
+from jaxcalli.path import PathOptions, build_waypoints, check_plan
+from jaxcalli.planner import plan_waypoints
+from jaxcalli.sources import builtin_character, load
+from jaxcalli.strokes import Character, Frame, Stroke
+
+DATA = Path(__file__).parent / "data"
+W_G = 1e-4  # the CLI's default for writing
+
+
+def _board(points_list, **kw):
+    ch = Character("t", tuple(Stroke(np.asarray(p, dtype=float), **kw) for p in points_list), Frame(1, 1, y_down=False))
+    return layout_character(ch)
+
+
+def _plan(board, wp):
+    return plan_waypoints(wp.points, wp.times, wp.weights, wp.pen_down, w_g=W_G,
+                          strokes=[s.points for s in board.strokes])
+
+
+def test_structure_heights_and_order():
+    o = PathOptions()
+    b = _board([[[0.1, 0.1], [0.9, 0.1]], [[0.5, 0.9], [0.5, 0.2]]])
+    wp = build_waypoints(b, o)
+    n = wp.points.shape[0]
+    assert wp.times[0] == 0 and np.all(np.diff(wp.times) > 0)
+    assert wp.weights.shape == wp.pen_down.shape == wp.stroke.shape == (n,)
+    z = wp.points[:, 2]
+    assert z[0] == z[-1] == pytest.approx(o.lift_height)  # starts and ends above the board
+    np.testing.assert_allclose(wp.points[0, :2], b.strokes[0].points[0])
+    np.testing.assert_allclose(wp.points[-1, :2], b.strokes[1].points[-1])
+    assert np.all(z[wp.pen_down] <= o.board_z)
+    assert np.all(z[~wp.pen_down] > o.board_z)
+    assert np.all(z[wp.stroke == -1] == pytest.approx(o.lift_height))  # transit at lift height
+    # one pen-down run per stroke, in order
+    runs = np.flatnonzero(np.diff(wp.pen_down.astype(int)) == 1)
+    assert len(runs) == 2 and wp.stroke[runs[0] + 1] == 0 and wp.stroke[runs[1] + 1] == 1
+    # the writing itself takes arc length / writing speed (0.72 m + 0.63 m on a 0.9 m inner box)
+    writing = sum(w[2] - w[1] - 2 * o.settle_time for w in wp.windows)
+    assert writing == pytest.approx((0.72 + 0.63) / o.writing_speed)
+    # the transit takes distance / transit speed
+    assert wp.windows[1, 0] - o.settle_time - (wp.windows[0, 3] + o.settle_time) == pytest.approx(
+        np.hypot(0.5 - 0.86, 0.86 - 0.14) / o.transit_speed)
+
+
+def test_timestamps_rescaled_to_writing_speed_and_pressure_sets_depth():
+    o = PathOptions()
+    b = layout_character(load(DATA / "tablet.json")[0])
+    wp = build_waypoints(b, o)
+    along = [w[2] - w[1] - (2 * o.settle_time if len(b.strokes[k].points) > 1 else o.dot_time)
+             for k, w in enumerate(wp.windows)]
+    length = sum(np.hypot(*np.diff(s.points, axis=0).T).sum() for s in b.strokes)
+    assert sum(along) == pytest.approx(length / o.writing_speed)
+    # the writer's rhythm is kept: stroke 1 took 0.35 s for its length, stroke 0 took 0.2 s
+    l0, l1 = (np.hypot(*np.diff(s.points, axis=0).T).sum() for s in b.strokes[:2])
+    assert along[1] / along[0] == pytest.approx((0.35 / 0.2), rel=1e-9)
+    assert (l1 / along[1]) / (l0 / along[0]) == pytest.approx((l1 / 0.35) / (l0 / 0.2))
+    # pressure 1.0 (stroke 1, point 2) gives press_max, the dot's 0.7 its share
+    z = wp.points[:, 2]
+    assert z[wp.pen_down].min() == pytest.approx(o.board_z - o.press_max)
+    dot = wp.pen_down & (wp.stroke == 2)
+    np.testing.assert_allclose(z[dot][-2:], o.board_z - (o.press_min + 0.7 * (o.press_max - o.press_min)))
+
+
+def test_bad_options_are_named():
+    b = _board([[[0, 0], [1, 1]]])
+    with pytest.raises(InputError, match="writing_speed"):
+        build_waypoints(b, PathOptions(writing_speed=0.0))
+    with pytest.raises(InputError, match="clearance"):
+        build_waypoints(b, PathOptions(clearance=0.2))
+
+
+def test_planned_guang_keeps_the_guarantee():
+    o = PathOptions()
+    b = layout_character(builtin_character("光"))
+    wp = build_waypoints(b, o)
+    traj = _plan(b, wp)
+    chk = check_plan(traj, b, wp, o)
+    assert chk.ok, chk.messages
+    assert chk.contacts == 6 == len(traj.pen)
+    assert chk.ink_error < o.ink_tolerance
+    assert chk.min_transit_height > 0.05  # 8 cm lift, 2 cm required
+    assert 20 < traj.duration < 90  # tens of seconds for a 1 m character
+
+
+def test_planned_dot_and_close_strokes_tablet():
+    o = PathOptions()
+    b = layout_character(load(DATA / "tablet.json")[0])
+    wp = build_waypoints(b, o)
+    traj = _plan(b, wp)
+    chk = check_plan(traj, b, wp, o)
+    assert chk.ok, chk.messages
+    assert chk.contacts == 3  # the dot touches once
+
+
+def test_check_plan_catches_a_bad_plan():
+    o = PathOptions()
+    b = layout_character(load(DATA / "tablet.json")[0])
+    wp = build_waypoints(b, o)
+    # far too little time for the lifts: the smoothing spline cannot leave the board
+    squeezed = wp._replace(times=wp.times * 0.05)
+    traj = plan_waypoints(squeezed.points, squeezed.times, squeezed.weights, squeezed.pen_down, w_g=1e-3)
+    chk = check_plan(traj, b, squeezed, o)
+    assert not chk.ok and chk.messages
