@@ -105,7 +105,31 @@ def _planning_parent() -> argparse.ArgumentParser:
     g.add_argument("--w-g", type=_positive, default=DEFAULT_W_G_WRITING, metavar="S^5",
                    help="jerk weight: larger is smoother but strays further from the strokes "
                         f"(default: {DEFAULT_W_G_WRITING:g})")
+    g = p.add_argument_group(
+        "vehicle bounds (off by default: they need your vehicle's numbers, and the bounded QP is "
+        "slower; peak accelerations are always in the file's stats)")
+    g.add_argument("--max-accel", type=_positive, default=None, metavar="A",
+                   help="bound |x''| and |y''| by A m/s² (exact on the spline: keeps the UAV near "
+                        "level so the brush does not swing)")
+    g.add_argument("--max-accel-z", type=_positive, default=None, metavar="A",
+                   help="bound |z''| by A m/s²")
+    g.add_argument("--max-thrust", type=_positive, default=None, metavar="F",
+                   help="bound the total thrust by F newtons (paper eq. 12-14; uses --mass)")
+    g.add_argument("--min-thrust", type=_nonnegative, default=None, metavar="F",
+                   help="smallest total thrust in newtons (default with --max-thrust: half the hover thrust)")
+    g.add_argument("--mass", type=_positive, default=1.0, metavar="KG",
+                   help="vehicle mass for the thrust bounds, kg (default: 1.0, the paper's UAV)")
     return p
+
+
+def _bounds(args):
+    """The :class:`~jaxcalli.bounds.BoundSpec` the options ask for, or None."""
+    if args.max_accel is None and args.max_accel_z is None and args.max_thrust is None and args.min_thrust is None:
+        return None
+    from .bounds import BoundSpec
+
+    return BoundSpec(max_accel=args.max_accel, max_accel_z=args.max_accel_z, max_thrust=args.max_thrust,
+                     min_thrust=args.min_thrust, mass=args.mass)
 
 
 def _defaults():
@@ -211,14 +235,14 @@ def _options(args):
     return layout, path
 
 
-def plan_job(job: PlanJob, layout_opts, path_opts, *, w_g: float, shared: bool = False, log=print):
+def plan_job(job: PlanJob, layout_opts, path_opts, *, w_g: float, shared: bool = False, log=print, bounds=None):
     """Lay out, find turning points, build waypoints, plan and check one job.
 
     Returns ``(trajectory, board, waypoints, check)``. A plan that fails its check is retried
     :data:`RETRIES` times with all times 1.5 times longer; if it still fails, raises
     :class:`~jaxcalli.errors.JaxcalliError` naming the job.
     """
-    from .errors import JaxcalliError
+    from .errors import InfeasibleError, JaxcalliError
     from .layout import layout_character
     from .path import build_waypoints, check_plan
     from .planner import plan_waypoints
@@ -232,8 +256,17 @@ def plan_job(job: PlanJob, layout_opts, path_opts, *, w_g: float, shared: bool =
     for attempt in range(RETRIES + 1):
         t0 = time.perf_counter()
         times = wp.times * slow
-        traj = plan_waypoints(wp.points, times, wp.weights, wp.pen_down, w_g=w_g, name=job.name,
-                              board_z=path_opts.board_z, strokes=strokes)
+        try:
+            traj = plan_waypoints(wp.points, times, wp.weights, wp.pen_down, w_g=w_g, name=job.name,
+                                  board_z=path_opts.board_z, strokes=strokes, bounds=bounds)
+        except InfeasibleError as e:
+            hint = ""
+            if e.min_duration is not None:
+                factor = e.min_duration / float(times[-1])
+                hint = (f"; write {factor:.3g}x slower (e.g. --writing-speed {path_opts.writing_speed / factor:.3g} "
+                        f"--transit-speed {path_opts.transit_speed / factor:.3g} --vertical-speed "
+                        f"{path_opts.vertical_speed / factor:.3g}) or loosen the bounds")
+            raise InfeasibleError(f"{job.label}: {e}{hint}", e.min_duration) from None
         used = wp._replace(times=times, windows=wp.windows * slow)
         chk = check_plan(traj, board, used, path_opts)
         dt = time.perf_counter() - t0
@@ -248,8 +281,8 @@ def plan_job(job: PlanJob, layout_opts, path_opts, *, w_g: float, shared: bool =
         if attempt < RETRIES:
             log(f"{job.name}: check failed ({chk.messages[0]}); retrying 1.5x slower")
             slow *= 1.5
-    raise JaxcalliError(f"{job.label}: the plan fails its checks: {'; '.join(chk.messages)} "
-                        "(try a smaller --w-g or lower speeds)")
+    advice = "a smaller --w-g, lower speeds" + (" or looser bounds" if bounds is not None else "")
+    raise JaxcalliError(f"{job.label}: the plan fails its checks: {'; '.join(chk.messages)} (try {advice})")
 
 
 def _run_jobs(jobs: Sequence[PlanJob], args, *, shared: bool = False) -> int:
@@ -258,6 +291,7 @@ def _run_jobs(jobs: Sequence[PlanJob], args, *, shared: bool = False) -> int:
 
     log = (lambda *a: None) if args.quiet else (lambda msg: print(msg, flush=True))
     layout_opts, path_opts = _options(args)
+    bounds = _bounds(args)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: exists and is not a folder")
@@ -266,7 +300,8 @@ def _run_jobs(jobs: Sequence[PlanJob], args, *, shared: bool = False) -> int:
     try:
         written = []
         for job in jobs:
-            traj, board, wp, _ = plan_job(job, layout_opts, path_opts, w_g=args.w_g, shared=shared, log=log)
+            traj, board, wp, _ = plan_job(job, layout_opts, path_opts, w_g=args.w_g, shared=shared, log=log,
+                                          bounds=bounds)
             files = [write_trajectory(traj, tmp / f"{job.name}.trajectory.json")]
             if not args.no_plot:
                 from .plots import plot_plan

@@ -141,3 +141,40 @@ def test_cli_default_w_g_is_the_planners():
     from jaxcalli.planner import DEFAULT_W_G
 
     assert DEFAULT_W_G_WRITING == DEFAULT_W_G
+
+
+def test_write_with_an_acceleration_bound_is_the_bounded_optimum(tmp_path):
+    """`jaxcalli write 光 --max-accel 0.5`: sampled |a_x|, |a_y| <= 0.5 m/s², and re-solving the
+    file's stated problem independently (scipy basis, quadrature Gram, clarabel) gives the same
+    control points."""
+    import numpy as np
+    import qpsolvers
+    import scipy.sparse as sps
+
+    from .reference import reference_qp
+
+    out = tmp_path / "o"
+    assert cli.main(["write", "光", "--max-accel", "0.5", "--out", str(out), "--no-plot", "-q"]) == 0
+    path = out / "光.trajectory.json"
+    raw = json.loads(path.read_text(encoding="utf-8"))
+    traj = read_trajectory(path)
+    t = np.linspace(0, traj.duration, 20001)
+    a = traj.acceleration(t)
+    assert np.abs(a[:, :2]).max() <= 0.5 + 1e-9
+    assert raw["problem"]["bounds"]["acceleration"]["upper"][:2] == [0.5, 0.5]
+    assert raw["stats"]["bounds"]["bounds_met"] is True
+    P, q, A, b, L, _ = reference_qp(raw)
+    for axis in range(2):
+        x = qpsolvers.solve_qp(sps.csc_matrix(P), q[:, axis], G=sps.csc_matrix(np.vstack([L, -L])),
+                               h=np.full(2 * len(L), 0.5), A=sps.csc_matrix(A), b=b[:, axis],
+                               solver="clarabel", tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12)
+        assert x is not None
+        np.testing.assert_allclose(traj.control_points[:, axis], x, atol=1e-6)
+
+
+def test_infeasible_bound_is_one_line_and_exit_2(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert cli.main(["write", "一", "--max-accel", "0.00001", "--out", str(out), "--no-plot", "-q"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "shortest total time" in err and "slower" in err
+    assert _files(out) == []

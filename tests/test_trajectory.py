@@ -9,6 +9,8 @@ from scipy.interpolate import BSpline
 import jaxcalli as jc
 from jaxcalli.trajectory import trajectory_to_dict
 
+from .reference import reference_qp, solve_equality
+
 TIMES = np.array([0.0, 1.2, 2.0, 3.1, 4.5])
 POINTS = np.array(
     [[0.0, 0.0, 0.08], [0.1, 0.0, -0.004], [0.3, 0.1, -0.004], [0.3, 0.4, -0.004], [0.5, 0.4, 0.08]]
@@ -56,23 +58,8 @@ def test_file_is_reproduced_and_reverified_by_scipy_alone(tmp_path, trajectory):
     t = np.linspace(0, raw["duration"], 41)
     np.testing.assert_allclose(spline(t), trajectory.position(t), atol=1e-13)
 
-    prob = raw["problem"]
-    wp = prob["waypoints"]
-    tk, d, w = np.array(wp["t"]), np.array(wp["p"]), np.array(wp["w"])
-    n = len(c)
-    H = BSpline.design_matrix(tk, knots, 3).toarray()
-    nodes, gw = np.polynomial.legendre.leggauss(2)
-    inner = np.unique(knots)
-    tq = np.concatenate([(a + b) / 2 + (b - a) / 2 * nodes for a, b in zip(inner[:-1], inner[1:])])
-    wq = np.concatenate([(b - a) / 2 * gw for a, b in zip(inner[:-1], inner[1:])])
-    third = np.stack([BSpline(knots, np.eye(n)[i], 3)(tq, nu=3) for i in range(n)], axis=1)
-    G = third.T @ (wq[:, None] * third)
-    P = 2 * (prob["w_g"] * G + H.T @ (w[:, None] * H))
-    fixed = [0, 1, 2, n - 3, n - 2, n - 1]
-    A = np.eye(n)[fixed]
-    b = np.stack([d[0]] * 3 + [d[-1]] * 3)
-    kkt = np.block([[P, A.T], [A, np.zeros((6, 6))]])
-    x = np.linalg.solve(kkt, np.concatenate([2 * H.T @ (w[:, None] * d), b]))[:n]
+    P, q, A, b, _, _ = reference_qp(raw)
+    x = solve_equality(P, q, A, b)
     np.testing.assert_allclose(c, x, atol=1e-10)
 
 
