@@ -3,6 +3,8 @@
     jaxcalli write 光                    # built-in character -> out/光.trajectory.json, out/光.png
     jaxcalli write 一马当先 --out plans   # one plan per character (马 needs a file, see below)
     jaxcalli plan drawing.svg pad.json --out plans
+    jaxcalli write 光 --fly              # also fly it: out/光.ink.png, out/光.flight.json, figures
+    jaxcalli fly out/光.trajectory.json
 
 Exit codes: 0 success, 2 bad input or a plan that fails its checks (one line on stderr naming
 the file and the problem), 1 an unexpected internal error (one line; ``--debug`` shows the
@@ -132,6 +134,36 @@ def _bounds(args):
                      min_thrust=args.min_thrust, mass=args.mass)
 
 
+def _flight_parent() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(add_help=False)
+    g = p.add_argument_group("simulated flight (jaxcalli.sim: quadrotor, RPT outer loop, brush, ink)")
+    g.add_argument("--seed", type=int, default=0, metavar="N",
+                   help="seed of the motion-capture noise and the gusts (default: 0)")
+    g.add_argument("--gust-std", type=_nonnegative, default=0.0, metavar="A",
+                   help="wind gusts: standard deviation of the gust acceleration per axis, m/s² (default: 0)")
+    g.add_argument("--paper-loop", action="store_true",
+                   help="fly the paper's outer loop with nothing added (no brush feedforward, no "
+                        "latency prediction)")
+    g.add_argument("--tilt-compensation", action="store_true",
+                   help="steer the UAV so the brush tip, not the UAV, follows the plan when it tilts")
+    return p
+
+
+def _flight_options(args):
+    from .sim import PAPER_LOOP, FlightOptions
+
+    base = PAPER_LOOP if args.paper_loop else FlightOptions()
+    return base._replace(seed=args.seed, gust_std=args.gust_std, figures=not args.no_plot,
+                         tilt_compensation=args.tilt_compensation)
+
+
+def _report_flights(metrics, log) -> None:
+    for m in metrics:
+        log(f"{m['name']}: flown; RMS position error with the brush down "
+            f"{m['rms_position_error_contact_mm']:.1f} mm, ink IoU {m['ink_iou']:.2f}, "
+            f"stray ink from transits {m['stray_ink_transit_mm2']:.0f} mm², bearing faults {m['bearing_faults']}")
+
+
 def _defaults():
     from .path import PathOptions  # numpy only
 
@@ -149,6 +181,9 @@ def _add_write(sub, parents):
     p.add_argument("text", metavar="TEXT", help="the characters to write (spaces are skipped)")
     p.add_argument("--shared-board", action="store_true",
                    help="write all characters side by side in one trajectory instead of one each")
+    p.add_argument("--fly", action="store_true",
+                   help="also fly the plans in the simulator (all UAVs at once) and write "
+                        "NAME.flight.json, NAME.ink.png (the board after writing) and the flight figures")
     p.set_defaults(func=_run_write)
 
 
@@ -167,8 +202,22 @@ def _add_plan(sub, parents):
     p.set_defaults(func=_run_plan)
 
 
-#: Subcommands: name -> function adding its parser. Each parser gets the common and planning options.
-_SUBCOMMANDS = {"write": _add_write, "plan": _add_plan}
+def _add_fly(sub, parents):
+    p = sub.add_parser(
+        "fly", parents=[parents[0], _flight_parent()],
+        help="fly trajectory files in the simulator and render the ink",
+        description="Fly each TRAJECTORY file (jaxcalli.trajectory JSON, as written by `jaxcalli "
+                    "write` or `plan`) with the simulated quadrotor and brush, all UAVs in one call, "
+                    "and write NAME.flight.json (tracking errors, ink IoU, stray and missing ink, "
+                    "bearing faults), NAME.ink.png and the figures.",
+    )
+    p.add_argument("files", metavar="TRAJECTORY", nargs="+", help="trajectory files")
+    p.set_defaults(func=_run_fly)
+
+
+#: Subcommands: name -> function adding its parser. `write` and `plan` get the common, planning
+#: and flight options; `fly` the common and flight options.
+_SUBCOMMANDS = {"write": _add_write, "plan": _add_plan, "fly": _add_fly}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -179,12 +228,14 @@ def build_parser() -> argparse.ArgumentParser:
                     "calligraphy drone: strokes -> turning points -> pen-up path -> minimum-jerk "
                     "plan, written as NAME.trajectory.json plus a NAME.png picture.",
         epilog="examples:\n  jaxcalli write 光\n  jaxcalli write 永 --box 0.5 --out plans\n"
-               "  jaxcalli plan drawing.svg tablet.json ma.json\n\n"
+               "  jaxcalli plan drawing.svg tablet.json ma.json\n"
+               "  jaxcalli write 光 --fly        (also simulate the flight and render the ink)\n"
+               "  jaxcalli fly out/光.trajectory.json\n\n"
                "units: metres and seconds unless an option says otherwise. Exit code 0 on success, "
                "2 on bad input (one line naming the file and the problem).",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parents = [_common_parent(), _planning_parent()]
+    parents = [_common_parent(), _planning_parent(), _flight_parent()]
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for add in _SUBCOMMANDS.values():
@@ -285,38 +336,76 @@ def plan_job(job: PlanJob, layout_opts, path_opts, *, w_g: float, shared: bool =
     raise JaxcalliError(f"{job.label}: the plan fails its checks: {'; '.join(chk.messages)} (try {advice})")
 
 
+class _Staging:
+    """A temporary folder inside ``out`` whose files are moved into ``out`` only on success."""
+
+    def __init__(self, out: Path):
+        from .errors import InputError
+
+        if out.exists() and not out.is_dir():
+            raise InputError(f"--out {out}: exists and is not a folder")
+        out.mkdir(parents=True, exist_ok=True)
+        self.out = out
+        self.tmp = Path(tempfile.mkdtemp(prefix=".jaxcalli-", dir=out))
+
+    def __enter__(self):
+        return self
+
+    def commit(self, log) -> None:
+        umask = os.umask(0)
+        os.umask(umask)
+        for f in sorted(self.tmp.iterdir()):
+            if f.is_file():
+                os.chmod(f, 0o666 & ~umask)  # temporary files are private; results are not
+                os.replace(f, self.out / f.name)
+                log(f"wrote {self.out / f.name}")
+
+    def __exit__(self, *exc):
+        shutil.rmtree(self.tmp, ignore_errors=True)
+        return False
+
+
+def _logger(args):
+    return (lambda *a: None) if args.quiet else (lambda msg: print(msg, flush=True))
+
+
 def _run_jobs(jobs: Sequence[PlanJob], args, *, shared: bool = False) -> int:
-    from .errors import InputError
     from .trajectory import write_trajectory
 
-    log = (lambda *a: None) if args.quiet else (lambda msg: print(msg, flush=True))
+    log = _logger(args)
     layout_opts, path_opts = _options(args)
     bounds = _bounds(args)
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out}: exists and is not a folder")
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".jaxcalli-", dir=out))
-    try:
-        written = []
+    with _Staging(Path(args.out)) as staging:
+        trajectories = []
         for job in jobs:
             traj, board, wp, _ = plan_job(job, layout_opts, path_opts, w_g=args.w_g, shared=shared, log=log,
                                           bounds=bounds)
-            files = [write_trajectory(traj, tmp / f"{job.name}.trajectory.json")]
+            write_trajectory(traj, staging.tmp / f"{job.name}.trajectory.json")
             if not args.no_plot:
                 from .plots import plot_plan
 
-                files.append(plot_plan(traj, tmp / f"{job.name}.png", turning=wp.turning))
-            written.append(files)
-        umask = os.umask(0)
-        os.umask(umask)
-        for files in written:
-            for f in files:
-                os.chmod(f, 0o666 & ~umask)  # temporary files are private; results are not
-                os.replace(f, out / f.name)
-                log(f"wrote {out / f.name}")
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+                plot_plan(traj, staging.tmp / f"{job.name}.png", turning=wp.turning)
+            trajectories.append(traj)
+        if getattr(args, "fly", False):
+            from .sim import fly_trajectories
+
+            log(f"flying {len(trajectories)} UAV{'s' if len(trajectories) > 1 else ''} ...")
+            metrics = fly_trajectories(trajectories, staging.tmp, _flight_options(args),
+                                       names=[j.name for j in jobs])
+            _report_flights(metrics, log)
+        staging.commit(log)
+    return 0
+
+
+def _run_fly(args) -> int:
+    from .sim import fly_files
+
+    log = _logger(args)
+    with _Staging(Path(args.out)) as staging:
+        log(f"flying {len(args.files)} UAV{'s' if len(args.files) > 1 else ''} ...")
+        metrics = fly_files(args.files, staging.tmp, _flight_options(args))
+        _report_flights(metrics, log)
+        staging.commit(log)
     return 0
 
 

@@ -18,6 +18,12 @@ import numpy as np
 __all__ = ["plot_plan"]
 
 
+def display_name(name: str) -> str:
+    """``name`` for a figure title: matplotlib's default font has no CJK glyphs, so non-ASCII
+    characters are written as code points (光 -> U+5149)."""
+    return "".join(c if c.isascii() else f" U+{ord(c):04X} " for c in name).strip()
+
+
 def plot_plan(trajectory: Any, path: str | os.PathLike, *, turning=None, title: str | None = None,
               samples_per_second: float = 200.0) -> Path:
     """Write the PNG of ``trajectory`` (a :class:`jaxcalli.trajectory.Trajectory`) to ``path``, atomically.
@@ -81,8 +87,7 @@ def plot_plan(trajectory: Any, path: str | os.PathLike, *, turning=None, title: 
 
     stats = getattr(trajectory, "stats", {}) or {}
     if title is None:
-        # Matplotlib's default font has no CJK glyphs: name such characters by code point.
-        name = "".join(c if c.isascii() else f" U+{ord(c):04X} " for c in trajectory.name).strip()
+        name = display_name(trajectory.name)
         title = f"{name or 'trajectory'}: {T:.1f} s, {len(trajectory.pen)} pen-down intervals"
         if "peak_acceleration_norm_m_per_s2" in stats:
             title += f", peak |a| {stats['peak_acceleration_norm_m_per_s2']:.2f} m/s²"

@@ -178,3 +178,31 @@ def test_infeasible_bound_is_one_line_and_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "shortest total time" in err and "slower" in err
     assert _files(out) == []
+
+
+FLIGHT_KEYS = ("rms_position_error_contact_mm", "max_position_error_contact_mm", "ink_iou", "stray_ink_mm2",
+               "missing_ink_fraction", "bearing_faults")
+
+
+def test_write_fly_then_fly_the_file_again(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert cli.main(["write", "一", "--fly", "--no-plot", "--out", str(out)]) == 0
+    assert _files(out) == ["一.flight.json", "一.ink.png", "一.trajectory.json"]
+    metrics = json.loads((out / "一.flight.json").read_text(encoding="utf-8"))
+    for key in FLIGHT_KEYS:
+        assert key in metrics, key
+    assert 0.0 < metrics["ink_iou"] <= 1.0 and metrics["bearing_faults"] == 0
+    assert "ink IoU" in capsys.readouterr().out
+    again = tmp_path / "again"
+    assert cli.main(["fly", str(out / "一.trajectory.json"), "--no-plot", "-q", "--out", str(again)]) == 0
+    assert json.loads((again / "一.flight.json").read_text(encoding="utf-8"))["ink_iou"] == metrics["ink_iou"]
+
+
+def test_fly_a_bad_trajectory_file_is_exit_2(tmp_path, capsys):
+    bad = tmp_path / "bad.trajectory.json"
+    bad.write_text('{"format": "jaxcalli.trajectory", "version": 1}', encoding="utf-8")
+    out = tmp_path / "o"
+    assert cli.main(["fly", str(bad), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "bad.trajectory.json" in err and "Traceback" not in err
+    assert _files(out) == []

@@ -1,0 +1,350 @@
+"""Fly plans: trajectories (or trajectory files) in, metrics, ink images and figures out.
+
+``fly_trajectories`` samples each plan at the simulation rate (with a hover before and after),
+pads the references to one length, and flies all of them in one ``vmap``-ed ``lax.scan``
+(:func:`jaxcalli.sim.simulate.simulate_batch`), then computes per-UAV metrics and, given an output
+folder, writes ``<name>.flight.json``, ``<name>.ink.png``, ``<name>.fig12.png`` (position),
+``<name>.fig13.png`` (velocity), ``<name>.fig14.png`` (input | plan and flight | ink) and, for more
+than one UAV, ``flight_panel.png`` (the first four UAVs' ink). Every file is written atomically.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+import re
+import tempfile
+from pathlib import Path
+from typing import Any, NamedTuple, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..errors import InputError, PrecisionError
+from .ink import board_grid
+from .metrics import ink_metrics, nominal_width, tracking_metrics
+from .params import SimParams, default_sim_params
+from .simulate import LATENCY_BUFFER, Flight, Reference, simulate_batch
+
+__all__ = ["PAPER_LOOP", "FlightOptions", "FlightResult", "sim_params", "reference_from_trajectory", "fly_references", "fly_trajectories", "fly_files"]
+
+FLIGHT_FORMAT = "jaxcalli.flight"
+
+
+class FlightOptions(NamedTuple):
+    """Options of a simulated flight (the nominal model by default).
+
+    rate_hz: simulation and control rate, Hz (at least 200).
+    mocap_rate_hz: motion-capture rate, Hz (a divisor of ``rate_hz``).
+    mocap_noise_mm: standard deviation of the mocap position noise per axis, mm.
+    mocap_latency_ms: mocap latency, ms (rounded to steps, less than 16 steps).
+    ground_effect, brush_friction: switch those disturbances on or off.
+    gust_std: gust acceleration standard deviation per axis, m/s^2 (0: no wind).
+    seed: seed of the noise and gusts (UAV i uses ``fold_in(key(seed), i)``).
+    hover_before_s, hover_after_s: hover at the first and last point around the plan, s.
+    px_per_mm: board raster resolution (1 or finer).
+    figures: write the figures (the JSON and the ink image are always written).
+    contact_feedforward: add the board's normal force the plan implies (brush model at the planned
+        descent: the brush weight the board takes plus the bearing spring) to the reference
+        acceleration ``a_r,z`` of eq. 8. On by default (see below).
+    friction_feedforward: add the bristles' friction the plan implies (``mu N`` against the planned
+        tip velocity) to ``a_r,x`` and ``a_r,y``. On by default.
+    predict_latency: bring the motion-capture estimate forward by the known mocap latency
+        (``p_est + v_est * latency``) before the outer loop uses it. On by default.
+    tilt_compensation: place the UAV reference along the planned thrust axis above the tip, so
+        the tip (not the UAV) follows the plan when the UAV tilts; off (it does not pay: see
+        docs/notes/issue-6.md).
+
+    The three defaults that are on are not in the paper, and none of them changes its outer loop:
+    eq. 8's gains, its poles (eq. 9) and eq. 1-2 stay the paper's. The two feedforwards enter only
+    through ``a_r``, the reference acceleration the ground station already streams: the known
+    force of the brush on the board during *planned* contact. The paper's bearing exists so that
+    "contact forces barely reach the airframe"; the one force a bearing cannot keep off is the
+    brush's own weight, which the board takes at touchdown (a 0.1 N step that the paper's soft z
+    loop answers with an 8 mm offset). The latency prediction is in the estimator, which the paper
+    does not describe. ``FlightOptions(contact_feedforward=False, friction_feedforward=False,
+    predict_latency=False)`` is the paper's loop with nothing added.
+    """
+
+    rate_hz: float = 200.0
+    mocap_rate_hz: float = 100.0
+    mocap_noise_mm: float = 0.2
+    mocap_latency_ms: float = 10.0
+    ground_effect: bool = True
+    brush_friction: bool = True
+    gust_std: float = 0.0
+    seed: int = 0
+    hover_before_s: float = 1.0
+    hover_after_s: float = 2.0
+    px_per_mm: float = 1.0
+    figures: bool = True
+    contact_feedforward: bool = True
+    friction_feedforward: bool = True
+    predict_latency: bool = True
+    tilt_compensation: bool = False
+
+
+class FlightResult(NamedTuple):
+    """One UAV's flight: metrics (JSON-ready), arrays (numpy, valid samples only) and ink."""
+
+    name: str
+    metrics: dict
+    t: np.ndarray
+    flight: Flight
+    tip_ref: np.ndarray
+    ink: np.ndarray
+    ink_reference: np.ndarray
+    grid: Any
+    strokes: list
+
+
+#: The paper's outer loop with nothing added (no feedforward of the brush, no latency prediction).
+PAPER_LOOP = FlightOptions(contact_feedforward=False, friction_feedforward=False, predict_latency=False)
+
+
+def _require_x64():
+    if jnp.asarray(1.0).dtype != jnp.float64:
+        raise PrecisionError('the flight simulation runs in float64: call jax.config.update("jax_enable_x64", True) first')
+
+
+def sim_params(options: FlightOptions = FlightOptions()) -> SimParams:
+    """Simulation parameters for ``options`` (board at z = 0: references are shifted to it)."""
+    o = options
+    if not (math.isfinite(o.rate_hz) and o.rate_hz >= 200.0):
+        raise InputError(f"rate_hz must be at least 200 (Hz), got {o.rate_hz!r}")
+    every = o.rate_hz / o.mocap_rate_hz if o.mocap_rate_hz > 0 else float("nan")
+    if not (math.isfinite(every) and abs(every - round(every)) < 1e-9 and round(every) >= 1):
+        raise InputError(f"mocap_rate_hz must divide rate_hz ({o.rate_hz:g}), got {o.mocap_rate_hz!r}")
+    latency = o.mocap_latency_ms * 1e-3 * o.rate_hz
+    if not (0 <= latency < LATENCY_BUFFER):
+        raise InputError(f"mocap_latency_ms must be in [0, {1e3 * (LATENCY_BUFFER - 1) / o.rate_hz:g}) at {o.rate_hz:g} Hz, got {o.mocap_latency_ms!r}")
+    if not (o.mocap_noise_mm >= 0 and o.gust_std >= 0):
+        raise InputError("mocap_noise_mm and gust_std must be >= 0")
+    if not (o.hover_before_s >= 0 and o.hover_after_s >= 0):
+        raise InputError("hover_before_s and hover_after_s must be >= 0")
+    p = default_sim_params(rate_hz=o.rate_hz)
+    return p._replace(
+        contact_feedforward=1.0 if o.contact_feedforward else 0.0,
+        friction_feedforward=1.0 if o.friction_feedforward else 0.0,
+        tilt_compensation=1.0 if o.tilt_compensation else 0.0,
+        sensing=p.sensing._replace(
+            mocap_every=int(round(every)),
+            latency_steps=int(round(latency)),
+            noise=1e-3 * float(o.mocap_noise_mm),
+            predict_latency=1.0 if o.predict_latency else 0.0,
+        ),
+        disturbance=p.disturbance._replace(
+            ground_effect=1.0 if o.ground_effect else 0.0,
+            brush_friction=1.0 if o.brush_friction else 0.0,
+            gust_std=float(o.gust_std),
+        ),
+    )
+
+
+def reference_from_trajectory(traj, options: FlightOptions = FlightOptions()):
+    """Sample a plan at ``options.rate_hz`` with hovers around it: (t (K,), p, v, a (K, 3)), tip, board frame."""
+    duration = float(traj.duration)
+    dt = 1.0 / options.rate_hz
+    n_before = int(round(options.hover_before_s / dt))
+    n_plan = int(math.floor(duration / dt + 1e-9)) + 1
+    n_after = int(round(options.hover_after_s / dt))
+    t = (np.arange(n_before + n_plan + n_after) - n_before) * dt
+    tc = np.clip(t, 0.0, duration)
+    inside = ((t >= 0) & (t <= duration)).astype(float)[:, None]
+    p = np.asarray(traj.position(tc), dtype=float)
+    v = np.asarray(traj.velocity(tc), dtype=float) * inside
+    a = np.asarray(traj.acceleration(tc), dtype=float) * inside
+    return t, p, v, a
+
+
+def _pad(x: np.ndarray, n: int, zero: bool) -> np.ndarray:
+    if x.shape[0] == n:
+        return x
+    tail = np.zeros((n - x.shape[0],) + x.shape[1:]) if zero else np.repeat(x[-1:], n - x.shape[0], axis=0)
+    return np.concatenate([x, tail])
+
+
+def fly_references(refs: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]], params: SimParams, seed: int = 0) -> list[Flight]:
+    """Fly several tip references ``(p, v, a)`` (each (K_i, 3), board at ``params.board_z``) at once.
+
+    Shorter references are padded by hovering at their last point; each returned flight is cut to
+    its own length. UAV i uses the key ``fold_in(key(seed), i)``.
+    """
+    _require_x64()
+    if not refs:
+        raise InputError("fly_references needs at least one reference")
+    lengths = [np.asarray(r[0]).shape[0] for r in refs]
+    n = max(lengths)
+    for i, r in enumerate(refs):
+        for what, x in zip("pva", r):
+            x = np.asarray(x)
+            if x.shape != (lengths[i], 3) or not np.all(np.isfinite(x)):
+                raise InputError(f"reference {i}: {what} must be a finite (K, 3) array like p, got shape {x.shape}")
+    p = np.stack([_pad(np.asarray(r[0], float), n, False) for r in refs])
+    v = np.stack([_pad(np.asarray(r[1], float), n, True) for r in refs])
+    a = np.stack([_pad(np.asarray(r[2], float), n, True) for r in refs])
+    keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.key(seed), i))(jnp.arange(len(refs)))
+    out = simulate_batch(Reference(jnp.asarray(p), jnp.asarray(v), jnp.asarray(a)), params, keys)
+    out = jax.tree.map(np.asarray, out)
+    return [jax.tree.map(lambda x, i=i, k=k: x[i, :k], out) for i, k in enumerate(lengths)]
+
+
+def _safe_name(name: str, fallback: str) -> str:
+    s = re.sub(r"[^\w.-]+", "_", str(name), flags=re.UNICODE).strip("._")
+    return s or fallback
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def _ink_png(ink: np.ndarray) -> bytes:
+    from matplotlib import image
+
+    buf = io.BytesIO()
+    image.imsave(buf, (~ink).astype(np.uint8) * 255, cmap="gray", vmin=0, vmax=255, format="png")
+    return buf.getvalue()
+
+
+def _shift_z(x: np.ndarray, dz: float) -> np.ndarray:
+    y = np.array(x, dtype=float, copy=True)
+    y[..., 2] += dz
+    return y
+
+
+def fly_trajectories(
+    trajectories: Sequence[Any],
+    out_dir: str | os.PathLike | None = None,
+    options: FlightOptions = FlightOptions(),
+    names: Sequence[str] | None = None,
+    sources: Sequence[str] | None = None,
+) -> list[dict]:
+    """Fly plans (objects with ``duration``, ``position/velocity/acceleration(t)``, ``board_z``,
+    ``name`` and optionally ``strokes``) all at once; return one metrics dict per UAV.
+
+    With ``out_dir``, also write each UAV's JSON, ink PNG and figures there (see the module doc).
+    """
+    return [r.metrics for r in fly_trajectories_full(trajectories, out_dir, options, names, sources)]
+
+
+def fly_trajectories_full(
+    trajectories: Sequence[Any],
+    out_dir: str | os.PathLike | None = None,
+    options: FlightOptions = FlightOptions(),
+    names: Sequence[str] | None = None,
+    sources: Sequence[str] | None = None,
+) -> list[FlightResult]:
+    """As :func:`fly_trajectories`, returning :class:`FlightResult` (arrays and ink included)."""
+    trajectories = list(trajectories)
+    if not trajectories:
+        raise InputError("fly_trajectories needs at least one trajectory")
+    params = sim_params(options)
+    refs, times, board_zs = [], [], []
+    for traj in trajectories:
+        t, p, v, a = reference_from_trajectory(traj, options)
+        bz = float(getattr(traj, "board_z", 0.0))
+        refs.append((_shift_z(p, -bz), v, a))  # simulate with the board at z = 0
+        times.append(t)
+        board_zs.append(bz)
+    flights = fly_references(refs, params, seed=int(options.seed))
+
+    results, used = [], set()
+    for i, (traj, flight, (p, _, _), t, bz) in enumerate(zip(trajectories, flights, refs, times, board_zs)):
+        name = names[i] if names is not None else (getattr(traj, "name", "") or f"uav{i + 1}")
+        stem = _safe_name(name, f"uav{i + 1}")
+        while stem in used:
+            stem = f"{stem}_{i + 1}"
+        used.add(stem)
+        valid = np.ones(t.shape[0], dtype=bool)
+        planned = p[:, 2] <= 0.0
+        strokes = getattr(traj, "strokes", None)
+        stroke_source = "input strokes"
+        if strokes is None or len(strokes) == 0:
+            strokes = _pen_down_polylines(p, planned)
+            stroke_source = "planned pen-down path (the plan has no input strokes)"
+        strokes = [np.asarray(s, dtype=float).reshape(-1, 2) for s in strokes]
+        d_nom, w_nom = nominal_width(p[:, 2], planned, params)
+        grid = board_grid(strokes + [p[planned, :2], flight.tip[flight.width > 0, :2]], px_per_mm=options.px_per_mm)
+        m = {"format": FLIGHT_FORMAT, "version": 1, "name": str(name)}
+        if sources is not None:
+            m["trajectory"] = str(sources[i])
+        m.update(tracking_metrics(flight, p, valid, params))
+        ink_m, ink, ink_ref = ink_metrics(flight, valid, strokes, w_nom, grid, planned)
+        m.update(ink_m)
+        m["nominal_descent_mm"] = 1e3 * d_nom
+        m["ink_reference"] = stroke_source
+        m["board"] = {"x0": grid.x0, "y0": grid.y0 + 0.0, "pixel_m": grid.pixel, "rows": grid.rows, "cols": grid.cols, "board_z": bz}
+        m["duration_s"] = float(traj.duration)
+        m["options"] = {k: (v if not isinstance(v, (np.generic,)) else v.item()) for k, v in options._asdict().items()}
+        flight_w = flight._replace(p=_shift_z(flight.p, bz), p_ref=_shift_z(flight.p_ref, bz), tip=_shift_z(flight.tip, bz), p_est=_shift_z(flight.p_est, bz))
+        results.append(FlightResult(stem, m, t, flight_w, _shift_z(p, bz), ink, ink_ref, grid, strokes))
+
+    if out_dir is not None:
+        _write_outputs(Path(out_dir), results, options)
+    return results
+
+
+def _pen_down_polylines(p: np.ndarray, planned: np.ndarray) -> list[np.ndarray]:
+    idx = np.flatnonzero(planned)
+    if idx.size == 0:
+        return []
+    breaks = np.flatnonzero(np.diff(idx) > 1)
+    return [p[run, :2] for run in np.split(idx, breaks + 1)]
+
+
+def _write_outputs(out: Path, results: Sequence[FlightResult], options: FlightOptions) -> None:
+    from .figures import figure_png, ink_panel_figure, process_figure, tracking_figure
+
+    for r in results:
+        files = {"metrics": f"{r.name}.flight.json", "ink": f"{r.name}.ink.png"}
+        _atomic_write(out / files["ink"], _ink_png(r.ink))
+        if options.figures:
+            contact = r.tip_ref[:, 2] <= r.metrics["board"]["board_z"]
+            for key, q, fig_no in (("fig12", "position", 12), ("fig13", "velocity", 13)):
+                ref = r.flight.p_ref if q == "position" else r.flight.v_ref
+                resp = r.flight.p if q == "position" else r.flight.v
+                title = f"{r.metrics['name']}: UAV {q} tracking, reference vs response (cf. paper Fig. {fig_no})"
+                files[key] = f"{r.name}.{key}.png"
+                _atomic_write(out / files[key], figure_png(tracking_figure(r.t, ref, resp, q, contact, title)))
+            files["fig14"] = f"{r.name}.fig14.png"
+            fig = process_figure(r.strokes, r.tip_ref, r.flight.tip, contact, r.ink, r.grid, r.metrics["name"])
+            _atomic_write(out / files["fig14"], figure_png(fig))
+        r.metrics["files"] = files
+        _atomic_write(out / files["metrics"], (json.dumps(r.metrics, indent=2, ensure_ascii=False) + "\n").encode("utf-8"))
+    if len(results) > 1 and options.figures:
+        notes = [f"IoU {r.metrics['ink_iou']:.2f}, RMS {r.metrics['rms_position_error_contact_mm']:.1f} mm" for r in results[:4]]
+        fig = ink_panel_figure([r.ink for r in results[:4]], [r.grid for r in results[:4]], [r.metrics["name"] for r in results[:4]], notes)
+        _atomic_write(out / "flight_panel.png", figure_png(fig))
+
+
+def fly_files(
+    paths: Sequence[str | os.PathLike],
+    out_dir: str | os.PathLike,
+    options: FlightOptions = FlightOptions(),
+) -> list[dict]:
+    """Read trajectory files (``jaxcalli.trajectory`` JSON), fly them all at once, write the outputs.
+
+    Returns one metrics dict per file (the content of its ``<name>.flight.json``).
+    """
+    from ..trajectory import read_trajectory
+
+    paths = [Path(p) for p in paths]
+    if not paths:
+        raise InputError("fly_files needs at least one trajectory file")
+    trajs = [read_trajectory(p) for p in paths]
+    names = [t.name or p.name.removesuffix(".json").removesuffix(".trajectory") for t, p in zip(trajs, paths)]
+    return fly_trajectories(trajs, out_dir, options, names=names, sources=[str(p) for p in paths])
