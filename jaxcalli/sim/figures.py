@@ -92,5 +92,6 @@ def ink_panel_figure(inks: Sequence[np.ndarray], grids: Sequence[BoardGrid], nam
             _ink_axes(ax, inks[i], grids[i], f"UAV {i + 1}: {display_name(names[i])}{note}")
         else:
             ax.set_axis_off()
-    fig.suptitle("four UAVs writing at once (one vmap-ed simulation)")
+    count = min(len(inks), 4)
+    fig.suptitle(f"{count} UAV{'s' if count > 1 else ''} writing at once (one vmap-ed simulation)")
     return fig
