@@ -93,7 +93,8 @@ def _planning_parent() -> argparse.ArgumentParser:
                         "written) or the strokes' own bounding box to the box (default: frame)")
     g = p.add_argument_group("brush path")
     g.add_argument("--writing-speed", type=_positive, default=from_defaults.writing_speed, metavar="M/S",
-                   help=f"mean brush speed on the board (default: {from_defaults.writing_speed})")
+                   help="top brush speed on the board; for timestamped input (tablet, InkML) the "
+                        f"mean pen-down speed (default: {from_defaults.writing_speed})")
     g.add_argument("--transit-speed", type=_positive, default=from_defaults.transit_speed, metavar="M/S",
                    help=f"speed between strokes, brush lifted (default: {from_defaults.transit_speed})")
     g.add_argument("--vertical-speed", type=_positive, default=from_defaults.vertical_speed, metavar="M/S",

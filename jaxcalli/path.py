@@ -10,8 +10,19 @@ The trajectory starts above the first stroke and ends above the last one, at res
 
 Times come from the input's timestamps where a stroke has them, scaled by one factor per
 character so that the mean pen-down speed is ``writing_speed`` (the writer's rhythm is kept);
-otherwise from arc length at ``writing_speed``. Vertical moves take ``distance /
-vertical_speed`` and transits ``distance / transit_speed``, each at least ``min_move_time``.
+otherwise from a speed profile along the stroke: from rest at ``writing_accel`` up to
+``writing_speed``, slower through corners (:func:`_corner_speeds`), and back to rest at its end.
+Transits and vertical moves also go from rest to rest (``transit_accel``, ``vertical_accel``);
+a descent crosses the last ``touchdown_height`` above the board and presses at
+``touchdown_speed``; after each transit the brush hovers ``approach_time`` above the stroke
+start. Each leg takes at least ``min_move_time``. An acceleration of 0 gives the constant-speed
+timing of the first version (distance / speed).
+
+Why (docs/notes/path-flight.md, measured in jaxcalli.sim): the UAV tilts by ``|a| / g`` to
+accelerate, and the brush hangs ``L = 0.3 m`` below it, so every m/s^2 of the plan's pen-down
+acceleration moves the ink ``L / g`` = 31 mm; the paper's outer loop settles x/y with a ~1.1 s
+time constant, so a transit's tracking error is still there if the brush goes down at once; and
+a fast descent makes the smoothing spline overshoot the press and bounce off the board.
 
 :func:`check_plan` verifies the guarantee on a *planned* trajectory by dense sampling: the brush
 touches the board exactly once per stroke, in order, only near that stroke, and is at least
@@ -34,14 +45,31 @@ __all__ = ["PathOptions", "Waypoints", "PlanCheck", "build_waypoints", "turning_
 class PathOptions(NamedTuple):
     """Physical defaults for the brush path (SI units).
 
-    Sized for the paper's vehicle (about 1 kg, 40 cm motor to motor, tracked by motion capture)
-    writing a 1 m character in tens of seconds: 光's six strokes (about 2.4 m of ink on a 1 m
-    box) take about 25 s pen-down plus about 20 s of lifts and transits.
+    Sized for the paper's vehicle (about 1 kg, 40 cm motor to motor, tracked by motion capture,
+    brush 0.3 m below it) writing a 1 m character in about a minute and a half: 光's six strokes
+    (2.25 m of ink on a 1 m box) take 39 s on the board plus 39 s of descents, lifts, transits
+    and hovers (77 s; 成 89 s).
 
     Attributes:
-        writing_speed: mean brush speed on the board, m/s.
-        transit_speed: horizontal speed between strokes at the lift height, m/s.
-        vertical_speed: speed of the lift and the descent, m/s.
+        writing_speed: top brush speed on the board, m/s (the mean speed of timestamped input).
+        writing_accel: acceleration along the stroke when the brush starts, stops and takes a
+            corner, m/s^2. The UAV tilts ``a / g`` to accelerate, which moves the tip
+            ``L a / g`` (1.5 mm at 0.05 m/s^2 with the 0.3 m brush). 0: constant speed.
+        transit_speed: top horizontal speed between strokes at the lift height, m/s.
+        transit_accel: acceleration and braking of a transit, m/s^2 (it arrives at rest).
+            0: constant speed.
+        approach_time: hover above each stroke start after a transit, before the descent, s:
+            lets the outer loop's x/y error from the transit die out (the paper's x/y poles
+            give a ~1.1 s time constant) so the brush touches down where the stroke starts.
+        waypoint_interval: longest time between waypoints near the board (descents, lifts,
+            strokes, hovers), s: the spline only fits waypoints, and a long gap lets z ring.
+        vertical_speed: top speed of the lift and the descent, m/s.
+        vertical_accel: acceleration and braking of the lift and the descent, m/s^2.
+            0: constant speed.
+        touchdown_speed: descent speed over the last ``touchdown_height`` above the board and
+            into the press, m/s (the brush meets the board gently and on time).
+        touchdown_height: height above the board where the slow part of the descent starts, m
+            (a few times the UAV's z tracking error on the way down).
         lift_height: brush-tip height above the board during transits, m (a few times the
             vehicle's z tracking error near the pad, where ground effect pushes it).
         press_depth: commanded tip depth below the surface while writing, m, when the input
@@ -49,8 +77,8 @@ class PathOptions(NamedTuple):
         press_min, press_max: depth at pressure 0 and at pressure 1, m.
         min_move_time: shortest time of one lift, descent or transit leg, s.
         dot_time: time the brush stays down on a dot (a one-point stroke), s.
-        settle_time: pause above each stroke before the descent, after pressing down, and
-            before lifting, s (the brush stops at the ends of a stroke, as a calligrapher's
+        settle_time: pause above the first stroke before the descent (``approach_time``
+            after a transit), after pressing down, before lifting and above each stroke end, s (the brush stops at the ends of a stroke, as a calligrapher's
             does; without it the spline's momentum smears ink past the stroke ends). 0: none.
         transit_spacing: longest distance between waypoints at the lift height, m.
         stroke_spacing: longest distance between waypoints on the board, m (long straight
@@ -64,8 +92,15 @@ class PathOptions(NamedTuple):
     """
 
     writing_speed: float = 0.1
+    writing_accel: float = 0.05
     transit_speed: float = 0.25
+    transit_accel: float = 0.25
+    approach_time: float = 1.5
+    waypoint_interval: float = 0.3
     vertical_speed: float = 0.1
+    vertical_accel: float = 0.3
+    touchdown_speed: float = 0.03
+    touchdown_height: float = 0.005
     lift_height: float = 0.08
     press_depth: float = 0.01
     press_min: float = 0.004
@@ -85,7 +120,7 @@ class PathOptions(NamedTuple):
 def check_options(o: PathOptions) -> None:
     """Raise :class:`InputError` naming the first option that is not physical."""
     positive = ("writing_speed", "transit_speed", "vertical_speed", "lift_height", "min_move_time",
-                "dot_time", "settle_time", "transit_spacing", "stroke_spacing", "contact_weight", "threshold", "ink_tolerance")
+                "dot_time", "settle_time", "transit_spacing", "waypoint_interval", "touchdown_speed", "stroke_spacing", "contact_weight", "threshold", "ink_tolerance")
     for name in positive:
         v = getattr(o, name)
         if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
@@ -94,6 +129,10 @@ def check_options(o: PathOptions) -> None:
         v = getattr(o, name)
         if not (isinstance(v, (int, float)) and np.isfinite(v)):
             raise InputError(f"{name} must be a finite number, got {v!r}")
+    for name in ("writing_accel", "transit_accel", "vertical_accel", "approach_time", "touchdown_height"):
+        v = getattr(o, name)
+        if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
+            raise InputError(f"{name} must be a number >= 0, got {v!r}")
     if o.press_depth < 0 or o.press_min < 0 or o.press_max < o.press_min:
         raise InputError(f"need 0 <= press_min <= press_max and press_depth >= 0, got {o.press_min}, {o.press_max}, {o.press_depth}")
     if not 0 <= o.clearance < o.lift_height:
@@ -133,6 +172,60 @@ def _arc(p: np.ndarray) -> np.ndarray:
     if p.shape[0] < 2:
         return np.zeros(p.shape[0])
     return np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
+
+
+def _ramp_time(d: float, v0: float, v1: float, vmax: float, a: float) -> float:
+    """Time to cover ``d`` starting at ``v0`` and ending at ``v1`` with acceleration ``a`` and top speed ``vmax``.
+
+    Needs ``|v1^2 - v0^2| <= 2 a d`` (the node speeds of :func:`_profile_times` satisfy it).
+    """
+    if d <= 0.0:
+        return 0.0
+    peak2 = a * d + 0.5 * (v0 * v0 + v1 * v1)  # speed^2 where the accelerating and braking parts meet
+    if peak2 <= vmax * vmax:
+        vp = np.sqrt(peak2)
+        return (2.0 * vp - v0 - v1) / a
+    cruise = d - (2.0 * vmax * vmax - v0 * v0 - v1 * v1) / (2.0 * a)
+    return (2.0 * vmax - v0 - v1) / a + cruise / vmax
+
+
+def _profile_times(s: np.ndarray, vcap: np.ndarray, vmax, a: float) -> np.ndarray:
+    """Segment times along arc lengths ``s`` (nodes) for a speed profile that starts and ends at rest.
+
+    Speeds at the nodes: at most ``vcap`` (0 at both ends), reached from each other with
+    acceleration at most ``a`` (forward and backward pass); between nodes the speed accelerates,
+    cruises at ``vmax`` and brakes (:func:`_ramp_time`).
+    """
+    d = np.diff(s)
+    vseg = np.broadcast_to(np.asarray(vmax, dtype=np.float64), d.shape)
+    v = np.asarray(vcap, dtype=np.float64).copy()
+    v[1:] = np.minimum(v[1:], vseg)
+    v[:-1] = np.minimum(v[:-1], vseg)
+    v[0] = v[-1] = 0.0
+    for i in range(1, v.shape[0]):
+        v[i] = min(v[i], np.sqrt(v[i - 1] ** 2 + 2.0 * a * d[i - 1]))
+    for i in range(v.shape[0] - 2, -1, -1):
+        v[i] = min(v[i], np.sqrt(v[i + 1] ** 2 + 2.0 * a * d[i]))
+    return np.array([_ramp_time(float(d[i]), float(v[i]), float(v[i + 1]), float(vseg[i]), a) for i in range(d.shape[0])])
+
+
+def _corner_speeds(tp: np.ndarray, vmax: float, a: float, cut: float) -> np.ndarray:
+    """Speed cap at each turning point: the brush takes the corner as an arc that cuts at most ``cut``
+    inside it, at centripetal acceleration ``a``: ``v = sqrt(a r)``, ``r = cut / (sec(theta / 2) - 1)``
+    for a turn of ``theta``. On a polyline that follows a curve of radius ``R`` within ``cut`` this
+    gives about ``sqrt(a R)``, the speed at which the curve itself is taken at ``a``."""
+    v = np.full(tp.shape[0], vmax)
+    for j in range(1, tp.shape[0] - 1):
+        u, w = tp[j] - tp[j - 1], tp[j + 1] - tp[j]
+        nu, nw = float(np.hypot(*u)), float(np.hypot(*w))
+        if nu <= 0 or nw <= 0:
+            continue
+        c = float(np.clip(np.dot(u, w) / (nu * nw), -1.0, 1.0))
+        half = 0.5 * np.arccos(c)
+        sec1 = 1.0 / max(np.cos(half), 1e-9) - 1.0
+        if sec1 > 0:
+            v[j] = min(vmax, np.sqrt(a * cut / sec1))
+    return v
 
 
 def build_waypoints(board: Character, options: PathOptions = PathOptions(), indices=None) -> Waypoints:
@@ -175,13 +268,39 @@ def build_waypoints(board: Character, options: PathOptions = PathOptions(), indi
         return max(o.min_move_time, dist / speed)
 
     def vertical(xy, z0, z1, k):
-        # Straight down or up, with waypoints every `stroke_spacing`, all heavy: the xy stays put
-        # while the brush is near the board, whatever the transit before or after.
-        n = max(1, int(np.ceil(abs(z1 - z0) / o.stroke_spacing)))
-        dt = move_time(abs(z1 - z0), o.vertical_speed) / n
-        for q in range(1, n + 1):
-            z = z0 + (z1 - z0) * q / n
-            add(xy, z, dt, o.contact_weight, bool(z <= o.board_z), k)
+        # Straight down or up, with waypoints every `stroke_spacing` (and `waypoint_interval`), all
+        # heavy: the xy stays put while the brush is near the board, whatever the transit before
+        # or after. From rest to rest at `vertical_accel`; a descent goes through the last
+        # `touchdown_height` above the board and the press at `touchdown_speed`.
+        if o.vertical_accel <= 0:
+            n = max(1, int(np.ceil(abs(z1 - z0) / o.stroke_spacing)))
+            dt = move_time(abs(z1 - z0), o.vertical_speed) / n
+            for q in range(1, n + 1):
+                z = z0 + (z1 - z0) * q / n
+                add(xy, z, dt, o.contact_weight, bool(z <= o.board_z), k)
+            return
+        zs = [z0]
+        slow = z1 < z0 and o.touchdown_speed < o.vertical_speed and z0 > o.board_z + o.touchdown_height
+        z_slow = o.board_z + o.touchdown_height if slow else z1
+        for a_, b_ in ((z0, z_slow), (z_slow, z1)):
+            if a_ != b_:
+                n = max(1, int(np.ceil(abs(b_ - a_) / o.stroke_spacing)))
+                zs += [a_ + (b_ - a_) * q / n for q in range(1, n + 1)]
+        zs = np.asarray(zs)
+        s = np.abs(zs - z0)
+        vseg = np.where(np.minimum(zs[:-1], zs[1:]) < z_slow - 1e-12, o.touchdown_speed, o.vertical_speed) if slow else o.vertical_speed
+        for _ in range(4):  # split what is slower than `waypoint_interval`, then time again
+            dts = _profile_times(s, np.full(s.shape, np.inf), vseg, o.vertical_accel)
+            extra = np.maximum(1, np.ceil(dts / o.waypoint_interval - 1e-9).astype(int))
+            if np.all(extra == 1):
+                break
+            s = np.concatenate([[0.0]] + [s[i] + (s[i + 1] - s[i]) * np.arange(1, e + 1) / e for i, e in enumerate(extra)])
+            zs = z0 + np.sign(z1 - z0) * s
+            vseg = np.where(np.minimum(zs[:-1], zs[1:]) < z_slow - 1e-12, o.touchdown_speed, o.vertical_speed) if slow else o.vertical_speed
+        dts = _profile_times(s, np.full(s.shape, np.inf), vseg, o.vertical_accel)
+        dts *= max(1.0, o.min_move_time / max(float(dts.sum()), 1e-12))
+        for z, dt in zip(zs[1:], dts, strict=True):
+            add(xy, z, float(dt), o.contact_weight, bool(z <= o.board_z), k)
 
     prev_xy = None
     for k, (s, idx) in enumerate(zip(board.strokes, indices)):
@@ -199,12 +318,20 @@ def build_waypoints(board: Character, options: PathOptions = PathOptions(), indi
         else:
             d = float(np.hypot(*(tp[0] - prev_xy)))
             n = max(1, int(np.ceil(d / o.transit_spacing)))
-            dt = move_time(d, o.transit_speed) / n
+            if o.transit_accel > 0:  # from rest to rest: speed up and brake at transit_accel
+                dts = _profile_times(d * np.arange(n + 1) / n, np.full(n + 1, o.transit_speed), o.transit_speed, o.transit_accel)
+                dts *= max(1.0, o.min_move_time / max(float(dts.sum()), 1e-12))
+            else:
+                dts = np.full(n, move_time(d, o.transit_speed) / n)
             for j in range(1, n):
-                add(prev_xy + (tp[0] - prev_xy) * (j / n), z_lift, dt, 1.0, False, -1)
-            add(tp[0], z_lift, dt, o.contact_weight, False, k)
-        if o.settle_time > 0:  # hover: the transit's momentum dies out above the stroke
-            add(tp[0], z_lift, o.settle_time, o.contact_weight, False, k)
+                add(prev_xy + (tp[0] - prev_xy) * (j / n), z_lift, dts[j - 1], 1.0, False, -1)
+            add(tp[0], z_lift, dts[-1], o.contact_weight, False, k)
+        # Hover above the stroke: the transit's tracking error dies out before the descent.
+        hover = o.settle_time if prev_xy is None else max(o.settle_time, o.approach_time)
+        if hover > 0:
+            n = max(1, int(np.ceil(hover / o.waypoint_interval - 1e-9)))
+            for _ in range(n):
+                add(tp[0], z_lift, hover / n, o.contact_weight, False, k)
         t_above = now
         vertical(tp[0], z_lift, z_write[0], k)
         t_down = now
@@ -214,25 +341,56 @@ def build_waypoints(board: Character, options: PathOptions = PathOptions(), indi
         if idx.shape[0] == 1:
             add(tp[0], z_write[0], o.dot_time, o.contact_weight, True, k)
         else:
-            if s.t is not None and time_scale is not None:
-                dts = np.diff(s.t[idx]) * time_scale
-            else:
-                arc = _arc(s.points)[idx]
-                dts = np.diff(arc) / o.writing_speed
-            # A segment no shorter than its share of the dot time keeps the spline's knots
-            # from crowding (input timestamps can be milliseconds apart).
-            dts = np.maximum(dts, 1e-3)
+            # Long segments get intermediate waypoints, so the spline stays on the board and on
+            # the line between turning points (it only fits waypoints).
+            nodes_xy, nodes_z, nodes_w, seg_of, caps = [tp[0]], [z_write[0]], [o.contact_weight], [], [0.0]
+            vcorner = _corner_speeds(tp, o.writing_speed, o.writing_accel, o.threshold) if o.writing_accel > 0 else None
             for j in range(1, idx.shape[0]):
                 last = j == idx.shape[0] - 1
-                # Long segments get intermediate waypoints, so the spline stays on the board
-                # and on the line between turning points (it only fits waypoints).
                 seg = float(np.hypot(*(tp[j] - tp[j - 1])))
                 n = max(1, int(np.ceil(seg / o.stroke_spacing)))
-                for q in range(1, n):
+                for q in range(1, n + 1):
                     f = q / n
-                    add(tp[j - 1] + f * (tp[j] - tp[j - 1]), (1 - f) * z_write[j - 1] + f * z_write[j],
-                        dts[j - 1] / n, 1.0, True, k)
-                add(tp[j], z_write[j], dts[j - 1] / n, o.contact_weight if last else 1.0, True, k)
+                    nodes_xy.append(tp[j - 1] + f * (tp[j] - tp[j - 1]))
+                    nodes_z.append((1 - f) * z_write[j - 1] + f * z_write[j])
+                    nodes_w.append(o.contact_weight if (last and q == n) else 1.0)
+                    seg_of.append(j - 1)
+                    caps.append(o.writing_speed if q < n else (vcorner[j] if vcorner is not None else o.writing_speed))
+            seg_of = np.asarray(seg_of)
+            if s.t is None and o.writing_accel > 0:
+                # The slow parts (starting, stopping, corners) get waypoints at most
+                # `waypoint_interval` apart in time too: the spline only fits waypoints, and a long
+                # gap between two of them lets z ring above the board.
+                for _ in range(4):
+                    dts = _profile_times(_arc(np.asarray(nodes_xy)), np.asarray(caps), o.writing_speed, o.writing_accel)
+                    extra = np.maximum(1, np.ceil(dts / o.waypoint_interval - 1e-9).astype(int))
+                    if np.all(extra == 1):
+                        break
+                    nxy, nz, nw, nseg, ncap = [nodes_xy[0]], [nodes_z[0]], [nodes_w[0]], [], [caps[0]]
+                    for i, e in enumerate(extra):
+                        for q in range(1, e + 1):
+                            f = q / e
+                            nxy.append((1 - f) * nodes_xy[i] + f * nodes_xy[i + 1])
+                            nz.append((1 - f) * nodes_z[i] + f * nodes_z[i + 1])
+                            nw.append(nodes_w[i + 1] if q == e else 1.0)
+                            nseg.append(seg_of[i])
+                            ncap.append(caps[i + 1] if q == e else o.writing_speed)
+                    nodes_xy, nodes_z, nodes_w, seg_of, caps = nxy, nz, nw, np.asarray(nseg), ncap
+            if s.t is not None and time_scale is not None:
+                # the writer's rhythm: each turning segment takes its scaled input time
+                per = np.diff(s.t[idx]) * time_scale
+                counts = np.bincount(seg_of, minlength=idx.shape[0] - 1)
+                dts = per[seg_of] / counts[seg_of]
+            elif o.writing_accel > 0:
+                # start and stop at writing_accel, slow down for the corners
+                dts = _profile_times(_arc(np.asarray(nodes_xy)), np.asarray(caps), o.writing_speed, o.writing_accel)
+            else:
+                dts = np.diff(_arc(np.asarray(nodes_xy))) / o.writing_speed
+            # No segment shorter than 1 ms keeps the spline's knots from crowding (input
+            # timestamps can be milliseconds apart).
+            dts = np.maximum(dts, 1e-3)
+            for xy, z, w, dt in zip(nodes_xy[1:], nodes_z[1:], nodes_w[1:], dts, strict=True):
+                add(xy, z, float(dt), w, True, k)
         if o.settle_time > 0 and idx.shape[0] > 1:  # stop, then lift
             add(tp[-1], z_write[-1], o.settle_time, o.contact_weight, True, k)
         t_last = now

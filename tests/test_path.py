@@ -7,7 +7,7 @@ import pytest
 
 from jaxcalli.errors import InputError
 from jaxcalli.layout import layout_character
-from jaxcalli.path import PathOptions, build_waypoints, check_plan
+from jaxcalli.path import PathOptions, _profile_times, build_waypoints, check_plan
 from jaxcalli.planner import plan_waypoints
 from jaxcalli.sources import builtin_character, load
 from jaxcalli.strokes import Character, Frame, Stroke
@@ -43,12 +43,54 @@ def test_structure_heights_and_order():
     # one pen-down run per stroke, in order
     runs = np.flatnonzero(np.diff(wp.pen_down.astype(int)) == 1)
     assert len(runs) == 2 and wp.stroke[runs[0] + 1] == 0 and wp.stroke[runs[1] + 1] == 1
-    # the writing itself takes arc length / writing speed (0.72 m + 0.63 m on a 0.9 m inner box)
+    # the writing itself (0.72 m + 0.63 m on a 0.9 m inner box, straight) starts and stops at
+    # writing_accel: a trapezoid takes length / speed + speed / accel
     writing = sum(w[2] - w[1] - 2 * o.settle_time for w in wp.windows)
-    assert writing == pytest.approx((0.72 + 0.63) / o.writing_speed)
-    # the transit takes distance / transit speed
-    assert wp.windows[1, 0] - o.settle_time - (wp.windows[0, 3] + o.settle_time) == pytest.approx(
-        np.hypot(0.5 - 0.86, 0.86 - 0.14) / o.transit_speed)
+    assert writing == pytest.approx((0.72 + 0.63) / o.writing_speed + 2 * o.writing_speed / o.writing_accel)
+    # the transit goes from rest to rest at transit_accel, then hovers approach_time above stroke 1
+    assert wp.windows[1, 0] - o.approach_time - (wp.windows[0, 3] + o.settle_time) == pytest.approx(
+        np.hypot(0.5 - 0.86, 0.86 - 0.14) / o.transit_speed + o.transit_speed / o.transit_accel)
+    assert np.all(wp.points[wp.times > wp.windows[1, 0] - o.approach_time - 1e-9][:1, 2] == pytest.approx(o.lift_height))
+
+
+def test_profile_times_trapezoid_triangle_and_caps():
+    v, a = 0.1, 0.05
+    s = np.linspace(0.0, 0.5, 11)  # long enough to cruise: length / speed + speed / accel
+    assert _profile_times(s, np.full(11, v), v, a).sum() == pytest.approx(0.5 / v + v / a)
+    s = np.linspace(0.0, 0.1, 6)  # too short to reach the speed: a triangle, 2 sqrt(L / a)
+    assert _profile_times(s, np.full(6, v), v, a).sum() == pytest.approx(2 * np.sqrt(0.1 / a))
+    # a cap in the middle of a long line: brake to it and speed up again
+    s = np.array([0.0, 0.25, 0.5])
+    t = _profile_times(s, np.array([v, 0.02, v]), v, a)
+    ramp = (v - 0.02) / a
+    one = ramp + (0.25 - (v * v - 0.02 ** 2) / (2 * a) - v * v / (2 * a)) / v + v / a
+    np.testing.assert_allclose(t, [one, one])
+
+
+def test_speeds_and_accelerations_implied_by_the_waypoints():
+    o = PathOptions()
+    b = _board([[[0.1, 0.1], [0.9, 0.1]], [[0.5, 0.9], [0.5, 0.5], [0.2, 0.2]]])
+    wp = build_waypoints(b, o)
+    dt = np.diff(wp.times)
+    step = np.linalg.norm(np.diff(wp.points, axis=0), axis=1)
+    v = step / dt
+    near = (wp.points[1:, 2] < o.board_z + o.lift_height - 1e-9) | (wp.points[:-1, 2] < o.board_z + o.lift_height - 1e-9)
+    assert dt[near].max() <= o.waypoint_interval + 1e-9  # no long gaps near the board
+    on = wp.pen_down[1:] & wp.pen_down[:-1] & np.isclose(wp.points[1:, 2], wp.points[:-1, 2], rtol=0, atol=1e-12)
+    assert v[on].max() <= o.writing_speed + 1e-12
+    # the mean speeds of consecutive segments differ by at most writing_accel times their mean time
+    for k in range(2):
+        idx = np.flatnonzero(on & (wp.stroke[1:] == k))
+        vv, tt = v[idx], dt[idx]
+        assert vv[0] < 0.3 * o.writing_speed and vv[-1] < 0.3 * o.writing_speed  # starts and stops at rest
+        assert np.all(np.abs(np.diff(vv)) <= o.writing_accel * 0.5 * (tt[1:] + tt[:-1]) * (1 + 1e-6))
+    # the 90 degree corner of stroke 1 is taken slowly
+    corner = np.flatnonzero(np.all(np.isclose(wp.points[:, :2], b.strokes[1].points[1]), axis=1) & wp.pen_down)
+    assert corner.size == 1 and max(v[corner[0] - 1], v[corner[0]]) < 0.5 * o.writing_speed
+    # the descent goes through the last touchdown_height and the press at touchdown_speed
+    vert = (np.all(np.diff(wp.points[:, :2], axis=0) == 0, axis=1) & (np.diff(wp.points[:, 2]) < 0)
+            & (wp.points[1:, 2] < o.board_z + o.touchdown_height - 1e-9))
+    assert vert.any() and v[vert].max() <= o.touchdown_speed + 1e-12
 
 
 def test_timestamps_rescaled_to_writing_speed_and_pressure_sets_depth():
@@ -67,7 +109,9 @@ def test_timestamps_rescaled_to_writing_speed_and_pressure_sets_depth():
     z = wp.points[:, 2]
     assert z[wp.pen_down].min() == pytest.approx(o.board_z - o.press_max)
     dot = wp.pen_down & (wp.stroke == 2)
-    np.testing.assert_allclose(z[dot][-2:], o.board_z - (o.press_min + 0.7 * (o.press_max - o.press_min)))
+    pressed = o.board_z - (o.press_min + 0.7 * (o.press_max - o.press_min))
+    assert z[dot].min() == pytest.approx(pressed)
+    assert np.count_nonzero(np.isclose(z[dot], pressed)) == 2  # reached, then held for dot_time
 
 
 def test_bad_options_are_named():
@@ -76,6 +120,10 @@ def test_bad_options_are_named():
         build_waypoints(b, PathOptions(writing_speed=0.0))
     with pytest.raises(InputError, match="clearance"):
         build_waypoints(b, PathOptions(clearance=0.2))
+    with pytest.raises(InputError, match="writing_accel"):
+        build_waypoints(b, PathOptions(writing_accel=-0.1))
+    with pytest.raises(InputError, match="touchdown_speed"):
+        build_waypoints(b, PathOptions(touchdown_speed=0.0))
 
 
 def test_planned_guang_keeps_the_guarantee():
@@ -89,6 +137,17 @@ def test_planned_guang_keeps_the_guarantee():
     assert chk.ink_error < o.ink_tolerance
     assert chk.min_transit_height > 0.05  # 8 cm lift, 2 cm required
     assert 20 < traj.duration < 90  # tens of seconds for a 1 m character
+    # what the flight needs from the plan (docs/notes/path-flight.md): gentle pen-down
+    # accelerations (a 0.3 m brush puts the tip L |a| / g off when the UAV tilts) and arrival at
+    # rest above each stroke start before the descent
+    t = np.linspace(0.0, traj.duration, int(traj.duration * 100) + 1)
+    p, v, a = (np.asarray(f(t)) for f in (traj.position, traj.velocity, traj.acceleration))
+    down = p[:, 2] <= o.board_z
+    assert np.sqrt(np.mean(np.sum(a[down, :2] ** 2, axis=1))) < 0.06
+    for k in range(1, 6):
+        sel = (t >= wp.windows[k, 0] - 0.5 * o.approach_time) & (t <= wp.windows[k, 1])
+        assert np.linalg.norm(v[sel, :2], axis=1).max() < 2e-3
+        assert np.linalg.norm(p[sel, :2] - b.strokes[k].points[0], axis=1).max() < 2e-3
 
 
 def test_planned_dot_and_close_strokes_tablet():
