@@ -183,16 +183,33 @@ def _kanjivg_files() -> dict[str, Path]:
     return out
 
 
+#: Make Me a Hanzi files bundled with jaxcalli for characters KanjiVG lacks (see its README.md).
+BUNDLED_HANZI = Path(__file__).parent / "data" / "hanzi"
+
+
+def _bundled_file(char: str) -> Path | None:
+    f = BUNDLED_HANZI / f"{ord(char):05x}.json"
+    return f if f.is_file() else None
+
+
 def has_builtin(char: str) -> bool:
-    """Whether ``char`` (one character) is among the built-in KanjiVG characters."""
-    return len(char) == 1 and f"{ord(char):05x}" in _kanjivg_files()
+    """Whether ``char`` (one character) is built in (KanjiVG, or a bundled Make Me a Hanzi file)."""
+    return len(char) == 1 and (f"{ord(char):05x}" in _kanjivg_files() or _bundled_file(char) is not None)
 
 
 def builtin_character(char: str, *, box: float = 1.0, chord_error: float = 0.5e-3) -> Character:
-    """The KanjiVG strokes of ``char`` (one character), in KanjiVG's 109-unit frame, y down."""
+    """The built-in strokes of ``char`` (one character).
+
+    From KanjiVG (109-unit frame, y down) when it has the character, else from a Make Me a Hanzi
+    file bundled with jaxcalli (:data:`BUNDLED_HANZI`, e.g. the simplified 马; 1024-unit frame,
+    y up).
+    """
     if not isinstance(char, str) or len(char) != 1:
         raise SourceError(f"built-in characters are looked up one at a time, got {char!r}")
     files = _kanjivg_files()
+    bundled = _bundled_file(char)
+    if f"{ord(char):05x}" not in files and bundled is not None:
+        return load_mmah(_read_bytes(bundled), name=char, label=f"Make Me a Hanzi {char} (bundled)")[0]
     if not files:
         raise SourceError("the kanjivg package is not installed (pip install kanjivg); give a file with `jaxcalli plan FILE`")
     f = files.get(f"{ord(char):05x}")

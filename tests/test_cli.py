@@ -104,9 +104,9 @@ def test_malformed_file_exit_2_one_line(tmp_path, capsys, name):
 
 
 def test_unknown_character_and_usage_errors(tmp_path, capsys):
-    assert cli.main(["write", "一马", "--out", str(tmp_path)]) == 2
+    assert cli.main(["write", "一们", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
-    assert "马" in err and "jaxcalli plan FILE" in err and err.count("\n") == 1
+    assert "们" in err and "jaxcalli plan FILE" in err and err.count("\n") == 1
     assert _files(tmp_path) == []
     assert cli.main(["write", "  ", "--out", str(tmp_path)]) == 2
     assert cli.main(["plan", str(tmp_path / "missing.json")]) == 2

@@ -42,9 +42,19 @@ def test_kanjivg_has_the_papers_characters(char, n):
 
 
 def test_unknown_builtin_says_how_to_supply_a_file():
-    assert not has_builtin("马")  # simplified: not in KanjiVG
-    with pytest.raises(SourceError, match=r"'马' \(U\+9A6C\) is not among .*jaxcalli plan FILE"):
-        builtin_character("马")
+    assert not has_builtin("们")  # simplified: neither in KanjiVG nor bundled
+    with pytest.raises(SourceError, match=r"'们' \(U\+4EEC\) is not among .*jaxcalli plan FILE"):
+        builtin_character("们")
+
+
+def test_simplified_ma_is_bundled_from_make_me_a_hanzi():
+    """马 is not in KanjiVG; the bundled hanzi-writer file gives its three medians, y up."""
+    assert has_builtin("马")
+    ch = builtin_character("马")
+    assert ch.name == "马" and len(ch.strokes) == 3
+    assert ch.frame.width == 1024 and not ch.frame.y_down
+    first = ch.strokes[0].points
+    assert first.shape[1] == 2 and len(first) >= 2 and np.all(np.abs(first) < 1100)
 
 
 def _dense_reference(path):
