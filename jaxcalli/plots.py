@@ -8,12 +8,14 @@ drawn, through its object API (no pyplot, no global backend state).
 
 from __future__ import annotations
 
+import io
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from ._atomic import atomic_write_bytes
 
 __all__ = ["plot_plan"]
 
@@ -93,14 +95,6 @@ def plot_plan(trajectory: Any, path: str | os.PathLike, *, turning=None, title: 
             title += f", peak |a| {stats['peak_acceleration_norm_m_per_s2']:.2f} m/s²"
     fig.suptitle(title)
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp.png", dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=100, format="png")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    buffer = io.BytesIO()
+    fig.savefig(buffer, dpi=100, format="png")
+    return atomic_write_bytes(path, buffer.getvalue())

@@ -360,7 +360,7 @@ def _solve(qp: BoxQP, on_failure: str, eps_abs: float, max_iter: int):
 
 def _tangent_one_axis(P, C, x, z, active, rhs_p, dlo, dup, dC):
     """Tangent ``(dx, dz)`` of one axis; ``rhs_p = dP x + dg`` (n,), ``dlo``/``dup`` (r,)."""
-    n, r = P.shape[0], C.shape[0]
+    n = P.shape[0]
     on = active != 0
     D = on.astype(P.dtype)
     dbound = jnp.where(active > 0, dup, jnp.where(active < 0, dlo, 0.0))

@@ -15,7 +15,6 @@ import json
 import math
 import os
 import re
-import tempfile
 from pathlib import Path
 from typing import Any, NamedTuple, Sequence
 
@@ -23,7 +22,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._atomic import atomic_write_bytes
 from ..errors import InputError, PrecisionError
+from ..plots import display_name
 from .ink import board_grid
 from .metrics import ink_metrics, nominal_width, tracking_metrics
 from .params import SimParams, default_sim_params
@@ -197,21 +198,6 @@ def _safe_name(name: str, fallback: str) -> str:
     return s or fallback
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-
-
 def _ink_png(ink: np.ndarray) -> bytes:
     from matplotlib import image
 
@@ -311,24 +297,24 @@ def _write_outputs(out: Path, results: Sequence[FlightResult], options: FlightOp
 
     for r in results:
         files = {"metrics": f"{r.name}.flight.json", "ink": f"{r.name}.ink.png"}
-        _atomic_write(out / files["ink"], _ink_png(r.ink))
+        atomic_write_bytes(out / files["ink"], _ink_png(r.ink))
         if options.figures:
             contact = r.tip_ref[:, 2] <= r.metrics["board"]["board_z"]
             for key, q, fig_no in (("fig12", "position", 12), ("fig13", "velocity", 13)):
                 ref = r.flight.p_ref if q == "position" else r.flight.v_ref
                 resp = r.flight.p if q == "position" else r.flight.v
-                title = f"{r.metrics['name']}: UAV {q} tracking, reference vs response (cf. paper Fig. {fig_no})"
+                title = f"{display_name(r.metrics['name'])}: UAV {q} tracking, reference vs response (cf. paper Fig. {fig_no})"
                 files[key] = f"{r.name}.{key}.png"
-                _atomic_write(out / files[key], figure_png(tracking_figure(r.t, ref, resp, q, contact, title)))
+                atomic_write_bytes(out / files[key], figure_png(tracking_figure(r.t, ref, resp, q, contact, title)))
             files["fig14"] = f"{r.name}.fig14.png"
             fig = process_figure(r.strokes, r.tip_ref, r.flight.tip, contact, r.ink, r.grid, r.metrics["name"])
-            _atomic_write(out / files["fig14"], figure_png(fig))
+            atomic_write_bytes(out / files["fig14"], figure_png(fig))
         r.metrics["files"] = files
-        _atomic_write(out / files["metrics"], (json.dumps(r.metrics, indent=2, ensure_ascii=False) + "\n").encode("utf-8"))
+        atomic_write_bytes(out / files["metrics"], (json.dumps(r.metrics, indent=2, ensure_ascii=False) + "\n").encode("utf-8"))
     if len(results) > 1 and options.figures:
         notes = [f"IoU {r.metrics['ink_iou']:.2f}, RMS {r.metrics['rms_position_error_contact_mm']:.1f} mm" for r in results[:4]]
         fig = ink_panel_figure([r.ink for r in results[:4]], [r.grid for r in results[:4]], [r.metrics["name"] for r in results[:4]], notes)
-        _atomic_write(out / "flight_panel.png", figure_png(fig))
+        atomic_write_bytes(out / "flight_panel.png", figure_png(fig))
 
 
 def fly_files(
