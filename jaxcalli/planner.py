@@ -9,6 +9,7 @@ naming it, check that JAX runs in float64, and check the result is finite.
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import jax
@@ -16,12 +17,14 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
+from . import banded, timing
 from .bounds import BoundSpec, verify_bounds
 from .errors import InfeasibleError, InputError, PrecisionError, SolverError
 from .objective import MinJerkProblem, boundary_indices, fit_cost, jerk_cost, qp_data
 from .qp import solve_elimination, solve_kkt
 from .qp_bounded import STATUS, BoundedMinJerkSolution, check_feasible, min_jerk_bounded
 from .spline import DEGREE, Spline, evaluate
+from .timing import TimingOptions
 from .trajectory import Trajectory, contact_intervals
 
 __all__ = [
@@ -45,7 +48,21 @@ input strokes (measured for 光, 成, 永 by ``jaxcalli write``: 3.1, 5.2, 3.5 m
 still rounds the corners; 1e-3 gives a smoother but looser path (8.7 to 12.7 mm on the same
 characters)."""
 
-METHODS = ("kkt", "elimination")
+METHODS = ("auto", "kkt", "elimination", "banded")
+"""Equality solves: ``"kkt"`` (dense LU of the KKT matrix), ``"elimination"`` (Cholesky of the
+free block, eq. 38-43), ``"banded"`` (banded Cholesky of the free block, O(n): see
+:mod:`jaxcalli.banded`); ``"auto"`` picks ``"kkt"`` up to :data:`AUTO_BANDED_ABOVE` control
+points and ``"banded"`` above (they agree to 1e-10; the dense LU is O(n^3))."""
+
+AUTO_BANDED_ABOVE = 400
+
+
+def _resolve_method(method: str, spans: int) -> str:
+    if method not in METHODS:
+        raise InputError(f"method must be one of {METHODS}, got {method!r}")
+    if method == "auto":
+        return "kkt" if spans + DEGREE <= AUTO_BANDED_ABOVE else "banded"
+    return method
 
 
 class MinJerkSolution(NamedTuple):
@@ -171,16 +188,21 @@ def min_jerk_spline(problem: MinJerkProblem, spans: int, method: str = "kkt") ->
     Args:
         problem: the data; no validation here (see :func:`make_problem`).
         spans: static span count ``m >= 4``.
-        method: ``"kkt"`` (one LU solve of the KKT system) or ``"elimination"`` (Cholesky of
-            the free block, the paper's eq. 38-43).
+        method: ``"kkt"`` (one LU solve of the KKT system), ``"elimination"`` (Cholesky of
+            the free block, the paper's eq. 38-43) or ``"banded"`` (banded Cholesky, O(n)).
     """
-    data = qp_data(problem, spans)
-    if method == "kkt":
-        solution = solve_kkt(data)
-    elif method == "elimination":
-        solution = solve_elimination(data, *boundary_indices(spans))
+    if method == "banded":
+        solution = banded.solve_banded(banded.banded_qp(problem, banded.spline_tables(spans)))
+        fixed, _ = boundary_indices(spans)
+        solution = solution._replace(multipliers=solution.multipliers[jnp.asarray(fixed)])
     else:
-        raise InputError(f"method must be one of {METHODS}, got {method!r}")
+        data = qp_data(problem, spans)
+        if method == "kkt":
+            solution = solve_kkt(data)
+        elif method == "elimination":
+            solution = solve_elimination(data, *boundary_indices(spans))
+        else:
+            raise InputError(f"method must be one of {METHODS[1:]}, got {method!r}")
     spline = Spline(control_points=solution.x, duration=problem.duration)
     return MinJerkSolution(
         spline=spline,
@@ -198,7 +220,7 @@ def solve_min_jerk(
     *,
     w_g: float = DEFAULT_W_G,
     spans: int | None = None,
-    method: str = "kkt",
+    method: str = "auto",
     bounds: BoundSpec | None = None,
 ) -> MinJerkSolution | BoundedMinJerkSolution:
     """Solve the minimum-jerk problem for waypoints reached at given times (at rest at both ends).
@@ -252,9 +274,7 @@ def _solve_bounded_checked(problem: MinJerkProblem, spans: int, spec: BoundSpec)
 
 def _solve_checked(problem: MinJerkProblem, spans: int, method: str) -> MinJerkSolution:
     require_x64()
-    if method not in METHODS:
-        raise InputError(f"method must be one of {METHODS}, got {method!r}")
-    solution = min_jerk_spline(problem, spans, method)
+    solution = min_jerk_spline(problem, spans, _resolve_method(method, spans))
     if not bool(jnp.all(jnp.isfinite(solution.spline.control_points))):
         raise SolverError(
             "the minimum-jerk solve returned non-finite control points; the problem is badly "
@@ -293,6 +313,27 @@ def _stats(solution: MinJerkSolution, problem: MinJerkProblem, pen_down: np.ndar
     return stats
 
 
+def _resegment(problem: MinJerkProblem, spans: int, options: Any, spec: BoundSpec | None, progress) -> tuple[MinJerkProblem, dict]:
+    if not isinstance(options, timing.TimingOptions):
+        raise InputError(f"resegment must be a jaxcalli.timing.TimingOptions or None, got {type(options).__name__}")
+    require_x64()
+    result = timing.resegment(problem, spans, options, bounds=spec, progress=progress)
+    durations = np.asarray(result.durations)
+    if not np.all(np.isfinite(durations)) or np.any(durations <= 0):
+        raise SolverError("time re-segmentation returned invalid durations; rerun without re-segmentation")
+    retimed = timing.with_durations(problem, jnp.asarray(durations))
+    stats = {
+        "mode": options.mode,
+        "k_T_m2_per_s": options.k_T if options.mode == "free" else None,
+        "iterations": int(result.iterations),
+        "status": timing.STATUS[int(result.status)],
+        "evaluations": int(result.evaluations),
+        "initial_duration_s": float(problem.duration),
+        "initial_segment_cost": float(result.initial_value),
+    }
+    return retimed, stats
+
+
 def plan_waypoints(
     waypoints: Any,
     times: Any,
@@ -304,8 +345,10 @@ def plan_waypoints(
     name: str = "",
     board_z: float = 0.0,
     strokes: Any = None,
-    method: str = "kkt",
+    method: str = "auto",
     bounds: BoundSpec | None = None,
+    resegment: TimingOptions | None = None,
+    progress: Callable | None = None,
 ) -> Trajectory:
     """Plan a :class:`Trajectory` through waypoints (the minimum-jerk solve plus bookkeeping).
 
@@ -319,13 +362,25 @@ def plan_waypoints(
         bounds: optional :class:`~jaxcalli.bounds.BoundSpec` (see :func:`solve_min_jerk`); the
             file's ``problem.bounds`` then records the effective per-axis boxes and ``stats.bounds``
             their check on dense samples (:func:`~jaxcalli.bounds.verify_bounds`).
+        resegment: optional :class:`~jaxcalli.timing.TimingOptions`: first re-segment the
+            waypoint times by gradient descent on the optimal value (paper sec. 5.4, exact AD
+            gradients; :func:`jaxcalli.timing.resegment`), then plan at the new times. The file
+            records the new times and ``stats.resegment``. Default: plan at ``times`` as given.
+        progress: optional ``progress(iteration, objective, grad_norm, step)`` called after each
+            re-segmentation iteration.
 
     Returns:
         The trajectory, with ``problem`` (so it can be re-verified), ``pen`` (contact intervals
-        from the planned z) and ``stats`` (fit, jerk, peak speed and acceleration).
+        from the planned z) and ``stats``: fit, jerk, peak speed and acceleration, and
+        ``segment_cost`` (the optimal value ``f`` at the final times, m^2) with
+        ``segment_cost_grad`` (``df/dT_i`` for the durations between consecutive waypoints, in
+        order, m^2/s, by automatic differentiation).
     """
     problem, spans = make_problem(waypoints, times, weights, w_g=w_g, spans=spans)
     spec = _check_bounds(bounds)
+    resegment_stats = None
+    if resegment is not None:
+        problem, resegment_stats = _resegment(problem, spans, resegment, spec, progress)
     solution = _solve_checked(problem, spans, method) if spec is None else _solve_bounded_checked(problem, spans, spec)
     n = problem.times.shape[0]
     if pen_down is None:
@@ -357,7 +412,10 @@ def plan_waypoints(
         "bounds": None if spec is None else spec.to_dict(),
     }
     stats = _stats(solution, problem, flags)
-    stats["solver"] = method
+    stats["solver"] = _resolve_method(method, spans)
+    stats.update(timing.segment_stats(problem, spans, bounds=spec))
+    if resegment_stats is not None:
+        stats["resegment"] = resegment_stats
     if spec is not None:
         stats["solver"] = "proxsuite"
         stats["bounds"] = verify_bounds(solution.spline, spec)

@@ -115,3 +115,47 @@ def test_float32_mode_raises_a_precision_error():
     env = dict(os.environ, JAX_ENABLE_X64="0", JAX_PLATFORMS="cpu")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
     assert "PRECISION" in out.stdout and "jax_enable_x64" in out.stdout, out.stderr
+
+
+def test_banded_method_equals_the_kkt_solve():
+    a = jc.solve_min_jerk(POINTS, TIMES, spans=12, method="kkt")
+    b = jc.solve_min_jerk(POINTS, TIMES, spans=12, method="banded")
+    np.testing.assert_allclose(b.spline.control_points, a.spline.control_points, atol=1e-10)
+    np.testing.assert_allclose(b.multipliers, a.multipliers, atol=1e-9)
+    np.testing.assert_allclose(b.value, a.value, rtol=1e-10)
+
+
+def test_every_plan_carries_the_segment_cost_and_its_gradient():
+    traj = jc.plan_waypoints(POINTS, TIMES, spans=12)
+    f = traj.stats["segment_cost"]
+    grad = np.asarray(traj.stats["segment_cost_grad"])
+    assert grad.shape == (3,)
+    np.testing.assert_allclose(f, traj.stats["objective_m2"], rtol=1e-10)
+    # central differences of the optimal value in each duration (an independent re-solve each)
+    h = 1e-5
+    for i in range(3):
+        step = np.zeros(4)
+        step[i + 1 :] = h
+        up = float(jc.solve_min_jerk(POINTS, TIMES + step, spans=12).value)
+        down = float(jc.solve_min_jerk(POINTS, TIMES - step, spans=12).value)
+        np.testing.assert_allclose(grad[i], (up - down) / (2 * h), rtol=1e-6, atol=1e-12)
+
+
+def test_resegmentation_keeps_the_total_time_and_lowers_the_cost():
+    from jaxcalli.timing import TimingOptions
+
+    times = np.array([0.0, 0.5, 3.0, 4.0])  # a badly timed middle segment
+    before = jc.plan_waypoints(POINTS, times, spans=12)
+    after = jc.plan_waypoints(POINTS, times, spans=12, resegment=TimingOptions(mode="fixed"))
+    t_new = np.asarray(after.problem["waypoints"]["t"])
+    assert t_new[0] == 0.0 and np.all(np.diff(t_new) > 0)
+    np.testing.assert_allclose(t_new[-1], 4.0, rtol=1e-12)
+    assert not np.allclose(t_new, times)
+    assert after.stats["segment_cost"] < 0.9 * before.stats["segment_cost"]
+    info = after.stats["resegment"]
+    assert info["mode"] == "fixed" and info["iterations"] >= 1
+    np.testing.assert_allclose(info["initial_segment_cost"], before.stats["segment_cost"], rtol=1e-9)
+    free = jc.plan_waypoints(POINTS, times, spans=12, resegment=TimingOptions(mode="free", k_T=1e-3))
+    assert free.duration != 4.0 and free.stats["resegment"]["k_T_m2_per_s"] == 1e-3
+    with pytest.raises(jc.InputError, match="resegment"):
+        jc.plan_waypoints(POINTS, times, resegment="fixed")

@@ -1,0 +1,176 @@
+"""Reproduce the paper's re-segmentation claims (sec. 5.4, Fig. 6-9) on a hand-drawn vortex and 光.
+
+    python experiments/resegmentation.py [--max-accel 0.5]
+
+For each example: the plan at the path's own times, then re-segmented with fixed total time and
+with free total time (time cost k_T = jaxcalli.timing.DEFAULT_K_T). Writes
+experiments/results/resegmentation.md (before/after table, warm and cold timings of 光) and
+the figures resegmentation_<vortex|guang>_path.png (input vs spline without / with re-segmentation, the
+paper's Fig. 6 and 8) and resegmentation_<vortex|guang>_accel.png (acceleration references, Fig. 7 and 9).
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+
+import _common as c
+import jax.numpy as jnp
+import numpy as np
+
+from jaxcalli import batch, planner, timing
+from jaxcalli.bounds import BoundSpec
+from jaxcalli.plots import display_name
+
+COLD = """
+import time; t0 = time.perf_counter()
+import jax; jax.config.update("jax_enable_x64", True)
+import sys; sys.path.insert(0, {here!r})
+import _common as c
+from jaxcalli import batch
+problem, spans, wp = c.example("光")
+plan = batch.plan_batch([problem], [spans])[0]
+print(time.perf_counter() - t0)
+"""
+
+
+SLUG = {"vortex": "vortex", "光": "guang"}
+
+
+def figures(name, wp, plans, out):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(plans), figsize=(4.2 * len(plans), 4.2), sharex=True, sharey=True)
+    for ax, (label, sol, times) in zip(axes, plans):
+        t = jnp.linspace(0.0, float(times[-1]), 4000)
+        p = np.asarray(sol.spline(t))
+        down = p[:, 2] <= 0.0
+        ax.plot(wp.points[:, 0], wp.points[:, 1], ".", ms=3, color="0.6", label="waypoints")
+        ax.plot(np.where(down, p[:, 0], np.nan), np.where(down, p[:, 1], np.nan), "k-", lw=1.5, label="spline, brush down")
+        ax.plot(np.where(~down, p[:, 0], np.nan), np.where(~down, p[:, 1], np.nan), "-", lw=0.6, color="tab:blue", label="spline, brush up")
+        ax.set_title(label, fontsize=9)
+        ax.set_aspect("equal")
+    axes[0].legend(fontsize=7, loc="lower left")
+    fig.suptitle(f"{display_name(name)}: input vs spline (paper Fig. {'6' if name == 'vortex' else '8'})")
+    fig.tight_layout()
+    fig.savefig(out / f"resegmentation_{SLUG.get(name, name)}_path.png", dpi=110)
+    plt.close(fig)
+    fig, axes = plt.subplots(3, 1, figsize=(8, 6.5), sharex=False)
+    for label, sol, times in plans:
+        t = jnp.linspace(0.0, float(times[-1]), 4000)
+        a = np.asarray(sol.spline(t, 2))
+        for k, ax in enumerate(axes):
+            ax.plot(np.asarray(t), a[:, k], lw=0.8, label=label)
+            ax.set_ylabel(f"a_{'xyz'[k]} (m/s²)")
+    axes[-1].set_xlabel("t (s)")
+    axes[0].legend(fontsize=7)
+    fig.suptitle(f"{display_name(name)}: acceleration references (paper Fig. {'7' if name == 'vortex' else '9'})")
+    fig.tight_layout()
+    fig.savefig(out / f"resegmentation_{SLUG.get(name, name)}_accel.png", dpi=110)
+    plt.close(fig)
+
+
+def metrics(problem, spans, sol):
+    t = jnp.linspace(0.0, float(problem.times[-1]), 32 * spans + 1)
+    a = np.asarray(sol.spline(t, 2))
+    res = np.linalg.norm(np.asarray(sol.spline(problem.times) - problem.waypoints), axis=1)
+    return dict(T=float(problem.times[-1]), f=float(sol.value), jerk=float(sol.jerk_cost), rms=1e3 * float(np.sqrt(np.mean(res**2))),
+                fmax=1e3 * float(res.max()), amax=float(np.linalg.norm(a, axis=1).max()))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--max-accel", type=float, default=0.2)
+    args = ap.parse_args()
+    rows, timings = [], []
+    for name in ("vortex", "光"):
+        problem, spans, wp = c.example(name)
+        plans = []
+        base = planner.min_jerk_spline(problem, spans)
+        m0 = metrics(problem, spans, base)
+        rows.append([name, "before (path timing)", "-", *fmt(m0)])
+        plans.append(("without re-segmentation", base, problem.times))
+        for mode in ("fixed", "free"):
+            opts = timing.TimingOptions(mode=mode)
+            r = timing.resegment(problem, spans, opts)
+            ref = timing.resegment(problem, spans, opts._replace(rtol=1e-9, max_iter=20000))
+            new = timing.with_durations(problem, r.durations)
+            sol = planner.min_jerk_spline(new, spans)
+            m = metrics(new, spans, sol)
+            gap = (float(r.objective) - float(ref.objective)) / abs(float(ref.objective))
+            rows.append([name, f"re-segmented, {mode} time", f"{int(r.iterations)} ({timing.STATUS[int(r.status)]}); "
+                         f"{gap * 100:.2g} % above a 1e-9 run ({int(ref.iterations)} it.)", *fmt(m)])
+            plans.append((f"re-segmented, {mode} total time", sol, new.times))
+        figures(name, wp, plans, c.RESULTS)
+        if name == "光":
+            timings += time_guang(problem, spans, args.max_accel)
+    cold = [float(subprocess.run([sys.executable, "-c", COLD.format(here=str(c.Path(__file__).parent))],
+                                 capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1])
+            for _ in range(2)]
+    timings.append(["cold: fresh process, import + load 光 + plan_batch([光]) (compile included)", f"{min(cold):.2f} s (best of 2)", "< 10 s"])
+    text = f"""# Re-segmentation: the paper's claims (issue 5)
+
+`python experiments/resegmentation.py --max-accel {args.max_accel}`. Waypoints from the library's
+pipeline (default layout, `jaxcalli.path` defaults), jerk weight w_g = {c.W_G_WRITING:g} s^5 (the
+CLI's), default spans; k_T = {timing.DEFAULT_K_T:g} m^2/s in free time. "fit" is the distance of the
+spline at t_k to waypoint k; peak |a| over 32 samples per span.
+
+{c.table(["example", "plan", "iterations", "T (s)", "f (m^2)", "jerk (m^2/s^5)", "fit rms (mm)", "fit max (mm)", "peak |a| (m/s^2)"], rows)}
+
+## Timings of 光 (warm = best of repeats)
+
+{c.table(["what", "time", "target"], timings)}
+
+Figures: `resegmentation_vortex_path.png`, `resegmentation_vortex_accel.png`,
+`resegmentation_guang_path.png`, `resegmentation_guang_accel.png` (光).
+
+Machine: {c.machine()}.
+"""
+    c.write("resegmentation.md", text)
+    print(text)
+
+
+def fmt(m):
+    return [f"{m['T']:.1f}", f"{m['f']:.3g}", f"{m['jerk']:.3g}", f"{m['rms']:.2f}", f"{m['fmax']:.2f}", f"{m['amax']:.3f}"]
+
+
+def time_guang(problem, spans, max_accel):
+    out = []
+    opts = timing.TimingOptions()
+
+    def complete():
+        r = timing.resegment(problem, spans, opts)
+        return c.final_solve(timing.with_durations(problem, r.durations), spans)
+
+    best, med = c.bench(complete, repeats=10)
+    out.append(["warm complete plan (resegment + banded final solve), no bound", f"{best * 1e3:.1f} ms (median {med * 1e3:.1f})", "< 100 ms"])
+    r = timing.resegment(problem, spans, opts)
+    best, med = c.bench(lambda: timing.resegment(problem, spans, opts), repeats=10)
+    out.append([f"... of which the re-segmentation ({int(r.iterations)} iterations, {int(r.evaluations)} QP solves)", f"{best * 1e3:.1f} ms", ""])
+    new = timing.with_durations(problem, r.durations)
+    best, med = c.bench(lambda: planner.min_jerk_spline(new, spans), repeats=10)
+    out.append(["planner.min_jerk_spline (dense KKT LU) at the final times, for comparison", f"{best * 1e3:.1f} ms", ""])
+    best, med = c.bench(lambda: batch.plan_batch([problem], [spans]), repeats=10)
+    out.append(["warm plan_batch([光]) (the same, padded to its bucket)", f"{best * 1e3:.1f} ms (median {med * 1e3:.1f})", "< 100 ms"])
+    spec = BoundSpec(max_accel=max_accel)
+    active0 = int(np.abs(np.asarray(planner.solve_min_jerk(problem.waypoints, problem.times, problem.weights,
+                                                           w_g=float(problem.w_g), spans=spans, bounds=spec).active)).sum())
+
+    def bounded():
+        r = timing.resegment(problem, spans, opts, bounds=spec)
+        return planner.solve_min_jerk(problem.waypoints, timing.with_durations(problem, r.durations).times, problem.weights,
+                                      w_g=float(problem.w_g), spans=spans, bounds=spec)
+
+    sol = bounded()
+    best, med = c.bench(bounded, repeats=5)
+    out.append([f"warm complete plan with --max-accel {max_accel} ({active0} bound rows active before, "
+                f"{int(np.abs(np.asarray(sol.active)).sum())} after)", f"{best * 1e3:.0f} ms (median {med * 1e3:.0f})", "< 300 ms"])
+    return out
+
+
+if __name__ == "__main__":
+    main()

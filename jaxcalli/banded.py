@@ -1,0 +1,273 @@
+"""The minimum-jerk QP in band form, solved by a banded Cholesky factorisation in JAX.
+
+A cubic B-spline basis function overlaps its three neighbours on each side, so the Hessian
+``P = 2 (w_g G + H^T W H)`` of :mod:`jaxcalli.objective` is banded with half-bandwidth 3. The
+equality constraints only fix control points, so the QP is solved by elimination (the paper's
+eq. 38-43): pinned control points are moved to the right-hand side, their rows and columns are
+replaced by the identity, and the remaining symmetric positive definite band system is factorised
+by a banded Cholesky (``lax.scan`` over rows, 3 neighbours each): ``O(n)`` work and memory instead
+of the ``O(n^3)`` dense LU of the KKT matrix.
+
+Differentiation: the factor is computed under ``stop_gradient`` and the solve is wrapped in
+``lax.custom_linear_solve``, so ``jax.grad`` differentiates the linear system implicitly
+(``dx = -P^{-1} (dP x + dq)``) and the backward pass reuses the same factor: one more pair of
+triangular sweeps, no differentiation through the sweeps.
+
+Padding (for :mod:`jaxcalli.batch`): the data are built from *tables* that depend on the real
+span count ``m`` but have the padded size ``m_b >= m``; ``m`` itself may be a traced value. Control
+points ``n = m + 3 .. m_b + 2`` are pinned to zero, and padded waypoints (weight 0, at the end
+time) contribute exactly zero, so the real part of the solution is computed by the same
+arithmetic as without padding.
+
+Band storage: ``band[i, d] = P[i, i - d]`` for ``d = 0..3`` (zero where ``i - d < 0``).
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import jax.numpy as jnp
+import numpy as np
+from jax import Array, lax
+
+from .objective import MinJerkProblem
+from .spline import DEGREE, _jerk_gram_unit, span_coefficients
+
+__all__ = [
+    "BAND",
+    "BandedQP",
+    "BandedSolution",
+    "SplineTables",
+    "band_cholesky",
+    "band_matvec",
+    "band_solve",
+    "banded_qp",
+    "solve_banded",
+    "spline_tables",
+    "value_at",
+]
+
+BAND = DEGREE
+"""Half-bandwidth of the Hessian of a cubic B-spline fit."""
+
+
+class SplineTables(NamedTuple):
+    """Constants of an ``m``-span clamped cubic spline, padded to ``m_b`` spans.
+
+    Attributes:
+        spans: ``()`` the real span count ``m`` (an integer array; may be traced).
+        coefficients: ``(m_b, 4, 4)`` :func:`~jaxcalli.spline.span_coefficients` of ``m`` spans,
+            zero for spans ``>= m``.
+        gram: ``(m_b + 3, 4)`` band of the unit jerk Gram matrix (``u`` units), zero past ``m + 3``.
+    """
+
+    spans: Array
+    coefficients: Array
+    gram: Array
+
+
+@functools.lru_cache(maxsize=256)
+def _tables_np(spans: int, padded: int) -> tuple[np.ndarray, np.ndarray]:
+    coeffs = np.zeros((padded, 4, 4))
+    coeffs[:spans] = span_coefficients(spans)
+    dense = _jerk_gram_unit(spans)
+    n = spans + DEGREE
+    gram = np.zeros((padded + DEGREE, BAND + 1))
+    for d in range(BAND + 1):
+        gram[d:n, d] = np.diagonal(dense, -d)
+    coeffs.setflags(write=False)
+    gram.setflags(write=False)
+    return coeffs, gram
+
+
+def spline_tables(spans: int, padded: int | None = None) -> SplineTables:
+    """:class:`SplineTables` for ``spans`` spans padded to ``padded`` (default no padding)."""
+    padded = spans if padded is None else padded
+    if padded < spans:
+        raise ValueError(f"padded span count {padded} is below the real one {spans}")
+    coeffs, gram = _tables_np(int(spans), int(padded))
+    return SplineTables(spans=jnp.asarray(spans), coefficients=jnp.asarray(coeffs), gram=jnp.asarray(gram))
+
+
+class BandedQP(NamedTuple):
+    """The QP ``min 1/2 x^T P x + q^T x + c`` with pinned control points, ``P`` in band form.
+
+    Attributes:
+        band: ``(n, 4)`` lower band of ``P``.
+        q: ``(n, 3)`` linear term.
+        c: ``()`` constant (so the value is the true objective ``J``).
+        pinned: ``(n,)`` True for control points fixed to ``x_pinned`` (boundary and padding).
+        x_pinned: ``(n, 3)`` their values (zero elsewhere).
+    """
+
+    band: Array
+    q: Array
+    c: Array
+    pinned: Array
+    x_pinned: Array
+
+
+class BandedSolution(NamedTuple):
+    """Solution of a :class:`BandedQP`.
+
+    Attributes:
+        x: ``(n, 3)`` control points.
+        multipliers: ``(n, 3)`` ``-(P x + q)``: the Lagrange multipliers of the pinned control
+            points (zero, to rounding, on the free ones).
+        value: ``()`` the optimal objective (m^2).
+    """
+
+    x: Array
+    multipliers: Array
+    value: Array
+
+
+def _shift_down(a: Array, k: int) -> Array:
+    """``out[i] = a[i - k]`` (zero for ``i < k``)."""
+    if k == 0:
+        return a
+    pad = jnp.zeros((k,) + a.shape[1:], a.dtype)
+    return jnp.concatenate([pad, a[:-k]], axis=0)
+
+
+def _shift_up(a: Array, k: int) -> Array:
+    """``out[i] = a[i + k]`` (zero past the end)."""
+    if k == 0:
+        return a
+    pad = jnp.zeros((k,) + a.shape[1:], a.dtype)
+    return jnp.concatenate([a[k:], pad], axis=0)
+
+
+def band_matvec(band: Array, v: Array) -> Array:
+    """``P v`` for the symmetric band ``band`` ``(n, 4)`` and ``v`` ``(n, d)``."""
+    out = band[:, 0:1] * v
+    for d in range(1, BAND + 1):
+        col = band[:, d : d + 1]
+        out = out + col * _shift_down(v, d)  # P[i, i-d] v[i-d]
+        out = out + _shift_up(col, d) * _shift_up(v, d)  # P[i+d, i] v[i+d]
+    return out
+
+
+def band_cholesky(band: Array) -> Array:
+    """Lower band ``(n, 4)`` of the Cholesky factor ``L`` (``P = L L^T``) of an SPD band matrix."""
+    dtype = band.dtype
+    one = jnp.zeros((BAND + 1,), dtype).at[0].set(1.0)
+
+    def step(prev, a):
+        # prev[k] = band row i-1-k of L: prev[k][e] = L[i-1-k, i-1-k-e].
+        r1, r2, r3 = prev[0], prev[1], prev[2]
+        l3 = a[3] / r3[0]
+        l2 = (a[2] - l3 * r2[1]) / r2[0]
+        l1 = (a[1] - l3 * r1[2] - l2 * r1[1]) / r1[0]
+        l0 = jnp.sqrt(a[0] - l3 * l3 - l2 * l2 - l1 * l1)
+        row = jnp.stack([l0, l1, l2, l3])
+        return jnp.stack([row, r1, r2]), row
+
+    init = jnp.stack([one, one, one])
+    _, rows = lax.scan(step, init, band)
+    return rows
+
+
+def band_solve(factor: Array, rhs: Array) -> Array:
+    """Solve ``L L^T x = rhs`` for the band factor of :func:`band_cholesky`; ``rhs`` ``(n, d)``."""
+    zero = jnp.zeros((BAND,) + rhs.shape[1:], rhs.dtype)
+
+    def fwd(prev, inputs):
+        l, r = inputs  # prev[k] = y[i-1-k]
+        y = (r - l[1] * prev[0] - l[2] * prev[1] - l[3] * prev[2]) / l[0]
+        return jnp.stack([y, prev[0], prev[1]]), y
+
+    _, y = lax.scan(fwd, zero, (factor, rhs))
+    # upper[i, d] = L[i + d, i]
+    upper = jnp.stack([factor[:, 0]] + [_shift_up(factor[:, d], d) for d in range(1, BAND + 1)], axis=1)
+
+    def bwd(nxt, inputs):
+        u, yi = inputs  # nxt[k] = x[i+1+k]
+        x = (yi - u[1] * nxt[0] - u[2] * nxt[1] - u[3] * nxt[2]) / u[0]
+        return jnp.stack([x, nxt[0], nxt[1]]), x
+
+    _, x = lax.scan(bwd, zero, (upper, y), reverse=True)
+    return x
+
+
+def _pinned_system(data: BandedQP) -> tuple[Array, Array]:
+    """Band and right-hand side of the system in the free control points (pinned ones: identity)."""
+    free = ~data.pinned
+    band = data.band
+    cols = []
+    for d in range(BAND + 1):
+        both = free & _shift_down(free, d) if d else free
+        col = jnp.where(both, band[:, d], 0.0)
+        if d == 0:
+            col = jnp.where(free, col, 1.0)
+        cols.append(col)
+    reduced = jnp.stack(cols, axis=1)
+    rhs = -(data.q + band_matvec(band, data.x_pinned))
+    rhs = jnp.where(free[:, None], rhs, data.x_pinned)
+    return reduced, rhs
+
+
+def value_at(data: BandedQP, x: Array) -> Array:
+    """``()`` objective ``sum_axes (1/2 x^T P x + q^T x) + c`` at ``x`` ``(n, 3)``."""
+    return 0.5 * jnp.sum(x * band_matvec(data.band, x)) + jnp.sum(data.q * x) + data.c
+
+
+def solve_banded(data: BandedQP) -> BandedSolution:
+    """Solve the QP: banded Cholesky of the free block, implicit differentiation (module doc)."""
+    reduced, rhs = _pinned_system(data)
+    factor = lax.stop_gradient(band_cholesky(reduced))
+    x = lax.custom_linear_solve(
+        lambda v: band_matvec(reduced, v),
+        rhs,
+        solve=lambda _, r: band_solve(factor, r),
+        symmetric=True,
+    )
+    multipliers = -(band_matvec(data.band, x) + data.q)
+    return BandedSolution(x=x, multipliers=multipliers, value=value_at(data, x))
+
+
+def banded_qp(problem: MinJerkProblem, tables: SplineTables) -> BandedQP:
+    """The minimum-jerk QP of :func:`~jaxcalli.objective.qp_data` in band form.
+
+    Args:
+        problem: waypoints ``(N, 3)``, times ``(N,)`` (the end time ``times[-1]`` is the spline's
+            duration), weights ``(N,)``, ``w_g``. Padded waypoints go at the end, as copies of
+            the last real waypoint at the end time with weight 0.
+        tables: :func:`spline_tables` of the real span count, padded to ``m_b``.
+
+    Returns:
+        :class:`BandedQP` with ``n = m_b + 3`` control points; the first three are pinned to the
+        first waypoint, control points ``m .. m + 2`` to the last, the rest past ``m + 3`` to 0.
+    """
+    d, t, w = problem.waypoints, problem.times, problem.weights
+    coeffs = tables.coefficients
+    m_pad = coeffs.shape[0]
+    n = m_pad + DEGREE
+    m = tables.spans.astype(t.dtype)
+    duration = t[-1]
+    alpha = m / duration
+    u = t * alpha
+    index = jnp.clip(jnp.floor(u), 0.0, m - 1.0)
+    r = u - index
+    index = index.astype(jnp.int32)
+    powers = jnp.stack([jnp.ones_like(r), r, r * r, r * r * r], axis=-1)  # (N, 4)
+    values = jnp.einsum("kap,kp->ka", coeffs[index], powers)  # (N, 4): F_{j+a}(t_k)
+    wv = w[:, None] * values
+    # H^T W H: entry (j + a, j + b), a >= b, goes to band[j + a, a - b].
+    a_idx, b_idx = np.tril_indices(BAND + 1)
+    rows = index[:, None] + jnp.asarray(a_idx)[None, :]
+    cols = jnp.broadcast_to(jnp.asarray(a_idx - b_idx)[None, :], rows.shape)
+    contrib = wv[:, a_idx] * values[:, b_idx]
+    hwh = jnp.zeros((n, BAND + 1), t.dtype).at[rows, cols].add(contrib)
+    band = 2.0 * (problem.w_g * alpha**5 * tables.gram + hwh)
+    q_rows = index[:, None] + jnp.arange(BAND + 1)[None, :]  # (N, 4)
+    q = jnp.zeros((n, d.shape[1]), t.dtype).at[q_rows].add(-2.0 * wv[:, :, None] * d[:, None, :])
+    c = jnp.sum(w[:, None] * d * d)
+    i = jnp.arange(n)
+    n_real = tables.spans + DEGREE
+    start = i < DEGREE
+    end = (i >= n_real - DEGREE) & (i < n_real)
+    pinned = start | end | (i >= n_real)
+    x_pinned = jnp.where(start[:, None], d[0][None, :], 0.0) + jnp.where(end[:, None], d[-1][None, :], 0.0)
+    return BandedQP(band=band, q=q, c=c, pinned=pinned, x_pinned=x_pinned)

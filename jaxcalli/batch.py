@@ -1,0 +1,241 @@
+"""Several characters planned in one ``vmap``-ed, jitted call, sharded over the local devices.
+
+The airshow flew four UAVs writing four characters at once; :func:`plan_batch` plans them
+together: each character is padded to a common size, the batch is ``jax.vmap``-ed through the
+re-segmentation (:func:`jaxcalli.timing.resegment`) and the final minimum-jerk solve, and the batch
+axis is sharded over ``jax.local_devices()`` with :mod:`jax.sharding`, so a larger fleet runs on
+more devices without new code.
+
+Padding, and why every result equals its unbatched plan:
+
+* waypoints: a character with ``N`` waypoints is padded to ``N_b`` with copies of its last
+  waypoint, at the end time, with weight 0. They add exactly zero to the QP, and the spline's
+  domain stays ``[0, times[-1]]``. The padded segments (duration 0) are masked out of the
+  optimiser: they stay at 0 and never enter a sum, a norm or the projection.
+* control points: a character with ``m`` spans keeps its own clamped knot vector. The basis and
+  the jerk Gram matrix come from tables of the real ``m`` padded to ``m_b``
+  (:func:`jaxcalli.banded.spline_tables`), and control points ``m + 3 .. m_b + 2`` are pinned to 0
+  with identity rows, decoupled from the rest. The banded solve then does the same arithmetic on
+  the real part as the unpadded solve.
+
+Buckets: ``N_b`` and ``m_b`` are rounded up to :data:`BUCKETS` (steps of at most 1.5x), and the
+batch size up to a power of two that the device count divides, so the compiled program is
+reused by any new character that falls in the same buckets.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Sequence
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from . import banded, timing
+from .errors import InputError
+from .objective import MinJerkProblem
+from .planner import MinJerkSolution, default_spans, require_x64
+from .spline import DEGREE, Spline
+
+__all__ = ["BUCKETS", "BatchPlan", "bucket", "plan_batch"]
+
+BUCKETS = (16, 24, 32, 48, 64, 96, 128, 192, 256, 384, 512, 768, 1024, 1536, 2048, 3072, 4096)
+"""Padded sizes for waypoint and span counts; beyond the last, multiples of 1024."""
+
+
+def bucket(size: int, buckets: Sequence[int] = BUCKETS) -> int:
+    """The smallest bucket ``>= size``."""
+    for b in buckets:
+        if b >= size:
+            return int(b)
+    step = 1024
+    return int(-(-size // step) * step)
+
+
+def _batch_bucket(size: int, devices: int) -> int:
+    """Batch size: ``devices`` times the smallest power of two that holds ``size``."""
+    per_device = 1
+    while per_device * devices < size:
+        per_device *= 2
+    return per_device * devices
+
+
+class BatchPlan(NamedTuple):
+    """One character's result of :func:`plan_batch` (host arrays, unpadded).
+
+    Attributes:
+        problem: the problem with the final (re-segmented) waypoint times.
+        spans: its span count ``m``.
+        solution: the minimum-jerk solution at those times, as :func:`~jaxcalli.planner.min_jerk_spline`.
+        timing: the :class:`~jaxcalli.timing.ResegmentResult` (``durations`` and ``grad`` cut to
+            the real ``N - 1`` segments), or ``None`` without re-segmentation.
+        segment_cost: ``f`` at the final times, without the time cost (m^2).
+        segment_cost_grad: ``(N - 1,)`` ``df/dT`` at the final times (m^2/s).
+    """
+
+    problem: MinJerkProblem
+    spans: int
+    solution: MinJerkSolution
+    timing: timing.ResegmentResult | None
+    segment_cost: float
+    segment_cost_grad: np.ndarray
+
+
+def _pad(problem: MinJerkProblem, n_pad: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    d = np.asarray(problem.waypoints, np.float64)
+    t = np.asarray(problem.times, np.float64)
+    w = np.asarray(problem.weights, np.float64)
+    extra = n_pad - d.shape[0]
+    d = np.concatenate([d, np.repeat(d[-1:], extra, axis=0)])
+    t = np.concatenate([t, np.full(extra, t[-1])])
+    w = np.concatenate([w, np.zeros(extra)])
+    return d, t, w
+
+
+def _one(problem, tables, seg_mask, numbers, static, resegment, report):
+    """Plan one padded character (vmapped by :func:`_plan_jit`)."""
+    options = timing.join_options(static, numbers)
+    be = timing.Backend(
+        lambda T: banded.banded_qp(timing.with_durations(problem, T), tables), banded.solve_banded, banded.value_at
+    )
+    T0 = timing.durations(problem) * seg_mask
+    if resegment:
+        result = timing._descend(be, T0, seg_mask, options, timing._report if report else None)
+        T, value, grad = result.durations, result.value, result.grad
+    else:
+        result = None
+        T = T0
+        value, grad = jax.value_and_grad(timing._cost(be))(T)
+        grad = grad * seg_mask
+    final = timing.with_durations(problem, T)
+    data = be.build(T)
+    sol = banded.solve_banded(data)
+    alpha = tables.spans.astype(T.dtype) / final.times[-1]
+    jerk = jnp.sum(sol.x * banded.band_matvec(alpha**5 * tables.gram, sol.x))
+    return dict(times=final.times, x=sol.x, multipliers=sol.multipliers, value=sol.value, jerk=jerk,
+                f=value, grad=grad, result=result)
+
+
+@functools.partial(jax.jit, static_argnames=("static", "resegment", "report"))
+def _plan_jit(problems, tables, seg_masks, numbers, static, resegment, report):
+    return jax.vmap(_one, in_axes=(0, 0, 0, None, None, None, None))(
+        problems, tables, seg_masks, numbers, static, resegment, report
+    )
+
+
+def plan_batch(
+    problems: Sequence[MinJerkProblem],
+    spans: Sequence[int] | None = None,
+    *,
+    resegment: bool = True,
+    options: timing.TimingOptions = timing.TimingOptions(),
+    buckets: Sequence[int] = BUCKETS,
+    devices: Sequence[jax.Device] | None = None,
+    progress: Callable | None = None,
+) -> list[BatchPlan]:
+    """Plan several characters (minimum jerk, with re-segmentation by default) in one call.
+
+    Args:
+        problems: validated problems (:func:`~jaxcalli.planner.make_problem`), any sizes.
+        spans: span count per problem, default :func:`~jaxcalli.planner.default_spans` of each.
+        resegment: run the re-segmentation of :func:`jaxcalli.timing.resegment` first.
+        options: :class:`~jaxcalli.timing.TimingOptions`, shared by the batch.
+        buckets: padded sizes (see :data:`BUCKETS`).
+        devices: devices to shard the batch axis over, default ``jax.local_devices()``.
+        progress: optional ``progress(iteration, objective, grad_norm, step)`` called on the host
+            after every iteration, with one value per padded batch entry (arrays).
+
+    Returns:
+        One :class:`BatchPlan` per problem, in order; each equals its unbatched plan
+        (:func:`~jaxcalli.timing.resegment` then :func:`~jaxcalli.planner.min_jerk_spline`) to
+        rounding.
+    """
+    require_x64()
+    problems = list(problems)
+    if not problems:
+        raise InputError("plan_batch needs at least one problem")
+    if spans is None:
+        spans = [default_spans(p.times.shape[0], float(p.times[-1])) for p in problems]
+    spans = [int(m) for m in spans]
+    if len(spans) != len(problems):
+        raise InputError(f"spans has {len(spans)} entries for {len(problems)} problems")
+    for i, (p, m) in enumerate(zip(problems, spans)):
+        if m < 4:
+            raise InputError(f"spans[{i}] must be >= 4, got {m}")
+        if resegment:
+            timing.check_options(options, p.times.shape[0] - 1, float(p.times[-1]))
+    devices = list(jax.local_devices() if devices is None else devices)
+    n_pad = bucket(max(p.times.shape[0] for p in problems), buckets)
+    m_pad = bucket(max(spans), buckets)
+    b_pad = _batch_bucket(len(problems), len(devices))
+
+    padded = [_pad(p, n_pad) for p in problems]
+    padded += [padded[0]] * (b_pad - len(problems))
+    spans_all = spans + [spans[0]] * (b_pad - len(problems))
+    sizes = [p.times.shape[0] for p in problems] + [problems[0].times.shape[0]] * (b_pad - len(problems))
+    w_g = [float(p.w_g) for p in problems] + [float(problems[0].w_g)] * (b_pad - len(problems))
+    stacked = MinJerkProblem(
+        waypoints=np.stack([d for d, _, _ in padded]),
+        times=np.stack([t for _, t, _ in padded]),
+        weights=np.stack([w for _, _, w in padded]),
+        w_g=np.asarray(w_g),
+    )
+    tabs = [banded._tables_np(m, m_pad) for m in spans_all]
+    tables = banded.SplineTables(
+        spans=np.asarray(spans_all, np.int32),
+        coefficients=np.stack([c for c, _ in tabs]),
+        gram=np.stack([g for _, g in tabs]),
+    )
+    seg_masks = np.stack([np.arange(n_pad - 1) < n - 1 for n in sizes]).astype(np.float64)
+
+    mesh = Mesh(np.asarray(devices), ("batch",))
+    along = NamedSharding(mesh, PartitionSpec("batch"))
+    whole = NamedSharding(mesh, PartitionSpec())
+    stacked, tables, seg_masks = jax.device_put((stacked, tables, seg_masks), along)
+    static, numbers = timing.split_options(options)
+    numbers = jax.device_put(numbers, whole)
+    if progress is None:
+        out = _plan_jit(stacked, tables, seg_masks, numbers, static, resegment, False)
+    else:
+        timing._PROGRESS.append(progress)
+        try:
+            out = jax.block_until_ready(_plan_jit(stacked, tables, seg_masks, numbers, static, resegment, True))
+            jax.effects_barrier()
+        finally:
+            timing._PROGRESS.pop()
+    out = jax.device_get(out)
+    return [_unpad(out, i, p, m) for i, (p, m) in enumerate(zip(problems, spans))]
+
+
+def _unpad(out: dict, i: int, problem: MinJerkProblem, m: int) -> BatchPlan:
+    n_wp = problem.times.shape[0]
+    n = m + DEGREE
+    times = np.asarray(out["times"][i][:n_wp])
+    final = problem._replace(times=jnp.asarray(times))
+    x = np.asarray(out["x"][i][:n])
+    fixed = [0, 1, 2, n - 3, n - 2, n - 1]
+    value = float(out["value"][i])
+    jerk = float(out["jerk"][i])
+    solution = MinJerkSolution(
+        spline=Spline(control_points=jnp.asarray(x), duration=jnp.asarray(times[-1])),
+        value=jnp.asarray(value),
+        jerk_cost=jnp.asarray(jerk),
+        fit_cost=jnp.asarray(value - float(problem.w_g) * jerk),
+        multipliers=jnp.asarray(np.asarray(out["multipliers"][i])[fixed]),
+    )
+    result = None
+    if out["result"] is not None:
+        r = jax.tree_util.tree_map(lambda a: np.asarray(a[i]), out["result"])
+        result = r._replace(durations=r.durations[: n_wp - 1], initial_durations=r.initial_durations[: n_wp - 1],
+                            grad=r.grad[: n_wp - 1])
+    return BatchPlan(
+        problem=final,
+        spans=m,
+        solution=solution,
+        timing=result,
+        segment_cost=float(out["f"][i]),
+        segment_cost_grad=np.asarray(out["grad"][i][: n_wp - 1]),
+    )

@@ -1,0 +1,124 @@
+"""plan_batch: padded, bucketed, vmapped and sharded plans equal the unbatched ones."""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from jaxcalli import batch, planner, timing
+from jaxcalli.errors import InputError
+
+SIZES = (7, 5, 7)
+OPTIONS = timing.TimingOptions(mode="fixed", max_iter=30)
+
+
+def _problems(sizes=SIZES, seed=0):
+    rng = np.random.default_rng(seed)
+    out = []
+    for n in sizes:
+        p = np.cumsum(rng.normal(scale=0.1, size=(n, 3)), axis=0)
+        t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.3, 1.5, n - 1))])
+        w = rng.uniform(0.5, 2.0, n)
+        out.append(planner.make_problem(p, t, w))
+    return out
+
+
+@pytest.fixture(scope="module")
+def batched():
+    pairs = _problems()
+    plans = batch.plan_batch([p for p, _ in pairs], [m for _, m in pairs], options=OPTIONS)
+    return pairs, plans
+
+
+def test_bucket():
+    assert batch.bucket(5) == 16 and batch.bucket(16) == 16 and batch.bucket(17) == 24
+    assert batch.bucket(4097) == 5120
+    assert all(b2 <= 1.5 * b1 for b1, b2 in zip(batch.BUCKETS, batch.BUCKETS[1:]))
+    assert batch._batch_bucket(3, 1) == 4 and batch._batch_bucket(3, 2) == 4 and batch._batch_bucket(5, 3) == 6 and batch._batch_bucket(7, 3) == 12
+
+
+def test_resegmented_batch_equals_unbatched(batched):
+    pairs, plans = batched
+    for (problem, spans), plan in zip(pairs, plans):
+        ref = timing.resegment(problem, spans, OPTIONS)
+        ref_problem = timing.with_durations(problem, ref.durations)
+        ref_sol = planner.min_jerk_spline(ref_problem, spans)
+        assert plan.spans == spans
+        assert int(plan.timing.iterations) == int(ref.iterations) > 0
+        np.testing.assert_allclose(plan.timing.durations, ref.durations, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(plan.problem.times, ref_problem.times, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(plan.solution.spline.control_points, ref_sol.spline.control_points, rtol=0, atol=1e-9)
+        for name in ("value", "jerk_cost", "fit_cost"):
+            a, b = float(getattr(plan.solution, name)), float(getattr(ref_sol, name))
+            assert abs(a - b) <= 1e-9 * max(1.0, abs(b)), name
+        np.testing.assert_allclose(plan.solution.multipliers, ref_sol.multipliers, rtol=0, atol=1e-9)
+        assert abs(plan.segment_cost - float(ref.value)) <= 1e-9 * float(ref.value)
+        np.testing.assert_allclose(plan.segment_cost_grad, ref.grad, rtol=0, atol=1e-9)
+
+
+def test_plain_batch_equals_planner_and_does_not_recompile():
+    pairs = _problems(seed=1)
+    plans = batch.plan_batch([p for p, _ in pairs], [m for _, m in pairs], resegment=False)
+    for (problem, spans), plan in zip(pairs, plans):
+        ref = planner.min_jerk_spline(problem, spans)
+        np.testing.assert_allclose(plan.solution.spline.control_points, ref.spline.control_points, rtol=0, atol=1e-9)
+        assert plan.timing is None
+        g = timing.segment_cost_grad(problem, timing.durations(problem), spans)
+        np.testing.assert_allclose(plan.segment_cost_grad, g, rtol=0, atol=1e-9 * float(np.abs(g).max()))
+    # Other characters, other sizes, same buckets: the compiled program is reused.
+    before = batch._plan_jit._cache_size()
+    others = _problems(sizes=(6, 4, 7, 5), seed=2)
+    batch.plan_batch([p for p, _ in others], [m for _, m in others], resegment=False)
+    assert batch._plan_jit._cache_size() == before
+
+
+def test_bad_input():
+    pairs = _problems(sizes=(5,))
+    with pytest.raises(InputError, match="at least one"):
+        batch.plan_batch([])
+    with pytest.raises(InputError, match="spans"):
+        batch.plan_batch([pairs[0][0]], [3, 4])
+
+
+SHARDED = textwrap.dedent(
+    """
+    import json, sys
+    import jax
+    jax.config.update("jax_enable_x64", True)
+    import numpy as np
+    sys.path.insert(0, {tests!r})
+    from test_batch import OPTIONS, _problems
+    from jaxcalli import batch, planner
+    seen = []
+    plan_jit = batch._plan_jit
+    def spy(*args, **kwargs):
+        out = plan_jit(*args, **kwargs)
+        seen.append(len(out["x"].sharding.device_set))
+        return out
+    batch._plan_jit = spy
+    pairs = _problems()
+    plans = batch.plan_batch([p for p, _ in pairs], [m for _, m in pairs], options=OPTIONS)
+    err = max(float(np.abs(np.asarray(planner.min_jerk_spline(p.problem, p.spans).spline.control_points)
+                           - np.asarray(p.solution.spline.control_points)).max()) for p in plans)
+    print(json.dumps({{"devices": len(jax.local_devices()), "sharded_over": seen[0], "err": err,
+                      "durations": [np.asarray(p.timing.durations).tolist() for p in plans]}}))
+    """
+)
+
+
+def test_sharded_over_two_host_devices(batched):
+    _, plans = batched
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
+    tests = os.path.dirname(os.path.abspath(__file__))
+    proc = subprocess.run([sys.executable, "-c", SHARDED.format(tests=tests)], env=env, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out["devices"] == 2 and out["sharded_over"] == 2
+    assert out["err"] <= 1e-9
+    for got, plan in zip(out["durations"], plans):
+        np.testing.assert_allclose(got, plan.timing.durations, rtol=0, atol=1e-9)

@@ -1,0 +1,262 @@
+"""Time re-segmentation: f(T), its gradients (AD, envelope, finite differences), the optimiser."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxcalli import banded, planner, timing
+from jaxcalli.errors import InputError
+
+N = 8
+SPANS = 14
+
+
+@pytest.fixture(scope="module")
+def problem():
+    rng = np.random.default_rng(5)
+    p = np.cumsum(rng.normal(scale=0.1, size=(N, 3)), axis=0)
+    t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.4, 1.2, N - 1))])
+    w = rng.uniform(0.5, 2.0, N)
+    prob, spans = planner.make_problem(p, t, w, spans=SPANS)
+    return prob
+
+
+def _T(problem):
+    return timing.durations(problem)
+
+
+def test_cost_is_the_planner_optimum(problem):
+    ref = planner.min_jerk_spline(problem, SPANS)
+    for backend in timing.BACKENDS:
+        f = timing.segment_cost(problem, _T(problem), SPANS, backend=backend)
+        assert abs(float(f) - float(ref.value)) <= 1e-12 * float(ref.value)
+
+
+def test_default_spans_and_traced_times(problem):
+    # Without spans= the problem's own plan decides; under jit it must be passed.
+    prob, spans = planner.make_problem(np.asarray(problem.waypoints), np.asarray(problem.times))
+    assert timing._spans_for(prob, None) == spans
+    with pytest.raises(InputError, match="spans"):
+        jax.jit(lambda p: timing.segment_cost(p, timing.durations(p)))(prob)
+
+
+def test_banded_matches_dense_qp(problem):
+    from jaxcalli.objective import qp_data
+
+    data = qp_data(problem, SPANS)
+    band = jax.jit(banded.banded_qp)(problem, banded.spline_tables(SPANS))
+    P = np.asarray(data.P)
+    for d in range(4):
+        np.testing.assert_allclose(np.asarray(band.band)[d:, d], np.diagonal(P, -d), rtol=0, atol=1e-13 * np.abs(P).max())
+    x_ref = planner.min_jerk_spline(problem, SPANS).spline.control_points
+    x = jax.jit(banded.solve_banded)(band).x
+    np.testing.assert_allclose(x, x_ref, rtol=0, atol=1e-10)
+
+
+def test_ad_matches_central_difference_along_random_directions(problem):
+    T = _T(problem)
+    f = jax.jit(lambda T: timing.segment_cost(problem, T, SPANS))
+    grad = timing.segment_cost_grad(problem, T, SPANS)
+    rng = np.random.default_rng(0)
+    eps = float(np.finfo(np.float64).eps) ** (1 / 3) * max(1.0, float(jnp.max(T)))
+    for _ in range(3):
+        v = rng.normal(size=T.shape)
+        v /= np.linalg.norm(v)
+        fd = (f(T + eps * v) - f(T - eps * v)) / (2 * eps)
+        ad = jnp.vdot(v, grad)
+        assert abs(float(fd - ad)) <= 1e-6 * float(jnp.linalg.norm(grad))
+
+
+@pytest.mark.parametrize("mode", timing.MODES)
+@pytest.mark.parametrize("backend", timing.BACKENDS)
+def test_ad_matches_envelope(problem, mode, backend):
+    T = _T(problem)
+    ad = timing.segment_cost_grad(problem, T, SPANS, method="ad", mode=mode, backend=backend)
+    env = timing.segment_cost_grad(problem, T, SPANS, method="envelope", mode=mode, backend=backend)
+    scale = float(jnp.max(jnp.abs(ad)))
+    assert float(jnp.max(jnp.abs(ad - env))) <= 1e-9 * scale
+
+
+def test_backends_agree_on_gradient(problem):
+    T = _T(problem)
+    a = timing.segment_cost_grad(problem, T, SPANS, backend="banded")
+    b = timing.segment_cost_grad(problem, T, SPANS, backend="kkt")
+    assert float(jnp.max(jnp.abs(a - b))) <= 1e-9 * float(jnp.max(jnp.abs(b)))
+
+
+@pytest.mark.parametrize("mode", timing.MODES)
+def test_finite_differences_estimate_the_same_vector(problem, mode):
+    T = _T(problem)
+    ad = timing.segment_cost_grad(problem, T, SPANS, mode=mode)
+    scale = float(jnp.max(jnp.abs(ad)))
+    central = timing.segment_cost_grad(problem, T, SPANS, method="central", mode=mode)
+    forward = timing.segment_cost_grad(problem, T, SPANS, method="forward", mode=mode)
+    assert float(jnp.max(jnp.abs(central - ad))) <= 1e-7 * scale
+    assert float(jnp.max(jnp.abs(forward - ad))) <= 1e-4 * scale  # O(h) truncation, h = 1e-6
+    assert float(jnp.max(jnp.abs(forward - ad))) > 1e-12 * scale  # ... and it is not AD in disguise
+    if mode == "fixed":
+        # The paper's loop (one solve after another) gives the vmapped values, up to the
+        # rounding of f amplified by 1/h.
+        looped = timing.segment_cost_grad(problem, T, SPANS, method="forward", mode=mode, batched=False)
+        np.testing.assert_allclose(looped, forward, rtol=0, atol=1e-7 * scale)
+        assert abs(float(jnp.sum(ad))) <= 1e-12 * scale
+
+
+def test_paper_directions():
+    mask = jnp.ones(5, bool)
+    free = timing.fd_directions(mask, "free")
+    fixed = timing.fd_directions(mask, "fixed")
+    np.testing.assert_array_equal(free, np.eye(5))
+    np.testing.assert_allclose(fixed.sum(axis=1), 0.0, atol=1e-15)
+    np.testing.assert_allclose(fixed[0], [1, -0.25, -0.25, -0.25, -0.25])
+    # D = G g is S/(S-1) times the zero-sum projection of g, for any g.
+    g = jnp.asarray(np.random.default_rng(1).normal(size=5))
+    np.testing.assert_allclose(fixed @ g * timing._fd_scale(mask, "fixed"), g - g.mean(), atol=1e-14)
+    padded = timing.fd_directions(jnp.array([True, True, True, False]), "fixed")
+    np.testing.assert_allclose(padded[:, 3], 0.0)
+    np.testing.assert_allclose(padded[0, :3], [1, -0.5, -0.5])
+
+
+def test_projection_is_the_metric_projection():
+    rng = np.random.default_rng(2)
+    S, t_min, total = 9, 0.1, 3.0
+    y = jnp.asarray(rng.normal(0.3, 0.4, S))
+    metric = jnp.asarray(rng.uniform(0.5, 2.0, S))
+    mask = jnp.ones(S, bool)
+    x = timing.project(y, metric, mask, "fixed", t_min, jnp.asarray(total))
+    assert abs(float(x.sum()) - total) <= 1e-12
+    assert float(x.min()) >= t_min
+    assert 0 < int(jnp.sum(x == t_min)) < S  # some at the floor, some not: a real test
+    dist = lambda z: float(jnp.sum((z - y) ** 2 / metric))  # noqa: E731
+    for _ in range(50):  # no other feasible point is nearer
+        z = t_min + rng.dirichlet(np.ones(S)) * (total - S * t_min)
+        assert dist(x) <= dist(jnp.asarray(z)) + 1e-12
+    np.testing.assert_allclose(timing.project(y, metric, mask, "free", t_min, total), np.maximum(y, t_min))
+    pm = jnp.array([True] * 6 + [False] * 3)
+    xp = timing.project(y, metric, pm, "fixed", t_min, jnp.asarray(total))
+    np.testing.assert_array_equal(xp[6:], 0.0)
+    assert abs(float(xp.sum()) - total) <= 1e-12
+
+
+@pytest.fixture(scope="module")
+def fixed_result(problem):
+    return timing.resegment(problem, SPANS, timing.TimingOptions(mode="fixed", min_segment_time=0.2))
+
+
+def test_fixed_time_resegmentation(problem, fixed_result):
+    r = fixed_result
+    T0 = _T(problem)
+    assert abs(float(r.durations.sum() - T0.sum())) <= 1e-12 * float(T0.sum())
+    assert float(r.durations.min()) >= 0.2
+    np.testing.assert_allclose(r.initial_durations, T0, rtol=1e-14)
+    assert float(r.value) < 0.8 * float(r.initial_value)
+    assert bool(r.converged)
+    k = int(r.iterations)
+    hv = np.asarray(r.history_value)
+    assert np.all(np.diff(hv[: k + 1]) <= 0)  # Armijo: monotone
+    assert np.all(np.isnan(hv[k + 1 :]))
+    assert abs(hv[k] - float(r.value)) <= 1e-14 * hv[k]
+    # The reported gradient is df/dT at the final times.
+    g = timing.segment_cost_grad(problem, r.durations, SPANS)
+    np.testing.assert_allclose(r.grad, g, rtol=0, atol=1e-12 * float(jnp.max(jnp.abs(g))))
+    # Near-stationary: on segments above the floor the gradient is nearly equal (the multiplier).
+    above = np.asarray(r.durations) > 0.2 + 1e-6
+    ga = np.asarray(r.grad)[above]
+    assert np.ptp(ga) <= 0.02 * np.abs(np.asarray(g)).max()
+
+
+def test_restart_from_result_gains_little(problem, fixed_result):
+    again = timing.resegment(timing.with_durations(problem, fixed_result.durations), SPANS,
+                             timing.TimingOptions(mode="fixed", min_segment_time=0.2))
+    assert float(again.value) <= float(fixed_result.value)
+    assert float(fixed_result.value - again.value) <= 2e-3 * float(fixed_result.value)
+
+
+def test_free_time_trades_time_for_cost(problem):
+    cheap = timing.resegment(problem, SPANS, timing.TimingOptions(mode="free", k_T=1e-4))
+    dear = timing.resegment(problem, SPANS, timing.TimingOptions(mode="free", k_T=1e-2))
+    assert float(dear.durations.sum()) < float(cheap.durations.sum())
+    for r, k_T in ((cheap, 1e-4), (dear, 1e-2)):
+        assert float(r.objective) < float(r.initial_value + k_T * _T(problem).sum())
+        above = np.asarray(r.durations) > timing.DEFAULT_MIN_SEGMENT_TIME + 1e-6
+        # Optimality: df/dT_i = -k_T on the segments above the floor (to the tolerance).
+        np.testing.assert_allclose(np.asarray(r.grad)[above], -k_T, rtol=0.1)
+
+
+def test_iteration_cap_history_and_progress(problem):
+    calls = []
+    r = timing.resegment(problem, SPANS, timing.TimingOptions(max_iter=3, rtol=1e-30, gtol=1e-30),
+                         progress=lambda it, F, g, s: calls.append(int(it)))
+    jax.effects_barrier()
+    assert int(r.iterations) == 3 and timing.STATUS[int(r.status)] == "iteration cap"
+    assert not bool(r.converged)
+    assert sorted(calls) == [1, 2, 3]
+    assert np.isnan(r.history_step[0]) and np.all(np.asarray(r.history_step[1:4]) > 0)
+    assert int(r.evaluations) >= 4
+
+
+def test_envelope_gradient_drives_the_same_descent(problem):
+    o = timing.TimingOptions(max_iter=3, rtol=1e-30, gtol=1e-30)
+    a = timing.resegment(problem, SPANS, o, progress=lambda *a: None)  # compiled by the test above
+    e = timing.resegment(problem, SPANS, o._replace(gradient="envelope"), progress=lambda *a: None)
+    np.testing.assert_allclose(e.durations, a.durations, rtol=1e-9)
+
+
+def test_segment_stats(problem):
+    stats = timing.segment_stats(problem, SPANS)
+    assert set(stats) == {"segment_cost", "segment_cost_grad"}
+    assert len(stats["segment_cost_grad"]) == N - 1
+    ref = planner.min_jerk_spline(problem, SPANS)
+    assert abs(stats["segment_cost"] - float(ref.value)) <= 1e-12 * float(ref.value)
+
+
+def test_bad_options(problem):
+    with pytest.raises(InputError, match="mode"):
+        timing.resegment(problem, SPANS, timing.TimingOptions(mode="loose"))
+    with pytest.raises(InputError, match="min_segment_time"):
+        timing.resegment(problem, SPANS, timing.TimingOptions(min_segment_time=10.0))
+    with pytest.raises(InputError, match="k_T"):
+        timing.resegment(problem, SPANS, timing.TimingOptions(mode="free", k_T=0.0))
+    with pytest.raises(InputError, match="method"):
+        timing.segment_cost_grad(problem, _T(problem), SPANS, method="backward")
+    with pytest.raises(InputError, match="backend"):
+        timing.segment_cost(problem, _T(problem), SPANS, backend="sparse")
+
+
+@pytest.fixture(scope="module")
+def bounded(problem):
+    from jaxcalli.bounds import BoundSpec
+
+    spec = BoundSpec(max_accel=0.3, max_accel_z=0.3)
+    sol = planner.solve_min_jerk(problem.waypoints, problem.times, problem.weights, spans=SPANS, bounds=spec)
+    assert int(np.abs(np.asarray(sol.active)).sum()) > 0  # the bounds bite at the path's times
+    return spec, sol
+
+
+def test_bounded_cost_and_gradients(problem, bounded):
+    spec, sol = bounded
+    T = _T(problem)
+    f = timing.segment_cost(problem, T, SPANS, bounds=spec)
+    assert abs(float(f) - float(sol.value)) <= 1e-9 * float(sol.value)
+    assert float(f) > float(timing.segment_cost(problem, T, SPANS))  # the bounds cost something
+    ad = timing.segment_cost_grad(problem, T, SPANS, bounds=spec)
+    env = timing.segment_cost_grad(problem, T, SPANS, bounds=spec, method="envelope")
+    scale = float(jnp.max(jnp.abs(ad)))
+    assert float(jnp.max(jnp.abs(ad - env))) <= 1e-9 * scale
+    v = jnp.asarray(np.random.default_rng(3).normal(size=T.shape))
+    v = v / jnp.linalg.norm(v)
+    eps = 1e-6
+    fd = (timing.segment_cost(problem, T + eps * v, SPANS, bounds=spec)
+          - timing.segment_cost(problem, T - eps * v, SPANS, bounds=spec)) / (2 * eps)
+    assert abs(float(fd - jnp.vdot(v, ad))) <= 1e-6 * float(jnp.linalg.norm(ad))
+
+
+def test_bounded_resegmentation(problem, bounded):
+    spec, sol = bounded
+    r = timing.resegment(problem, SPANS, timing.TimingOptions(mode="fixed", min_segment_time=0.2), bounds=spec)
+    assert abs(float(r.initial_value) - float(sol.value)) <= 1e-9 * float(sol.value)
+    assert float(r.value) < float(r.initial_value)
+    final = timing.segment_cost(problem, r.durations, SPANS, bounds=spec)
+    assert abs(float(final) - float(r.value)) <= 1e-9 * float(r.value)
+    assert abs(float(r.durations.sum() - _T(problem).sum())) <= 1e-12 * float(_T(problem).sum())
