@@ -24,6 +24,7 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 from jaxcalli.cli import DEFAULT_W_G_WRITING, PlanJob, plan_job  # noqa: E402
+from jaxcalli.timing import TimingOptions  # noqa: E402
 from jaxcalli.layout import LayoutOptions  # noqa: E402
 from jaxcalli.path import PathOptions  # noqa: E402
 from jaxcalli.sim import PAPER_LOOP, FlightOptions, fly_references, fly_trajectories_full, sim_params  # noqa: E402
@@ -48,8 +49,10 @@ SCENARIOS = [
 TARGET = "D. **defaults**: C + friction feedforward + latency prediction, nominal model"
 
 
-def plan(ch: str, path: PathOptions = PathOptions()):
-    traj, *_ = plan_job(PlanJob(ch, builtin_character(ch), ch), LayoutOptions(), path, w_g=DEFAULT_W_G_WRITING, log=lambda m: None)
+def plan(ch: str, path: PathOptions = PathOptions(), timing: TimingOptions | None = TimingOptions()):
+    """Plan as `jaxcalli write` does: re-segmented with the total time kept, unless ``timing`` is None."""
+    traj, *_ = plan_job(PlanJob(ch, builtin_character(ch), ch), LayoutOptions(), path, w_g=DEFAULT_W_G_WRITING,
+                        log=lambda m: None, timing=timing)
     return traj
 
 
@@ -147,9 +150,11 @@ def main(argv=None):
     for label, opt in SCENARIOS:
         for r in fly_trajectories_full(pair, None, opt):
             rows.append((label, r.metrics))
-    slow_path = PathOptions(writing_speed=0.05)
-    slow = [plan(c, slow_path) for c in ("光", "成")]
-    slow_rows = [("D, plans written at 0.05 m/s (planner-side change)", r.metrics) for r in fly_trajectories_full(slow, None, D)]
+    slow = [plan(c, timing=None) for c in ("光", "成")]
+    slow_rows = [("D, plans at the path's own times (`--no-resegment`)", r.metrics) for r in fly_trajectories_full(slow, None, D)]
+    free = [plan(c, timing=TimingOptions(mode="free")) for c in ("光", "成")]
+    slow_rows += [("D, plans re-segmented with free total time (`--free-time`)", r.metrics)
+                  for r in fly_trajectories_full(free, None, D)]
     ceilings = [plan_ceiling(tr) for tr in pair + slow]
 
     peer_note, peer = "", None
@@ -179,7 +184,8 @@ def main(argv=None):
              f"({jax.devices()[0].platform}), jax {jax.__version__}, Python {sys.version.split()[0]}. "
              "Simulation at 200 Hz, mocap 100 Hz with 0.2 mm noise and 10 ms latency (nominal), ground effect and brush friction on, seed 0. "
              "Plans exactly as `jaxcalli write` makes them (`jaxcalli.cli.plan_job`, default layout and `PathOptions`: writing 0.1 m/s, "
-             f"press 10 mm, lift 8 cm, w_g = {DEFAULT_W_G_WRITING:g}) for 1 m characters. "
+             f"press 10 mm, lift 8 cm, w_g = {DEFAULT_W_G_WRITING:g}, waypoint times re-segmented with the total time kept) "
+             "for 1 m characters. "
              "This is simulation: the published aerial writing reached 2.9 cm RMS and IoU 0.59 in real flight.\n")
     L.append("Targets: RMS position error in contact <= 5 mm; ink IoU >= 0.8; no stray ink from transits; no bearing fault. "
              "The target row is D (the defaults of `FlightOptions`).\n")
@@ -200,8 +206,8 @@ def main(argv=None):
     L.append("| plan | IoU of the planned tip path drawn at the planned descent | planned descent in contact, 5 / 50 / 95 % (mm) |")
     L.append("|---|---|---|")
     for i, (tr, (iou, pct)) in enumerate(zip(pair + slow, ceilings)):
-        speed = "0.05 m/s" if i >= len(pair) else "0.1 m/s (default)"
-        L.append(f"| {tr.name}, writing {speed}, {tr.duration:.0f} s | {iou:.3f} | {' / '.join(f'{x:.1f}' for x in pct)} |")
+        times = "path's own times" if i >= len(pair) else "re-segmented (default)"
+        L.append(f"| {tr.name}, {times}, {tr.duration:.0f} s | {iou:.3f} | {' / '.join(f'{x:.1f}' for x in pct)} |")
     L.append("")
     L.append("## Peer cross-check: the same plans in rotorpy\n")
     L.append("| simulator | vehicle and controller | char | RMS pos contact (mm) | RMS x/y/z contact (mm) | max pos contact (mm) | RMS pos overall (mm) | RMS vel contact (mm/s) |")

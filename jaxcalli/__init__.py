@@ -46,6 +46,18 @@ _EXPORTS = {
     "envelope_grad": "qp_bounded",
     "min_jerk_bounded": "qp_bounded",
     "shortest_feasible_duration": "qp_bounded",
+    # time re-segmentation and batches (sec. 5.4)
+    "TimingOptions": "timing",
+    "ResegmentResult": "timing",
+    "resegment": "timing",
+    "segment_cost": "timing",
+    "segment_cost_grad": "timing",
+    "BatchPlan": "batch",
+    "plan_batch": "batch",
+    # flight simulation (sec. 3, 6)
+    "FlightOptions": "sim",
+    "fly_files": "sim",
+    "fly_trajectories": "sim",
     # trajectories and their file
     "Trajectory": "trajectory",
     "read_trajectory": "trajectory",
@@ -112,7 +124,16 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
         min_jerk_bounded as min_jerk_bounded,
         shortest_feasible_duration as shortest_feasible_duration,
     )
+    from .batch import BatchPlan as BatchPlan, plan_batch as plan_batch
+    from .sim import FlightOptions as FlightOptions, fly_files as fly_files, fly_trajectories as fly_trajectories
     from .sources import builtin_character as builtin_character, load as load
+    from .timing import (
+        ResegmentResult as ResegmentResult,
+        TimingOptions as TimingOptions,
+        resegment as resegment,
+        segment_cost as segment_cost,
+        segment_cost_grad as segment_cost_grad,
+    )
     from .spline import Spline as Spline
     from .strokes import Character as Character, Frame as Frame, Stroke as Stroke
     from .trajectory import Trajectory as Trajectory, read_trajectory as read_trajectory, write_trajectory as write_trajectory

@@ -108,6 +108,14 @@ def _planning_parent() -> argparse.ArgumentParser:
     g.add_argument("--w-g", type=_positive, default=DEFAULT_W_G_WRITING, metavar="S^5",
                    help="jerk weight: larger is smoother but strays further from the strokes "
                         f"(default: {DEFAULT_W_G_WRITING:g})")
+    g.add_argument("--no-resegment", action="store_true",
+                   help="keep the path's waypoint times (by default they are re-segmented: gradient "
+                        "descent on the optimal jerk cost, total time kept)")
+    g.add_argument("--free-time", action="store_true",
+                   help="re-segment with free total time and a time cost (shorter flights; the default "
+                        "keeps the total time, which tracks better)")
+    g.add_argument("--time-cost", type=_positive, default=1e-4, metavar="M²/S",
+                   help="time cost k_T of --free-time (default: 1e-4, for the default --w-g)")
     g = p.add_argument_group(
         "vehicle bounds (off by default: they need your vehicle's numbers, and the bounded QP is "
         "slower; peak accelerations are always in the file's stats)")
@@ -287,30 +295,74 @@ def _options(args):
     return layout, path
 
 
-def plan_job(job: PlanJob, layout_opts, path_opts, *, w_g: float, shared: bool = False, log=print, bounds=None):
-    """Lay out, find turning points, build waypoints, plan and check one job.
+def _timing_options(args):
+    """The re-segmentation options the flags ask for, or None with ``--no-resegment``."""
+    if getattr(args, "no_resegment", False):
+        return None
+    from .timing import TimingOptions
 
-    Returns ``(trajectory, board, waypoints, check)``. A plan that fails its check is retried
-    :data:`RETRIES` times with all times 1.5 times longer; if it still fails, raises
-    :class:`~jaxcalli.errors.JaxcalliError` naming the job.
-    """
-    from .errors import InfeasibleError, JaxcalliError
+    return TimingOptions(mode="free" if args.free_time else "fixed", k_T=args.time_cost)
+
+
+def _progress(log, name: str):
+    """A throttled ``progress(iteration, objective, grad_norm, step)`` printer (arrays in batches)."""
+    import numpy as np
+
+    last = [time.perf_counter()]
+
+    def report(iteration, objective, grad_norm, step):
+        now = time.perf_counter()
+        if now - last[0] > 1.0:
+            last[0] = now
+            log(f"{name}: re-segmenting, iteration {int(np.max(iteration))}, "
+                f"cost {float(np.max(objective)):.4g}")
+
+    return report
+
+
+def prepare_job(job: PlanJob, layout_opts, path_opts, *, shared: bool = False, log=print):
+    """Lay out a job and build its waypoints: ``(board, waypoints)``."""
     from .layout import layout_character
-    from .path import build_waypoints, check_plan
-    from .planner import plan_waypoints
+    from .path import build_waypoints
 
     board = job.character if shared else layout_character(job.character, layout_opts)
     wp = build_waypoints(board, path_opts)
     n_turn = sum(len(q) for q in wp.turning)
     log(f"{job.name}: {len(board.strokes)} strokes, {n_turn} turning points, {len(wp.times)} waypoints; planning ...")
+    return board, wp
+
+
+def plan_job(job: PlanJob, layout_opts, path_opts, *, w_g: float, shared: bool = False, log=print, bounds=None,
+             timing=None, retimed=None, prepared=None):
+    """Plan and check one job (laid out and turned into waypoints first unless ``prepared``).
+
+    Attempts, until one passes :func:`jaxcalli.path.check_plan`: re-segmented times (``retimed``
+    from a batched call, else re-segmentation with ``timing`` options inside the planner), then
+    the path's own times, then :data:`RETRIES` times with all times 1.5 times longer.
+
+    Returns ``(trajectory, board, waypoints, check)``; if no attempt passes, raises
+    :class:`~jaxcalli.errors.JaxcalliError` naming the job.
+    """
+    import numpy as np
+
+    from .errors import InfeasibleError, JaxcalliError
+    from .path import check_plan
+    from .planner import plan_waypoints
+
+    board, wp = prepared if prepared is not None else prepare_job(job, layout_opts, path_opts, shared=shared, log=log)
     strokes = [s.points for s in board.strokes]
-    slow = 1.0
-    for attempt in range(RETRIES + 1):
+    attempts = []  # (label, times, resegment options, time scale)
+    if retimed is not None:
+        attempts.append(("re-segmented", np.asarray(retimed), None, 1.0))
+    elif timing is not None:
+        attempts.append(("re-segmented", wp.times, timing, 1.0))
+    attempts += [("path times", wp.times * 1.5**k, None, 1.5**k) for k in range(RETRIES + 1)]
+    for i, (label, times, resegment, slow) in enumerate(attempts):
         t0 = time.perf_counter()
-        times = wp.times * slow
         try:
             traj = plan_waypoints(wp.points, times, wp.weights, wp.pen_down, w_g=w_g, name=job.name,
-                                  board_z=path_opts.board_z, strokes=strokes, bounds=bounds)
+                                  board_z=path_opts.board_z, strokes=strokes, bounds=bounds, resegment=resegment,
+                                  progress=None if resegment is None else _progress(log, job.name))
         except InfeasibleError as e:
             hint = ""
             if e.min_duration is not None:
@@ -319,22 +371,65 @@ def plan_job(job: PlanJob, layout_opts, path_opts, *, w_g: float, shared: bool =
                         f"--transit-speed {path_opts.transit_speed / factor:.3g} --vertical-speed "
                         f"{path_opts.vertical_speed / factor:.3g}) or loosen the bounds")
             raise InfeasibleError(f"{job.label}: {e}{hint}", e.min_duration) from None
-        used = wp._replace(times=times, windows=wp.windows * slow)
+        final = np.asarray(traj.problem["waypoints"]["t"])
+        # the stroke windows are waypoint times: carry them over to the times actually planned
+        used = wp._replace(times=final, windows=np.interp(wp.windows, wp.times, final))
         chk = check_plan(traj, board, used, path_opts)
         dt = time.perf_counter() - t0
         if chk.ok:
             traj = traj.replace(stats={**traj.stats, "ink_error_m": chk.ink_error,
                                        "min_transit_height_m": chk.min_transit_height,
-                                       "time_scale": slow})
-            log(f"{job.name}: {traj.duration:.1f} s, pen-down path within {chk.ink_error * 1e3:.1f} mm "
-                f"of the strokes, lowest transit {chk.min_transit_height * 1e3:.0f} mm, "
+                                       "time_scale": slow, "times": label})
+            transit = (f"lowest transit {chk.min_transit_height * 1e3:.0f} mm"
+                       if np.isfinite(chk.min_transit_height) else "no transit")
+            log(f"{job.name}: {traj.duration:.1f} s ({label}), pen-down path within {chk.ink_error * 1e3:.1f} mm "
+                f"of the strokes, {transit}, "
                 f"peak |a| {traj.stats['peak_acceleration_norm_m_per_s2']:.2f} m/s² ({dt:.1f} s)")
             return traj, board, used, chk
-        if attempt < RETRIES:
-            log(f"{job.name}: check failed ({chk.messages[0]}); retrying 1.5x slower")
-            slow *= 1.5
+        if i + 1 < len(attempts):
+            nxt = attempts[i + 1]
+            again = "at the path's own times" if nxt[3] == 1.0 else f"{nxt[3]:g}x slower"
+            log(f"{job.name}: check failed ({chk.messages[0]}); planning again {again}")
     advice = "a smaller --w-g, lower speeds" + (" or looser bounds" if bounds is not None else "")
     raise JaxcalliError(f"{job.label}: the plan fails its checks: {'; '.join(chk.messages)} (try {advice})")
+
+
+def _plan_all(jobs: Sequence[PlanJob], args, layout_opts, path_opts, bounds, *, shared: bool, log):
+    """Plan every job; several jobs without bounds are re-segmented together in one batched call."""
+    timing = _timing_options(args)
+    prepared = [prepare_job(job, layout_opts, path_opts, shared=shared, log=log) for job in jobs]
+    retimed = [None] * len(jobs)
+    batch_info = [None] * len(jobs)
+    if timing is not None and bounds is None and len(jobs) > 1:
+        from .batch import plan_batch
+        from .planner import make_problem
+
+        problems = [make_problem(wp.points, wp.times, wp.weights, w_g=args.w_g) for _, wp in prepared]
+        log(f"re-segmenting {len(jobs)} characters in one batched call ...")
+        t0 = time.perf_counter()
+        plans = plan_batch([p for p, _ in problems], [m for _, m in problems], resegment=True, options=timing,
+                           progress=_progress(log, "batch"))
+        log(f"re-segmented {len(jobs)} characters ({time.perf_counter() - t0:.1f} s)")
+        retimed = [p.problem.times for p in plans]
+        batch_info = [_batch_stats(p, timing) for p in plans]
+        timing = None
+    results = []
+    for job, prep, times, info in zip(jobs, prepared, retimed, batch_info):
+        out = plan_job(job, layout_opts, path_opts, w_g=args.w_g, shared=shared, log=log, bounds=bounds,
+                       timing=timing, retimed=times, prepared=prep)
+        if info is not None and out[0].stats.get("times") == "re-segmented":
+            out = (out[0].replace(stats={**out[0].stats, "resegment": info}),) + out[1:]
+        results.append(out)
+    return results
+
+
+def _batch_stats(plan, options) -> dict:
+    from .timing import STATUS
+
+    r = plan.timing
+    return {"mode": options.mode, "k_T_m2_per_s": options.k_T if options.mode == "free" else None,
+            "iterations": int(r.iterations), "status": STATUS[int(r.status)], "evaluations": int(r.evaluations),
+            "initial_segment_cost": float(r.initial_value), "batched": True}
 
 
 class _Staging:
@@ -378,9 +473,8 @@ def _run_jobs(jobs: Sequence[PlanJob], args, *, shared: bool = False) -> int:
     bounds = _bounds(args)
     with _Staging(Path(args.out)) as staging:
         trajectories = []
-        for job in jobs:
-            traj, board, wp, _ = plan_job(job, layout_opts, path_opts, w_g=args.w_g, shared=shared, log=log,
-                                          bounds=bounds)
+        for job, (traj, board, wp, _) in zip(jobs, _plan_all(jobs, args, layout_opts, path_opts, bounds,
+                                                             shared=shared, log=log)):
             write_trajectory(traj, staging.tmp / f"{job.name}.trajectory.json")
             if not args.no_plot:
                 from .plots import plot_plan

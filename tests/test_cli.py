@@ -206,3 +206,21 @@ def test_fly_a_bad_trajectory_file_is_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "bad.trajectory.json" in err and "Traceback" not in err
     assert _files(out) == []
+
+
+def test_write_resegments_by_default_in_one_batched_call(tmp_path, capsys):
+    import numpy as np
+
+    out, plain = tmp_path / "o", tmp_path / "plain"
+    assert cli.main(["write", "一二", "--no-plot", "--out", str(out)]) == 0
+    assert "in one batched call" in capsys.readouterr().out
+    assert cli.main(["write", "一二", "--no-plot", "-q", "--no-resegment", "--out", str(plain)]) == 0
+    for c in "一二":
+        a = read_trajectory(out / f"{c}.trajectory.json")
+        b = read_trajectory(plain / f"{c}.trajectory.json")
+        assert a.stats["resegment"]["batched"] is True and "resegment" not in b.stats
+        assert a.duration == pytest.approx(b.duration, rel=1e-12)  # fixed total time
+        ta, tb = np.asarray(a.problem["waypoints"]["t"]), np.asarray(b.problem["waypoints"]["t"])
+        assert ta.shape == tb.shape and not np.allclose(ta, tb)
+        assert a.stats["segment_cost"] < b.stats["segment_cost"]
+        assert len(a.stats["segment_cost_grad"]) == len(ta) - 1
