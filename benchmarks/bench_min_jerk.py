@@ -1,7 +1,7 @@
 """Benchmark: one minimum-jerk solve (three axes, equality constraints only).
 
 Warm wall time (median of repeats) of the whole jitted solve from waypoints and times (QP data
-built and solved) by the KKT system and by elimination, and of proxsuite's dense solver on the
+built and solved) by the KKT system, by elimination and by the banded Cholesky, and of proxsuite's dense solver on the
 same, already built QP (three solves, one per axis, sharing the Hessian: the QP build is not in
 its time). Compile time of the jitted paths is reported separately. Accuracy: max |x - x_kkt|.
 
@@ -87,7 +87,7 @@ def main() -> None:
     for n_control in CONTROL_POINTS:
         problem, spans = make_case(n_control)
         result = {}
-        for method in ("kkt", "elimination"):
+        for method in ("kkt", "elimination", "banded"):
             fn = jax.jit(lambda p, method=method: jc.min_jerk_spline.__wrapped__(p, spans, method).spline.control_points)
             start = time.perf_counter()
             x = fn(problem).block_until_ready()
@@ -109,6 +109,9 @@ def main() -> None:
                 result["kkt"][2],
                 result["elimination"][2],
                 float(np.abs(result["elimination"][0] - x_kkt).max()),
+                result["banded"][1] * 1e3,
+                result["banded"][2],
+                float(np.abs(result["banded"][0] - x_kkt).max()),
                 float(np.abs(x_prox - x_kkt).max()),
             )
         )
@@ -116,17 +119,19 @@ def main() -> None:
 
     header = (
         "| control points | waypoints | KKT warm (ms) | elimination warm (ms) | proxsuite warm (ms) "
-        "| KKT compile (s) | elimination compile (s) | max abs diff elim-KKT (m) | max abs diff proxsuite-KKT (m) |\n"
-        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
+        "| KKT compile (s) | elimination compile (s) | max abs diff elim-KKT (m) | banded warm (ms) "
+        "| banded compile (s) | max abs diff banded-KKT (m) | max abs diff proxsuite-KKT (m) |\n"
+        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
     )
     body = "".join(
-        f"| {r[0]} | {r[1]} | {r[2]:.3f} | {r[3]:.3f} | {r[4]:.3f} | {r[5]:.2f} | {r[6]:.2f} | {r[7]:.1e} | {r[8]:.1e} |\n"
+        f"| {r[0]} | {r[1]} | {r[2]:.3f} | {r[3]:.3f} | {r[4]:.3f} | {r[5]:.2f} | {r[6]:.2f} | {r[7]:.1e} "
+        f"| {r[8]:.3f} | {r[9]:.2f} | {r[10]:.1e} | {r[11]:.1e} |\n"
         for r in rows
     )
     note = (
         f"\nMachine: {platform.machine()}, {jax.devices()[0].platform} ({jax.device_count()} device), "
         f"jax {jax.__version__}, proxsuite {proxsuite.__version__}; median of {args.repeats} warm runs. "
-        "KKT and elimination times include building the QP data from waypoints and times; "
+        "KKT, elimination and banded times include building the QP data from waypoints and times; "
         "proxsuite's time is its three dense solves (one per axis) on the already built QP, warm "
         "(update + solve).\n"
     )

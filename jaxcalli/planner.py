@@ -54,7 +54,7 @@ free block, eq. 38-43), ``"banded"`` (banded Cholesky of the free block, O(n): s
 :mod:`jaxcalli.banded`); ``"auto"`` picks ``"kkt"`` up to :data:`AUTO_BANDED_ABOVE` control
 points and ``"banded"`` above (they agree to 1e-10; the dense LU is O(n^3))."""
 
-AUTO_BANDED_ABOVE = 400
+AUTO_BANDED_ABOVE = 100
 
 
 def _resolve_method(method: str, spans: int) -> str:
