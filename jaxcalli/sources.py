@@ -366,6 +366,19 @@ def _number(v, what: str) -> float:
     return float(v)
 
 
+def _check_pairs(pts, where: str, label: str, total: int) -> int:
+    """Check a JSON list of ``[x, y]`` number pairs; returns the running point count."""
+    total += len(pts)
+    if total > MAX_POINTS:
+        raise SourceError(f"{label}: more than {MAX_POINTS} points in all; simplify the input")
+    for j, p in enumerate(pts):
+        if not (isinstance(p, list) and len(p) == 2):
+            raise SourceError(f"{where}, point {j}: expected [x, y], got {json.dumps(p)[:40]}")
+        _number(p[0], f"{where}, point {j}: x")
+        _number(p[1], f"{where}, point {j}: y")
+    return total
+
+
 @_reraise
 def load_json(source: bytes | str | os.PathLike, *, name: str = "", label: str = "") -> Character:
     """A jaxcalli JSON character (bytes or a file path); see the module doc for the format."""
@@ -396,14 +409,7 @@ def load_json(source: bytes | str | os.PathLike, *, name: str = "", label: str =
         pts = s["points"]
         if not isinstance(pts, list):
             raise SourceError(f"{where}: \"points\" must be a list of [x, y] pairs")
-        total += len(pts)
-        if total > MAX_POINTS:
-            raise SourceError(f"{label}: more than {MAX_POINTS} points in all; simplify the input")
-        for j, p in enumerate(pts):
-            if not (isinstance(p, list) and len(p) == 2):
-                raise SourceError(f"{where}, point {j}: expected [x, y], got {json.dumps(p)[:40]}")
-            _number(p[0], f"{where}, point {j}: x")
-            _number(p[1], f"{where}, point {j}: y")
+        total = _check_pairs(pts, where, label, total)
         extras = {}
         for key in ("t", "pressure"):
             v = s.get(key)
@@ -458,14 +464,7 @@ def load_mmah(source: bytes | str | os.PathLike, *, name: str = "", label: str =
         for i, m in enumerate(med):
             if not isinstance(m, list):
                 raise SourceError(f"{where}: median {i} must be a list of [x, y] pairs")
-            total += len(m)
-            if total > MAX_POINTS:
-                raise SourceError(f"{label}: more than {MAX_POINTS} points in all; simplify the input")
-            for j, p in enumerate(m):
-                if not (isinstance(p, list) and len(p) == 2):
-                    raise SourceError(f"{where}: stroke {i}, point {j}: expected [x, y], got {json.dumps(p)[:40]}")
-                _number(p[0], f"{where}: stroke {i}, point {j}: x")
-                _number(p[1], f"{where}: stroke {i}, point {j}: y")
+            total = _check_pairs(m, f"{where}: stroke {i}", label, total)
             strokes.append(Stroke(m))
         nm = doc.get("character", name if len(docs) == 1 else f"{name}-{k + 1}")
         if not isinstance(nm, str):
