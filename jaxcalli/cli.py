@@ -333,12 +333,14 @@ def prepare_job(job: PlanJob, layout_opts, path_opts, *, shared: bool = False, l
 
 
 def plan_job(job: PlanJob, layout_opts, path_opts, *, w_g: float, shared: bool = False, log=print, bounds=None,
-             timing=None, retimed=None, prepared=None):
+             timing=None, retimed=None, prepared=None, spans=None):
     """Plan and check one job (laid out and turned into waypoints first unless ``prepared``).
 
     Attempts, until one passes :func:`jaxcalli.path.check_plan`: re-segmented times (``retimed``
     from a batched call, else re-segmentation with ``timing`` options inside the planner), then
-    the path's own times, then :data:`RETRIES` times with all times 1.5 times longer.
+    the path's own times, then :data:`RETRIES` times with all times 1.5 times longer. ``spans``
+    (default: the planner's for the path's times) is the span count of every attempt, so that
+    times re-segmented for a spline are planned on that same spline.
 
     Returns ``(trajectory, board, waypoints, check)``; if no attempt passes, raises
     :class:`~jaxcalli.errors.JaxcalliError` naming the job.
@@ -351,6 +353,10 @@ def plan_job(job: PlanJob, layout_opts, path_opts, *, w_g: float, shared: bool =
 
     board, wp = prepared if prepared is not None else prepare_job(job, layout_opts, path_opts, shared=shared, log=log)
     strokes = [s.points for s in board.strokes]
+    if spans is None:
+        from .planner import default_spans
+
+        spans = default_spans(len(wp.times), wp.times[-1])
     attempts = []  # (label, times, resegment options, time scale)
     if retimed is not None:
         attempts.append(("re-segmented", np.asarray(retimed), None, 1.0))
@@ -362,6 +368,7 @@ def plan_job(job: PlanJob, layout_opts, path_opts, *, w_g: float, shared: bool =
         try:
             traj = plan_waypoints(wp.points, times, wp.weights, wp.pen_down, w_g=w_g, name=job.name,
                                   board_z=path_opts.board_z, strokes=strokes, bounds=bounds, resegment=resegment,
+                                  spans=spans,
                                   progress=None if resegment is None else _progress(log, job.name))
         except InfeasibleError as e:
             hint = ""
@@ -399,6 +406,7 @@ def _plan_all(jobs: Sequence[PlanJob], args, layout_opts, path_opts, bounds, *, 
     timing = _timing_options(args)
     prepared = [prepare_job(job, layout_opts, path_opts, shared=shared, log=log) for job in jobs]
     retimed = [None] * len(jobs)
+    spans = [None] * len(jobs)
     batch_info = [None] * len(jobs)
     if timing is not None and bounds is None and len(jobs) > 1:
         from .batch import plan_batch
@@ -411,12 +419,13 @@ def _plan_all(jobs: Sequence[PlanJob], args, layout_opts, path_opts, bounds, *, 
                            progress=_progress(log, "batch"))
         log(f"re-segmented {len(jobs)} characters ({time.perf_counter() - t0:.1f} s)")
         retimed = [p.problem.times for p in plans]
+        spans = [p.spans for p in plans]
         batch_info = [_batch_stats(p, timing) for p in plans]
         timing = None
     results = []
-    for job, prep, times, info in zip(jobs, prepared, retimed, batch_info):
+    for job, prep, times, m, info in zip(jobs, prepared, retimed, spans, batch_info):
         out = plan_job(job, layout_opts, path_opts, w_g=args.w_g, shared=shared, log=log, bounds=bounds,
-                       timing=timing, retimed=times, prepared=prep)
+                       timing=timing, retimed=times, prepared=prep, spans=m)
         if info is not None and out[0].stats.get("times") == "re-segmented":
             out = (out[0].replace(stats={**out[0].stats, "resegment": info}),) + out[1:]
         results.append(out)

@@ -93,7 +93,7 @@ def qp_data(problem: MinJerkProblem, spans: int) -> QPData:
 
     Args:
         problem: waypoints ``(N, 3)``, times ``(N,)``, weights ``(N,)``, ``w_g``.
-        spans: number of spans ``m >= 3`` (static; ``m + 3`` control points per axis).
+        spans: number of spans ``m >= 4`` (static; ``m + 3`` control points per axis).
 
     Returns:
         :class:`QPData` with ``n = m + 3``, ``r = 6`` equality rows and ``d = 3`` axes.

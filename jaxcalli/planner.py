@@ -319,7 +319,7 @@ def _resegment(problem: MinJerkProblem, spans: int, options: Any, spec: BoundSpe
     require_x64()
     result = timing.resegment(problem, spans, options, bounds=spec, progress=progress)
     durations = np.asarray(result.durations)
-    if not np.all(np.isfinite(durations)) or np.any(durations <= 0):
+    if not np.all(np.isfinite(durations)) or np.any(durations <= 0) or not np.isfinite(float(result.value)):
         raise SolverError("time re-segmentation returned invalid durations; rerun without re-segmentation")
     retimed = timing.with_durations(problem, jnp.asarray(durations))
     stats = {
@@ -378,17 +378,15 @@ def plan_waypoints(
     """
     problem, spans = make_problem(waypoints, times, weights, w_g=w_g, spans=spans)
     spec = _check_bounds(bounds)
-    resegment_stats = None
-    if resegment is not None:
-        problem, resegment_stats = _resegment(problem, spans, resegment, spec, progress)
-    solution = _solve_checked(problem, spans, method) if spec is None else _solve_bounded_checked(problem, spans, spec)
+    _resolve_method(method, spans)  # a bad method fails before any solve
     n = problem.times.shape[0]
     if pen_down is None:
         flags = np.zeros(n, dtype=bool)
     else:
         flags = np.asarray(pen_down)
-        if flags.shape != (n,) or flags.dtype != np.bool_:
-            raise InputError(f"pen_down must be {n} booleans to match waypoints, got shape {flags.shape} of {flags.dtype}")
+        if flags.shape != (n,) or not (flags.dtype == np.bool_ or (flags.dtype.kind in "iu" and np.isin(flags, (0, 1)).all())):
+            raise InputError(f"pen_down must be {n} booleans (or 0/1) to match waypoints, got shape {flags.shape} of {flags.dtype}")
+        flags = flags.astype(bool)
     board_z = float(_as_float_array(board_z, "board_z"))
     stroke_arrays = None
     if strokes is not None:
@@ -399,6 +397,12 @@ def plan_waypoints(
                 raise InputError(f"strokes[{i}] must have shape (K, 2) with K >= 1, got {s.shape}")
             stroke_arrays.append(s)
         stroke_arrays = tuple(stroke_arrays)
+    resegment_stats = None
+    if resegment is not None:
+        if spec is not None:
+            check_feasible(problem, spec, spans)  # infeasible bounds: say the shortest time first
+        problem, resegment_stats = _resegment(problem, spans, resegment, spec, progress)
+    solution = _solve_checked(problem, spans, method) if spec is None else _solve_bounded_checked(problem, spans, spec)
     problem_block = {
         "w_g": float(problem.w_g),
         "spans": spans,

@@ -66,7 +66,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array, lax
 
-from .errors import InputError
+from .errors import InputError, SolverError
 from . import banded
 from .objective import MinJerkProblem, QPData, qp_data
 from .qp import qp_value, solve_kkt
@@ -745,7 +745,12 @@ def resegment(
         first = resegment(problem, spans, options, backend=backend, solve=solve, progress=progress)
         f_start, _ = _bounded_check(problem, box, spans, velocity)
         f_end, active = _bounded_check(with_durations(problem, first.durations), box, spans, velocity)
-        if int(active) == 0:
+        if not (np.isfinite(float(f_start)) and np.isfinite(float(f_end))):
+            raise SolverError(
+                "the bounded QP failed during time re-segmentation (no converged solve at the start or at the "
+                "unbounded optimum); check that the bounds can be met, or plan without re-segmentation"
+            )
+        if int(active) == 0:  # f_b = f at T*: the same answer (and stop) as without bounds
             F_end = f_end + (options.k_T * jnp.sum(first.durations) if options.mode == "free" else 0.0)
             return first._replace(value=f_end, initial_value=f_start, objective=F_end)
         second = _resegment_args(with_durations(problem, first.durations), spans, options, box, velocity, backend, solve, progress)

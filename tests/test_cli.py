@@ -224,3 +224,17 @@ def test_write_resegments_by_default_in_one_batched_call(tmp_path, capsys):
         assert ta.shape == tb.shape and not np.allclose(ta, tb)
         assert a.stats["segment_cost"] < b.stats["segment_cost"]
         assert len(a.stats["segment_cost_grad"]) == len(ta) - 1
+
+
+def test_free_time_batch_plans_on_the_spline_it_re_segmented(tmp_path):
+    """Free time shortens the plans; each file's spline keeps the span count that its times were
+    optimised for (that of the path's own times), and its segment cost is that spline's."""
+    out, plain = tmp_path / "o", tmp_path / "plain"
+    assert cli.main(["write", "一二", "--free-time", "--no-plot", "-q", "--out", str(out)]) == 0
+    assert cli.main(["write", "一二", "--no-resegment", "--no-plot", "-q", "--out", str(plain)]) == 0
+    for c in "一二":
+        traj = read_trajectory(out / f"{c}.trajectory.json")
+        ref = read_trajectory(plain / f"{c}.trajectory.json")
+        assert traj.stats["resegment"]["mode"] == "free" and traj.duration < ref.duration
+        assert traj.spans == ref.spans
+        assert traj.stats["segment_cost"] == pytest.approx(traj.stats["objective_m2"], rel=1e-9)

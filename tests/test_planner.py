@@ -68,7 +68,13 @@ def test_bad_calls_raise_one_input_error_naming_the_argument(kwargs, message):
 
 def test_plan_waypoints_rejects_bad_pen_flags_and_strokes():
     with pytest.raises(jc.InputError, match="pen_down"):
-        jc.plan_waypoints(POINTS, TIMES, pen_down=[1, 0, 1, 0])
+        jc.plan_waypoints(POINTS, TIMES, pen_down=[2, 0, 1, 0])
+    with pytest.raises(jc.InputError, match="pen_down"):
+        jc.plan_waypoints(POINTS, TIMES, pen_down=[True, False])
+    with pytest.raises(jc.InputError, match="pen_down"):
+        jc.plan_waypoints(POINTS, TIMES, pen_down=[0.0, 1.0, 1.0, 0.0])
+    flags = jc.plan_waypoints(POINTS, TIMES, pen_down=[0, 1, 1, 0]).problem["waypoints"]["pen_down"]
+    assert flags == [False, True, True, False]
     with pytest.raises(jc.InputError, match=r"strokes\[1\]"):
         jc.plan_waypoints(POINTS, TIMES, strokes=[np.zeros((3, 2)), np.zeros((3, 3))])
 
@@ -89,8 +95,8 @@ def test_plan_waypoints_records_problem_pen_and_stats():
     stats = traj.stats
     t = np.linspace(0, 4.0, 2001)
     np.testing.assert_allclose(
-        stats["peak_acceleration_m_per_s2"], np.abs(traj.acceleration(t)).max(axis=0), rtol=2e-2
-    )
+        stats["peak_acceleration_m_per_s2"], np.abs(traj.acceleration(t)).max(axis=0), rtol=1e-9
+    )  # acceleration is piecewise linear between knots, and both sample sets contain every knot
     residual = np.linalg.norm(traj.position(TIMES) - POINTS, axis=1)
     np.testing.assert_allclose(stats["fit_max_m"], residual.max(), rtol=1e-9)
     np.testing.assert_allclose(stats["fit_max_pen_down_m"], residual[pen].max(), rtol=1e-9)
