@@ -288,6 +288,16 @@ def _svg_strokes(shapes, tol: float, label: str) -> list[np.ndarray]:
     return [np.concatenate(s, axis=0) for s in strokes]
 
 
+def _open_source(source, name: str, label: str, kind: str, limit: int = MAX_FILE_BYTES) -> tuple[bytes, str, str]:
+    """A loader's input as ``(bytes, name, label)``: a path is read (at most ``limit`` bytes) and
+    names the character and the messages unless ``name`` / ``label`` are given."""
+    if not isinstance(source, bytes):
+        label = label or str(source)
+        name = name or Path(source).stem
+        source = _read_bytes(source, limit)
+    return source, name, label or name or kind
+
+
 @_reraise
 def load_svg(
     source: bytes | str | os.PathLike,
@@ -300,11 +310,7 @@ def load_svg(
     """Strokes of an SVG document (bytes or a file path), sampled densely; see the module doc."""
     import svgelements as se
 
-    if not isinstance(source, bytes):
-        label = label or str(source)
-        name = name or Path(source).stem
-        source = _read_bytes(source, MAX_SVG_BYTES)
-    label = label or name or "SVG"
+    source, name, label = _open_source(source, name, label, "SVG", MAX_SVG_BYTES)
     if not (box > 0 and chord_error > 0):
         raise InputError(f"box ({box}) and chord_error ({chord_error}) must be positive")
     try:
@@ -382,11 +388,7 @@ def _check_pairs(pts, where: str, label: str, total: int) -> int:
 @_reraise
 def load_json(source: bytes | str | os.PathLike, *, name: str = "", label: str = "") -> Character:
     """A jaxcalli JSON character (bytes or a file path); see the module doc for the format."""
-    if not isinstance(source, bytes):
-        label = label or str(source)
-        name = name or Path(source).stem
-        source = _read_bytes(source)
-    label = label or name or "JSON"
+    source, name, label = _open_source(source, name, label, "JSON")
     docs = _parse_json(source, label)
     if len(docs) != 1:
         raise SourceError(f"{label}: expected one JSON object, found {len(docs)}")
@@ -445,11 +447,7 @@ def load_json(source: bytes | str | os.PathLike, *, name: str = "", label: str =
 @_reraise
 def load_mmah(source: bytes | str | os.PathLike, *, name: str = "", label: str = "") -> list[Character]:
     """Characters of a Make Me a Hanzi ``graphics.txt`` (JSON lines) or hanzi-writer JSON file."""
-    if not isinstance(source, bytes):
-        label = label or str(source)
-        name = name or Path(source).stem
-        source = _read_bytes(source)
-    label = label or name or "Make Me a Hanzi"
+    source, name, label = _open_source(source, name, label, "Make Me a Hanzi")
     docs = _parse_json(source, label)
     out = []
     total = 0
@@ -530,11 +528,7 @@ def _decode_trace(text: str, nch: int, where: str) -> np.ndarray:
 @_reraise
 def load_inkml(source: bytes | str | os.PathLike, *, name: str = "", label: str = "") -> Character:
     """Strokes of an InkML document (bytes or a file path); see the module doc."""
-    if not isinstance(source, bytes):
-        label = label or str(source)
-        name = name or Path(source).stem
-        source = _read_bytes(source)
-    label = label or name or "InkML"
+    source, name, label = _open_source(source, name, label, "InkML")
     try:
         root = ET.fromstring(source)
     except ET.ParseError as e:

@@ -6,11 +6,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from scipy.interpolate import make_interp_spline
 
 from jaxcalli.errors import InputError
 from jaxcalli.sim import PAPER_LOOP, FlightOptions, fly_files, fly_references, fly_trajectories, sim_params
 from jaxcalli.sim.simulate import Reference, simulate, simulate_batch
+
+from .plans import QuinticPlan
 
 K = 1200  # 6 s at 200 Hz
 
@@ -88,24 +89,11 @@ def test_fly_references_pads_and_checks():
         sim_params(FlightOptions(mocap_rate_hz=70.0))
 
 
-class _Plan:
-    """A stand-in for jaxcalli.trajectory.Trajectory: a tip path through a few points, C2."""
-
-    def __init__(self, name):
-        t = np.array([0.0, 1.5, 2.5, 4.5, 5.5, 7.0])
-        pts = np.array([[0, 0, 0.05], [0, 0, 0.03], [0, 0, -0.01], [0.12, 0.05, -0.01], [0.12, 0.05, 0.03], [0.12, 0.05, 0.05]])
-        self.spline = make_interp_spline(t, pts, k=5, bc_type=([(1, np.zeros(3)), (2, np.zeros(3))], [(1, np.zeros(3)), (2, np.zeros(3))]))
-        self.duration, self.name, self.board_z = 7.0, name, 0.0
-        self.strokes = [np.array([[0.0, 0.0], [0.12, 0.05]])]
-
-    def position(self, t):
-        return self.spline(t)
-
-    def velocity(self, t):
-        return self.spline(t, 1)
-
-    def acceleration(self, t):
-        return self.spline(t, 2)
+def _Plan(name):
+    """A tip path through a few points, down on the board in the middle."""
+    t = [0.0, 1.5, 2.5, 4.5, 5.5, 7.0]
+    pts = [[0, 0, 0.05], [0, 0, 0.03], [0, 0, -0.01], [0.12, 0.05, -0.01], [0.12, 0.05, 0.03], [0.12, 0.05, 0.05]]
+    return QuinticPlan(t, pts, name=name, strokes=[np.array([[0.0, 0.0], [0.12, 0.05]])])
 
 
 def test_fly_trajectories_writes_metrics_ink_and_figures(tmp_path):

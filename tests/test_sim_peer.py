@@ -4,33 +4,18 @@ import math
 
 import numpy as np
 import pytest
-from scipy.interpolate import make_interp_spline
 
 from jaxcalli.errors import InputError
 from jaxcalli.sim.peer_rotorpy import RotorpyTrajectory
 
+from .plans import QuinticPlan
 
-class _Plan:
-    """A C2 tip path (quintic interpolation, rest at both ends), 6 s, through the board in the middle."""
 
-    def __init__(self):
-        t = np.array([0.0, 1.5, 2.5, 4.0, 6.0])
-        pts = np.array([[0, 0, 0.05], [0, 0, -0.01], [0.05, 0.0, -0.01], [0.1, 0.02, -0.01], [0.1, 0.02, 0.05]])
-        rest = [(1, np.zeros(3)), (2, np.zeros(3))]
-        self.spline = make_interp_spline(t, pts, k=5, bc_type=(rest, rest))
-        self.duration, self.board_z = 6.0, 0.0
-
-    def position(self, t):
-        return self.spline(t)
-
-    def velocity(self, t):
-        return self.spline(t, 1)
-
-    def acceleration(self, t):
-        return self.spline(t, 2)
-
-    def jerk(self, t):
-        return self.spline(t, 3)
+def _Plan():
+    """A 6 s tip path through the board in the middle."""
+    t = [0.0, 1.5, 2.5, 4.0, 6.0]
+    pts = [[0, 0, 0.05], [0, 0, -0.01], [0.05, 0.0, -0.01], [0.1, 0.02, -0.01], [0.1, 0.02, 0.05]]
+    return QuinticPlan(t, pts)
 
 
 def test_adaptor_clamps_time_and_offsets_the_brush():
