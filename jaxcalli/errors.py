@@ -15,6 +15,7 @@ __all__ = [
     "SourceError",
     "SolverError",
     "InfeasibleError",
+    "PlanCheckError",
     "PrecisionError",
 ]
 
@@ -45,6 +46,10 @@ class InfeasibleError(JaxcalliError):
     def __init__(self, message: str, min_duration: float | None = None):
         super().__init__(message)
         self.min_duration = min_duration
+
+
+class PlanCheckError(JaxcalliError):
+    """A planned trajectory fails its checks (contacts, ink tolerance, clearance) at every time scale tried."""
 
 
 class PrecisionError(JaxcalliError):

@@ -12,18 +12,21 @@ Several characters either share one board side by side (``layout_text(..., share
 
 from __future__ import annotations
 
-from typing import NamedTuple
+import dataclasses
+import math
+from typing import Any
 
 import numpy as np
 
 from .errors import InputError
 from .strokes import Character, Frame, Stroke
 
-__all__ = ["LayoutOptions", "layout_character", "layout_text", "character_extent"]
+__all__ = ["LayoutOptions", "character_extent", "join_on_board", "layout_character", "layout_text"]
 
 
-class LayoutOptions(NamedTuple):
-    """How characters are placed on the board (all lengths in metres).
+@dataclasses.dataclass(frozen=True)
+class LayoutOptions:
+    """How characters are placed on the board (all lengths in metres), validated when made.
 
     Attributes:
         box: side of the square character box (the paper's characters were about 1 m).
@@ -40,16 +43,23 @@ class LayoutOptions(NamedTuple):
     fit: str = "frame"
     gap: float = 0.1
 
+    def __post_init__(self) -> None:
+        if not (_finite(self.box) and self.box > 0):
+            raise InputError(f"box must be a positive length in metres, got {self.box}")
+        if not (_finite(self.margin) and 0 <= self.margin < self.box / 2):
+            raise InputError(f"margin must be in [0, box/2) = [0, {self.box / 2:g}) m, got {self.margin}")
+        if self.fit not in ("frame", "strokes"):
+            raise InputError(f"fit must be 'frame' or 'strokes', got {self.fit!r}")
+        if not (_finite(self.gap) and self.gap >= 0):
+            raise InputError(f"gap must be a length >= 0 in metres, got {self.gap}")
 
-def _check(options: LayoutOptions) -> None:
-    if not (np.isfinite(options.box) and options.box > 0):
-        raise InputError(f"box must be a positive length in metres, got {options.box}")
-    if not (np.isfinite(options.margin) and 0 <= options.margin < options.box / 2):
-        raise InputError(f"margin must be in [0, box/2) = [0, {options.box / 2:g}) m, got {options.margin}")
-    if options.fit not in ("frame", "strokes"):
-        raise InputError(f"fit must be 'frame' or 'strokes', got {options.fit!r}")
-    if not (np.isfinite(options.gap) and options.gap >= 0):
-        raise InputError(f"gap must be a length >= 0 in metres, got {options.gap}")
+    def replace(self, **changes: Any) -> LayoutOptions:
+        """A copy with some fields changed (validated)."""
+        return dataclasses.replace(self, **changes)
+
+
+def _finite(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
 def character_extent(ch: Character, fit: str = "frame") -> tuple[float, float, float, float]:
@@ -67,7 +77,6 @@ def layout_character(ch: Character, options: LayoutOptions = LayoutOptions(), or
 
     Timestamps and pressure are kept as they are.
     """
-    _check(options)
     x0, y0, w, h = character_extent(ch, options.fit)
     y_down = True if ch.frame is None else ch.frame.y_down
     inner = options.box - 2 * options.margin
@@ -92,3 +101,14 @@ def layout_text(chars, options: LayoutOptions = LayoutOptions(), *, shared: bool
         origin = (i * (options.box + options.gap), 0.0) if shared else (0.0, 0.0)
         out.append(layout_character(ch, options, origin))
     return out
+
+
+def join_on_board(chars, options: LayoutOptions = LayoutOptions(), name: str | None = None) -> Character:
+    """Several characters side by side on one board, as one character in board metres
+    (its strokes in writing order, character after character)."""
+    chars = list(chars)
+    boards = layout_text(chars, options, shared=True)
+    strokes = tuple(s for b in boards for s in b.strokes)
+    width = len(boards) * options.box + (len(boards) - 1) * options.gap
+    label = name if name is not None else "".join(c.name for c in chars)
+    return Character(label, strokes, Frame(width, options.box, y_down=False))

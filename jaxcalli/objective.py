@@ -26,9 +26,12 @@ from jax import Array
 from .spline import DEGREE, Spline, basis_matrix, evaluate, jerk_gram
 
 __all__ = [
+    "EliminatedQP",
     "MinJerkProblem",
     "QPData",
     "boundary_indices",
+    "boundary_values",
+    "eliminate",
     "jerk_cost",
     "fit_cost",
     "min_jerk_objective",
@@ -109,8 +112,42 @@ def qp_data(problem: MinJerkProblem, spans: int) -> QPData:
     fixed, _ = boundary_indices(spans)
     n = spans + DEGREE
     A = jnp.zeros((len(fixed), n), d.dtype).at[jnp.arange(len(fixed)), jnp.asarray(fixed)].set(1.0)
-    b = jnp.concatenate([jnp.broadcast_to(d[0], (3, d.shape[1])), jnp.broadcast_to(d[-1], (3, d.shape[1]))])
-    return QPData(P=P, q=q, c=c, A=A, b=b)
+    return QPData(P=P, q=q, c=c, A=A, b=boundary_values(d))
+
+
+def boundary_values(waypoints: Array) -> Array:
+    """``(6, d)`` values of the fixed control points: three at the first waypoint, three at the last."""
+    d = waypoints
+    return jnp.concatenate([jnp.broadcast_to(d[0], (3, d.shape[1])), jnp.broadcast_to(d[-1], (3, d.shape[1]))])
+
+
+class EliminatedQP(NamedTuple):
+    """The QP in the free control points after the fixed ones are substituted (eq. 38-43).
+
+    ``J(x) = 1/2 x^T P x + g^T x + const`` for the free control points ``x`` ``(n - 6, d)``.
+
+    Attributes:
+        P: ``(n - 6, n - 6)`` symmetric positive definite block ``P_PP``.
+        g: ``(n - 6, d)`` ``q_P + P_PF x_F``.
+        const: ``()`` ``c + q_F . x_F + 1/2 x_F^T P_FF x_F`` (m^2).
+        x_fixed: ``(6, d)`` the fixed control points ``x_F``.
+    """
+
+    P: Array
+    g: Array
+    const: Array
+    x_fixed: Array
+
+
+def eliminate(data: QPData, spans: int) -> EliminatedQP:
+    """Substitute the fixed boundary control points of :func:`qp_data`'s QP (``A`` selects them)."""
+    fixed, free = (jnp.asarray(i) for i in boundary_indices(spans))
+    P = 0.5 * (data.P + data.P.T)
+    xF = data.b
+    P_pp = P[free][:, free]
+    g = data.q[free] + P[free][:, fixed] @ xF
+    const = data.c + jnp.sum(data.q[fixed] * xF) + 0.5 * jnp.sum(xF * (P[fixed][:, fixed] @ xF))
+    return EliminatedQP(P=P_pp, g=g, const=const, x_fixed=xF)
 
 
 def jerk_cost(spline: Spline) -> Array:

@@ -17,56 +17,30 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
-from . import banded, timing
+from . import qp, timing
+from ._checks import as_float_array, require_x64
 from .bounds import BoundSpec, verify_bounds
-from .errors import InfeasibleError, InputError, PrecisionError, SolverError
-from .objective import MinJerkProblem, boundary_indices, fit_cost, jerk_cost, qp_data
-from .qp import solve_elimination, solve_kkt
-from .qp_bounded import STATUS, BoundedMinJerkSolution, check_feasible, min_jerk_bounded
+from .errors import InfeasibleError, InputError, SolverError
+from .objective import MinJerkProblem, fit_cost, jerk_cost
+from .options import DEFAULT_W_G, TimingOptions
+from .qp.feasibility import check_feasible
+from .spans import default_spans
 from .spline import DEGREE, Spline, evaluate
-from .timing import TimingOptions
+from .status import Status
 from .trajectory import Trajectory, contact_intervals
 
 __all__ = [
-    "DEFAULT_KNOT_INTERVAL",
-    "DEFAULT_W_G",
     "MinJerkSolution",
     "default_spans",
     "make_problem",
     "min_jerk_spline",
     "plan_waypoints",
-    "require_x64",
     "solve_min_jerk",
 ]
 
-DEFAULT_W_G = 1e-4
-"""Default jerk weight ``w_g`` in s^5.
-
-For a character about 1 m across written at about 0.1 m/s with the default knot spacing
-(:data:`DEFAULT_KNOT_INTERVAL`), this keeps the pen-down path within a few millimetres of the
-input strokes (measured for 光, 成, 永 by ``jaxcalli write``: 3.1, 5.2, 3.5 mm) while the jerk term
-still rounds the corners; 1e-3 gives a smoother but looser path (8.7 to 12.7 mm on the same
-characters)."""
-
-METHODS = ("auto", "kkt", "elimination", "banded")
-"""Equality solves: ``"kkt"`` (dense LU of the KKT matrix), ``"elimination"`` (Cholesky of the
-free block, eq. 38-43), ``"banded"`` (banded Cholesky of the free block, O(n): see
-:mod:`jaxcalli.banded`); ``"auto"`` picks ``"kkt"`` up to :data:`AUTO_BANDED_ABOVE` control
-points and ``"banded"`` above (they agree to 1e-10; the dense LU is O(n^3))."""
-
-AUTO_BANDED_ABOVE = 100
-
-
-def _resolve_method(method: str, spans: int) -> str:
-    if method not in METHODS:
-        raise InputError(f"method must be one of {METHODS}, got {method!r}")
-    if method == "auto":
-        return "kkt" if spans + DEGREE <= AUTO_BANDED_ABOVE else "banded"
-    return method
-
 
 class MinJerkSolution(NamedTuple):
-    """Result of a minimum-jerk solve.
+    """Result of a minimum-jerk solve (a pytree; fields may carry a batch axis).
 
     Attributes:
         spline: the optimal spline (control points ``(m + 3, 3)`` m, duration s).
@@ -74,6 +48,11 @@ class MinJerkSolution(NamedTuple):
         jerk_cost: ``()`` jerk integral ``integral |S'''|^2 dt`` (m^2/s^5).
         fit_cost: ``()`` weighted fit ``sum_k w_k |S(t_k) - d_k|^2`` (m^2).
         multipliers: ``(6, 3)`` Lagrange multipliers of the six fixed boundary control points.
+        bound_multipliers: ``(r, 3)`` multipliers of the bound rows in SI units (m^2 per m/s^2,
+            or per m/s), > 0 at an upper bound, < 0 at a lower one; ``(0, 3)`` without bounds.
+        active: ``(r, 3)`` int8, +1 / -1 / 0 (upper, lower, inactive).
+        iterations: ``(3,)`` iterations of the QP solver per axis (0 for a direct solve).
+        status: ``(3,)`` :class:`~jaxcalli.status.Status` codes per axis.
     """
 
     spline: Spline
@@ -81,39 +60,10 @@ class MinJerkSolution(NamedTuple):
     jerk_cost: Array
     fit_cost: Array
     multipliers: Array
-
-
-DEFAULT_KNOT_INTERVAL = 0.5
-"""Longest default knot spacing in seconds (the time resolution of the default spline)."""
-
-
-def default_spans(n_waypoints: int, duration: float) -> int:
-    """Default span count ``max(4, 2 (N - 1), ceil(T / 0.5 s))``.
-
-    Two spans per waypoint segment on average, and knots at most
-    :data:`DEFAULT_KNOT_INTERVAL` apart, so long pen-down segments stay straight.
-    """
-    by_time = int(np.ceil(float(duration) / DEFAULT_KNOT_INTERVAL - 1e-9))
-    return max(4, 2 * (int(n_waypoints) - 1), by_time)
-
-
-def require_x64() -> None:
-    """Raise :class:`PrecisionError` unless JAX is in float64 mode."""
-    if jnp.asarray(1.0).dtype != jnp.float64:
-        raise PrecisionError(
-            "jaxcalli plans in float64: call jax.config.update('jax_enable_x64', True) "
-            "once at start-up, before any JAX computation (the jaxcalli CLI does this itself)"
-        )
-
-
-def _as_float_array(value: Any, name: str) -> np.ndarray:
-    try:
-        array = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be an array of numbers, got {type(value).__name__}") from None
-    if not np.all(np.isfinite(array)):
-        raise InputError(f"{name} contains NaN or infinite values")
-    return array
+    bound_multipliers: Array
+    active: Array
+    iterations: Array
+    status: Array
 
 
 def make_problem(
@@ -137,13 +87,13 @@ def make_problem(
     Raises:
         InputError: naming the argument and what to change.
     """
-    p = _as_float_array(waypoints, "waypoints")
+    p = as_float_array(waypoints, "waypoints")
     if p.ndim != 2 or p.shape[1] != 3:
         raise InputError(f"waypoints must have shape (N, 3) (x, y, z in metres), got {p.shape}")
     n = p.shape[0]
     if n < 2:
         raise InputError(f"waypoints needs at least 2 points (start and end), got {n}")
-    t = _as_float_array(times, "times")
+    t = as_float_array(times, "times")
     if t.shape != (n,):
         raise InputError(f"times must have shape ({n},) to match waypoints, got {t.shape}")
     if t[0] != 0.0:
@@ -158,29 +108,55 @@ def make_problem(
     if weights is None:
         w = np.ones(n)
     else:
-        w = _as_float_array(weights, "weights")
+        w = as_float_array(weights, "weights")
         if w.shape != (n,):
             raise InputError(f"weights must have shape ({n},) to match waypoints, got {w.shape}")
         if np.any(w < 0):
             raise InputError(f"weights must be >= 0, got weights[{int(np.argmin(w))}] = {w.min():g}")
-    w_g_value = _as_float_array(w_g, "w_g")
+    w_g_value = as_float_array(w_g, "w_g")
     if w_g_value.shape != () or not w_g_value > 0:
         raise InputError(f"w_g must be a positive number (jerk weight in s^5), got {w_g!r}")
     if spans is None:
         spans = default_spans(n, t[-1])
-    if isinstance(spans, bool) or not isinstance(spans, (int, np.integer)) or spans < 4:
-        raise InputError(
-            f"spans must be an integer >= 4 (the rest boundary fixes 6 of the m + 3 control points), got {spans!r}"
-        )
+    _check_spans(spans)
     problem = MinJerkProblem(
         waypoints=jnp.asarray(p), times=jnp.asarray(t), weights=jnp.asarray(w), w_g=jnp.asarray(w_g_value)
     )
     return problem, int(spans)
 
 
-@functools.partial(jax.jit, static_argnames=("spans", "method"))
-def min_jerk_spline(problem: MinJerkProblem, spans: int, method: str = "kkt") -> MinJerkSolution:
-    """Pure core: the minimum-jerk spline for ``problem`` (equality constraints only).
+def _check_spans(spans: Any) -> None:
+    if isinstance(spans, bool) or not isinstance(spans, (int, np.integer)) or spans < 4:
+        raise InputError(
+            f"spans must be an integer >= 4 (the rest boundary fixes 6 of the m + 3 control points), got {spans!r}"
+        )
+
+
+def _wrap(problem: MinJerkProblem, sol: qp.QPSolution) -> MinJerkSolution:
+    spline = Spline(control_points=sol.x, duration=problem.duration)
+    return MinJerkSolution(
+        spline=spline,
+        value=sol.value,
+        jerk_cost=jerk_cost(spline),
+        fit_cost=fit_cost(spline, problem),
+        multipliers=sol.multipliers,
+        bound_multipliers=sol.bound_multipliers,
+        active=sol.active,
+        iterations=sol.iterations,
+        status=sol.status,
+    )
+
+
+@functools.partial(jax.jit, static_argnames=("spans", "solver", "velocity", "on_failure"))
+def min_jerk_spline(
+    problem: MinJerkProblem,
+    spans: int,
+    solver: str = "auto",
+    bounds: Any = None,
+    velocity: bool = False,
+    on_failure: str = "raise",
+) -> MinJerkSolution:
+    """Pure core: the minimum-jerk spline for ``problem``.
 
     Jittable, differentiable with ``jax.grad`` in every field of ``problem`` (times included),
     and ``vmap``-able over a batch of problems of the same shapes.
@@ -188,29 +164,14 @@ def min_jerk_spline(problem: MinJerkProblem, spans: int, method: str = "kkt") ->
     Args:
         problem: the data; no validation here (see :func:`make_problem`).
         spans: static span count ``m >= 4``.
-        method: ``"kkt"`` (one LU solve of the KKT system), ``"elimination"`` (Cholesky of
-            the free block, the paper's eq. 38-43) or ``"banded"`` (banded Cholesky, O(n)).
+        solver: ``"kkt"`` (one LU solve of the KKT system), ``"elimination"`` (Cholesky of
+            the free block, the paper's eq. 38-43), ``"banded"`` (banded Cholesky, O(n)),
+            ``"auto"``; with ``bounds``, ``"proxsuite"`` (or ``"auto"``). See :mod:`jaxcalli.qp`.
+        bounds: optional :class:`~jaxcalli.bounds.Bounds` (per-axis boxes, ``±inf`` for none).
+        velocity: static: with ``bounds``, impose the velocity rows too.
+        on_failure: with ``bounds``: ``"raise"`` or ``"nan"``.
     """
-    if method == "banded":
-        solution = banded.solve_banded(banded.banded_qp(problem, banded.spline_tables(spans)))
-        fixed, _ = boundary_indices(spans)
-        solution = solution._replace(multipliers=solution.multipliers[jnp.asarray(fixed)])
-    else:
-        data = qp_data(problem, spans)
-        if method == "kkt":
-            solution = solve_kkt(data)
-        elif method == "elimination":
-            solution = solve_elimination(data, *boundary_indices(spans))
-        else:
-            raise InputError(f"method must be one of {METHODS[1:]}, got {method!r}")
-    spline = Spline(control_points=solution.x, duration=problem.duration)
-    return MinJerkSolution(
-        spline=spline,
-        value=solution.value,
-        jerk_cost=jerk_cost(spline),
-        fit_cost=fit_cost(spline, problem),
-        multipliers=solution.multipliers,
-    )
+    return _wrap(problem, qp.solve(problem, spans, solver=solver, bounds=bounds, velocity=velocity, on_failure=on_failure))
 
 
 def solve_min_jerk(
@@ -220,9 +181,9 @@ def solve_min_jerk(
     *,
     w_g: float = DEFAULT_W_G,
     spans: int | None = None,
-    method: str = "auto",
+    solver: str = "auto",
     bounds: BoundSpec | None = None,
-) -> MinJerkSolution | BoundedMinJerkSolution:
+) -> MinJerkSolution:
     """Solve the minimum-jerk problem for waypoints reached at given times (at rest at both ends).
 
     Minimises ``w_g * integral |S'''(t)|^2 dt + sum_k w_k |S(t_k) - d_k|^2`` over clamped uniform
@@ -230,9 +191,8 @@ def solve_min_jerk(
     at the first and last waypoint. See :func:`make_problem` for the arguments.
 
     With ``bounds`` (a :class:`~jaxcalli.bounds.BoundSpec` that sets at least one bound), the
-    acceleration / thrust / velocity bounds are imposed and the bounded QP is solved by proxsuite
-    (:func:`jaxcalli.qp_bounded.min_jerk_bounded`); ``method`` is then ignored and the result is a
-    :class:`~jaxcalli.qp_bounded.BoundedMinJerkSolution` (the same leading fields).
+    acceleration / thrust / velocity bounds are imposed and the bounded QP is solved by proxsuite;
+    ``solver`` must then be ``"auto"`` or ``"proxsuite"``.
 
     Raises:
         PrecisionError: JAX is not in float64 mode.
@@ -243,38 +203,40 @@ def solve_min_jerk(
     """
     problem, spans = make_problem(waypoints, times, weights, w_g=w_g, spans=spans)
     spec = _check_bounds(bounds)
+    qp.resolve_solver(solver, spans, spec is not None)  # a bad solver fails before any solve
     if spec is not None:
-        return _solve_bounded_checked(problem, spans, spec)
-    return _solve_checked(problem, spans, method)
+        return _solve_bounded_checked(problem, spans, spec, solver)
+    return _solve_checked(problem, spans, solver)
 
 
 def _check_bounds(bounds: Any) -> BoundSpec | None:
     if bounds is None:
         return None
     if not isinstance(bounds, BoundSpec):
-        raise InputError(f"bounds must be a jaxcalli.bounds.BoundSpec or None, got {type(bounds).__name__}")
+        raise InputError(f"bounds must be a jaxcalli.BoundSpec or None, got {type(bounds).__name__}")
     return None if bounds.is_empty else bounds
 
 
-def _solve_bounded_checked(problem: MinJerkProblem, spans: int, spec: BoundSpec) -> BoundedMinJerkSolution:
+def _solve_bounded_checked(problem: MinJerkProblem, spans: int, spec: BoundSpec, solver: str = "auto") -> MinJerkSolution:
     require_x64()
     check_feasible(problem, spec, spans)
-    solution = min_jerk_bounded(problem, spec.bounds(), spans, velocity=spec.has_velocity, on_failure="nan")
+    solution = min_jerk_spline(problem, spans, qp.resolve_solver(solver, spans, True), spec.bounds(),
+                               spec.has_velocity, "nan")
     status = np.asarray(solution.status)
-    if np.any(status != 0):
-        axis = int(np.flatnonzero(status)[0])
-        reason = STATUS[int(status[axis])]
-        if reason == "infeasible":
+    if np.any(status != int(Status.SOLVED)):
+        axis = int(np.flatnonzero(status != int(Status.SOLVED))[0])
+        code = Status(int(status[axis]))
+        if code == Status.INFEASIBLE:
             raise InfeasibleError(f"the bounds cannot be met on axis {'xyz'[axis]} (the bounded QP is infeasible)")
-        raise SolverError(f"the bounded QP did not converge on axis {'xyz'[axis]} ({reason}); try fewer spans or looser bounds")
+        raise SolverError(f"the bounded QP did not converge on axis {'xyz'[axis]} ({code.message}); try fewer spans or looser bounds")
     if not bool(jnp.all(jnp.isfinite(solution.spline.control_points))):
         raise SolverError("the bounded QP returned non-finite control points")
     return solution
 
 
-def _solve_checked(problem: MinJerkProblem, spans: int, method: str) -> MinJerkSolution:
+def _solve_checked(problem: MinJerkProblem, spans: int, solver: str) -> MinJerkSolution:
     require_x64()
-    solution = min_jerk_spline(problem, spans, _resolve_method(method, spans))
+    solution = min_jerk_spline(problem, spans, qp.resolve_solver(solver, spans))
     if not bool(jnp.all(jnp.isfinite(solution.spline.control_points))):
         raise SolverError(
             "the minimum-jerk solve returned non-finite control points; the problem is badly "
@@ -290,7 +252,8 @@ def _dense_samples(spline: Spline, problem: MinJerkProblem) -> tuple[Array, Arra
     return evaluate(spline, t, 1), evaluate(spline, t, 2), residual
 
 
-def _stats(solution: MinJerkSolution, problem: MinJerkProblem, pen_down: np.ndarray) -> dict:
+def solution_stats(solution: MinJerkSolution, problem: MinJerkProblem, pen_down: np.ndarray) -> dict:
+    """The fit, jerk, peak speed and acceleration figures of a trajectory file's ``stats``."""
     spline = solution.spline
     v, a, residual = (np.asarray(x) for x in _dense_samples(spline, problem))
     stats = {
@@ -313,25 +276,64 @@ def _stats(solution: MinJerkSolution, problem: MinJerkProblem, pen_down: np.ndar
     return stats
 
 
+def resegment_stats(result: timing.ResegmentResult, options: TimingOptions, initial_duration: float) -> dict:
+    """The ``stats.resegment`` block of a trajectory file."""
+    return {
+        "mode": options.mode,
+        "k_T_m2_per_s": options.k_T if options.mode == "free" else None,
+        "iterations": int(result.iterations),
+        "status": Status.describe(result.status),
+        "evaluations": int(result.evaluations),
+        "initial_duration_s": float(initial_duration),
+        "initial_segment_cost": float(result.initial_value),
+    }
+
+
 def _resegment(problem: MinJerkProblem, spans: int, options: Any, spec: BoundSpec | None, progress) -> tuple[MinJerkProblem, dict]:
-    if not isinstance(options, timing.TimingOptions):
-        raise InputError(f"resegment must be a jaxcalli.timing.TimingOptions or None, got {type(options).__name__}")
-    require_x64()
+    if not isinstance(options, TimingOptions):
+        raise InputError(f"resegment must be a jaxcalli.TimingOptions or None, got {type(options).__name__}")
     result = timing.resegment(problem, spans, options, bounds=spec, progress=progress)
     durations = np.asarray(result.durations)
     if not np.all(np.isfinite(durations)) or np.any(durations <= 0) or not np.isfinite(float(result.value)):
         raise SolverError("time re-segmentation returned invalid durations; rerun without re-segmentation")
     retimed = timing.with_durations(problem, jnp.asarray(durations))
-    stats = {
-        "mode": options.mode,
-        "k_T_m2_per_s": options.k_T if options.mode == "free" else None,
-        "iterations": int(result.iterations),
-        "status": timing.STATUS[int(result.status)],
-        "evaluations": int(result.evaluations),
-        "initial_duration_s": float(problem.duration),
-        "initial_segment_cost": float(result.initial_value),
+    return retimed, resegment_stats(result, options, float(problem.duration))
+
+
+def _flags(pen_down: Any, n: int) -> np.ndarray:
+    if pen_down is None:
+        return np.zeros(n, dtype=bool)
+    flags = np.asarray(pen_down)
+    if flags.shape != (n,) or not (flags.dtype == np.bool_ or (flags.dtype.kind in "iu" and np.isin(flags, (0, 1)).all())):
+        raise InputError(f"pen_down must be {n} booleans (or 0/1) to match waypoints, got shape {flags.shape} of {flags.dtype}")
+    return flags.astype(bool)
+
+
+def _strokes(strokes: Any) -> tuple[np.ndarray, ...] | None:
+    if strokes is None:
+        return None
+    out = []
+    for i, stroke in enumerate(strokes):
+        s = as_float_array(stroke, f"strokes[{i}]")
+        if s.ndim != 2 or s.shape[1] != 2 or s.shape[0] < 1:
+            raise InputError(f"strokes[{i}] must have shape (K, 2) with K >= 1, got {s.shape}")
+        out.append(s)
+    return tuple(out)
+
+
+def _problem_block(problem: MinJerkProblem, spans: int, flags: np.ndarray, spec: BoundSpec | None) -> dict:
+    return {
+        "w_g": float(problem.w_g),
+        "spans": spans,
+        "waypoints": {
+            "t": np.asarray(problem.times).tolist(),
+            "p": np.asarray(problem.waypoints).tolist(),
+            "w": np.asarray(problem.weights).tolist(),
+            "pen_down": flags.tolist(),
+        },
+        "boundary": "rest",
+        "bounds": None if spec is None else spec.to_dict(),
     }
-    return retimed, stats
 
 
 def plan_waypoints(
@@ -345,7 +347,7 @@ def plan_waypoints(
     name: str = "",
     board_z: float = 0.0,
     strokes: Any = None,
-    method: str = "auto",
+    solver: str = "auto",
     bounds: BoundSpec | None = None,
     resegment: TimingOptions | None = None,
     progress: Callable | None = None,
@@ -353,7 +355,7 @@ def plan_waypoints(
     """Plan a :class:`Trajectory` through waypoints (the minimum-jerk solve plus bookkeeping).
 
     Args:
-        waypoints, times, weights, w_g, spans, method: as :func:`solve_min_jerk`.
+        waypoints, times, weights, w_g, spans, solver: as :func:`solve_min_jerk`.
         pen_down: ``(N,)`` booleans, True where the waypoint has the brush on the board
             (recorded in the file; default all False).
         name: what is written (e.g. the character).
@@ -362,12 +364,12 @@ def plan_waypoints(
         bounds: optional :class:`~jaxcalli.bounds.BoundSpec` (see :func:`solve_min_jerk`); the
             file's ``problem.bounds`` then records the effective per-axis boxes and ``stats.bounds``
             their check on dense samples (:func:`~jaxcalli.bounds.verify_bounds`).
-        resegment: optional :class:`~jaxcalli.timing.TimingOptions`: first re-segment the
-            waypoint times by gradient descent on the optimal value (paper sec. 5.4, exact AD
-            gradients; :func:`jaxcalli.timing.resegment`), then plan at the new times. The file
-            records the new times and ``stats.resegment``. Default: plan at ``times`` as given.
-        progress: optional ``progress(iteration, objective, grad_norm, step)`` called after each
-            re-segmentation iteration.
+        resegment: optional :class:`~jaxcalli.TimingOptions`: first re-segment the waypoint times
+            (paper sec. 5.4, exact AD gradients; :func:`jaxcalli.timing.resegment`), then plan at
+            the new times. The file records the new times and ``stats.resegment``. Default: plan
+            at ``times`` as given.
+        progress: optional ``progress(iteration, objective, stationarity, step)`` called during
+            the re-segmentation.
 
     Returns:
         The trajectory, with ``problem`` (so it can be re-verified), ``pen`` (contact intervals
@@ -376,52 +378,28 @@ def plan_waypoints(
         ``segment_cost_grad`` (``df/dT_i`` for the durations between consecutive waypoints, in
         order, m^2/s, by automatic differentiation).
     """
+    require_x64("plan_waypoints")
     problem, spans = make_problem(waypoints, times, weights, w_g=w_g, spans=spans)
     spec = _check_bounds(bounds)
-    _resolve_method(method, spans)  # a bad method fails before any solve
-    n = problem.times.shape[0]
-    if pen_down is None:
-        flags = np.zeros(n, dtype=bool)
-    else:
-        flags = np.asarray(pen_down)
-        if flags.shape != (n,) or not (flags.dtype == np.bool_ or (flags.dtype.kind in "iu" and np.isin(flags, (0, 1)).all())):
-            raise InputError(f"pen_down must be {n} booleans (or 0/1) to match waypoints, got shape {flags.shape} of {flags.dtype}")
-        flags = flags.astype(bool)
-    board_z = float(_as_float_array(board_z, "board_z"))
-    stroke_arrays = None
-    if strokes is not None:
-        stroke_arrays = []
-        for i, stroke in enumerate(strokes):
-            s = _as_float_array(stroke, f"strokes[{i}]")
-            if s.ndim != 2 or s.shape[1] != 2 or s.shape[0] < 1:
-                raise InputError(f"strokes[{i}] must have shape (K, 2) with K >= 1, got {s.shape}")
-            stroke_arrays.append(s)
-        stroke_arrays = tuple(stroke_arrays)
-    resegment_stats = None
+    solver_name = qp.resolve_solver(solver, spans, spec is not None)  # a bad solver fails before any solve
+    flags = _flags(pen_down, problem.times.shape[0])
+    board_z = float(as_float_array(board_z, "board_z"))
+    stroke_arrays = _strokes(strokes)
+    resegment_block = None
     if resegment is not None:
         if spec is not None:
             check_feasible(problem, spec, spans)  # infeasible bounds: say the shortest time first
-        problem, resegment_stats = _resegment(problem, spans, resegment, spec, progress)
-    solution = _solve_checked(problem, spans, method) if spec is None else _solve_bounded_checked(problem, spans, spec)
-    problem_block = {
-        "w_g": float(problem.w_g),
-        "spans": spans,
-        "waypoints": {
-            "t": np.asarray(problem.times).tolist(),
-            "p": np.asarray(problem.waypoints).tolist(),
-            "w": np.asarray(problem.weights).tolist(),
-            "pen_down": flags.tolist(),
-        },
-        "boundary": "rest",
-        "bounds": None if spec is None else spec.to_dict(),
-    }
-    stats = _stats(solution, problem, flags)
-    stats["solver"] = _resolve_method(method, spans)
+        problem, resegment_block = _resegment(problem, spans, resegment, spec, progress)
+    if spec is None:
+        solution = _solve_checked(problem, spans, solver)
+    else:
+        solution = _solve_bounded_checked(problem, spans, spec, solver)
+    stats = solution_stats(solution, problem, flags)
+    stats["solver"] = solver_name
     stats.update(timing.segment_stats(problem, spans, bounds=spec))
-    if resegment_stats is not None:
-        stats["resegment"] = resegment_stats
+    if resegment_block is not None:
+        stats["resegment"] = resegment_block
     if spec is not None:
-        stats["solver"] = "proxsuite"
         stats["bounds"] = verify_bounds(solution.spline, spec)
         stats["bounds"]["active_rows"] = int(np.count_nonzero(np.asarray(solution.active)))
         stats["bounds"]["proxsuite_iterations"] = np.asarray(solution.iterations).tolist()
@@ -429,7 +407,7 @@ def plan_waypoints(
         spline=solution.spline,
         name=str(name),
         board_z=board_z,
-        problem=problem_block,
+        problem=_problem_block(problem, spans, flags, spec),
         pen=contact_intervals(solution.spline, board_z),
         strokes=stroke_arrays,
         stats=stats,

@@ -30,10 +30,14 @@ __all__ = [
     "acceleration_map",
     "basis_matrix",
     "evaluate",
+    "derivative_maps_unit",
     "jerk_gram",
+    "jerk_gram_unit",
     "knot_vector",
+    "locate",
     "span_coefficients",
     "span_polynomials",
+    "unit_knots",
     "velocity_map",
 ]
 
@@ -132,25 +136,33 @@ def span_coefficients(spans: int) -> np.ndarray:
     return _span_coefficients_np(_check_spans(spans))
 
 
+def unit_knots(spans: int) -> np.ndarray:
+    """``(m + 7,)`` clamped uniform knots in ``u``: ``[0, 0, 0, 0, 1, ..., m - 1, m, m, m, m]`` (numpy)."""
+    m = int(spans)
+    return np.concatenate([np.zeros(DEGREE), np.arange(m + 1.0), np.full(DEGREE, float(m))])
+
+
 def knot_vector(spans: int, duration: ArrayLike) -> Array:
     """``(m + 7,)`` clamped uniform knot vector on ``[0, duration]``, in seconds."""
     m = _check_spans(spans)
-    unit = np.concatenate([np.zeros(DEGREE), np.arange(m + 1.0), np.full(DEGREE, float(m))])
-    return jnp.asarray(duration) / m * unit
+    return jnp.asarray(duration) / m * unit_knots(m)
 
 
-def _locate(t: Array, spans: int, duration: Array) -> tuple[Array, Array, Array]:
-    """Span index ``(K,)`` int, local parameter ``r`` ``(K,)`` and ``alpha = m / T``.
+def locate(t: Array, spans, duration: Array) -> tuple[Array, Array, Array]:
+    """Span index ``(K,)`` int32, local parameter ``r`` ``(K,)`` and ``alpha = m / T``.
 
-    Times outside ``[0, T]`` are evaluated on the first or last span's polynomial (extrapolated);
-    the right end ``t = T`` belongs to the last span, so it is exact there. At an inner knot the
-    span on the right is used (right-continuous, like scipy), which matters only for the jerk.
+    ``spans`` is a Python int or a traced integer (padded batches). Times outside ``[0, T]`` are
+    evaluated on the first or last span's polynomial (extrapolated); the right end ``t = T``
+    belongs to the last span, so it is exact there. At an inner knot the span on the right is
+    used (right-continuous, like scipy), also when rounding puts ``u`` a few ulps below the
+    integer; ``r`` may then be -1e-15, which the polynomial does not mind.
     """
     alpha = spans / duration
     u = t * alpha
-    # A time on a knot belongs to the span on its right (as in scipy), also when rounding puts u
-    # a few ulps below the integer; r may then be -1e-15, which the polynomial does not mind.
-    nudge = 16 * jnp.finfo(u.dtype).eps * max(1, spans)
+    if isinstance(spans, (int, np.integer)):
+        nudge = 16 * jnp.finfo(u.dtype).eps * max(1, spans)
+    else:
+        nudge = 16 * jnp.finfo(u.dtype).eps * jnp.maximum(1.0, spans)
     index = jnp.clip(jnp.floor(u + nudge), 0, spans - 1)
     r = u - index
     return index.astype(jnp.int32), r, alpha
@@ -166,7 +178,7 @@ def _local_basis(t: Array, spans: int, duration: Array, order: int) -> tuple[Arr
 
         raise InputError(f"order must be 0, 1, 2 or 3 (position .. jerk), got {order!r}")
     coeffs = jnp.asarray(span_coefficients(spans))  # (m, 4, 4)
-    index, r, alpha = _locate(t, spans, duration)
+    index, r, alpha = locate(t, spans, duration)
     # d^order/dr^order of [1, r, r^2, r^3]: p!/(p - order)! r^(p - order) for p >= order.
     powers = [jnp.ones_like(r), r, r * r, r * r * r]
     zero = jnp.zeros_like(r)
@@ -217,7 +229,8 @@ def evaluate(spline: Spline, t: ArrayLike, order: int = 0) -> Array:
 
 
 @functools.lru_cache(maxsize=64)
-def _jerk_gram_unit(spans: int) -> np.ndarray:
+def jerk_gram_unit(spans: int) -> np.ndarray:
+    """``(m + 3, m + 3)`` read-only jerk Gram matrix in ``u`` (:func:`jerk_gram` is ``alpha**5`` times it)."""
     coeffs = span_coefficients(spans)
     third = 6.0 * coeffs[:, :, 3]  # d^3 F / du^3 on each span: a constant
     gram = np.zeros((spans + DEGREE, spans + DEGREE))
@@ -238,13 +251,15 @@ def jerk_gram(spans: int, duration: ArrayLike) -> Array:
     """
     m = _check_spans(spans)
     alpha = m / jnp.asarray(duration)
-    return alpha**5 * jnp.asarray(_jerk_gram_unit(m))
+    return alpha**5 * jnp.asarray(jerk_gram_unit(m))
 
 
 @functools.lru_cache(maxsize=64)
-def _derivative_maps_unit(spans: int) -> tuple[np.ndarray, np.ndarray]:
+def derivative_maps_unit(spans: int) -> tuple[np.ndarray, np.ndarray]:
+    """Read-only velocity ``(m + 2, m + 3)`` and acceleration ``(m + 1, m + 3)`` maps in ``u``
+    (:func:`velocity_map` and :func:`acceleration_map` are ``alpha`` and ``alpha**2`` times them)."""
     m = spans
-    knots = np.concatenate([np.zeros(DEGREE), np.arange(m + 1.0), np.full(DEGREE, float(m))])
+    knots = unit_knots(m)
     # Degree 3 -> 2: Q_i = 3 (P_{i+1} - P_i) / (k_{i+4} - k_{i+1}), i = 0..m+1.
     vel = np.zeros((m + 2, m + 3))
     for i in range(m + 2):
@@ -273,7 +288,7 @@ def velocity_map(spans: int, duration: ArrayLike) -> Array:
         ``(m + 2, m + 3)`` matrix, units 1/s.
     """
     m = _check_spans(spans)
-    return (m / jnp.asarray(duration)) * jnp.asarray(_derivative_maps_unit(m)[0])
+    return (m / jnp.asarray(duration)) * jnp.asarray(derivative_maps_unit(m)[0])
 
 
 def acceleration_map(spans: int, duration: ArrayLike) -> Array:
@@ -288,7 +303,7 @@ def acceleration_map(spans: int, duration: ArrayLike) -> Array:
         ``(m + 1, m + 3)`` matrix, units 1/s**2.
     """
     m = _check_spans(spans)
-    return (m / jnp.asarray(duration)) ** 2 * jnp.asarray(_derivative_maps_unit(m)[1])
+    return (m / jnp.asarray(duration)) ** 2 * jnp.asarray(derivative_maps_unit(m)[1])
 
 
 def span_polynomials(spline: Spline) -> Array:

@@ -9,7 +9,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from jaxcalli import batch, planner, timing
+from jaxcalli import batched as batch, planner, timing
 from jaxcalli.errors import InputError
 
 SIZES = (7, 5, 7)
@@ -70,10 +70,10 @@ def test_plain_batch_equals_planner_and_does_not_recompile():
         g = timing.segment_cost_grad(problem, timing.durations(problem), spans)
         np.testing.assert_allclose(plan.segment_cost_grad, g, rtol=0, atol=1e-9 * float(np.abs(g).max()))
     # Other characters, other sizes, same buckets: the compiled program is reused.
-    before = batch._plan_jit._cache_size()
+    before = batch._final_jit._cache_size(), batch._cost_and_grad_jit._cache_size()
     others = _problems(sizes=(6, 4, 7, 5), seed=2)
     batch.plan_batch([p for p, _ in others], [m for _, m in others], resegment=False)
-    assert batch._plan_jit._cache_size() == before
+    assert (batch._final_jit._cache_size(), batch._cost_and_grad_jit._cache_size()) == before
 
 
 def test_bad_input():
@@ -92,14 +92,14 @@ SHARDED = textwrap.dedent(
     import numpy as np
     sys.path.insert(0, {tests!r})
     from test_batch import OPTIONS, _problems
-    from jaxcalli import batch, planner
+    from jaxcalli import batched as batch, planner
     seen = []
-    plan_jit = batch._plan_jit
+    final_jit = batch._final_jit
     def spy(*args, **kwargs):
-        out = plan_jit(*args, **kwargs)
+        out = final_jit(*args, **kwargs)
         seen.append(len(out["x"].sharding.device_set))
         return out
-    batch._plan_jit = spy
+    batch._final_jit = spy
     pairs = _problems()
     plans = batch.plan_batch([p for p, _ in pairs], [m for _, m in pairs], options=OPTIONS)
     err = max(float(np.abs(np.asarray(planner.min_jerk_spline(p.problem, p.spans).spline.control_points)

@@ -136,11 +136,12 @@ def test_subprocess_smoke(tmp_path):
     assert r.returncode == 2 and "Traceback" not in r.stderr and r.stderr.count("\n") == 1
 
 
-def test_cli_default_w_g_is_the_planners():
-    from jaxcalli.cli import DEFAULT_W_G_WRITING
-    from jaxcalli.planner import DEFAULT_W_G
+def test_cli_defaults_are_the_librarys():
+    """`jaxcalli write X` plans with exactly jaxcalli.PlanOptions() (the defaults live in one place)."""
+    from jaxcalli.options import PlanOptions
 
-    assert DEFAULT_W_G_WRITING == DEFAULT_W_G
+    for command in (["write", "光"], ["plan", "x.json"]):
+        assert cli.plan_options(cli.build_parser().parse_args(command)) == PlanOptions()
 
 
 def test_write_with_an_acceleration_bound_is_the_bounded_optimum(tmp_path):

@@ -7,7 +7,8 @@ import pytest
 
 from jaxcalli.errors import InputError
 from jaxcalli.layout import layout_character
-from jaxcalli.path import PathOptions, _profile_times, build_waypoints, check_plan
+from jaxcalli.path import PathOptions, build_waypoints, check_plan
+from jaxcalli.path.speed import profile_times as _profile_times
 from jaxcalli.planner import plan_waypoints
 from jaxcalli.sources import builtin_character, load
 from jaxcalli.strokes import Character, Frame, Stroke

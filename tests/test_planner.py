@@ -52,7 +52,7 @@ BAD_CALLS = [
     (dict(waypoints=POINTS, times=TIMES, spans=3), "spans must be an integer >= 4"),
     (dict(waypoints=POINTS, times=TIMES, spans=5.5), "spans must be an integer >= 4"),
     (dict(waypoints="abc", times=TIMES), "waypoints must be an array of numbers"),
-    (dict(waypoints=POINTS, times=TIMES, method="lu"), "method must be one of"),
+    (dict(waypoints=POINTS, times=TIMES, solver="lu"), "solver must be one of"),
 ]
 
 
@@ -123,9 +123,9 @@ def test_float32_mode_raises_a_precision_error():
     assert "PRECISION" in out.stdout and "jax_enable_x64" in out.stdout, out.stderr
 
 
-def test_banded_method_equals_the_kkt_solve():
-    a = jc.solve_min_jerk(POINTS, TIMES, spans=12, method="kkt")
-    b = jc.solve_min_jerk(POINTS, TIMES, spans=12, method="banded")
+def test_banded_solver_equals_the_kkt_solve():
+    a = jc.solve_min_jerk(POINTS, TIMES, spans=12, solver="kkt")
+    b = jc.solve_min_jerk(POINTS, TIMES, spans=12, solver="banded")
     np.testing.assert_allclose(b.spline.control_points, a.spline.control_points, atol=1e-10)
     np.testing.assert_allclose(b.multipliers, a.multipliers, atol=1e-9)
     np.testing.assert_allclose(b.value, a.value, rtol=1e-10)

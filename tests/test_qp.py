@@ -8,7 +8,7 @@ import qpsolvers
 from scipy.interpolate import BSpline
 
 import jaxcalli as jc
-from jaxcalli import qp
+from jaxcalli.qp import elimination, kkt
 from jaxcalli.objective import boundary_indices, min_jerk_objective, qp_data
 from jaxcalli.spline import Spline, knot_vector
 
@@ -38,7 +38,7 @@ def test_qp_data_value_equals_the_objective_by_quadrature():
     problem, spans = random_problem()
     data = qp_data(problem, spans)
     x = np.random.default_rng(5).normal(size=(spans + 3, 3))
-    np.testing.assert_allclose(qp.qp_value(data, jnp.asarray(x)), scipy_objective(x, problem, spans), rtol=1e-12)
+    np.testing.assert_allclose(kkt.qp_value(data, jnp.asarray(x)), scipy_objective(x, problem, spans), rtol=1e-12)
     np.testing.assert_allclose(
         min_jerk_objective(Spline(jnp.asarray(x), problem.duration), problem),
         scipy_objective(x, problem, spans),
@@ -50,13 +50,13 @@ def test_qp_data_value_equals_the_objective_by_quadrature():
 def test_kkt_and_elimination_agree(n_waypoints, spans):
     problem, spans = random_problem(n_waypoints, seed=n_waypoints, spans=spans)
     data = qp_data(problem, spans)
-    a = qp.solve_kkt(data)
-    b = qp.solve_elimination(data, *boundary_indices(spans))
+    a = kkt.solve_kkt(data)
+    b = elimination.solve_elimination(data, spans)
     np.testing.assert_allclose(a.x, b.x, atol=1e-10)
     np.testing.assert_allclose(a.multipliers, b.multipliers, atol=1e-10 * np.abs(a.multipliers).max())
     np.testing.assert_allclose(a.value, b.value, rtol=1e-10)
     for sol in (a, b):
-        stationarity, feasibility = qp.kkt_residual(data, sol.x, sol.multipliers)
+        stationarity, feasibility = kkt.kkt_residual(data, sol.x, sol.multipliers)
         assert np.abs(stationarity).max() < 1e-9 * np.abs(data.P).max()
         assert np.abs(feasibility).max() < 1e-12
 
@@ -64,7 +64,7 @@ def test_kkt_and_elimination_agree(n_waypoints, spans):
 def test_solution_matches_proxsuite_through_qpsolvers():
     problem, spans = random_problem(10, seed=3)
     data = qp_data(problem, spans)
-    ours = np.asarray(qp.solve_kkt(data).x)
+    ours = np.asarray(kkt.solve_kkt(data).x)
     for axis in range(3):
         x = qpsolvers.solve_qp(
             np.asarray(data.P),
@@ -127,11 +127,11 @@ def test_gradient_of_the_optimal_value_wrt_times(method):
 
     # Envelope theorem: dJ*/dtheta = partial L / partial theta at the optimum, x and y held fixed.
     data = qp_data(problem, spans)
-    sol = qp.solve_kkt(data)
+    sol = kkt.solve_kkt(data)
 
     def lagrangian(times):
         d = qp_data(problem._replace(times=times), spans)
-        return qp.qp_value(d, sol.x) + jnp.sum(sol.multipliers * (d.A @ sol.x - d.b))
+        return kkt.qp_value(d, sol.x) + jnp.sum(sol.multipliers * (d.A @ sol.x - d.b))
 
     envelope = np.asarray(jax.grad(lagrangian)(problem.times))
     np.testing.assert_allclose(grad, envelope, rtol=1e-9, atol=1e-9 * np.abs(envelope).max())

@@ -16,17 +16,18 @@ from jaxcalli.bounds import BoundSpec
 from jaxcalli.errors import InfeasibleError
 from jaxcalli.objective import qp_data
 from jaxcalli.planner import make_problem, min_jerk_spline
-from jaxcalli.qp_bounded import (
-    BoxQP,
-    _CACHE,
-    check_feasible,
-    clear_solver_cache,
-    envelope_grad,
-    min_jerk_bounded,
-    shortest_feasible_duration,
-    solve_box_qp,
-)
+from jaxcalli.qp.bounded import envelope_grad
+from jaxcalli.qp.box import BoxQP, solve_box_qp
+from jaxcalli.qp.feasibility import check_feasible, shortest_feasible_duration
+from jaxcalli.qp.proxsuite import DEFAULT_SOLVER
 from jaxcalli.spline import acceleration_map
+from jaxcalli.status import Status
+
+SOLVED, MAX_ITER, INFEASIBLE = int(Status.SOLVED), int(Status.SOLVER_MAX_ITER), int(Status.INFEASIBLE)
+
+
+def min_jerk_bounded(problem, bounds, spans, velocity=False, on_failure="raise"):
+    return min_jerk_spline(problem, spans, "proxsuite", bounds, velocity, on_failure)
 
 SPANS = 10
 
@@ -60,7 +61,7 @@ def _directional_fd(fun, *inputs, eps=None):
 
 def test_agrees_with_plain_proxsuite_and_quadprog():
     sol = min_jerk_bounded(PROBLEM, BOUNDS, SPANS)
-    assert np.all(np.asarray(sol.status) == 0)
+    assert np.all(np.asarray(sol.status) == SOLVED)
     assert np.any(np.asarray(sol.active) != 0), "the test problem must have active bounds"
     s = np.asarray(sol.spline.control_points)
     for axis in range(3):
@@ -128,9 +129,9 @@ def test_vmap_is_one_host_call_and_equals_unbatched():
     def value_at(c):
         return min_jerk_bounded(PROBLEM._replace(waypoints=c * PROBLEM.waypoints), BOUNDS, SPANS).value
 
-    before = _CACHE.calls
+    before = DEFAULT_SOLVER.calls
     values, grads = jax.jit(jax.vmap(jax.value_and_grad(value_at)))(scales)
-    assert _CACHE.calls - before == 1  # vmap_method="expand_dims": one callback for the batch
+    assert DEFAULT_SOLVER.calls - before == 1  # vmap_method="expand_dims": one callback for the batch
     for i, c in enumerate(scales):
         one = min_jerk_bounded(PROBLEM._replace(waypoints=c * PROBLEM.waypoints), BOUNDS, SPANS)
         np.testing.assert_allclose(values[i], one.value, rtol=1e-12)
@@ -245,12 +246,12 @@ def test_short_segments_stay_accurate():
 def test_non_converged_solve_raises_or_flags():
     P, g, C, lo, hi = _small_qp(np.random.default_rng(5))
     qp = _as_qp(P, g, C, lo, hi)
-    clear_solver_cache()  # a warm start would converge in one iteration
+    DEFAULT_SOLVER.clear()  # a warm start would converge in one iteration
     with pytest.raises(Exception, match="did not converge"):
         solve_box_qp(qp, max_iter=1)
-    clear_solver_cache()
+    DEFAULT_SOLVER.clear()
     flagged = solve_box_qp(qp, max_iter=1, on_failure="nan")
-    assert np.asarray(flagged.status).tolist() == [1, 1]
+    assert np.asarray(flagged.status).tolist() == [MAX_ITER, MAX_ITER]
     assert bool(jnp.all(jnp.isnan(flagged.x)))
 
 
@@ -268,9 +269,9 @@ def test_infeasible_bound_reports_the_shortest_feasible_time():
     for factor, ok in ((1.001, True), (0.999, False)):
         scaled = PROBLEM._replace(times=PROBLEM.times * (shortest / duration) * factor)
         sol = min_jerk_bounded(scaled, spec.bounds(), SPANS, on_failure="nan")
-        assert bool(np.all(np.asarray(sol.status) == 0)) is ok
+        assert bool(np.all(np.asarray(sol.status) == SOLVED)) is ok
         if not ok:
-            assert 2 in np.asarray(sol.status).tolist()  # labelled infeasible by the LP check
+            assert INFEASIBLE in np.asarray(sol.status).tolist()  # labelled infeasible by the LP check
 
 
 def test_velocity_bounds_and_their_search():
@@ -279,7 +280,7 @@ def test_velocity_bounds_and_their_search():
     duration = float(PROBLEM.duration)
     scaled = PROBLEM._replace(times=PROBLEM.times * max(1.0, shortest / duration) * 1.01)
     sol = min_jerk_bounded(scaled, spec.bounds(), SPANS, velocity=True)
-    assert np.all(np.asarray(sol.status) == 0)
+    assert np.all(np.asarray(sol.status) == SOLVED)
     from jaxcalli.spline import velocity_map
 
     kv = np.asarray(velocity_map(SPANS, scaled.duration) @ sol.spline.control_points)

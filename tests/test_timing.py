@@ -5,7 +5,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxcalli import banded, planner, timing
+from jaxcalli import planner, timing
+from jaxcalli.options import DEFAULT_MIN_SEGMENT_TIME
+from jaxcalli.qp import banded
+from jaxcalli.spans import spans_for
+from jaxcalli.status import Status
+from jaxcalli.timing.gradients import _fd_scale
 from jaxcalli.errors import InputError
 
 N = 8
@@ -28,15 +33,15 @@ def _T(problem):
 
 def test_cost_is_the_planner_optimum(problem):
     ref = planner.min_jerk_spline(problem, SPANS)
-    for backend in timing.BACKENDS:
-        f = timing.segment_cost(problem, _T(problem), SPANS, backend=backend)
+    for backend in timing.SOLVERS:
+        f = timing.segment_cost(problem, _T(problem), SPANS, solver=backend)
         assert abs(float(f) - float(ref.value)) <= 1e-12 * float(ref.value)
 
 
 def test_default_spans_and_traced_times(problem):
     # Without spans= the problem's own plan decides; under jit it must be passed.
     prob, spans = planner.make_problem(np.asarray(problem.waypoints), np.asarray(problem.times))
-    assert timing._spans_for(prob, None) == spans
+    assert spans_for(prob, None) == spans
     with pytest.raises(InputError, match="spans"):
         jax.jit(lambda p: timing.segment_cost(p, timing.durations(p)))(prob)
 
@@ -69,19 +74,19 @@ def test_ad_matches_central_difference_along_random_directions(problem):
 
 
 @pytest.mark.parametrize("mode", timing.MODES)
-@pytest.mark.parametrize("backend", timing.BACKENDS)
+@pytest.mark.parametrize("backend", timing.SOLVERS)
 def test_ad_matches_envelope(problem, mode, backend):
     T = _T(problem)
-    ad = timing.segment_cost_grad(problem, T, SPANS, method="ad", mode=mode, backend=backend)
-    env = timing.segment_cost_grad(problem, T, SPANS, method="envelope", mode=mode, backend=backend)
+    ad = timing.segment_cost_grad(problem, T, SPANS, gradient="ad", mode=mode, solver=backend)
+    env = timing.segment_cost_grad(problem, T, SPANS, gradient="envelope", mode=mode, solver=backend)
     scale = float(jnp.max(jnp.abs(ad)))
     assert float(jnp.max(jnp.abs(ad - env))) <= 1e-9 * scale
 
 
 def test_backends_agree_on_gradient(problem):
     T = _T(problem)
-    a = timing.segment_cost_grad(problem, T, SPANS, backend="banded")
-    b = timing.segment_cost_grad(problem, T, SPANS, backend="kkt")
+    a = timing.segment_cost_grad(problem, T, SPANS, solver="banded")
+    b = timing.segment_cost_grad(problem, T, SPANS, solver="kkt")
     assert float(jnp.max(jnp.abs(a - b))) <= 1e-9 * float(jnp.max(jnp.abs(b)))
 
 
@@ -90,15 +95,15 @@ def test_finite_differences_estimate_the_same_vector(problem, mode):
     T = _T(problem)
     ad = timing.segment_cost_grad(problem, T, SPANS, mode=mode)
     scale = float(jnp.max(jnp.abs(ad)))
-    central = timing.segment_cost_grad(problem, T, SPANS, method="central", mode=mode)
-    forward = timing.segment_cost_grad(problem, T, SPANS, method="forward", mode=mode)
+    central = timing.segment_cost_grad(problem, T, SPANS, gradient="central", mode=mode)
+    forward = timing.segment_cost_grad(problem, T, SPANS, gradient="forward", mode=mode)
     assert float(jnp.max(jnp.abs(central - ad))) <= 1e-7 * scale
     assert float(jnp.max(jnp.abs(forward - ad))) <= 1e-4 * scale  # O(h) truncation, h = 1e-6
     assert float(jnp.max(jnp.abs(forward - ad))) > 1e-12 * scale  # ... and it is not AD in disguise
     if mode == "fixed":
         # The paper's loop (one solve after another) gives the vmapped values, up to the
         # rounding of f amplified by 1/h.
-        looped = timing.segment_cost_grad(problem, T, SPANS, method="forward", mode=mode, batched=False)
+        looped = timing.segment_cost_grad(problem, T, SPANS, gradient="forward", mode=mode, batched=False)
         np.testing.assert_allclose(looped, forward, rtol=0, atol=1e-7 * scale)
         assert abs(float(jnp.sum(ad))) <= 1e-12 * scale
 
@@ -112,7 +117,7 @@ def test_paper_directions():
     np.testing.assert_allclose(fixed[0], [1, -0.25, -0.25, -0.25, -0.25])
     # D = G g is S/(S-1) times the zero-sum projection of g, for any g.
     g = jnp.asarray(np.random.default_rng(1).normal(size=5))
-    np.testing.assert_allclose(fixed @ g * timing._fd_scale(mask, "fixed"), g - g.mean(), atol=1e-14)
+    np.testing.assert_allclose(fixed @ g * _fd_scale(mask, "fixed"), g - g.mean(), atol=1e-14)
     padded = timing.fd_directions(jnp.array([True, True, True, False]), "fixed")
     np.testing.assert_allclose(padded[:, 3], 0.0)
     np.testing.assert_allclose(padded[0, :3], [1, -0.5, -0.5])
@@ -179,27 +184,40 @@ def test_free_time_trades_time_for_cost(problem):
     assert float(dear.durations.sum()) < float(cheap.durations.sum())
     for r, k_T in ((cheap, 1e-4), (dear, 1e-2)):
         assert float(r.objective) < float(r.initial_value + k_T * _T(problem).sum())
-        above = np.asarray(r.durations) > timing.DEFAULT_MIN_SEGMENT_TIME + 1e-6
+        above = np.asarray(r.durations) > DEFAULT_MIN_SEGMENT_TIME + 1e-6
         # Optimality: df/dT_i = -k_T on the segments above the floor (to the tolerance).
         np.testing.assert_allclose(np.asarray(r.grad)[above], -k_T, rtol=0.1)
 
 
 def test_iteration_cap_history_and_progress(problem):
+    from jaxcalli.timing import driver
+
+    options = timing.TimingOptions(max_iter=2 * timing.PROGRESS_EVERY + 3, rtol=1e-30, gtol=1e-30)
+    quiet = timing.resegment(problem, SPANS, options)
+    compiled = driver._continue._cache_size()
     calls = []
-    r = timing.resegment(problem, SPANS, timing.TimingOptions(max_iter=3, rtol=1e-30, gtol=1e-30),
-                         progress=lambda it, F, g, s: calls.append(int(it)))
-    jax.effects_barrier()
-    assert int(r.iterations) == 3 and timing.STATUS[int(r.status)] == "iteration cap"
+    r = timing.resegment(problem, SPANS, options, progress=lambda it, F, g, s: calls.append((int(it), float(F))))
+    assert driver._continue._cache_size() == compiled  # progress on or off: the same program
+    n = int(r.iterations)
+    assert n > timing.PROGRESS_EVERY
+    every = timing.PROGRESS_EVERY
+    assert [c[0] for c in calls] == list(range(every, n, every)) + [n]
+    assert [c[1] for c in calls] == [float(r.history_value[c[0]]) for c in calls]
+    np.testing.assert_array_equal(r.durations, quiet.durations)  # chunks do the same arithmetic
+    assert np.isnan(r.history_step[0]) and np.sum(np.asarray(r.history_step[1:n + 1]) > 0) >= n - 1
+    assert int(r.evaluations) >= n + 1
+
+
+def test_iteration_cap_is_a_status_not_convergence(problem):
+    r = timing.resegment(problem, SPANS, timing.TimingOptions(max_iter=3, rtol=1e-30, gtol=1e-30))
+    assert int(r.iterations) == 3 and Status.describe(r.status) == "iteration cap"
     assert not bool(r.converged)
-    assert sorted(calls) == [1, 2, 3]
-    assert np.isnan(r.history_step[0]) and np.all(np.asarray(r.history_step[1:4]) > 0)
-    assert int(r.evaluations) >= 4
 
 
 def test_envelope_gradient_drives_the_same_descent(problem):
     o = timing.TimingOptions(max_iter=3, rtol=1e-30, gtol=1e-30)
     a = timing.resegment(problem, SPANS, o, progress=lambda *a: None)  # compiled by the test above
-    e = timing.resegment(problem, SPANS, o._replace(gradient="envelope"), progress=lambda *a: None)
+    e = timing.resegment(problem, SPANS, o.replace(gradient="envelope"), progress=lambda *a: None)
     np.testing.assert_allclose(e.durations, a.durations, rtol=1e-9)
 
 
@@ -218,10 +236,10 @@ def test_bad_options(problem):
         timing.resegment(problem, SPANS, timing.TimingOptions(min_segment_time=10.0))
     with pytest.raises(InputError, match="k_T"):
         timing.resegment(problem, SPANS, timing.TimingOptions(mode="free", k_T=0.0))
-    with pytest.raises(InputError, match="method"):
-        timing.segment_cost_grad(problem, _T(problem), SPANS, method="backward")
-    with pytest.raises(InputError, match="backend"):
-        timing.segment_cost(problem, _T(problem), SPANS, backend="sparse")
+    with pytest.raises(InputError, match="gradient"):
+        timing.segment_cost_grad(problem, _T(problem), SPANS, gradient="backward")
+    with pytest.raises(InputError, match="solver"):
+        timing.segment_cost(problem, _T(problem), SPANS, solver="sparse")
 
 
 @pytest.fixture(scope="module")
@@ -241,7 +259,7 @@ def test_bounded_cost_and_gradients(problem, bounded):
     assert abs(float(f) - float(sol.value)) <= 1e-9 * float(sol.value)
     assert float(f) > float(timing.segment_cost(problem, T, SPANS))  # the bounds cost something
     ad = timing.segment_cost_grad(problem, T, SPANS, bounds=spec)
-    env = timing.segment_cost_grad(problem, T, SPANS, bounds=spec, method="envelope")
+    env = timing.segment_cost_grad(problem, T, SPANS, bounds=spec, gradient="envelope")
     scale = float(jnp.max(jnp.abs(ad)))
     assert float(jnp.max(jnp.abs(ad - env))) <= 1e-9 * scale
     v = jnp.asarray(np.random.default_rng(3).normal(size=T.shape))

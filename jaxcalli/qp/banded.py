@@ -31,13 +31,13 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array, lax
 
-from .objective import MinJerkProblem
-from .spline import DEGREE, _jerk_gram_unit, span_coefficients
+from ..objective import MinJerkProblem
+from ..spline import DEGREE, jerk_gram_unit, locate, span_coefficients
+from .solution import QPSolution, solved
 
 __all__ = [
     "BAND",
     "BandedQP",
-    "BandedSolution",
     "SplineTables",
     "band_cholesky",
     "band_matvec",
@@ -45,6 +45,7 @@ __all__ = [
     "banded_qp",
     "solve_banded",
     "spline_tables",
+    "tables_numpy",
     "value_at",
 ]
 
@@ -68,10 +69,11 @@ class SplineTables(NamedTuple):
 
 
 @functools.lru_cache(maxsize=256)
-def _tables_np(spans: int, padded: int) -> tuple[np.ndarray, np.ndarray]:
+def tables_numpy(spans: int, padded: int) -> tuple[np.ndarray, np.ndarray]:
+    """Read-only numpy ``(coefficients, gram)`` of :class:`SplineTables` (cached per ``(m, m_b)``)."""
     coeffs = np.zeros((padded, 4, 4))
     coeffs[:spans] = span_coefficients(spans)
-    dense = _jerk_gram_unit(spans)
+    dense = jerk_gram_unit(spans)
     n = spans + DEGREE
     gram = np.zeros((padded + DEGREE, BAND + 1))
     for d in range(BAND + 1):
@@ -86,7 +88,7 @@ def spline_tables(spans: int, padded: int | None = None) -> SplineTables:
     padded = spans if padded is None else padded
     if padded < spans:
         raise ValueError(f"padded span count {padded} is below the real one {spans}")
-    coeffs, gram = _tables_np(int(spans), int(padded))
+    coeffs, gram = tables_numpy(int(spans), int(padded))
     return SplineTables(spans=jnp.asarray(spans), coefficients=jnp.asarray(coeffs), gram=jnp.asarray(gram))
 
 
@@ -106,21 +108,6 @@ class BandedQP(NamedTuple):
     c: Array
     pinned: Array
     x_pinned: Array
-
-
-class BandedSolution(NamedTuple):
-    """Solution of a :class:`BandedQP`.
-
-    Attributes:
-        x: ``(n, 3)`` control points.
-        multipliers: ``(n, 3)`` ``-(P x + q)``: the Lagrange multipliers of the pinned control
-            points (zero, to rounding, on the free ones).
-        value: ``()`` the optimal objective (m^2).
-    """
-
-    x: Array
-    multipliers: Array
-    value: Array
 
 
 def _shift_down(a: Array, k: int) -> Array:
@@ -213,8 +200,12 @@ def value_at(data: BandedQP, x: Array) -> Array:
     return 0.5 * jnp.sum(x * band_matvec(data.band, x)) + jnp.sum(data.q * x) + data.c
 
 
-def solve_banded(data: BandedQP) -> BandedSolution:
-    """Solve the QP: banded Cholesky of the free block, implicit differentiation (module doc)."""
+def solve_banded(data: BandedQP) -> QPSolution:
+    """Solve the QP: banded Cholesky of the free block, implicit differentiation (module doc).
+
+    ``multipliers`` has one row per control point, ``-(P x + q)``: the Lagrange multipliers of
+    the pinned control points, zero (to rounding) on the free ones.
+    """
     reduced, rhs = _pinned_system(data)
     factor = lax.stop_gradient(band_cholesky(reduced))
     x = lax.custom_linear_solve(
@@ -224,7 +215,7 @@ def solve_banded(data: BandedQP) -> BandedSolution:
         symmetric=True,
     )
     multipliers = -(band_matvec(data.band, x) + data.q)
-    return BandedSolution(x=x, multipliers=multipliers, value=value_at(data, x))
+    return solved(x, value_at(data, x), multipliers)
 
 
 def banded_qp(problem: MinJerkProblem, tables: SplineTables) -> BandedQP:
@@ -245,12 +236,7 @@ def banded_qp(problem: MinJerkProblem, tables: SplineTables) -> BandedQP:
     m_pad = coeffs.shape[0]
     n = m_pad + DEGREE
     m = tables.spans.astype(t.dtype)
-    duration = t[-1]
-    alpha = m / duration
-    u = t * alpha
-    index = jnp.clip(jnp.floor(u), 0.0, m - 1.0)
-    r = u - index
-    index = index.astype(jnp.int32)
+    index, r, alpha = locate(t, m, t[-1])
     powers = jnp.stack([jnp.ones_like(r), r, r * r, r * r * r], axis=-1)  # (N, 4)
     values = jnp.einsum("kap,kp->ka", coeffs[index], powers)  # (N, 4): F_{j+a}(t_k)
     wv = w[:, None] * values

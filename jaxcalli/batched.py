@@ -1,8 +1,10 @@
 """Several characters planned in one ``vmap``-ed, jitted call, sharded over the local devices.
 
+(The batch *runner* over whole character sets, with its manifest, is :mod:`jaxcalli.batch`.)
+
 The airshow flew four UAVs writing four characters at once; :func:`plan_batch` plans them
 together: each character is padded to a common size, the batch is ``jax.vmap``-ed through the
-re-segmentation (:func:`jaxcalli.timing.resegment`) and the final minimum-jerk solve, and the batch
+re-segmentation (:mod:`jaxcalli.timing`) and the final minimum-jerk solve, and the batch
 axis is sharded over ``jax.local_devices()`` with :mod:`jax.sharding`, so a larger fleet runs on
 more devices without new code.
 
@@ -14,7 +16,7 @@ Padding, and why every result equals its unbatched plan:
   optimiser: they stay at 0 and never enter a sum, a norm or the projection.
 * control points: a character with ``m`` spans keeps its own clamped knot vector. The basis and
   the jerk Gram matrix come from tables of the real ``m`` padded to ``m_b``
-  (:func:`jaxcalli.banded.spline_tables`), and control points ``m + 3 .. m_b + 2`` are pinned to 0
+  (:func:`jaxcalli.qp.banded.spline_tables`), and control points ``m + 3 .. m_b + 2`` are pinned to 0
   with identity rows, decoupled from the rest. The banded solve then does the same arithmetic on
   the real part as the unpadded solve.
 
@@ -25,8 +27,7 @@ reused by any new character that falls in the same buckets.
 
 from __future__ import annotations
 
-import functools
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import jax
@@ -34,11 +35,18 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-from . import banded, timing
+from . import timing
+from ._checks import require_x64
 from .errors import InputError
 from .objective import MinJerkProblem
-from .planner import MinJerkSolution, default_spans, require_x64
+from .options import TimingOptions
+from .planner import MinJerkSolution
+from .qp import banded
+from .spans import default_spans
 from .spline import DEGREE, Spline
+from .status import Status
+from .timing import descent
+from .timing.driver import Progress, run_chunks
 
 __all__ = ["BUCKETS", "BatchPlan", "bucket", "plan_batch"]
 
@@ -95,35 +103,57 @@ def _pad(problem: MinJerkProblem, n_pad: int) -> tuple[np.ndarray, np.ndarray, n
     return d, t, w
 
 
-def _one(problem, tables, seg_mask, numbers, static, resegment, report):
-    """Plan one padded character (vmapped by :func:`_plan_jit`)."""
-    options = timing.join_options(static, numbers)
-    be = timing.Backend(
+def _backend(problem, tables) -> timing.Backend:
+    return timing.Backend(
         lambda T: banded.banded_qp(timing.with_durations(problem, T), tables), banded.solve_banded, banded.value_at
     )
+
+
+def _start_one(problem, tables, seg_mask, options):
     T0 = timing.durations(problem) * seg_mask
-    if resegment:
-        result = timing._descend(be, T0, seg_mask, options, timing._report if report else None)
-        T, value, grad = result.durations, result.value, result.grad
-    else:
-        result = None
-        T = T0
-        value, grad = jax.value_and_grad(timing._cost(be))(T)
-        grad = grad * seg_mask
+    return descent.init(_backend(problem, tables), T0, seg_mask, options)
+
+
+def _continue_one(problem, tables, seg_mask, options, state, stop):
+    return descent.advance(_backend(problem, tables), state, seg_mask, options, stop)
+
+
+def _final_one(problem, tables, seg_mask, T):
+    """The minimum-jerk solve at durations ``T`` of one padded character (vmapped)."""
+    be = _backend(problem, tables)
     final = timing.with_durations(problem, T)
-    data = be.build(T)
-    sol = banded.solve_banded(data)
+    sol = banded.solve_banded(be.build(T))
     alpha = tables.spans.astype(T.dtype) / final.times[-1]
     jerk = jnp.sum(sol.x * banded.band_matvec(alpha**5 * tables.gram, sol.x))
-    return dict(times=final.times, x=sol.x, multipliers=sol.multipliers, value=sol.value, jerk=jerk,
-                f=value, grad=grad, result=result)
+    return dict(times=final.times, x=sol.x, multipliers=sol.multipliers, value=sol.value, jerk=jerk)
 
 
-@functools.partial(jax.jit, static_argnames=("static", "resegment", "report"))
-def _plan_jit(problems, tables, seg_masks, numbers, static, resegment, report):
-    return jax.vmap(_one, in_axes=(0, 0, 0, None, None, None, None))(
-        problems, tables, seg_masks, numbers, static, resegment, report
-    )
+def _cost_and_grad_one(problem, tables, seg_mask, T):
+    value, grad = jax.value_and_grad(_backend(problem, tables).cost)(T)
+    return value, grad * seg_mask
+
+
+@jax.jit
+def _start_jit(problems, tables, seg_masks, options):
+    return jax.vmap(_start_one, in_axes=(0, 0, 0, None))(problems, tables, seg_masks, options)
+
+
+@jax.jit
+def _continue_jit(problems, tables, seg_masks, options, state, stop):
+    return jax.vmap(_continue_one, in_axes=(0, 0, 0, None, 0, None))(problems, tables, seg_masks, options, state, stop)
+
+
+@jax.jit
+def _final_jit(problems, tables, seg_masks, T):
+    return jax.vmap(_final_one)(problems, tables, seg_masks, T)
+
+
+_finish_jit = jax.jit(jax.vmap(descent.finish, in_axes=(0, 0, None)))
+
+
+@jax.jit
+def _cost_and_grad_jit(problems, tables, seg_masks, T):
+    return jax.vmap(_cost_and_grad_one)(problems, tables, seg_masks, T)
 
 
 def plan_batch(
@@ -131,29 +161,29 @@ def plan_batch(
     spans: Sequence[int] | None = None,
     *,
     resegment: bool = True,
-    options: timing.TimingOptions = timing.TimingOptions(),
+    options: TimingOptions = TimingOptions(),
     buckets: Sequence[int] = BUCKETS,
     devices: Sequence[jax.Device] | None = None,
-    progress: Callable | None = None,
+    progress: Progress | None = None,
 ) -> list[BatchPlan]:
     """Plan several characters (minimum jerk, with re-segmentation by default) in one call.
 
     Args:
-        problems: validated problems (:func:`~jaxcalli.planner.make_problem`), any sizes.
-        spans: span count per problem, default :func:`~jaxcalli.planner.default_spans` of each.
+        problems: validated problems (:func:`~jaxcalli.make_problem`), any sizes.
+        spans: span count per problem, default :func:`~jaxcalli.default_spans` of each.
         resegment: run the re-segmentation of :func:`jaxcalli.timing.resegment` first.
-        options: :class:`~jaxcalli.timing.TimingOptions`, shared by the batch.
+        options: :class:`~jaxcalli.TimingOptions`, shared by the batch.
         buckets: padded sizes (see :data:`BUCKETS`).
         devices: devices to shard the batch axis over, default ``jax.local_devices()``.
-        progress: optional ``progress(iteration, objective, grad_norm, step)`` called on the host
-            after every iteration, with one value per padded batch entry (arrays).
+        progress: optional ``progress(iteration, objective, stationarity, step)`` called on the
+            host every :data:`~jaxcalli.timing.PROGRESS_EVERY` iterations, with one value per
+            padded batch entry (arrays).
 
     Returns:
         One :class:`BatchPlan` per problem, in order; each equals its unbatched plan
-        (:func:`~jaxcalli.timing.resegment` then :func:`~jaxcalli.planner.min_jerk_spline`) to
-        rounding.
+        (:func:`~jaxcalli.timing.resegment` then :func:`~jaxcalli.min_jerk_spline`) to rounding.
     """
-    require_x64()
+    require_x64("plan_batch")
     problems = list(problems)
     if not problems:
         raise InputError("plan_batch needs at least one problem")
@@ -166,48 +196,54 @@ def plan_batch(
         if m < 4:
             raise InputError(f"spans[{i}] must be >= 4, got {m}")
         if resegment:
-            timing.check_options(options, p.times.shape[0] - 1, float(p.times[-1]))
+            options.check(p.times.shape[0] - 1, float(p.times[-1]))
     devices = list(jax.local_devices() if devices is None else devices)
+    stacked, tables, seg_masks = _stack(problems, spans, buckets, len(devices))
+    mesh = Mesh(np.asarray(devices), ("batch",))
+    along = NamedSharding(mesh, PartitionSpec("batch"))
+    stacked, tables, seg_masks = jax.device_put((stacked, tables, seg_masks), along)
+    options = jax.device_put(options, NamedSharding(mesh, PartitionSpec()))
+    result = None
+    if resegment:
+        state = run_chunks(
+            lambda: _start_jit(stacked, tables, seg_masks, options),
+            lambda s, stop: _continue_jit(stacked, tables, seg_masks, options, s, stop),
+            options.max_iter,
+            progress,
+        )
+        result = _finish_jit(state, seg_masks, options)
+        T, f, grad = result.durations, result.value, result.grad
+    else:
+        T = timing.durations(stacked) * seg_masks
+        f, grad = _cost_and_grad_jit(stacked, tables, seg_masks, T)
+    out = jax.device_get(dict(_final_jit(stacked, tables, seg_masks, T), f=f, grad=grad, result=result))
+    return [_unpad(out, i, p, m) for i, (p, m) in enumerate(zip(problems, spans))]
+
+
+def _stack(problems, spans, buckets, devices):
+    """The padded, stacked problems, spline tables and segment masks (host arrays)."""
     n_pad = bucket(max(p.times.shape[0] for p in problems), buckets)
     m_pad = bucket(max(spans), buckets)
-    b_pad = _batch_bucket(len(problems), len(devices))
-
-    padded = [_pad(p, n_pad) for p in problems]
-    padded += [padded[0]] * (b_pad - len(problems))
-    spans_all = spans + [spans[0]] * (b_pad - len(problems))
-    sizes = [p.times.shape[0] for p in problems] + [problems[0].times.shape[0]] * (b_pad - len(problems))
-    w_g = [float(p.w_g) for p in problems] + [float(problems[0].w_g)] * (b_pad - len(problems))
+    b_pad = _batch_bucket(len(problems), devices)
+    extra = b_pad - len(problems)
+    padded = [_pad(p, n_pad) for p in problems] + [_pad(problems[0], n_pad)] * extra
+    spans_all = list(spans) + [spans[0]] * extra
+    sizes = [p.times.shape[0] for p in problems] + [problems[0].times.shape[0]] * extra
+    w_g = [float(p.w_g) for p in problems] + [float(problems[0].w_g)] * extra
     stacked = MinJerkProblem(
         waypoints=np.stack([d for d, _, _ in padded]),
         times=np.stack([t for _, t, _ in padded]),
         weights=np.stack([w for _, _, w in padded]),
         w_g=np.asarray(w_g),
     )
-    tabs = [banded._tables_np(m, m_pad) for m in spans_all]
+    tabs = [banded.tables_numpy(m, m_pad) for m in spans_all]
     tables = banded.SplineTables(
         spans=np.asarray(spans_all, np.int32),
         coefficients=np.stack([c for c, _ in tabs]),
         gram=np.stack([g for _, g in tabs]),
     )
     seg_masks = np.stack([np.arange(n_pad - 1) < n - 1 for n in sizes]).astype(np.float64)
-
-    mesh = Mesh(np.asarray(devices), ("batch",))
-    along = NamedSharding(mesh, PartitionSpec("batch"))
-    whole = NamedSharding(mesh, PartitionSpec())
-    stacked, tables, seg_masks = jax.device_put((stacked, tables, seg_masks), along)
-    static, numbers = timing.split_options(options)
-    numbers = jax.device_put(numbers, whole)
-    if progress is None:
-        out = _plan_jit(stacked, tables, seg_masks, numbers, static, resegment, False)
-    else:
-        timing._PROGRESS.append(progress)
-        try:
-            out = jax.block_until_ready(_plan_jit(stacked, tables, seg_masks, numbers, static, resegment, True))
-            jax.effects_barrier()
-        finally:
-            timing._PROGRESS.pop()
-    out = jax.device_get(out)
-    return [_unpad(out, i, p, m) for i, (p, m) in enumerate(zip(problems, spans))]
+    return stacked, tables, seg_masks
 
 
 def _unpad(out: dict, i: int, problem: MinJerkProblem, m: int) -> BatchPlan:
@@ -225,6 +261,10 @@ def _unpad(out: dict, i: int, problem: MinJerkProblem, m: int) -> BatchPlan:
         jerk_cost=jnp.asarray(jerk),
         fit_cost=jnp.asarray(value - float(problem.w_g) * jerk),
         multipliers=jnp.asarray(np.asarray(out["multipliers"][i])[fixed]),
+        bound_multipliers=jnp.zeros((0, 3)),
+        active=jnp.zeros((0, 3), jnp.int8),
+        iterations=jnp.zeros(3, jnp.int32),
+        status=jnp.full(3, int(Status.SOLVED), jnp.int32),
     )
     result = None
     if out["result"] is not None:

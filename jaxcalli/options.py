@@ -1,0 +1,240 @@
+"""Options of the whole pipeline, with every default defined once (no JAX import here).
+
+:class:`PlanOptions` gathers what :func:`jaxcalli.plan_character` needs: the layout on the board
+(:class:`~jaxcalli.layout.LayoutOptions`), the brush path (:class:`~jaxcalli.path.PathOptions`),
+the spline and its solver (``w_g``, ``solver``), optional vehicle bounds
+(:class:`~jaxcalli.bounds.BoundSpec`) and the time re-segmentation (:class:`TimingOptions`).
+Every option type is a frozen dataclass, validated when it is made, with ``replace(**changes)``
+and ``to_dict()`` (JSON-ready, for manifests and the handwriting pad).
+
+:class:`TimingOptions` is also a JAX pytree (registered by :mod:`jaxcalli.timing`): fields marked
+``static`` in their metadata shape the compiled program (a new value compiles again), the others
+are traced data (a new value does not).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import TYPE_CHECKING, Any
+
+from .errors import InputError
+from .layout import LayoutOptions
+from .path.options import PathOptions
+
+if TYPE_CHECKING:
+    from .bounds import BoundSpec
+
+__all__ = [
+    "DEFAULT_K_T",
+    "DEFAULT_KNOT_INTERVAL",
+    "DEFAULT_MIN_SEGMENT_TIME",
+    "DEFAULT_W_G",
+    "LayoutOptions",
+    "PathOptions",
+    "PlanOptions",
+    "SOLVERS",
+    "TimingOptions",
+]
+
+DEFAULT_W_G = 1e-4
+"""Default jerk weight ``w_g`` in s^5.
+
+For a character about 1 m across written at about 0.1 m/s with the default knot spacing
+(:data:`DEFAULT_KNOT_INTERVAL`), this keeps the pen-down path within a few millimetres of the
+input strokes (measured for 光, 成, 永 by ``jaxcalli write``: 1.8, 1.7, 2.0 mm) while the jerk term
+still rounds the corners; 1e-3 strays 9 to 13 mm on the same characters."""
+
+DEFAULT_KNOT_INTERVAL = 0.5
+"""Longest default knot spacing in seconds (the time resolution of the default spline)."""
+
+DEFAULT_K_T = 1e-4
+"""Default time cost ``k_T`` in m^2/s for free total time.
+
+At the optimum ``df/dT_i = -k_T`` for every segment above the minimum duration, so ``k_T`` is
+the increase of ``f`` accepted to save a second: 1e-4 m^2/s is, per second saved, a 1 mm error on
+each of 100 waypoints, or the default jerk weight (1e-4 s^5) times one unit (m^2/s^5) of jerk
+integral. Chosen on the paper's two examples with the default ``w_g``
+(``experiments/resegmentation.py``): the total time drops by about a third while ``f`` and the
+jerk integral drop too. Much smaller values (1e-6) lengthen the flight instead: the jerk term
+wins. Scale it with ``w_g``. With fixed total time no ``k_T`` is used."""
+
+DEFAULT_MIN_SEGMENT_TIME = 0.05
+"""Shortest duration between consecutive waypoints, seconds (a tenth of the default knot spacing)."""
+
+SOLVERS = ("auto", "kkt", "elimination", "banded")
+"""Solvers of the equality-constrained QP (see :func:`jaxcalli.qp.solve`)."""
+
+MODES = ("fixed", "free")
+METHODS = ("gradient",)
+GRADIENTS = ("ad", "envelope", "forward", "central")
+
+
+def _static(default: Any) -> Any:
+    return dataclasses.field(default=default, metadata={"static": True})
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _check_positive(obj: Any, names: tuple[str, ...], what: str = "a positive number") -> None:
+    for name in names:
+        v = getattr(obj, name)
+        if _is_number(v) and not (math.isfinite(v) and v > 0):
+            raise InputError(f"{name} must be {what}, got {v!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class TimingOptions:
+    """Settings of the time re-segmentation (:func:`jaxcalli.timing.resegment`, paper sec. 5.4).
+
+    Attributes:
+        mode: ``"fixed"`` keeps the total time; ``"free"`` lets it change, with the time cost.
+        method: the optimiser: ``"gradient"``, scaled projected gradient descent with Armijo
+            backtracking (the paper's method, with exact gradients).
+        k_T: time cost in m^2/s (``mode="free"`` only), default :data:`DEFAULT_K_T`.
+        min_segment_time: shortest duration between consecutive waypoints, s.
+        max_iter: iteration cap.
+        rtol: stop when the objective fell by less than ``rtol`` (relative) per iteration, on
+            average over the last ``window`` iterations.
+        window: iterations averaged by the ``rtol`` test.
+        gtol: stop when the projected scaled gradient ``max_i |P(T - T^2 grad F / |F_0|) - T|_i / T_i``
+            is below this (zero exactly at a constrained optimum).
+        gradient: how the gradient is computed: ``"ad"``, ``"envelope"``, ``"forward"`` or ``"central"``.
+        h: finite-difference step (s), ``None`` for the method's default.
+        armijo: sufficient-decrease constant ``c`` of ``F(x) <= F(T) + c grad F . (x - T)``.
+        shrink: backtracking factor of the step.
+        grow: factor on the last accepted step for the next first trial.
+        max_backtracks: backtracking steps before the line search gives up.
+        first_step: largest relative duration change of the first trial step.
+        trial: first trial step of each line search: ``"bb"`` (Barzilai-Borwein) or ``"grow"``.
+        memory: Armijo's reference is the largest of the last ``memory`` objective values
+            (1: the classical monotone test, as in the paper).
+
+    Static fields (``mode``, ``method``, ``max_iter``, ``window``, ``gradient``, ``h``,
+    ``max_backtracks``, ``trial``, ``memory``) compile a new program when changed; the numbers
+    are traced.
+    """
+
+    mode: str = _static("fixed")
+    method: str = _static("gradient")
+    k_T: float = DEFAULT_K_T
+    min_segment_time: float = DEFAULT_MIN_SEGMENT_TIME
+    max_iter: int = _static(500)
+    rtol: float = 1e-5
+    window: int = _static(5)
+    gtol: float = 1e-6
+    gradient: str = _static("ad")
+    h: float | None = _static(None)
+    armijo: float = 1e-4
+    shrink: float = 0.5
+    grow: float = 2.0
+    max_backtracks: int = _static(40)
+    first_step: float = 0.1
+    trial: str = _static("bb")
+    memory: int = _static(1)
+
+    def __post_init__(self) -> None:
+        # Only Python values are checked: JAX rebuilds the object with traced leaves under jit.
+        if self.mode not in MODES:
+            raise InputError(f"mode must be 'fixed' (keep the total time) or 'free' (with a time cost k_T), got {self.mode!r}")
+        if self.method not in METHODS:
+            raise InputError(f"method must be one of {METHODS}, got {self.method!r}")
+        if self.gradient not in GRADIENTS:
+            raise InputError(f"gradient must be one of {GRADIENTS}, got {self.gradient!r}")
+        if self.trial not in ("bb", "grow"):
+            raise InputError(f"trial must be 'bb' or 'grow', got {self.trial!r}")
+        _check_positive(self, ("min_segment_time", "rtol", "gtol", "armijo", "first_step"))
+        if _is_number(self.k_T) and not (math.isfinite(self.k_T) and self.k_T >= 0):
+            raise InputError(f"k_T must be a number >= 0 (time cost in m^2/s), got {self.k_T!r}")
+        if self.mode == "free" and _is_number(self.k_T) and self.k_T == 0:
+            raise InputError("mode='free' needs k_T > 0: without a time cost f decreases for ever as the total time grows")
+        if _is_number(self.shrink) and not 0 < self.shrink < 1:
+            raise InputError(f"shrink must be in (0, 1), got {self.shrink!r}")
+        if _is_number(self.grow) and not self.grow >= 1:
+            raise InputError(f"grow must be >= 1, got {self.grow!r}")
+        for name in ("max_iter", "window", "max_backtracks", "memory"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise InputError(f"{name} must be an integer >= 1, got {v!r}")
+        if self.h is not None and not (_is_number(self.h) and math.isfinite(self.h) and self.h > 0):
+            raise InputError(f"h must be a positive step in seconds or None, got {self.h!r}")
+
+    def check(self, segments: int, total: float) -> None:
+        """Raise :class:`InputError` if these options cannot work for ``segments`` durations summing to ``total`` s."""
+        if self.mode == "fixed" and total <= segments * self.min_segment_time:
+            raise InputError(
+                f"the total time {total:g} s cannot hold {segments} segments of at least min_segment_time = "
+                f"{self.min_segment_time:g} s: lower min_segment_time or use mode='free'"
+            )
+
+    def replace(self, **changes: Any) -> TimingOptions:
+        """A copy with some fields changed (validated)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        """The options as a JSON-ready dict."""
+        return dataclasses.asdict(self)
+
+
+@dataclasses.dataclass(frozen=True)
+class PlanOptions:
+    """Everything :func:`jaxcalli.plan_character` needs, with the defaults of ``jaxcalli write``.
+
+    Attributes:
+        layout: where the character goes on the board; ``None`` when the sources are already in
+            board metres (e.g. several characters joined on one board).
+        path: the brush path (speeds, lift height, turning-point threshold, checks).
+        w_g: jerk weight in s^5.
+        solver: the QP solver of the plan (one of :data:`SOLVERS`; bounded plans use proxsuite).
+        bounds: optional vehicle bounds; ``None`` for none.
+        timing: time re-segmentation options; ``None`` keeps the path's times.
+        retries: how often a plan that fails its checks is planned again, each time with all
+            waypoint times 1.5 times longer.
+    """
+
+    layout: LayoutOptions | None = LayoutOptions()
+    path: PathOptions = PathOptions()
+    w_g: float = DEFAULT_W_G
+    solver: str = "auto"
+    bounds: BoundSpec | None = None
+    timing: TimingOptions | None = TimingOptions()
+    retries: int = 2
+
+    def __post_init__(self) -> None:
+        if self.layout is not None and not isinstance(self.layout, LayoutOptions):
+            raise InputError(f"layout must be a LayoutOptions or None, got {type(self.layout).__name__}")
+        if not isinstance(self.path, PathOptions):
+            raise InputError(f"path must be a PathOptions, got {type(self.path).__name__}")
+        if not (_is_number(self.w_g) and math.isfinite(self.w_g) and self.w_g > 0):
+            raise InputError(f"w_g must be a positive number (jerk weight in s^5), got {self.w_g!r}")
+        if self.solver not in SOLVERS:
+            raise InputError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
+        if self.bounds is not None:
+            from .bounds import BoundSpec
+
+            if not isinstance(self.bounds, BoundSpec):
+                raise InputError(f"bounds must be a jaxcalli.BoundSpec or None, got {type(self.bounds).__name__}")
+            if self.bounds.is_empty:
+                object.__setattr__(self, "bounds", None)
+        if self.timing is not None and not isinstance(self.timing, TimingOptions):
+            raise InputError(f"timing must be a TimingOptions or None, got {type(self.timing).__name__}")
+        if isinstance(self.retries, bool) or not isinstance(self.retries, int) or self.retries < 0:
+            raise InputError(f"retries must be an integer >= 0, got {self.retries!r}")
+
+    def replace(self, **changes: Any) -> PlanOptions:
+        """A copy with some fields changed (validated)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        """The options as a JSON-ready nested dict (``None`` for options not set)."""
+        return {f.name: _as_dict(getattr(self, f.name)) for f in dataclasses.fields(self)}
+
+
+def _as_dict(value: Any) -> Any:
+    if value is None or isinstance(value, (int, float, str, bool)):
+        return value
+    if dataclasses.is_dataclass(value):
+        return dataclasses.asdict(value)
+    return value._asdict()

@@ -1,0 +1,310 @@
+"""Turning points to 3-D brush-tip waypoints with pen-up transits and initial times.
+
+For each stroke, in writing order: a waypoint above its first point at the lift height, down to
+the writing height (``board_z - depth``, brush pressed on the board; the brush hangs on a free
+linear bearing, so commanding the tip below the surface presses it without pushing the airframe),
+along the turning points, up at its last point, then across at the lift height to the next
+stroke, with intermediate waypoints every ``transit_spacing`` so that the smoothing spline
+(it fits the waypoints, it does not interpolate them) stays near the lift height in between.
+The trajectory starts above the first stroke and ends above the last one, at rest.
+
+Times come from the input's timestamps where a stroke has them, scaled by one factor per
+character so that the mean pen-down speed is ``writing_speed`` (the writer's rhythm is kept);
+otherwise from a speed profile along the stroke (:mod:`jaxcalli.path.speed`): from rest at
+``writing_accel`` up to ``writing_speed``, slower through corners, and back to rest at its end.
+Transits and vertical moves also go from rest to rest (``transit_accel``, ``vertical_accel``);
+a descent crosses the last ``touchdown_height`` above the board and presses at
+``touchdown_speed``; after each transit the brush hovers ``approach_time`` above the stroke
+start. Each leg takes at least ``min_move_time``. An acceleration of 0 gives the constant-speed
+timing of the first version (distance / speed).
+
+Why (docs/notes/path-flight.md, measured in jaxcalli.sim): the UAV tilts by ``|a| / g`` to
+accelerate, and the brush hangs ``L = 0.3 m`` below it, so every m/s^2 of the plan's pen-down
+acceleration moves the ink ``L / g`` = 31 mm; the paper's outer loop settles x/y with a ~1.1 s
+time constant, so a transit's tracking error is still there if the brush goes down at once; and
+a fast descent makes the smoothing spline overshoot the press and bounce off the board.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from ..errors import InputError
+from ..strokes import Character, Stroke
+from ..turning import DEFAULT_THRESHOLD, split_and_merge
+from .options import PathOptions
+from .speed import arc_length, corner_speeds, profile_times
+
+__all__ = ["Waypoints", "build_waypoints", "turning_indices"]
+
+
+class Waypoints(NamedTuple):
+    """Planner input built from a character, plus bookkeeping for checks and plots.
+
+    Attributes:
+        points: ``(N, 3)`` brush-tip positions, m.
+        times: ``(N,)`` s, ``times[0] == 0``, strictly increasing.
+        weights: ``(N,)`` fit weights.
+        pen_down: ``(N,)`` bool, True for waypoints with the brush on the board.
+        stroke: ``(N,)`` int, the stroke a waypoint belongs to (above, on and lifting from it),
+            -1 for intermediate transit waypoints.
+        windows: ``(S, 4)`` s, per stroke: times above the first point, down on it, at the last
+            point, above the last point.
+        turning: per stroke, the ``(M, 2)`` turning points on the board, m.
+    """
+
+    points: np.ndarray
+    times: np.ndarray
+    weights: np.ndarray
+    pen_down: np.ndarray
+    stroke: np.ndarray
+    windows: np.ndarray
+    turning: tuple[np.ndarray, ...]
+
+    def retimed(self, times: np.ndarray) -> Waypoints:
+        """The same waypoints reached at new ``times`` ``(N,)``; the stroke windows follow."""
+        times = np.asarray(times, dtype=np.float64)
+        return self._replace(times=times, windows=np.interp(self.windows, self.times, times))
+
+
+def turning_indices(board: Character, threshold: float = DEFAULT_THRESHOLD) -> list[np.ndarray]:
+    """Split-and-merge turning-point indices of every stroke of a character laid out on the board."""
+    return [split_and_merge(s.points, threshold) for s in board.strokes]
+
+
+def _timestamp_scale(board: Character, writing_speed: float) -> float | None:
+    """One time scale for the strokes that carry timestamps: their mean speed becomes ``writing_speed``."""
+    t_len, t_dur = 0.0, 0.0
+    for s in board.strokes:
+        if s.t is not None and s.points.shape[0] > 1:
+            t_len += arc_length(s.points)[-1]
+            t_dur += float(s.t[-1] - s.t[0])
+    return (t_len / writing_speed) / t_dur if t_dur > 0 and t_len > 0 else None
+
+
+class _StrokeNodes(NamedTuple):
+    """Waypoints along one stroke (before timing): positions, heights, weights, turning segment, speed caps."""
+
+    xy: list
+    z: list
+    w: list
+    seg: np.ndarray
+    caps: list
+
+
+class _Builder:
+    """Accumulates waypoints in order; one method per kind of leg."""
+
+    def __init__(self, options: PathOptions, time_scale: float | None):
+        self.o = options
+        self.time_scale = time_scale
+        self.now = 0.0
+        self.pts, self.times, self.wts, self.down, self.which = [], [], [], [], []
+
+    def add(self, xy, z, dt, w, pen, k) -> None:
+        self.now += dt
+        self.pts.append((float(xy[0]), float(xy[1]), float(z)))
+        self.times.append(self.now)
+        self.wts.append(w)
+        self.down.append(pen)
+        self.which.append(k)
+
+    def move_time(self, dist: float, speed: float) -> float:
+        return max(self.o.min_move_time, dist / speed)
+
+    def transit(self, prev_xy, xy, k) -> None:
+        """Across at the lift height to ``xy`` (or the first waypoint, above the first stroke)."""
+        o = self.o
+        z_lift = o.board_z + o.lift_height
+        if prev_xy is None:
+            self.add(xy, z_lift, 0.0, o.contact_weight, False, k)
+            return
+        d = float(np.hypot(*(xy - prev_xy)))
+        n = max(1, int(np.ceil(d / o.transit_spacing)))
+        if o.transit_accel > 0:  # from rest to rest: speed up and brake at transit_accel
+            dts = profile_times(d * np.arange(n + 1) / n, np.full(n + 1, o.transit_speed), o.transit_speed, o.transit_accel)
+            dts *= max(1.0, o.min_move_time / max(float(dts.sum()), 1e-12))
+        else:
+            dts = np.full(n, self.move_time(d, o.transit_speed) / n)
+        for j in range(1, n):
+            self.add(prev_xy + (xy - prev_xy) * (j / n), z_lift, dts[j - 1], 1.0, False, -1)
+        self.add(xy, z_lift, dts[-1], o.contact_weight, False, k)
+
+    def hover(self, xy, duration: float, k) -> None:
+        """Stay above ``xy`` at the lift height for ``duration`` s (waypoints ``waypoint_interval`` apart)."""
+        o = self.o
+        if duration > 0:
+            n = max(1, int(np.ceil(duration / o.waypoint_interval - 1e-9)))
+            for _ in range(n):
+                self.add(xy, o.board_z + o.lift_height, duration / n, o.contact_weight, False, k)
+
+    def vertical(self, xy, z0: float, z1: float, k) -> None:
+        """Straight down or up, from rest to rest, with heavy waypoints every ``stroke_spacing``
+        (and ``waypoint_interval``): the xy stays put while the brush is near the board. A descent
+        goes through the last ``touchdown_height`` above the board and the press at ``touchdown_speed``."""
+        o = self.o
+        if o.vertical_accel <= 0:
+            n = max(1, int(np.ceil(abs(z1 - z0) / o.stroke_spacing)))
+            dt = self.move_time(abs(z1 - z0), o.vertical_speed) / n
+            for q in range(1, n + 1):
+                z = z0 + (z1 - z0) * q / n
+                self.add(xy, z, dt, o.contact_weight, bool(z <= o.board_z), k)
+            return
+        zs = [z0]
+        slow = z1 < z0 and o.touchdown_speed < o.vertical_speed and z0 > o.board_z + o.touchdown_height
+        z_slow = o.board_z + o.touchdown_height if slow else z1
+        for a_, b_ in ((z0, z_slow), (z_slow, z1)):
+            if a_ != b_:
+                n = max(1, int(np.ceil(abs(b_ - a_) / o.stroke_spacing)))
+                zs += [a_ + (b_ - a_) * q / n for q in range(1, n + 1)]
+        zs = np.asarray(zs)
+        s = np.abs(zs - z0)
+
+        def speeds(zs):
+            return np.where(np.minimum(zs[:-1], zs[1:]) < z_slow - 1e-12, o.touchdown_speed, o.vertical_speed) if slow else o.vertical_speed
+
+        vseg = speeds(zs)
+        for _ in range(4):  # split what is slower than `waypoint_interval`, then time again
+            dts = profile_times(s, np.full(s.shape, np.inf), vseg, o.vertical_accel)
+            extra = np.maximum(1, np.ceil(dts / o.waypoint_interval - 1e-9).astype(int))
+            if np.all(extra == 1):
+                break
+            s = np.concatenate([[0.0]] + [s[i] + (s[i + 1] - s[i]) * np.arange(1, e + 1) / e for i, e in enumerate(extra)])
+            zs = z0 + np.sign(z1 - z0) * s
+            vseg = speeds(zs)
+        dts = profile_times(s, np.full(s.shape, np.inf), vseg, o.vertical_accel)
+        dts *= max(1.0, o.min_move_time / max(float(dts.sum()), 1e-12))
+        for z, dt in zip(zs[1:], dts, strict=True):
+            self.add(xy, z, float(dt), o.contact_weight, bool(z <= o.board_z), k)
+
+    def stroke_nodes(self, tp: np.ndarray, z_write: np.ndarray) -> _StrokeNodes:
+        """Waypoints along the turning points; long segments get intermediate ones, so the spline
+        stays on the board and on the line between turning points (it only fits waypoints)."""
+        o = self.o
+        xy, z, w, seg, caps = [tp[0]], [z_write[0]], [o.contact_weight], [], [0.0]
+        vcorner = corner_speeds(tp, o.writing_speed, o.writing_accel, o.threshold) if o.writing_accel > 0 else None
+        for j in range(1, tp.shape[0]):
+            last = j == tp.shape[0] - 1
+            length = float(np.hypot(*(tp[j] - tp[j - 1])))
+            n = max(1, int(np.ceil(length / o.stroke_spacing)))
+            for q in range(1, n + 1):
+                f = q / n
+                xy.append(tp[j - 1] + f * (tp[j] - tp[j - 1]))
+                z.append((1 - f) * z_write[j - 1] + f * z_write[j])
+                w.append(o.contact_weight if (last and q == n) else 1.0)
+                seg.append(j - 1)
+                caps.append(o.writing_speed if q < n else (vcorner[j] if vcorner is not None else o.writing_speed))
+        return _StrokeNodes(xy, z, w, np.asarray(seg), caps)
+
+    def refine_slow_parts(self, nodes: _StrokeNodes) -> _StrokeNodes:
+        """The slow parts (starting, stopping, corners) get waypoints at most ``waypoint_interval``
+        apart in time too: a long gap between two waypoints lets z ring above the board."""
+        o = self.o
+        for _ in range(4):
+            dts = profile_times(arc_length(np.asarray(nodes.xy)), np.asarray(nodes.caps), o.writing_speed, o.writing_accel)
+            extra = np.maximum(1, np.ceil(dts / o.waypoint_interval - 1e-9).astype(int))
+            if np.all(extra == 1):
+                break
+            xy, z, w, seg, caps = [nodes.xy[0]], [nodes.z[0]], [nodes.w[0]], [], [nodes.caps[0]]
+            for i, e in enumerate(extra):
+                for q in range(1, e + 1):
+                    f = q / e
+                    xy.append((1 - f) * nodes.xy[i] + f * nodes.xy[i + 1])
+                    z.append((1 - f) * nodes.z[i] + f * nodes.z[i + 1])
+                    w.append(nodes.w[i + 1] if q == e else 1.0)
+                    seg.append(nodes.seg[i])
+                    caps.append(nodes.caps[i + 1] if q == e else o.writing_speed)
+            nodes = _StrokeNodes(xy, z, w, np.asarray(seg), caps)
+        return nodes
+
+    def stroke_times(self, s: Stroke, idx: np.ndarray, nodes: _StrokeNodes) -> np.ndarray:
+        o = self.o
+        if s.t is not None and self.time_scale is not None:
+            # the writer's rhythm: each turning segment takes its scaled input time
+            per = np.diff(s.t[idx]) * self.time_scale
+            counts = np.bincount(nodes.seg, minlength=idx.shape[0] - 1)
+            dts = per[nodes.seg] / counts[nodes.seg]
+        elif o.writing_accel > 0:
+            # start and stop at writing_accel, slow down for the corners
+            dts = profile_times(arc_length(np.asarray(nodes.xy)), np.asarray(nodes.caps), o.writing_speed, o.writing_accel)
+        else:
+            dts = np.diff(arc_length(np.asarray(nodes.xy))) / o.writing_speed
+        # No segment shorter than 1 ms keeps the spline's knots from crowding (input timestamps
+        # can be milliseconds apart).
+        return np.maximum(dts, 1e-3)
+
+    def along(self, s: Stroke, idx: np.ndarray, tp: np.ndarray, z_write: np.ndarray, k) -> None:
+        """Along the stroke on the board (a dot stays down ``dot_time``)."""
+        o = self.o
+        if idx.shape[0] == 1:
+            self.add(tp[0], z_write[0], o.dot_time, o.contact_weight, True, k)
+            return
+        nodes = self.stroke_nodes(tp, z_write)
+        if s.t is None and o.writing_accel > 0:
+            nodes = self.refine_slow_parts(nodes)
+        dts = self.stroke_times(s, idx, nodes)
+        for xy, z, w, dt in zip(nodes.xy[1:], nodes.z[1:], nodes.w[1:], dts, strict=True):
+            self.add(xy, z, float(dt), w, True, k)
+
+
+def _press_heights(s: Stroke, idx: np.ndarray, o: PathOptions) -> np.ndarray:
+    """Tip heights at the turning points: the press depth from the pressure, or the nominal one."""
+    if s.pressure is not None:
+        depth = o.press_min + s.pressure[idx] * (o.press_max - o.press_min)
+    else:
+        depth = np.full(idx.shape[0], o.press_depth)
+    return o.board_z - depth
+
+
+def build_waypoints(board: Character, options: PathOptions = PathOptions(), indices=None) -> Waypoints:
+    """Waypoints, times, weights and pen flags for ``board`` (a character in board metres).
+
+    Args:
+        board: the character after :func:`jaxcalli.layout.layout_character`.
+        options: see :class:`~jaxcalli.path.PathOptions`.
+        indices: per stroke turning-point indices; default :func:`turning_indices`.
+    """
+    o = options
+    if not isinstance(o, PathOptions):
+        raise InputError(f"options must be a jaxcalli.PathOptions, got {type(o).__name__}")
+    if not board.strokes:
+        raise InputError(f"{board.name or 'character'}: no strokes")
+    if indices is None:
+        indices = turning_indices(board, o.threshold)
+    b = _Builder(o, _timestamp_scale(board, o.writing_speed))
+    z_lift = o.board_z + o.lift_height
+    windows, turning = [], []
+    prev_xy = None
+    for k, (s, idx) in enumerate(zip(board.strokes, indices)):
+        idx = np.asarray(idx)
+        tp = s.points[idx]
+        turning.append(tp)
+        z_write = _press_heights(s, idx, o)
+        b.transit(prev_xy, tp[0], k)
+        # Hover above the stroke: the transit's tracking error dies out before the descent.
+        b.hover(tp[0], o.settle_time if prev_xy is None else max(o.settle_time, o.approach_time), k)
+        t_above = b.now
+        b.vertical(tp[0], z_lift, z_write[0], k)
+        t_down = b.now
+        if o.settle_time > 0 and idx.shape[0] > 1:  # press, then move
+            b.add(tp[0], z_write[0], o.settle_time, o.contact_weight, True, k)
+        b.along(s, idx, tp, z_write, k)
+        if o.settle_time > 0 and idx.shape[0] > 1:  # stop, then lift
+            b.add(tp[-1], z_write[-1], o.settle_time, o.contact_weight, True, k)
+        t_last = b.now
+        b.vertical(tp[-1], z_write[-1], z_lift, k)
+        windows.append((t_above, t_down, t_last, b.now))
+        if o.settle_time > 0:  # hover: leave the stroke vertically before moving across
+            b.add(tp[-1], z_lift, o.settle_time, o.contact_weight, False, k)
+        prev_xy = tp[-1]
+    return Waypoints(
+        points=np.array(b.pts, dtype=np.float64),
+        times=np.array(b.times, dtype=np.float64),
+        weights=np.array(b.wts, dtype=np.float64),
+        pen_down=np.array(b.down, dtype=bool),
+        stroke=np.array(b.which, dtype=np.int64),
+        windows=np.array(windows, dtype=np.float64),
+        turning=tuple(turning),
+    )

@@ -1,0 +1,271 @@
+"""The character pipeline as one library call: handwriting in, a checked, flyable plan out.
+
+:func:`plan_character` does what ``jaxcalli write`` and ``jaxcalli plan`` do for one character:
+load the source, lay it out on the board, find the turning points, build the brush path, solve
+the minimum-jerk QP (with bounds if asked), re-segment the waypoint times, check the plan, and
+retry more slowly when the check fails. :func:`plan_characters` does it for several at once,
+re-segmenting them in one batched call (:func:`jaxcalli.plan_batch`) when that applies.
+
+A source is a :class:`~jaxcalli.strokes.Character` (in source units; laid out with
+``options.layout``, or already in board metres when ``options.layout`` is None), a path to a
+handwriting file (SVG, jaxcalli JSON, InkML, Make Me a Hanzi), or a one-character string naming
+a built-in character (KanjiVG, or the bundled Make Me a Hanzi files).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from ._files import safe_name, unique_names
+from .errors import InfeasibleError, InputError, PlanCheckError
+from .layout import layout_character
+from .options import PlanOptions
+from .path import PlanCheck, Waypoints, build_waypoints, check_plan
+from .strokes import Character
+from .trajectory import Trajectory
+
+__all__ = ["Plan", "ProgressEvent", "Source", "load_sources", "plan_character", "plan_characters"]
+
+Source = Character | str | os.PathLike
+"""What :func:`plan_character` plans: a character, a handwriting file, or a built-in character."""
+
+
+class Plan(NamedTuple):
+    """One planned character.
+
+    Attributes:
+        name: the output name (safe as a file name; unique within one :func:`plan_characters` call).
+        label: where the character came from, for messages (a file, or ``'光'``).
+        trajectory: the plan; its ``stats`` hold the planner's figures plus the check's
+            (``ink_error_m``, ``min_transit_height_m``), ``time_scale`` (how much slower than the
+            path's times it was planned) and ``times`` (``"re-segmented"`` or ``"path times"``).
+        board: the character on the board, in metres.
+        waypoints: the waypoints with the times actually planned (re-segmented when they were).
+        check: :func:`~jaxcalli.path.check_plan` of the trajectory.
+    """
+
+    name: str
+    label: str
+    trajectory: Trajectory
+    board: Character
+    waypoints: Waypoints
+    check: PlanCheck
+
+
+class ProgressEvent(NamedTuple):
+    """A progress report of :func:`plan_characters` (``message`` is for people).
+
+    ``stage`` is one of ``"prepared"`` (waypoints built), ``"resegment"`` (an iteration report:
+    ``iteration`` and ``value``, the objective; ``name`` is ``"batch"`` for a batched call),
+    ``"batch"`` (a batched re-segmentation starts or ends), ``"retry"`` (a check failed and the
+    plan is made again) and ``"planned"``.
+    """
+
+    name: str
+    stage: str
+    message: str
+    iteration: int | None = None
+    value: float | None = None
+
+
+ProgressCallback = Callable[[ProgressEvent], None]
+
+
+class _Job(NamedTuple):
+    name: str
+    label: str
+    character: Character
+
+
+def load_sources(sources: Sequence[Source], options: PlanOptions = PlanOptions()) -> list[tuple[str, str, Character]]:
+    """``(name, label, character)`` for every character of ``sources`` (a file may hold several),
+    all read before any planning; names are safe file names, unique."""
+    from .sources import builtin_character, load
+
+    box = options.layout.box if options.layout is not None else 1.0
+    out = []
+    for src in sources:
+        if isinstance(src, Character):
+            out.append((src.name or "character", f"'{src.name}'" if src.name else "character", src))
+        elif isinstance(src, str) and len(src) == 1:
+            out.append((src, f"'{src}'", builtin_character(src, box=box)))
+        elif isinstance(src, (str, os.PathLike)):
+            chars = load(src, box=box)
+            stem = Path(src).stem
+            for ch in chars:
+                out.append((stem if len(chars) == 1 else f"{stem}-{ch.name}", str(src), ch))
+        else:
+            raise InputError(
+                f"a source must be a jaxcalli.Character, a handwriting file path or one built-in character, "
+                f"got {type(src).__name__}"
+            )
+    names = unique_names([safe_name(n) for n, _, _ in out])
+    return [(n, label, ch) for n, (_, label, ch) in zip(names, out)]
+
+
+def plan_character(source: Source, options: PlanOptions = PlanOptions(), *, name: str | None = None,
+                   progress: ProgressCallback | None = None) -> Plan:
+    """Plan one character: load, lay out, path, solve, re-segment, check (see the module doc).
+
+    Args:
+        source: a :class:`~jaxcalli.strokes.Character`, a handwriting file (one character) or a
+            one-character string naming a built-in character.
+        options: :class:`~jaxcalli.PlanOptions` (the defaults of ``jaxcalli write``).
+        name: the output name (default: the character's, or the file's stem).
+        progress: optional callback taking a :class:`ProgressEvent`.
+
+    Raises:
+        SourceError / InputError: the source cannot be read, or an option is wrong.
+        InfeasibleError: the bounds cannot be met; the message says the shortest time and speeds.
+        PlanCheckError: no attempt passes :func:`~jaxcalli.path.check_plan`.
+    """
+    plans = plan_characters([source], options, names=None if name is None else [name], progress=progress)
+    if len(plans) != 1:
+        raise InputError(f"{source}: holds {len(plans)} characters; use plan_characters for several")
+    return plans[0]
+
+
+def plan_characters(sources: Sequence[Source], options: PlanOptions = PlanOptions(), *,
+                    names: Sequence[str] | None = None, labels: Sequence[str] | None = None,
+                    progress: ProgressCallback | None = None) -> list[Plan]:
+    """Plan several characters (see :func:`plan_character`); one :class:`Plan` per character, in order.
+
+    Without bounds and with re-segmentation, several characters are re-segmented in one batched,
+    ``vmap``-ed call (:func:`jaxcalli.plan_batch`). ``names`` and ``labels`` (for messages)
+    override the defaults, one per character.
+    """
+    if not isinstance(options, PlanOptions):
+        raise InputError(f"options must be a jaxcalli.PlanOptions, got {type(options).__name__}")
+    report = progress or (lambda event: None)
+    loaded = load_sources(list(sources), options)
+    for what, given, k in (("names", names, 0), ("labels", labels, 1)):
+        if given is not None:
+            if len(given) != len(loaded):
+                raise InputError(f"{what} has {len(given)} entries for {len(loaded)} characters")
+            loaded = [tuple(str(g) if i == k else v for i, v in enumerate(row)) for g, row in zip(given, loaded)]
+    jobs = [_Job(n, label, ch) for n, label, ch in loaded]
+    prepared = [_prepare(job, options, report) for job in jobs]
+    retimed: list[Any] = [None] * len(jobs)
+    if options.timing is not None and options.bounds is None and len(jobs) > 1:
+        retimed = _resegment_batch(prepared, options, report)
+    return [_plan(job, board, wp, options, report, r) for job, (board, wp), r in zip(jobs, prepared, retimed)]
+
+
+def _prepare(job: _Job, options: PlanOptions, report: ProgressCallback) -> tuple[Character, Waypoints]:
+    board = job.character if options.layout is None else layout_character(job.character, options.layout)
+    wp = build_waypoints(board, options.path)
+    n_turn = sum(len(q) for q in wp.turning)
+    report(ProgressEvent(job.name, "prepared",
+                         f"{job.name}: {len(board.strokes)} strokes, {n_turn} turning points, {len(wp.times)} waypoints; planning ..."))
+    return board, wp
+
+
+class _Retimed(NamedTuple):
+    times: np.ndarray
+    spans: int
+    stats: dict
+
+
+def _resegment_batch(prepared, options: PlanOptions, report: ProgressCallback) -> list[_Retimed]:
+    from .batched import plan_batch
+    from .planner import make_problem, resegment_stats
+
+    problems = [make_problem(wp.points, wp.times, wp.weights, w_g=options.w_g) for _, wp in prepared]
+    report(ProgressEvent("batch", "batch", f"re-segmenting {len(prepared)} characters in one batched call ..."))
+    t0 = time.perf_counter()
+    plans = plan_batch([p for p, _ in problems], [m for _, m in problems], resegment=True, options=options.timing,
+                       progress=_iteration_reporter("batch", report))
+    report(ProgressEvent("batch", "batch", f"re-segmented {len(prepared)} characters ({time.perf_counter() - t0:.1f} s)"))
+    out = []
+    for (problem, _), plan in zip(problems, plans):
+        stats = dict(resegment_stats(plan.timing, options.timing, float(problem.duration)), batched=True)
+        del stats["initial_duration_s"]
+        out.append(_Retimed(np.asarray(plan.problem.times), plan.spans, stats))
+    return out
+
+
+def _iteration_reporter(name: str, report: ProgressCallback):
+    def progress(iteration, objective, stationarity, step):
+        it, value = int(np.max(iteration)), float(np.max(objective))
+        report(ProgressEvent(name, "resegment", f"{name}: re-segmenting, iteration {it}, cost {value:.4g}", it, value))
+
+    return progress
+
+
+class _Attempt(NamedTuple):
+    label: str
+    times: np.ndarray
+    resegment: Any  # TimingOptions or None
+    slow: float  # time scale against the path's times
+
+
+def _attempts(wp: Waypoints, options: PlanOptions, retimed: _Retimed | None) -> list[_Attempt]:
+    """Re-segmented times first (batched, or inside the planner), then the path's own times,
+    then ``retries`` times with all times 1.5 times longer."""
+    attempts = []
+    if retimed is not None:
+        attempts.append(_Attempt("re-segmented", retimed.times, None, 1.0))
+    elif options.timing is not None:
+        attempts.append(_Attempt("re-segmented", wp.times, options.timing, 1.0))
+    attempts += [_Attempt("path times", wp.times * 1.5**k, None, 1.5**k) for k in range(options.retries + 1)]
+    return attempts
+
+
+def _plan(job: _Job, board: Character, wp: Waypoints, options: PlanOptions, report: ProgressCallback,
+          retimed: _Retimed | None) -> Plan:
+    """Plan and check one job; the first attempt that passes :func:`check_plan` wins."""
+    from .planner import plan_waypoints
+    from .spans import default_spans
+
+    spans = retimed.spans if retimed is not None else default_spans(len(wp.times), wp.times[-1])
+    strokes = [s.points for s in board.strokes]
+    attempts = _attempts(wp, options, retimed)
+    for i, attempt in enumerate(attempts):
+        t0 = time.perf_counter()
+        try:
+            traj = plan_waypoints(wp.points, attempt.times, wp.weights, wp.pen_down, w_g=options.w_g, name=job.name,
+                                  board_z=options.path.board_z, strokes=strokes, bounds=options.bounds,
+                                  resegment=attempt.resegment, spans=spans, solver=options.solver,
+                                  progress=None if attempt.resegment is None else _iteration_reporter(job.name, report))
+        except InfeasibleError as e:
+            raise _infeasible(job, e, attempt.times, options) from None
+        used = wp.retimed(np.asarray(traj.problem["waypoints"]["t"]))
+        chk = check_plan(traj, board, used, options.path)
+        if chk.ok:
+            stats = {**traj.stats, "ink_error_m": chk.ink_error, "min_transit_height_m": chk.min_transit_height,
+                     "time_scale": attempt.slow, "times": attempt.label}
+            if retimed is not None and attempt.label == "re-segmented":
+                stats["resegment"] = retimed.stats
+            traj = traj.replace(stats=stats)
+            report(ProgressEvent(job.name, "planned", _planned_message(job.name, traj, chk, attempt.label, time.perf_counter() - t0)))
+            return Plan(job.name, job.label, traj, board, used, chk)
+        if i + 1 < len(attempts):
+            nxt = attempts[i + 1]
+            again = "at the path's own times" if nxt.slow == 1.0 else f"{nxt.slow:g}x slower"
+            report(ProgressEvent(job.name, "retry", f"{job.name}: check failed ({chk.messages[0]}); planning again {again}"))
+    advice = "a smaller --w-g, lower speeds" + (" or looser bounds" if options.bounds is not None else "")
+    raise PlanCheckError(f"{job.label}: the plan fails its checks: {'; '.join(chk.messages)} (try {advice})")
+
+
+def _planned_message(name: str, traj: Trajectory, chk: PlanCheck, label: str, seconds: float) -> str:
+    transit = (f"lowest transit {chk.min_transit_height * 1e3:.0f} mm"
+               if np.isfinite(chk.min_transit_height) else "no transit")
+    return (f"{name}: {traj.duration:.1f} s ({label}), pen-down path within {chk.ink_error * 1e3:.1f} mm "
+            f"of the strokes, {transit}, peak |a| {traj.stats['peak_acceleration_norm_m_per_s2']:.2f} m/s² ({seconds:.1f} s)")
+
+
+def _infeasible(job: _Job, e: InfeasibleError, times: np.ndarray, options: PlanOptions) -> InfeasibleError:
+    hint = ""
+    if e.min_duration is not None:
+        factor = e.min_duration / float(times[-1])
+        p = options.path
+        hint = (f"; write {factor:.3g}x slower (e.g. --writing-speed {p.writing_speed / factor:.3g} "
+                f"--transit-speed {p.transit_speed / factor:.3g} --vertical-speed "
+                f"{p.vertical_speed / factor:.3g}) or loosen the bounds")
+    return InfeasibleError(f"{job.label}: {e}{hint}", e.min_duration)

@@ -1,0 +1,58 @@
+"""The one solution type of every QP solve in jaxcalli, and the QP value written once."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax.numpy as jnp
+from jax import Array
+
+from ..status import Status
+
+__all__ = ["QPSolution", "quadratic_value", "solved"]
+
+
+class QPSolution(NamedTuple):
+    """Solution of a QP ``min 1/2 x^T P x + q^T x + c`` s.t. equality rows ``A x = b`` and bound
+    rows ``lower <= R x <= upper``, one column per axis (a pytree; fields may carry batch axes).
+
+    Sign convention of the multipliers: ``P x + q + A^T y + R^T z = 0``.
+
+    Attributes:
+        x: ``(n, d)`` primal solution (control points, m, for the planner's QPs).
+        value: ``()`` optimal objective, summed over the axes, constant included (m^2).
+        multipliers: ``(r_eq, d)`` multipliers ``y`` of the equality rows (for the planner: the
+            six fixed boundary control points).
+        bound_multipliers: ``(r, d)`` multipliers ``z`` of the bound rows (SI units for the
+            planner's QPs), > 0 at an upper bound, < 0 at a lower one; ``(0, d)`` without bounds.
+        active: ``(r, d)`` int8, +1 upper active, -1 lower active, 0 inactive.
+        iterations: ``(d,)`` int32 iterations of an iterative solver (0 for a direct solve).
+        status: ``(d,)`` int32 :class:`~jaxcalli.status.Status` codes per axis.
+    """
+
+    x: Array
+    value: Array
+    multipliers: Array
+    bound_multipliers: Array
+    active: Array
+    iterations: Array
+    status: Array
+
+
+def quadratic_value(P: Array, q: Array, c: Array, x: Array) -> Array:
+    """``()`` ``sum_axes (1/2 x^T P x + q^T x) + c`` for ``x`` ``(n, d)``."""
+    return 0.5 * jnp.sum(x * (P @ x)) + jnp.sum(q * x) + c
+
+
+def solved(x: Array, value: Array, multipliers: Array) -> QPSolution:
+    """A :class:`QPSolution` of a direct equality solve (no bound rows, status solved)."""
+    d = x.shape[-1]
+    return QPSolution(
+        x=x,
+        value=value,
+        multipliers=multipliers,
+        bound_multipliers=jnp.zeros((0, d), x.dtype),
+        active=jnp.zeros((0, d), jnp.int8),
+        iterations=jnp.zeros((d,), jnp.int32),
+        status=jnp.full((d,), int(Status.SOLVED), jnp.int32),
+    )

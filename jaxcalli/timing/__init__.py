@@ -1,0 +1,45 @@
+"""Time re-segmentation (paper sec. 5.4): the cost ``f(T)``, its gradients, and the optimisers.
+
+* :mod:`~jaxcalli.timing.cost`: ``f(T)``, the optimal QP value for segment durations ``T``;
+* :mod:`~jaxcalli.timing.gradients`: ``df/dT`` by AD, the envelope theorem, forward and central differences;
+* :mod:`~jaxcalli.timing.projection`: the feasible durations (``T_i >= T_min``, total time kept or not);
+* :mod:`~jaxcalli.timing.descent`: scaled projected gradient descent with Armijo backtracking;
+* :mod:`~jaxcalli.timing.driver`: :func:`resegment`, the driver (validation, progress, bounds).
+
+Why a time cost: with free total time, stretching every duration by ``s`` scales the jerk term by
+``s**-5`` and leaves the fit term unchanged when the shape is kept, so ``f`` alone decreases
+without bound as the total time grows. ``k_T`` (m^2/s, :data:`~jaxcalli.options.DEFAULT_K_T`)
+prices a second of flight in the units of ``f``.
+"""
+
+import jax as _jax
+
+from ..options import GRADIENTS, MODES, TimingOptions
+from ..spans import default_spans
+from .cost import SOLVERS, Backend, backend_for, durations, segment_cost, with_durations
+from .gradients import fd_directions, segment_cost_grad, segment_stats
+from .projection import project
+from .driver import PROGRESS_EVERY, resegment
+from .result import ResegmentResult
+
+_jax.tree_util.register_dataclass(TimingOptions)  # static fields from their metadata; the numbers are traced
+
+__all__ = [
+    "Backend",
+    "GRADIENTS",
+    "MODES",
+    "PROGRESS_EVERY",
+    "ResegmentResult",
+    "SOLVERS",
+    "TimingOptions",
+    "backend_for",
+    "default_spans",
+    "durations",
+    "fd_directions",
+    "project",
+    "resegment",
+    "segment_cost",
+    "segment_cost_grad",
+    "segment_stats",
+    "with_durations",
+]

@@ -1,0 +1,154 @@
+"""The re-segmentation cost ``f(T)``: the optimal value of the minimum-jerk QP for segment durations ``T``.
+
+``T = [T_1, ..., T_{N-1}]`` are the durations between consecutive waypoints (seconds, ``T_i > 0``)
+and waypoint ``k`` is reached at ``t_k = T_1 + ... + T_k`` (eq. 55). ``f`` nests the jerk
+minimisation: every evaluation solves the QP exactly.
+
+A :class:`Backend` says how ``f`` is computed: the band form with a banded Cholesky
+(``solver="banded"``, default, O(n)), the dense KKT system (``"kkt"``), or, with bounds, the
+bounded QP by proxsuite (:mod:`jaxcalli.qp.bounded`).
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import Array
+
+from ..errors import InputError
+from ..objective import MinJerkProblem, qp_data
+from ..qp import banded
+from ..qp.kkt import qp_value, solve_kkt
+from ..spans import spans_for
+
+__all__ = ["Backend", "SOLVERS", "backend_for", "durations", "segment_cost", "split_bounds", "with_durations"]
+
+SOLVERS = ("banded", "kkt")
+"""Equality solvers of ``f`` (the bounded QP replaces them when bounds are given)."""
+
+
+def durations(problem: MinJerkProblem) -> Array:
+    """``(N - 1,)`` durations between consecutive waypoints, seconds."""
+    return jnp.diff(problem.times)
+
+
+def with_durations(problem: MinJerkProblem, durations: Array) -> MinJerkProblem:
+    """``problem`` with waypoint times ``[0, T_1, T_1 + T_2, ...]`` for ``durations`` ``(N - 1,)``."""
+    T = jnp.asarray(durations)
+    return problem._replace(times=jnp.concatenate([jnp.zeros((1,), T.dtype), jnp.cumsum(T)]))
+
+
+class Backend(NamedTuple):
+    """How ``f(T)`` is computed: ``build(T) -> data``, ``solve(data) -> solution`` (``.x``,
+    ``.value``) and ``value_at(data, x)`` (the objective at a given ``x``, for the envelope formula)."""
+
+    build: Callable[[Array], Any]
+    solve: Callable[[Any], Any]
+    value_at: Callable[[Any, Any], Array]
+
+    def cost(self, T: Array) -> Array:
+        """``f(T)``."""
+        return self.solve(self.build(T)).value
+
+
+def backend_for(
+    problem: MinJerkProblem,
+    spans: int,
+    solver: str = "banded",
+    bounds: Any = None,
+    velocity: bool = False,
+    on_failure: str = "raise",
+) -> Backend:
+    """The :class:`Backend` for ``problem`` with ``spans`` spans.
+
+    With ``bounds`` (a :class:`~jaxcalli.bounds.Bounds`), the bounded QP (proxsuite, exact
+    derivatives on the active set; ``velocity`` adds the velocity rows) replaces either solver, and
+    the envelope formula uses its Lagrangian (bound multipliers included). ``on_failure`` is passed
+    to its solve (``"nan"`` in the line search, so an infeasible trial step is rejected).
+    """
+    if bounds is not None:
+        return _bounded_backend(problem, spans, bounds, velocity, on_failure)
+    if solver == "banded":
+        tables = banded.spline_tables(spans)
+        return Backend(lambda T: banded.banded_qp(with_durations(problem, T), tables), banded.solve_banded, banded.value_at)
+    if solver == "kkt":
+        return Backend(lambda T: qp_data(with_durations(problem, T), spans), solve_kkt, qp_value)
+    raise InputError(f"solver must be one of {SOLVERS}, got {solver!r}")
+
+
+class _BoundedSolution(NamedTuple):
+    x: tuple[Array, Array]  # free control points and scaled multipliers, for the Lagrangian
+    value: Array
+
+
+def _bounded_backend(problem, spans, bounds, velocity, on_failure) -> Backend:
+    from ..qp.bounded import bounded_qp_data, lagrangian, problem_key
+    from ..qp.box import solve_box_qp
+
+    key = problem_key(problem, bounds)
+
+    def solve(p):
+        scaled = bounded_qp_data(p, bounds, spans, velocity)
+        sol = solve_box_qp(scaled.qp, key=key, on_failure=on_failure)
+        return _BoundedSolution(x=(sol.x, sol.bound_multipliers), value=scaled.sigma * sol.value + scaled.const)
+
+    return Backend(
+        lambda T: with_durations(problem, T),
+        solve,
+        lambda p, xz: lagrangian(p, bounds, spans, velocity, xz[0], xz[1]),
+    )
+
+
+def split_bounds(bounds: Any) -> tuple[Any, bool]:
+    """``(Bounds or None, velocity)`` from a :class:`~jaxcalli.bounds.BoundSpec`, ``Bounds`` or None."""
+    if bounds is None:
+        return None, False
+    from ..bounds import Bounds, BoundSpec
+
+    if isinstance(bounds, BoundSpec):
+        return (None, False) if bounds.is_empty else (bounds.bounds(), bounds.has_velocity)
+    if isinstance(bounds, Bounds):
+        finite_v = bool(np.any(np.isfinite(np.asarray(bounds.velocity_lower))) or np.any(np.isfinite(np.asarray(bounds.velocity_upper))))
+        return bounds, finite_v
+    raise InputError(f"bounds must be a jaxcalli.BoundSpec (or Bounds) or None, got {type(bounds).__name__}")
+
+
+def segment_cost(
+    problem: MinJerkProblem,
+    durations: Array,
+    spans: int | None = None,
+    *,
+    bounds: Any = None,
+    solver: str = "banded",
+) -> Array:
+    """``f(T)``: the optimal minimum-jerk objective (m^2) with segment durations ``T``.
+
+    Differentiable in ``durations`` (and in every field of ``problem``), jittable and vmappable.
+
+    Args:
+        problem: waypoints, weights, ``w_g``; its ``times`` only set the default ``spans``.
+        durations: ``(N - 1,)`` segment durations in seconds, all positive.
+        spans: static span count; default :func:`~jaxcalli.planner.default_spans` of ``N`` and
+            ``problem.times[-1]`` (the span count of the problem's own plan).
+        bounds: optional :class:`~jaxcalli.bounds.BoundSpec`: ``f`` is then the optimal value of
+            the bounded QP (acceleration / thrust / velocity bounds).
+        solver: ``"banded"`` or ``"kkt"`` (ignored with bounds).
+
+    Returns:
+        ``()`` ``f(T)``, without any time cost.
+    """
+    spans = spans_for(problem, spans)
+    box, velocity = split_bounds(bounds)
+    if solver not in SOLVERS:
+        raise InputError(f"solver must be one of {SOLVERS}, got {solver!r}")
+    return _cost_jit(problem, jnp.asarray(durations), box, spans, solver, velocity)
+
+
+@functools.partial(jax.jit, static_argnames=("spans", "solver", "velocity"))
+def _cost_jit(problem, T, box, spans, solver, velocity):
+    return backend_for(problem, spans, solver, box, velocity).cost(T)
