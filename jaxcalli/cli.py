@@ -224,9 +224,15 @@ def _add_fly(sub, parents):
     p.set_defaults(func=_run_fly)
 
 
-#: Subcommands: name -> function adding its parser. `write` and `plan` get the common, planning
-#: and flight options; `fly` the common and flight options.
-_SUBCOMMANDS = {"write": _add_write, "plan": _add_plan, "fly": _add_fly}
+def _add_export(sub, parents):
+    from .export.cli import add_export_command
+
+    add_export_command(sub, parents[0])
+
+
+#: Subcommands: name -> function adding its parser. `write` and `plan` get the common, planning,
+#: flight and export options; `fly` the common and flight options; `export` the common ones and its own.
+_SUBCOMMANDS = {"write": _add_write, "plan": _add_plan, "fly": _add_fly, "export": _add_export}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -244,7 +250,9 @@ def build_parser() -> argparse.ArgumentParser:
                "2 on bad input (one line naming the file and the problem).",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parents = [_common_parent(), _planning_parent(), _flight_parent()]
+    from .export.cli import export_parent
+
+    parents = [_common_parent(), _planning_parent(), _flight_parent(), export_parent(planning=True)]
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for add in _SUBCOMMANDS.values():
@@ -477,9 +485,12 @@ def _logger(args):
 def _run_jobs(jobs: Sequence[PlanJob], args, *, shared: bool = False) -> int:
     from .trajectory import write_trajectory
 
+    from .export.cli import export_options, export_trajectories
+
     log = _logger(args)
     layout_opts, path_opts = _options(args)
     bounds = _bounds(args)
+    exports = export_options(args)  # checked before any planning
     with _Staging(Path(args.out)) as staging:
         trajectories = []
         for job, (traj, board, wp, _) in zip(jobs, _plan_all(jobs, args, layout_opts, path_opts, bounds,
@@ -497,6 +508,8 @@ def _run_jobs(jobs: Sequence[PlanJob], args, *, shared: bool = False) -> int:
             metrics = fly_trajectories(trajectories, staging.tmp, _flight_options(args),
                                        names=[j.name for j in jobs])
             _report_flights(metrics, log)
+        if exports is not None:
+            export_trajectories(trajectories, [j.name for j in jobs], staging.tmp, exports, log)
         staging.commit(log)
     return 0
 

@@ -1,0 +1,184 @@
+"""`jaxcalli export` and `jaxcalli write ... --export`: whole characters end to end, and bad input.
+
+Planning 一马当先 (four characters, batched) takes ~20 s and 光 ~6 s here, so each is planned
+once per module; everything else runs on the small two-stroke plan of tests/test_export.py.
+"""
+
+import io
+import json
+import re
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import jaxcalli.cli as cli
+from jaxcalli.trajectory import read_trajectory, write_trajectory
+from tests.test_export import eval_like_crazyswarm2, read_like_crazyswarm2, small_trajectory
+
+
+def _files(d):
+    return sorted(p.name for p in Path(d).iterdir()) if Path(d).exists() else []
+
+
+@pytest.fixture(scope="module")
+def airshow(tmp_path_factory):
+    """`jaxcalli write 一马当先 --export crazyflie,setpoints,skyc` (once)."""
+    out = tmp_path_factory.mktemp("airshow")
+    assert cli.main(["write", "一马当先", "--export", "crazyflie,setpoints,skyc", "--no-plot", "-q", "--out", str(out)]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def small_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("small") / "two.trajectory.json"
+    write_trajectory(small_trajectory(), path)
+    return path
+
+
+def test_airshow_exports_four_uavs_whose_boards_do_not_overlap(airshow):
+    chars = "一马当先"
+    expected = ["show.skyc"] + sorted(f"{c}.{kind}" for c in chars for kind in
+                                      ("crazyflie.csv", "setpoints.csv", "trajectory.json"))
+    assert _files(airshow) == sorted(expected)
+    boxes = []
+    for c in chars:
+        traj = read_trajectory(airshow / f"{c}.trajectory.json")
+        table = np.loadtxt(airshow / f"{c}.setpoints.csv", delimiter=",", skiprows=1)
+        assert table[-1, 0] == traj.duration
+        data = read_like_crazyswarm2((airshow / f"{c}.crazyflie.csv").read_text())
+        assert data.shape[0] == traj.spans and data[:, 0].sum() == pytest.approx(traj.duration, abs=1e-9)
+        # the Crazyflie file and the setpoints describe the same placed curve
+        for row in table[:: max(1, len(table) // 50)]:
+            np.testing.assert_allclose(eval_like_crazyswarm2(data, row[0]), row[1:4], atol=1e-9)
+        boxes.append((table[:, 1:3].min(axis=0), table[:, 1:3].max(axis=0)))
+    for i in range(4):
+        for j in range(i + 1, 4):
+            (lo_i, hi_i), (lo_j, hi_j) = boxes[i], boxes[j]
+            apart = np.maximum(lo_j - hi_i, lo_i - hi_j)  # > 0 on an axis where they are apart
+            assert np.max(apart) >= 0.5, (chars[i], chars[j])
+    with zipfile.ZipFile(airshow / "show.skyc") as z:
+        drones = json.loads(z.read("show.json"))["swarm"]["drones"]
+    assert [d["settings"]["name"] for d in drones] == list(chars)
+
+
+def test_export_subcommand_max_pieces_31_on_yi_meets_2_mm(airshow, tmp_path, capsys):
+    out = tmp_path / "o"
+    assert cli.main(["export", str(airshow / "一.trajectory.json"), "--format", "crazyflie", "--max-pieces", "31",
+                     "--out", str(out)]) == 0
+    assert _files(out) == ["一.crazyflie.csv"]
+    printed = capsys.readouterr().out
+    assert "31 pieces, 1 upload of 31" in printed
+    traj = read_trajectory(airshow / "一.trajectory.json")
+    assert _dense_deviation(traj, (out / "一.crazyflie.csv").read_text()) < 2e-3
+
+
+def _dense_deviation(traj, text, samples=40001):
+    data = read_like_crazyswarm2(text)
+    pieces_t = np.concatenate([[0.0], np.cumsum(data[:, 0])])
+    t = np.linspace(0.0, traj.duration, samples)
+    i = np.clip(np.searchsorted(pieces_t, t, side="left") - 1, 0, data.shape[0] - 1)
+    tau = t - pieces_t[i]
+    fitted = np.stack([sum(data[i, 1 + 8 * a + k] * tau**k for k in range(8)) for a in range(3)], axis=1)
+    return float(np.max(np.linalg.norm(fitted - traj.to_scipy()(t), axis=1)))
+
+
+@pytest.fixture(scope="module")
+def guang(tmp_path_factory):
+    out = tmp_path_factory.mktemp("guang")
+    assert cli.main(["write", "光", "--no-plot", "-q", "--out", str(out)]) == 0
+    return out / "光.trajectory.json"
+
+
+def test_max_pieces_31_on_guang_meets_or_refuses_with_the_smallest(guang, tmp_path, capsys):
+    out = tmp_path / "o"
+    args = ["export", str(guang), "--format", "crazyflie", "--out", str(out)]
+    code = cli.main(args + ["--max-pieces", "31"])
+    captured = capsys.readouterr()
+    traj = read_trajectory(guang)
+    if code == 0:
+        pieces = 31
+    else:
+        assert code == 2 and _files(out) == [] and captured.err.count("\n") == 1
+        found = re.search(r"deviates up to ([0-9.]+) mm .*the smallest --max-pieces that meets it is (\d+)", captured.err)
+        assert found, captured.err
+        assert float(found.group(1)) > 2.0
+        pieces = int(found.group(2))
+        assert 31 < pieces <= 255
+        assert cli.main(args + ["--max-pieces", str(pieces - 1)]) == 2
+        capsys.readouterr()
+        assert cli.main(args + ["--max-pieces", str(pieces)]) == 0
+    printed = capsys.readouterr().out if code != 0 else captured.out
+    reported = float(re.search(r"max deviation from the B-spline ([0-9.]+) mm", printed).group(1)) * 1e-3
+    measured = _dense_deviation(traj, (out / "光.crazyflie.csv").read_text())
+    assert read_like_crazyswarm2((out / "光.crazyflie.csv").read_text()).shape[0] == pieces
+    assert measured <= 2e-3 and reported <= 2e-3
+    assert measured == pytest.approx(reported, abs=2e-6)  # printed to the µm
+
+
+def test_write_split_strokes_and_export_help(guang, tmp_path, capsys):
+    out = tmp_path / "o"
+    assert cli.main(["export", str(guang), "--format", "crazyflie", "--split-strokes", "--out", str(out), "-q"]) == 0
+    assert _files(out) == [f"光.crazyflie.part{k:02d}.csv" for k in range(1, 7)]  # 光 has six strokes
+    total = sum(read_like_crazyswarm2(f.read_text())[:, 0].sum() for f in sorted(out.iterdir()))
+    assert total == pytest.approx(read_trajectory(guang).duration, abs=1e-9)
+    assert cli.main(["export", "--help"]) == 0
+    text = capsys.readouterr().out
+    for option in ("--format", "--origin", "--yaw", "--spacing", "--max-pieces", "--tolerance-mm", "--split-strokes",
+                   "--rate", "--frame"):
+        assert option in text
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--format", "gcode"], "unknown export format 'gcode'"),
+    (["--format", "crazyflie", "--origin", "1,2"], "--origin '1,2'"),
+    (["--format", "setpoints", "--rate", "0"], "--rate must be a positive"),
+    (["--format", "setpoints", "--rate", "-3"], "--rate must be a positive"),
+    (["--format", "crazyflie", "--max-pieces", "0"], "--max-pieces must be an integer >= 1"),
+    (["--format", "crazyflie", "--max-pieces", "3.5"], "--max-pieces '3.5': expected an integer"),
+    (["--format", "crazyflie", "--max-pieces", "6", "--tolerance-mm", "0.001"], "the smallest --max-pieces"),
+    (["--format", "setpoints", "--frame", "nwu"], "--frame must be one of enu, ned"),
+    (["--format", "crazyflie", "--split-strokes", "--max-pieces", "2"],
+     "two part 01 (stroke 1): --max-pieces 2 is fewer than its contact transitions need"),
+])
+def test_bad_export_input_is_exit_2_one_line_nothing_written(small_file, tmp_path, capsys, extra, message):
+    out = tmp_path / "o"
+    assert cli.main(["export", str(small_file), "--out", str(out), *extra]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err and "Traceback" not in err
+    assert _files(out) == []
+
+
+def test_a_file_that_is_not_a_trajectory_is_exit_2(small_file, tmp_path, capsys):
+    bad = tmp_path / "strokes.json"
+    bad.write_text('{"strokes": [{"points": [[0, 0], [1, 1]]}]}', encoding="utf-8")
+    out = tmp_path / "o"
+    assert cli.main(["export", str(small_file), str(bad), "--format", "crazyflie", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "strokes.json" in err and "jaxcalli.trajectory" in err
+    assert _files(out) == []
+
+
+def test_write_checks_export_options_before_planning(tmp_path, capsys, monkeypatch):
+    def no_planning(*a, **k):
+        raise AssertionError("planned before checking --export options")
+
+    monkeypatch.setattr(cli, "_plan_all", no_planning)
+    out = tmp_path / "o"
+    assert cli.main(["write", "一", "--export", "setpoints", "--rate", "0", "--out", str(out)]) == 2
+    assert "--rate" in capsys.readouterr().err and _files(out) == []
+    assert cli.main(["write", "一", "--export", "crazyflie,pdf", "--out", str(out)]) == 2
+    assert "unknown export format 'pdf'" in capsys.readouterr().err
+
+
+def test_skyc_of_one_file_is_named_after_it(small_file, tmp_path):
+    out = tmp_path / "o"
+    assert cli.main(["export", str(small_file), "--format", "skyc,setpoints", "--frame", "NED", "--out", str(out),
+                     "-q", "--origin=-1,2,0.5"]) == 0
+    assert _files(out) == ["two.setpoints.csv", "two.skyc"]
+    with zipfile.ZipFile(io.BytesIO((out / "two.skyc").read_bytes())) as z:
+        first = json.loads(z.read("show.json"))["swarm"]["drones"][0]["settings"]["trajectory"]["points"][0]
+    table = np.loadtxt(out / "two.setpoints.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(table[0, 1:4], [first[1][1], first[1][0], -first[1][2]], atol=1e-12)  # NED of ENU
+    assert first[1][0] < 0  # --origin x = -1
