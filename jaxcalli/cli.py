@@ -203,9 +203,15 @@ def _add_fly(sub, parents):
     p.set_defaults(func=_run_fly)
 
 
-#: Subcommands: name -> function adding its parser. `write` and `plan` get the common, planning
-#: and flight options; `fly` the common and flight options.
-_SUBCOMMANDS = {"write": _add_write, "plan": _add_plan, "fly": _add_fly}
+def _add_export(sub, parents):
+    from .export.cli import add_export_command
+
+    add_export_command(sub, parents[0])
+
+
+#: Subcommands: name -> function adding its parser. `write` and `plan` get the common, planning,
+#: flight and export options; `fly` the common and flight options; `export` the common ones and its own.
+_SUBCOMMANDS = {"write": _add_write, "plan": _add_plan, "fly": _add_fly, "export": _add_export}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -223,7 +229,9 @@ def build_parser() -> argparse.ArgumentParser:
                "2 on bad input (one line naming the file and the problem).",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parents = [_common_parent(), _planning_parent(), _flight_parent()]
+    from .export.cli import export_parent
+
+    parents = [_common_parent(), _planning_parent(), _flight_parent(), export_parent(planning=True)]
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for add in _SUBCOMMANDS.values():
@@ -290,7 +298,7 @@ def _stale(names, args) -> list[str]:
     return [p.format(n) for n in names for p in patterns]
 
 
-def _write_plans(plans, args, log) -> int:
+def _write_plans(plans, args, log, exports=None) -> int:
     from ._files import OutputSet
     from .trajectory import write_trajectory
 
@@ -308,17 +316,23 @@ def _write_plans(plans, args, log) -> int:
             metrics = fly_trajectories([p.trajectory for p in plans], out.tmp, _flight_options(args),
                                        names=[p.name for p in plans])
             _report_flights(metrics, log)
+        if exports is not None:
+            from .export.cli import export_trajectories
+
+            export_trajectories([p.trajectory for p in plans], [p.name for p in plans], out.tmp, exports, log)
         out.commit(log, remove=_stale([p.name for p in plans], args))
     return 0
 
 
 def _plan_and_write(sources, args, *, names=None, labels=None, options=None) -> int:
+    from .export.cli import export_options
     from .pipeline import plan_characters
 
     log = _logger(args)
+    exports = export_options(args)  # checked before any planning
     plans = plan_characters(sources, options or plan_options(args), names=names, labels=labels,
                             progress=_progress_printer(log))
-    return _write_plans(plans, args, log)
+    return _write_plans(plans, args, log, exports)
 
 
 def _run_write(args) -> int:
