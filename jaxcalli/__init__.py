@@ -11,16 +11,14 @@ jaxcalli plans in float64: call ``jax.config.update("jax_enable_x64", True)`` on
 import importlib as _importlib
 import typing as _typing
 
-from .errors import (
-    InfeasibleError as InfeasibleError,
-    InputError as InputError,
-    JaxcalliError as JaxcalliError,
-    PlanCheckError as PlanCheckError,
-    PrecisionError as PrecisionError,
-    SolverError as SolverError,
-    SourceError as SourceError,
-    TrajectoryFileError as TrajectoryFileError,
-)
+from .errors import InfeasibleError as InfeasibleError
+from .errors import InputError as InputError
+from .errors import JaxcalliError as JaxcalliError
+from .errors import PlanCheckError as PlanCheckError
+from .errors import PrecisionError as PrecisionError
+from .errors import SolverError as SolverError
+from .errors import SourceError as SourceError
+from .errors import TrajectoryFileError as TrajectoryFileError
 from .status import Status as Status
 
 __version__ = "0.1.0"
@@ -119,51 +117,55 @@ def __dir__() -> list:
 
 
 if _typing.TYPE_CHECKING:  # for type checkers and IDEs: the same names (tests/test_api.py keeps them in step)
-    from .batched import BatchPlan as BatchPlan, plan_batch as plan_batch
-    from .bounds import BoundSpec as BoundSpec, Bounds as Bounds, verify_bounds as verify_bounds
-    from .layout import (
-        LayoutOptions as LayoutOptions,
-        join_on_board as join_on_board,
-        layout_character as layout_character,
-        layout_text as layout_text,
-    )
-    from .objective import MinJerkProblem as MinJerkProblem, QPData as QPData, qp_data as qp_data
-    from .options import DEFAULT_W_G as DEFAULT_W_G, PlanOptions as PlanOptions, TimingOptions as TimingOptions
-    from .path import (
-        PathOptions as PathOptions,
-        PlanCheck as PlanCheck,
-        Waypoints as Waypoints,
-        build_waypoints as build_waypoints,
-        check_plan as check_plan,
-    )
-    from .pipeline import (
-        Plan as Plan,
-        ProgressEvent as ProgressEvent,
-        plan_character as plan_character,
-        plan_characters as plan_characters,
-    )
-    from .planner import (
-        MinJerkSolution as MinJerkSolution,
-        make_problem as make_problem,
-        min_jerk_spline as min_jerk_spline,
-        plan_waypoints as plan_waypoints,
-        solve_min_jerk as solve_min_jerk,
-    )
+    from .batched import BatchPlan as BatchPlan
+    from .batched import plan_batch as plan_batch
+    from .bounds import Bounds as Bounds
+    from .bounds import BoundSpec as BoundSpec
+    from .bounds import verify_bounds as verify_bounds
+    from .layout import LayoutOptions as LayoutOptions
+    from .layout import join_on_board as join_on_board
+    from .layout import layout_character as layout_character
+    from .layout import layout_text as layout_text
+    from .objective import MinJerkProblem as MinJerkProblem
+    from .objective import QPData as QPData
+    from .objective import qp_data as qp_data
+    from .options import DEFAULT_W_G as DEFAULT_W_G
+    from .options import PlanOptions as PlanOptions
+    from .options import TimingOptions as TimingOptions
+    from .path import PathOptions as PathOptions
+    from .path import PlanCheck as PlanCheck
+    from .path import Waypoints as Waypoints
+    from .path import build_waypoints as build_waypoints
+    from .path import check_plan as check_plan
+    from .pipeline import Plan as Plan
+    from .pipeline import ProgressEvent as ProgressEvent
+    from .pipeline import plan_character as plan_character
+    from .pipeline import plan_characters as plan_characters
+    from .planner import MinJerkSolution as MinJerkSolution
+    from .planner import make_problem as make_problem
+    from .planner import min_jerk_spline as min_jerk_spline
+    from .planner import plan_waypoints as plan_waypoints
+    from .planner import solve_min_jerk as solve_min_jerk
     from .qp import QPSolution as QPSolution
     from .qp.bounded import envelope_grad as envelope_grad
     from .qp.feasibility import shortest_feasible_duration as shortest_feasible_duration
-    from .sim import FlightOptions as FlightOptions, fly_files as fly_files, fly_trajectories as fly_trajectories
-    from .sources import builtin_character as builtin_character, load as load
+    from .sim import FlightOptions as FlightOptions
+    from .sim import fly_files as fly_files
+    from .sim import fly_trajectories as fly_trajectories
+    from .sources import builtin_character as builtin_character
+    from .sources import load as load
     from .spans import default_spans as default_spans
     from .spline import Spline as Spline
-    from .strokes import Character as Character, Frame as Frame, Stroke as Stroke
-    from .timing import (
-        ResegmentResult as ResegmentResult,
-        durations as durations,
-        resegment as resegment,
-        segment_cost as segment_cost,
-        segment_cost_grad as segment_cost_grad,
-        with_durations as with_durations,
-    )
-    from .trajectory import Trajectory as Trajectory, read_trajectory as read_trajectory, write_trajectory as write_trajectory
+    from .strokes import Character as Character
+    from .strokes import Frame as Frame
+    from .strokes import Stroke as Stroke
+    from .timing import ResegmentResult as ResegmentResult
+    from .timing import durations as durations
+    from .timing import resegment as resegment
+    from .timing import segment_cost as segment_cost
+    from .timing import segment_cost_grad as segment_cost_grad
+    from .timing import with_durations as with_durations
+    from .trajectory import Trajectory as Trajectory
+    from .trajectory import read_trajectory as read_trajectory
+    from .trajectory import write_trajectory as write_trajectory
     from .turning import split_and_merge as split_and_merge

@@ -24,8 +24,8 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 from .options import DEFAULT_K_T, DEFAULT_W_G, PathOptions
 
@@ -60,7 +60,7 @@ def _nonnegative(text: str) -> float:
 class _Parser(argparse.ArgumentParser):
     """argparse that exits with code 2 and one line (argparse's own convention) on bad usage."""
 
-    def error(self, message):  # noqa: D102
+    def error(self, message):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 

@@ -174,7 +174,8 @@ class _Retimed(NamedTuple):
 
 def _resegment_batch(prepared, options: PlanOptions, report: ProgressCallback) -> list[_Retimed]:
     from .batched import plan_batch
-    from .planner import make_problem, resegment_stats
+    from .planner import make_problem
+    from .stats import resegment_stats
 
     problems = [make_problem(wp.points, wp.times, wp.weights, w_g=options.w_g) for _, wp in prepared]
     report(ProgressEvent("batch", "batch", f"re-segmenting {len(prepared)} characters in one batched call ..."))

@@ -25,7 +25,8 @@ from .objective import MinJerkProblem, fit_cost, jerk_cost
 from .options import DEFAULT_W_G, TimingOptions
 from .qp.feasibility import check_feasible
 from .spans import default_spans
-from .spline import DEGREE, Spline, evaluate
+from .spline import Spline
+from .stats import resegment_stats, solution_stats
 from .status import Status
 from .trajectory import Trajectory, contact_intervals
 
@@ -243,50 +244,6 @@ def _solve_checked(problem: MinJerkProblem, spans: int, solver: str) -> MinJerkS
             "conditioned (try fewer spans, a larger w_g, or longer segment times)"
         )
     return solution
-
-
-@jax.jit
-def _dense_samples(spline: Spline, problem: MinJerkProblem) -> tuple[Array, Array, Array]:
-    t = jnp.linspace(0.0, spline.duration, 32 * spline.spans + 1)
-    residual = jnp.linalg.norm(evaluate(spline, problem.times) - problem.waypoints, axis=1)
-    return evaluate(spline, t, 1), evaluate(spline, t, 2), residual
-
-
-def solution_stats(solution: MinJerkSolution, problem: MinJerkProblem, pen_down: np.ndarray) -> dict:
-    """The fit, jerk, peak speed and acceleration figures of a trajectory file's ``stats``."""
-    spline = solution.spline
-    v, a, residual = (np.asarray(x) for x in _dense_samples(spline, problem))
-    stats = {
-        "duration_s": float(spline.duration),
-        "spans": spline.spans,
-        "control_points": spline.spans + DEGREE,
-        "waypoints": int(problem.times.shape[0]),
-        "objective_m2": float(solution.value),
-        "jerk_cost_m2_per_s5": float(solution.jerk_cost),
-        "fit_cost_m2": float(solution.fit_cost),
-        "fit_rms_m": float(np.sqrt(np.mean(residual**2))),
-        "fit_max_m": float(residual.max()),
-        "peak_speed_m_per_s": float(np.linalg.norm(v, axis=1).max()),
-        "peak_acceleration_m_per_s2": np.abs(a).max(axis=0).tolist(),
-        "peak_acceleration_norm_m_per_s2": float(np.linalg.norm(a, axis=1).max()),
-        "dense_samples": int(v.shape[0]),
-    }
-    if pen_down.any():
-        stats["fit_max_pen_down_m"] = float(residual[pen_down].max())
-    return stats
-
-
-def resegment_stats(result: timing.ResegmentResult, options: TimingOptions, initial_duration: float) -> dict:
-    """The ``stats.resegment`` block of a trajectory file."""
-    return {
-        "mode": options.mode,
-        "k_T_m2_per_s": options.k_T if options.mode == "free" else None,
-        "iterations": int(result.iterations),
-        "status": Status.describe(result.status),
-        "evaluations": int(result.evaluations),
-        "initial_duration_s": float(initial_duration),
-        "initial_segment_cost": float(result.initial_value),
-    }
 
 
 def _resegment(problem: MinJerkProblem, spans: int, options: Any, spec: BoundSpec | None, progress) -> tuple[MinJerkProblem, dict]:

@@ -206,7 +206,7 @@ def basis_matrix(t: ArrayLike, spans: int, duration: ArrayLike, order: int = 0) 
     duration = jnp.asarray(duration, dtype=t.dtype)
     index, values = _local_basis(t, spans, duration, order)
     rows = jnp.arange(t.shape[0])[:, None]
-    cols = index[:, None] + jnp.arange(DEGREE + 1)[None, :]
+    cols = index[:, None] + jnp.arange(DEGREE + 1, dtype=index.dtype)[None, :]
     return jnp.zeros((t.shape[0], spans + DEGREE), values.dtype).at[rows, cols].set(values)
 
 
@@ -224,7 +224,7 @@ def evaluate(spline: Spline, t: ArrayLike, order: int = 0) -> Array:
     t = jnp.atleast_1d(jnp.asarray(t, dtype=spline.control_points.dtype))
     duration = jnp.asarray(spline.duration, dtype=t.dtype)
     index, values = _local_basis(t, spline.spans, duration, order)
-    gathered = spline.control_points[index[:, None] + jnp.arange(DEGREE + 1)[None, :]]  # (K, 4, d)
+    gathered = spline.control_points[index[:, None] + jnp.arange(DEGREE + 1, dtype=index.dtype)[None, :]]  # (K, 4, d)
     return jnp.einsum("ka,kad->kd", values, gathered)
 
 

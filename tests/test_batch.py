@@ -9,7 +9,8 @@ import textwrap
 import numpy as np
 import pytest
 
-from jaxcalli import batched as batch, planner, timing
+from jaxcalli import batched as batch
+from jaxcalli import planner, timing
 from jaxcalli.errors import InputError
 
 SIZES = (7, 5, 7)

@@ -217,7 +217,7 @@ def test_split_strokes_one_file_a_stroke_at_rest_within_max_pieces(traj):
         for order in (1, 2):
             for t in (0.0, duration):
                 np.testing.assert_allclose(eval_like_crazyswarm2(data, t, order), 0.0, atol=1e-9)
-        crossings = _crossings(lambda t: eval_like_crazyswarm2(data, t), 0.0, duration, samples=4001)
+        crossings = _crossings(lambda t, data=data: eval_like_crazyswarm2(data, t), 0.0, duration, samples=4001)
         assert len(crossings) == 2  # one stroke: down, up
         t = np.linspace(0.0, duration, 2001)
         fitted = np.array([eval_like_crazyswarm2(data, x) for x in t])

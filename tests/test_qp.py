@@ -8,8 +8,8 @@ import qpsolvers
 from scipy.interpolate import BSpline
 
 import jaxcalli as jc
-from jaxcalli.qp import elimination, kkt
 from jaxcalli.objective import boundary_indices, min_jerk_objective, qp_data
+from jaxcalli.qp import elimination, kkt
 from jaxcalli.spline import Spline, knot_vector
 
 

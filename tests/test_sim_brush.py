@@ -18,7 +18,7 @@ D1 = (W + B.bearing_stiffness * B.travel) / B.bristle_stiffness + B.travel
 
 
 def test_normal_force_breakpoints_and_slopes():
-    n = lambda d: float(normal_force(d, B))  # noqa: E731
+    n = lambda d: float(normal_force(d, B))
     assert n(-1e-3) == 0.0 and n(0.0) == 0.0
     np.testing.assert_allclose(n(D0), W, rtol=1e-12)  # the bristles carry the brush's weight, then it slides
     h = 1e-6

@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 from jaxcalli import planner, timing
+from jaxcalli.errors import InputError
 from jaxcalli.options import DEFAULT_MIN_SEGMENT_TIME
 from jaxcalli.qp import banded
 from jaxcalli.spans import spans_for
 from jaxcalli.status import Status
 from jaxcalli.timing.gradients import _fd_scale
-from jaxcalli.errors import InputError
 
 N = 8
 SPANS = 14
@@ -133,7 +133,7 @@ def test_projection_is_the_metric_projection():
     assert abs(float(x.sum()) - total) <= 1e-12
     assert float(x.min()) >= t_min
     assert 0 < int(jnp.sum(x == t_min)) < S  # some at the floor, some not: a real test
-    dist = lambda z: float(jnp.sum((z - y) ** 2 / metric))  # noqa: E731
+    dist = lambda z: float(jnp.sum((z - y) ** 2 / metric))
     for _ in range(50):  # no other feasible point is nearer
         z = t_min + rng.dirichlet(np.ones(S)) * (total - S * t_min)
         assert dist(x) <= dist(jnp.asarray(z)) + 1e-12

@@ -11,7 +11,7 @@ return the largest deviation for the log, or raise :class:`ExportCheckError`.
 from __future__ import annotations
 
 import io
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

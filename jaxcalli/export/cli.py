@@ -14,8 +14,8 @@ imported when a command runs. Option values are checked by :class:`~jaxcalli.exp
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Sequence
 
 __all__ = ["add_export_command", "export_options", "export_parent", "export_trajectories", "run_export"]
 

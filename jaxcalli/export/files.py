@@ -15,8 +15,8 @@ import dataclasses
 import math
 import os
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Sequence
 
 from .._atomic import atomic_write_bytes
 from ..errors import InputError

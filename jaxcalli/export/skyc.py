@@ -18,7 +18,7 @@ from __future__ import annotations
 import io
 import json
 import zipfile
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

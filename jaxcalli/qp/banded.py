@@ -89,7 +89,7 @@ def spline_tables(spans: int, padded: int | None = None) -> SplineTables:
     if padded < spans:
         raise ValueError(f"padded span count {padded} is below the real one {spans}")
     coeffs, gram = tables_numpy(int(spans), int(padded))
-    return SplineTables(spans=jnp.asarray(spans), coefficients=jnp.asarray(coeffs), gram=jnp.asarray(gram))
+    return SplineTables(spans=jnp.asarray(spans, jnp.int32), coefficients=jnp.asarray(coeffs), gram=jnp.asarray(gram))
 
 
 class BandedQP(NamedTuple):
@@ -242,15 +242,15 @@ def banded_qp(problem: MinJerkProblem, tables: SplineTables) -> BandedQP:
     wv = w[:, None] * values
     # H^T W H: entry (j + a, j + b), a >= b, goes to band[j + a, a - b].
     a_idx, b_idx = np.tril_indices(BAND + 1)
-    rows = index[:, None] + jnp.asarray(a_idx)[None, :]
-    cols = jnp.broadcast_to(jnp.asarray(a_idx - b_idx)[None, :], rows.shape)
+    rows = index[:, None] + jnp.asarray(a_idx, dtype=index.dtype)[None, :]
+    cols = jnp.broadcast_to(jnp.asarray(a_idx - b_idx, dtype=index.dtype)[None, :], rows.shape)
     contrib = wv[:, a_idx] * values[:, b_idx]
     hwh = jnp.zeros((n, BAND + 1), t.dtype).at[rows, cols].add(contrib)
     band = 2.0 * (problem.w_g * alpha**5 * tables.gram + hwh)
-    q_rows = index[:, None] + jnp.arange(BAND + 1)[None, :]  # (N, 4)
+    q_rows = index[:, None] + jnp.arange(BAND + 1, dtype=index.dtype)[None, :]  # (N, 4)
     q = jnp.zeros((n, d.shape[1]), t.dtype).at[q_rows].add(-2.0 * wv[:, :, None] * d[:, None, :])
     c = jnp.sum(w[:, None] * d * d)
-    i = jnp.arange(n)
+    i = jnp.arange(n, dtype=tables.spans.dtype)
     n_real = tables.spans + DEGREE
     start = i < DEGREE
     end = (i >= n_real - DEGREE) & (i < n_real)

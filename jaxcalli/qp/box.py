@@ -117,7 +117,7 @@ def _solve_jvp(solver, on_failure, eps_abs, max_iter, primals, tangents):
     tangent = jax.vmap(_tangent_one_axis, in_axes=(None, None, 1, 1, 1, 1, 1, 1, None), out_axes=1)
     dx, dz = tangent(P, C, sol.x, sol.bound_multipliers, sol.active, rhs_p, dqp.lower, dqp.upper, dqp.C)
     dvalue = jnp.sum(dx * (P @ sol.x)) + 0.5 * jnp.sum(sol.x * (dP @ sol.x)) + jnp.sum(dqp.g * sol.x) + jnp.sum(qp.g * dx)
-    zeros_int = lambda a: np.zeros(a.shape, dtype=jax.dtypes.float0)  # noqa: E731
+    zeros_int = lambda a: np.zeros(a.shape, dtype=jax.dtypes.float0)
     dsol = QPSolution(dx, dvalue, jnp.zeros_like(sol.multipliers), dz, zeros_int(sol.active),
                       zeros_int(sol.iterations), zeros_int(sol.status))
     return sol, dsol

@@ -3,13 +3,13 @@ and a 2x2 panel of four UAVs' ink. Each returns a ``matplotlib.figure.Figure`` (
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from matplotlib.figure import Figure
 
-from .ink import BoardGrid
 from ..plots import display_name
+from .ink import BoardGrid
 
 __all__ = ["tracking_figure", "process_figure", "ink_panel_figure", "figure_png"]
 
@@ -17,10 +17,9 @@ __all__ = ["tracking_figure", "process_figure", "ink_panel_figure", "figure_png"
 def figure_png(fig: Figure, dpi: int = 110) -> bytes:
     """The figure as PNG bytes."""
     import io
+    import warnings
 
     from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    import warnings
 
     FigureCanvasAgg(fig)
     buf = io.BytesIO()

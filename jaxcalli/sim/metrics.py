@@ -23,7 +23,7 @@ plan has the brush *up* (the target "no stray ink from transits"), and
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from scipy import ndimage

@@ -17,9 +17,9 @@ import jax as _jax
 from ..options import GRADIENTS, MODES, TimingOptions
 from ..spans import default_spans
 from .cost import SOLVERS, Backend, backend_for, durations, segment_cost, with_durations
+from .driver import PROGRESS_EVERY, resegment
 from .gradients import fd_directions, segment_cost_grad, segment_stats
 from .projection import project
-from .driver import PROGRESS_EVERY, resegment
 from .result import ResegmentResult
 
 _jax.tree_util.register_dataclass(TimingOptions)  # static fields from their metadata; the numbers are traced

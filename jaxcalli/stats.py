@@ -1,0 +1,62 @@
+"""The figures in a trajectory file's ``stats``: fit, jerk, peak speed and acceleration, re-timing.
+
+Every key is named with its unit (``_m``, ``_m_per_s2``, ...); ``docs/`` lists them all.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import Array
+
+from .objective import MinJerkProblem
+from .options import TimingOptions
+from .spline import DEGREE, Spline, evaluate
+from .status import Status
+
+__all__ = ["resegment_stats", "solution_stats"]
+
+
+@jax.jit
+def _dense_samples(spline: Spline, problem: MinJerkProblem) -> tuple[Array, Array, Array]:
+    t = jnp.linspace(0.0, spline.duration, 32 * spline.spans + 1)
+    residual = jnp.linalg.norm(evaluate(spline, problem.times) - problem.waypoints, axis=1)
+    return evaluate(spline, t, 1), evaluate(spline, t, 2), residual
+
+
+def solution_stats(solution, problem: MinJerkProblem, pen_down: np.ndarray) -> dict:
+    """The fit, jerk, peak speed and acceleration figures of a trajectory file's ``stats``."""
+    spline = solution.spline
+    v, a, residual = (np.asarray(x) for x in _dense_samples(spline, problem))
+    stats = {
+        "duration_s": float(spline.duration),
+        "spans": spline.spans,
+        "control_points": spline.spans + DEGREE,
+        "waypoints": int(problem.times.shape[0]),
+        "objective_m2": float(solution.value),
+        "jerk_cost_m2_per_s5": float(solution.jerk_cost),
+        "fit_cost_m2": float(solution.fit_cost),
+        "fit_rms_m": float(np.sqrt(np.mean(residual**2))),
+        "fit_max_m": float(residual.max()),
+        "peak_speed_m_per_s": float(np.linalg.norm(v, axis=1).max()),
+        "peak_acceleration_m_per_s2": np.abs(a).max(axis=0).tolist(),
+        "peak_acceleration_norm_m_per_s2": float(np.linalg.norm(a, axis=1).max()),
+        "dense_samples": int(v.shape[0]),
+    }
+    if pen_down.any():
+        stats["fit_max_pen_down_m"] = float(residual[pen_down].max())
+    return stats
+
+
+def resegment_stats(result, options: TimingOptions, initial_duration: float) -> dict:
+    """The ``stats.resegment`` block of a trajectory file."""
+    return {
+        "mode": options.mode,
+        "k_T_m2_per_s": options.k_T if options.mode == "free" else None,
+        "iterations": int(result.iterations),
+        "status": Status.describe(result.status),
+        "evaluations": int(result.evaluations),
+        "initial_duration_s": float(initial_duration),
+        "initial_segment_cost": float(result.initial_value),
+    }
