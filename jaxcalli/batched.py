@@ -45,8 +45,8 @@ from .qp import banded
 from .spans import default_spans
 from .spline import DEGREE, Spline
 from .status import Status
-from .timing import descent
-from .timing.driver import Progress, run_chunks
+from .timing.cost import banded_backend
+from .timing.driver import OPTIMISERS, Progress, run_chunks
 
 __all__ = ["BUCKETS", "BatchPlan", "bucket", "plan_batch"]
 
@@ -104,18 +104,16 @@ def _pad(problem: MinJerkProblem, n_pad: int) -> tuple[np.ndarray, np.ndarray, n
 
 
 def _backend(problem, tables) -> timing.Backend:
-    return timing.Backend(
-        lambda T: banded.banded_qp(timing.with_durations(problem, T), tables), banded.solve_banded, banded.value_at
-    )
+    return banded_backend(problem, tables)
 
 
 def _start_one(problem, tables, seg_mask, options):
     T0 = timing.durations(problem) * seg_mask
-    return descent.init(_backend(problem, tables), T0, seg_mask, options)
+    return OPTIMISERS[options.method].init(_backend(problem, tables), T0, seg_mask, options)
 
 
 def _continue_one(problem, tables, seg_mask, options, state, stop):
-    return descent.advance(_backend(problem, tables), state, seg_mask, options, stop)
+    return OPTIMISERS[options.method].advance(_backend(problem, tables), state, seg_mask, options, stop)
 
 
 def _final_one(problem, tables, seg_mask, T):
@@ -148,7 +146,9 @@ def _final_jit(problems, tables, seg_masks, T):
     return jax.vmap(_final_one)(problems, tables, seg_masks, T)
 
 
-_finish_jit = jax.jit(jax.vmap(descent.finish, in_axes=(0, 0, None)))
+@jax.jit
+def _finish_jit(state, seg_masks, options):
+    return jax.vmap(OPTIMISERS[options.method].finish, in_axes=(0, 0, None))(state, seg_masks, options)
 
 
 @jax.jit

@@ -62,11 +62,11 @@ wins. Scale it with ``w_g``. With fixed total time no ``k_T`` is used."""
 DEFAULT_MIN_SEGMENT_TIME = 0.05
 """Shortest duration between consecutive waypoints, seconds (a tenth of the default knot spacing)."""
 
-SOLVERS = ("auto", "kkt", "elimination", "banded")
+SOLVERS = ("auto", "kkt", "elimination", "banded", "interior", "proxsuite")
 """Solvers of the equality-constrained QP (see :func:`jaxcalli.qp.solve`)."""
 
 MODES = ("fixed", "free")
-METHODS = ("gradient",)
+METHODS = ("lbfgs", "gradient")
 GRADIENTS = ("ad", "envelope", "forward", "central")
 
 
@@ -91,41 +91,51 @@ class TimingOptions:
 
     Attributes:
         mode: ``"fixed"`` keeps the total time; ``"free"`` lets it change, with the time cost.
-        method: the optimiser: ``"gradient"``, scaled projected gradient descent with Armijo
-            backtracking (the paper's method, with exact gradients).
+        method: the optimiser: ``"lbfgs"`` (default), projected L-BFGS with an active set at the
+            floor (:mod:`jaxcalli.timing.lbfgs`), stopped by the KKT residual ``tol``; or
+            ``"gradient"``, the paper's scaled projected gradient descent with Armijo backtracking
+            (:mod:`jaxcalli.timing.descent`), stopped by ``rtol`` / ``gtol``, kept for comparison.
         k_T: time cost in m^2/s (``mode="free"`` only), default :data:`DEFAULT_K_T`.
         min_segment_time: shortest duration between consecutive waypoints, s.
         max_iter: iteration cap.
+        tol: ``"lbfgs"`` stops when the KKT residual (:func:`jaxcalli.timing.kkt_residual`,
+            relative) is at most this.
         rtol: stop when the objective fell by less than ``rtol`` (relative) per iteration, on
-            average over the last ``window`` iterations.
+            average over the last ``window`` iterations (``"lbfgs"``: a stall guard).
         window: iterations averaged by the ``rtol`` test.
-        gtol: stop when the projected scaled gradient ``max_i |P(T - T^2 grad F / |F_0|) - T|_i / T_i``
-            is below this (zero exactly at a constrained optimum).
-        gradient: how the gradient is computed: ``"ad"``, ``"envelope"``, ``"forward"`` or ``"central"``.
+        gtol: ``"gradient"`` stops when the projected scaled gradient
+            ``max_i |P(T - T^2 grad F / |F_0|) - T|_i / T_i`` is below this.
+        gradient: how ``df/dT`` is computed (:mod:`jaxcalli.timing.gradients`): ``"ad"``, automatic
+            differentiation through the QP solve; ``"envelope"``, ``jax.grad`` of the Lagrangian at
+            the solution (the same numbers to 1e-9 for half the cost: no adjoint solve);
+            ``"forward"`` or ``"central"`` differences (``"gradient"`` only). Default (None):
+            ``"envelope"`` for ``"lbfgs"``, ``"ad"`` for ``"gradient"``.
         h: finite-difference step (s), ``None`` for the method's default.
         armijo: sufficient-decrease constant ``c`` of ``F(x) <= F(T) + c grad F . (x - T)``.
         shrink: backtracking factor of the step.
-        grow: factor on the last accepted step for the next first trial.
+        grow: ``"gradient"``: factor on the last accepted step for the next first trial.
         max_backtracks: backtracking steps before the line search gives up.
         first_step: largest relative duration change of the first trial step.
-        trial: first trial step of each line search: ``"bb"`` (Barzilai-Borwein) or ``"grow"``.
-        memory: Armijo's reference is the largest of the last ``memory`` objective values
-            (1: the classical monotone test, as in the paper).
+        trial: ``"gradient"``: first trial step, ``"bb"`` (Barzilai-Borwein) or ``"grow"``.
+        nonmonotone: ``"gradient"``: Armijo's reference is the largest of the last
+            ``nonmonotone`` objective values (1: the classical monotone test, as in the paper).
+        memory: ``"lbfgs"``: curvature pairs kept.
 
     Static fields (``mode``, ``method``, ``max_iter``, ``window``, ``gradient``, ``h``,
-    ``max_backtracks``, ``trial``, ``memory``) compile a new program when changed; the numbers
-    are traced.
+    ``max_backtracks``, ``trial``, ``nonmonotone``, ``memory``) compile a new program when
+    changed; the numbers are traced.
     """
 
     mode: str = _static("fixed")
-    method: str = _static("gradient")
+    method: str = _static("lbfgs")
     k_T: float = DEFAULT_K_T
     min_segment_time: float = DEFAULT_MIN_SEGMENT_TIME
     max_iter: int = _static(500)
+    tol: float = 1e-3
     rtol: float = 1e-5
     window: int = _static(5)
     gtol: float = 1e-6
-    gradient: str = _static("ad")
+    gradient: str | None = _static(None)
     h: float | None = _static(None)
     armijo: float = 1e-4
     shrink: float = 0.5
@@ -133,7 +143,8 @@ class TimingOptions:
     max_backtracks: int = _static(40)
     first_step: float = 0.1
     trial: str = _static("bb")
-    memory: int = _static(1)
+    nonmonotone: int = _static(1)
+    memory: int = _static(10)
 
     def __post_init__(self) -> None:
         # Only Python values are checked: JAX rebuilds the object with traced leaves under jit.
@@ -141,11 +152,15 @@ class TimingOptions:
             raise InputError(f"mode must be 'fixed' (keep the total time) or 'free' (with a time cost k_T), got {self.mode!r}")
         if self.method not in METHODS:
             raise InputError(f"method must be one of {METHODS}, got {self.method!r}")
+        if self.gradient is None:
+            object.__setattr__(self, "gradient", "envelope" if self.method == "lbfgs" else "ad")
         if self.gradient not in GRADIENTS:
             raise InputError(f"gradient must be one of {GRADIENTS}, got {self.gradient!r}")
         if self.trial not in ("bb", "grow"):
             raise InputError(f"trial must be 'bb' or 'grow', got {self.trial!r}")
-        _check_positive(self, ("min_segment_time", "rtol", "gtol", "armijo", "first_step"))
+        _check_positive(self, ("min_segment_time", "tol", "rtol", "gtol", "armijo", "first_step"))
+        if self.method == "lbfgs" and self.gradient not in ("ad", "envelope"):
+            raise InputError(f"method='lbfgs' takes gradient='ad' or 'envelope', got {self.gradient!r} (use method='gradient')")
         if _is_number(self.k_T) and not (math.isfinite(self.k_T) and self.k_T >= 0):
             raise InputError(f"k_T must be a number >= 0 (time cost in m^2/s), got {self.k_T!r}")
         if self.mode == "free" and _is_number(self.k_T) and self.k_T == 0:
@@ -154,7 +169,7 @@ class TimingOptions:
             raise InputError(f"shrink must be in (0, 1), got {self.shrink!r}")
         if _is_number(self.grow) and not self.grow >= 1:
             raise InputError(f"grow must be >= 1, got {self.grow!r}")
-        for name in ("max_iter", "window", "max_backtracks", "memory"):
+        for name in ("max_iter", "window", "max_backtracks", "nonmonotone", "memory"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise InputError(f"{name} must be an integer >= 1, got {v!r}")

@@ -8,7 +8,6 @@ naming it, check that JAX runs in float64, and check the result is finite.
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
@@ -133,6 +132,7 @@ def _check_spans(spans: Any) -> None:
         )
 
 
+@jax.jit
 def _wrap(problem: MinJerkProblem, sol: qp.QPSolution) -> MinJerkSolution:
     spline = Spline(control_points=sol.x, duration=problem.duration)
     return MinJerkSolution(
@@ -148,7 +148,6 @@ def _wrap(problem: MinJerkProblem, sol: qp.QPSolution) -> MinJerkSolution:
     )
 
 
-@functools.partial(jax.jit, static_argnames=("spans", "solver", "velocity", "on_failure"))
 def min_jerk_spline(
     problem: MinJerkProblem,
     spans: int,
@@ -159,8 +158,10 @@ def min_jerk_spline(
 ) -> MinJerkSolution:
     """Pure core: the minimum-jerk spline for ``problem``.
 
-    Jittable, differentiable with ``jax.grad`` in every field of ``problem`` (times included),
-    and ``vmap``-able over a batch of problems of the same shapes.
+    Jittable (``spans``, ``solver``, ``velocity``, ``on_failure`` static), differentiable with
+    ``jax.grad`` in every field of ``problem`` (times included), and ``vmap``-able over a batch of
+    problems of the same shapes. Called eagerly it runs two compiled programs, the solve
+    (:func:`jaxcalli.qp.solve`, shared with the re-segmentation's checks) and the costs.
 
     Args:
         problem: the data; no validation here (see :func:`make_problem`).
@@ -192,8 +193,8 @@ def solve_min_jerk(
     at the first and last waypoint. See :func:`make_problem` for the arguments.
 
     With ``bounds`` (a :class:`~jaxcalli.bounds.BoundSpec` that sets at least one bound), the
-    acceleration / thrust / velocity bounds are imposed and the bounded QP is solved by proxsuite;
-    ``solver`` must then be ``"auto"`` or ``"proxsuite"``.
+    acceleration / thrust / velocity bounds are imposed and the bounded QP is solved by the banded
+    interior-point method (``solver="auto"`` or ``"interior"``) or by proxsuite (``"proxsuite"``).
 
     Raises:
         PrecisionError: JAX is not in float64 mode.
@@ -359,7 +360,7 @@ def plan_waypoints(
     if spec is not None:
         stats["bounds"] = verify_bounds(solution.spline, spec)
         stats["bounds"]["active_rows"] = int(np.count_nonzero(np.asarray(solution.active)))
-        stats["bounds"]["proxsuite_iterations"] = np.asarray(solution.iterations).tolist()
+        stats["bounds"]["qp_iterations"] = np.asarray(solution.iterations).tolist()
     return Trajectory(
         spline=solution.spline,
         name=str(name),

@@ -50,13 +50,26 @@ def solution_stats(solution, problem: MinJerkProblem, pen_down: np.ndarray) -> d
 
 
 def resegment_stats(result, options: TimingOptions, initial_duration: float) -> dict:
-    """The ``stats.resegment`` block of a trajectory file."""
+    """The ``stats.resegment`` block of a trajectory file.
+
+    ``kkt_residual`` is :func:`jaxcalli.timing.kkt_residual` at the final durations (relative; 0
+    exactly at a constrained optimum), whatever stopped the optimiser.
+    """
+    from .timing import kkt_residual
+
+    durations, grad = np.asarray(result.durations), np.asarray(result.grad)
+    k_T = options.k_T if options.mode == "free" else 0.0
+    residual = kkt_residual(jnp.asarray(durations), jnp.asarray(grad), jnp.ones(durations.shape, bool), options.mode,
+                            options.min_segment_time, k_T)
     return {
         "mode": options.mode,
+        "method": options.method,
+        "gradient": options.gradient,
         "k_T_m2_per_s": options.k_T if options.mode == "free" else None,
         "iterations": int(result.iterations),
         "status": Status.describe(result.status),
         "evaluations": int(result.evaluations),
+        "kkt_residual": float(residual),
         "initial_duration_s": float(initial_duration),
         "initial_segment_cost": float(result.initial_value),
     }

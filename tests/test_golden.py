@@ -33,8 +33,8 @@ SELECTED = CASES if os.environ.get("JAXCALLI_GOLDEN") == "all" else sorted(FAST)
 def _options(mode: str) -> jc.PlanOptions:
     if mode == "fixed":
         return jc.PlanOptions(timing=None)
-    if mode == "bounded":
-        return jc.PlanOptions(timing=None, bounds=jc.BoundSpec(max_accel=0.05))
+    if mode == "bounded":  # recorded with proxsuite, then the only bounded solver
+        return jc.PlanOptions(timing=None, bounds=jc.BoundSpec(max_accel=0.05), solver="proxsuite")
     return jc.PlanOptions(timing=jc.TimingOptions(method="gradient"))
 
 
@@ -58,9 +58,18 @@ def _compare(got, want, where="", rtol=1e-9):
         assert got == want, f"{where}: {got!r} != {want!r}"
 
 
+RENAMED = {"proxsuite_iterations": "qp_iterations"}  # stats.bounds keys renamed since (same values)
+
+
+def _renamed(d):
+    if isinstance(d, dict):
+        return {RENAMED.get(k, k): _renamed(v) for k, v in d.items()}
+    return d
+
+
 def _golden(case: str) -> dict:
     with gzip.open(GOLDEN / f"{case}.trajectory.json.gz", "rt", encoding="utf-8") as f:
-        return json.load(f)
+        return _renamed(json.load(f))
 
 
 @pytest.mark.parametrize("case", [c for c in SELECTED if not c.startswith("batch4__")])

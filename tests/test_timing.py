@@ -192,7 +192,7 @@ def test_free_time_trades_time_for_cost(problem):
 def test_iteration_cap_history_and_progress(problem):
     from jaxcalli.timing import driver
 
-    options = timing.TimingOptions(max_iter=2 * timing.PROGRESS_EVERY + 3, rtol=1e-30, gtol=1e-30)
+    options = timing.TimingOptions(method="gradient", max_iter=2 * timing.PROGRESS_EVERY + 3, rtol=1e-30, gtol=1e-30)
     quiet = timing.resegment(problem, SPANS, options)
     compiled = driver._continue._cache_size()
     calls = []
@@ -209,13 +209,13 @@ def test_iteration_cap_history_and_progress(problem):
 
 
 def test_iteration_cap_is_a_status_not_convergence(problem):
-    r = timing.resegment(problem, SPANS, timing.TimingOptions(max_iter=3, rtol=1e-30, gtol=1e-30))
+    r = timing.resegment(problem, SPANS, timing.TimingOptions(max_iter=3, tol=1e-30, rtol=1e-30, gtol=1e-30))
     assert int(r.iterations) == 3 and Status.describe(r.status) == "iteration cap"
     assert not bool(r.converged)
 
 
 def test_envelope_gradient_drives_the_same_descent(problem):
-    o = timing.TimingOptions(max_iter=3, rtol=1e-30, gtol=1e-30)
+    o = timing.TimingOptions(method="gradient", max_iter=3, rtol=1e-30, gtol=1e-30)
     a = timing.resegment(problem, SPANS, o, progress=lambda *a: None)  # compiled by the test above
     e = timing.resegment(problem, SPANS, o.replace(gradient="envelope"), progress=lambda *a: None)
     np.testing.assert_allclose(e.durations, a.durations, rtol=1e-9)

@@ -8,11 +8,15 @@ Solvers (``solver=``):
     the paper's closed form, eq. 38-43: Cholesky of the free block (:mod:`~jaxcalli.qp.elimination`);
 ``"banded"``
     the same QP in band form, banded Cholesky in ``lax.scan``, implicit differentiation (:mod:`~jaxcalli.qp.banded`), O(n);
+``"interior"``
+    with bounds: a primal-dual interior-point method whose every step is a banded Cholesky of
+    ``P + C^T D C``, in pure JAX, differentiated through its KKT conditions
+    (:mod:`~jaxcalli.qp.interior`, :mod:`~jaxcalli.qp.bounded_band`);
 ``"proxsuite"``
     with bounds: proxsuite on the host inside JAX, exact derivatives on the active set
-    (:mod:`~jaxcalli.qp.bounded`, :mod:`~jaxcalli.qp.box`, :mod:`~jaxcalli.qp.proxsuite`);
+    (:mod:`~jaxcalli.qp.bounded`, :mod:`~jaxcalli.qp.box`, :mod:`~jaxcalli.qp.proxsuite`): the reference;
 ``"auto"``
-    ``"kkt"`` up to :data:`AUTO_BANDED_ABOVE` control points, ``"banded"`` above; ``"proxsuite"`` with bounds.
+    ``"kkt"`` up to :data:`AUTO_BANDED_ABOVE` control points, ``"banded"`` above; ``"interior"`` with bounds.
 
 They agree to 1e-10 (tests/test_qp.py). :mod:`~jaxcalli.qp.feasibility` says when bounds can be
 met at all (the shortest total time).
@@ -31,15 +35,16 @@ from ..objective import MinJerkProblem, boundary_indices, qp_data
 from ..spline import DEGREE
 from .banded import banded_qp, solve_banded, spline_tables
 from .bounded import solve_bounded
+from .bounded_band import solve_band_bounded
 from .elimination import solve_elimination
 from .kkt import solve_kkt
 from .solution import QPSolution
 
 __all__ = ["AUTO_BANDED_ABOVE", "QPSolution", "SOLVERS", "resolve_solver", "solve"]
 
-SOLVERS = ("auto", "kkt", "elimination", "banded", "proxsuite")
+SOLVERS = ("auto", "kkt", "elimination", "banded", "interior", "proxsuite")
 EQUALITY_SOLVERS = ("kkt", "elimination", "banded")
-BOUNDED_SOLVERS = ("proxsuite",)
+BOUNDED_SOLVERS = ("interior", "proxsuite")
 
 AUTO_BANDED_ABOVE = 100
 """``solver="auto"`` uses the banded Cholesky above this many control points (KKT below)."""
@@ -89,6 +94,8 @@ def solve(
     name = resolve_solver(solver, spans, bounds is not None)
     if name == "proxsuite":
         return solve_bounded(problem, bounds, spans, velocity, on_failure)
+    if name == "interior":
+        return solve_band_bounded(problem, bounds, spans, velocity)
     if name == "banded":
         sol = solve_banded(banded_qp(problem, spline_tables(spans)))
         fixed, _ = boundary_indices(spans)

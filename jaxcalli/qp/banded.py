@@ -43,10 +43,12 @@ __all__ = [
     "band_matvec",
     "band_solve",
     "banded_qp",
+    "objective_at",
     "solve_banded",
     "spline_tables",
     "tables_numpy",
     "value_at",
+    "waypoint_basis",
 ]
 
 BAND = DEGREE
@@ -178,7 +180,7 @@ def band_solve(factor: Array, rhs: Array) -> Array:
     return x
 
 
-def _pinned_system(data: BandedQP) -> tuple[Array, Array]:
+def pinned_system(data: BandedQP) -> tuple[Array, Array]:
     """Band and right-hand side of the system in the free control points (pinned ones: identity)."""
     free = ~data.pinned
     band = data.band
@@ -206,7 +208,7 @@ def solve_banded(data: BandedQP) -> QPSolution:
     ``multipliers`` has one row per control point, ``-(P x + q)``: the Lagrange multipliers of
     the pinned control points, zero (to rounding) on the free ones.
     """
-    reduced, rhs = _pinned_system(data)
+    reduced, rhs = pinned_system(data)
     factor = lax.stop_gradient(band_cholesky(reduced))
     x = lax.custom_linear_solve(
         lambda v: band_matvec(reduced, v),
@@ -216,6 +218,34 @@ def solve_banded(data: BandedQP) -> QPSolution:
     )
     multipliers = -(band_matvec(data.band, x) + data.q)
     return solved(x, value_at(data, x), multipliers)
+
+
+def waypoint_basis(problem: MinJerkProblem, tables: SplineTables) -> tuple[Array, Array, Array]:
+    """Span index ``(N,)``, the four non-zero basis values ``(N, 4)`` at the waypoint times, and ``alpha``."""
+    t = problem.times
+    index, r, alpha = locate(t, tables.spans.astype(t.dtype), t[-1])
+    powers = jnp.stack([jnp.ones_like(r), r, r * r, r * r * r], axis=-1)  # (N, 4)
+    return index, jnp.einsum("kap,kp->ka", tables.coefficients[index], powers), alpha
+
+
+def objective_at(problem: MinJerkProblem, tables: SplineTables, x: Array) -> Array:
+    """``()`` ``J = w_g integral |S'''|^2 dt + sum_k w_k |S(t_k) - d_k|^2`` at control points ``x`` ``(n, 3)``.
+
+    Evaluated as a sum of squares, without the cancellation of ``1/2 x^T P x + q^T x + c`` against
+    its constant: accurate to rounding relative to ``J`` itself, which line searches need near an
+    optimum. Differentiable in ``problem`` (the times included) and ``x``.
+    """
+    index, values, alpha = waypoint_basis(problem, tables)
+    window = x[index[:, None] + jnp.arange(BAND + 1, dtype=index.dtype)[None, :]]  # (N, 4, 3)
+    residual = jnp.einsum("ka,kad->kd", values, window) - problem.waypoints
+    fit = jnp.sum(problem.weights[:, None] * residual * residual)
+    # The jerk is constant on each span: its integral is a sum of squares of the span values (in u),
+    # not x^T G x, whose terms cancel to 1e-16 |x|^2 |G| (far more than the jerk itself).
+    spans = tables.coefficients.shape[0]
+    third = 6.0 * tables.coefficients[:, :, 3]  # (m_b, 4), zero on padded spans
+    windows = x[jnp.arange(spans)[:, None] + jnp.arange(BAND + 1)[None, :]]  # (m_b, 4, 3)
+    jerk_u = jnp.einsum("ja,jad->jd", third, windows)
+    return problem.w_g * alpha**5 * jnp.sum(jerk_u * jerk_u) + fit
 
 
 def banded_qp(problem: MinJerkProblem, tables: SplineTables) -> BandedQP:
@@ -232,13 +262,8 @@ def banded_qp(problem: MinJerkProblem, tables: SplineTables) -> BandedQP:
         first waypoint, control points ``m .. m + 2`` to the last, the rest past ``m + 3`` to 0.
     """
     d, t, w = problem.waypoints, problem.times, problem.weights
-    coeffs = tables.coefficients
-    m_pad = coeffs.shape[0]
-    n = m_pad + DEGREE
-    m = tables.spans.astype(t.dtype)
-    index, r, alpha = locate(t, m, t[-1])
-    powers = jnp.stack([jnp.ones_like(r), r, r * r, r * r * r], axis=-1)  # (N, 4)
-    values = jnp.einsum("kap,kp->ka", coeffs[index], powers)  # (N, 4): F_{j+a}(t_k)
+    n = tables.coefficients.shape[0] + DEGREE
+    index, values, alpha = waypoint_basis(problem, tables)  # values[k, a] = F_{j+a}(t_k)
     wv = w[:, None] * values
     # H^T W H: entry (j + a, j + b), a >= b, goes to band[j + a, a - b].
     a_idx, b_idx = np.tril_indices(BAND + 1)

@@ -19,6 +19,7 @@ from ..spans import default_spans
 from .cost import SOLVERS, Backend, backend_for, durations, segment_cost, with_durations
 from .driver import PROGRESS_EVERY, resegment
 from .gradients import fd_directions, segment_cost_grad, segment_stats
+from .lbfgs import kkt_residual
 from .projection import project
 from .result import ResegmentResult
 
@@ -36,6 +37,7 @@ __all__ = [
     "default_spans",
     "durations",
     "fd_directions",
+    "kkt_residual",
     "project",
     "resegment",
     "segment_cost",

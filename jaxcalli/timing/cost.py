@@ -21,12 +21,13 @@ import numpy as np
 from jax import Array
 
 from ..errors import InputError
-from ..objective import MinJerkProblem, qp_data
+from ..objective import MinJerkProblem, min_jerk_objective, qp_data
 from ..qp import banded
 from ..qp.kkt import qp_value, solve_kkt
 from ..spans import spans_for
+from ..spline import Spline
 
-__all__ = ["Backend", "SOLVERS", "backend_for", "durations", "segment_cost", "split_bounds", "with_durations"]
+__all__ = ["Backend", "SOLVERS", "backend_for", "banded_backend", "durations", "segment_cost", "split_bounds", "with_durations"]
 
 SOLVERS = ("banded", "kkt")
 """Equality solvers of ``f`` (the bounded QP replaces them when bounds are given)."""
@@ -44,15 +45,25 @@ def with_durations(problem: MinJerkProblem, durations: Array) -> MinJerkProblem:
 
 
 class Backend(NamedTuple):
-    """How ``f(T)`` is computed: ``build(T) -> data``, ``solve(data) -> solution`` (``.x``,
-    ``.value``) and ``value_at(data, x)`` (the objective at a given ``x``, for the envelope formula)."""
+    """How ``f(T)`` is computed for one problem.
+
+    ``build(T) -> data`` and ``solve(data) -> solution`` (fields ``x``, ``value``) give the QP's
+    optimum; ``value_at(data, x)`` is the objective (or Lagrangian, with bounds) at a given ``x``,
+    for the envelope formula of :mod:`~jaxcalli.timing.gradients`. ``objective(T, solution)`` is
+    ``f`` at a solution evaluated as a sum of squares (accurate to rounding relative to ``f``;
+    differentiable through the solve) and ``lagrangian(T, solution)`` the Lagrangian as a function
+    of ``T`` at a fixed solution, whose gradient is ``df/dT`` (envelope theorem); the L-BFGS
+    optimiser uses these two.
+    """
 
     build: Callable[[Array], Any]
     solve: Callable[[Any], Any]
     value_at: Callable[[Any, Any], Array]
+    objective: Callable[[Array, Any], Array]
+    lagrangian: Callable[[Array, Any], Array]
 
     def cost(self, T: Array) -> Array:
-        """``f(T)``."""
+        """``f(T)`` (the solver's own value)."""
         return self.solve(self.build(T)).value
 
 
@@ -63,22 +74,76 @@ def backend_for(
     bounds: Any = None,
     velocity: bool = False,
     on_failure: str = "raise",
+    bounded_solver: str = "interior",
 ) -> Backend:
     """The :class:`Backend` for ``problem`` with ``spans`` spans.
 
-    With ``bounds`` (a :class:`~jaxcalli.bounds.Bounds`), the bounded QP (proxsuite, exact
-    derivatives on the active set; ``velocity`` adds the velocity rows) replaces either solver, and
-    the envelope formula uses its Lagrangian (bound multipliers included). ``on_failure`` is passed
-    to its solve (``"nan"`` in the line search, so an infeasible trial step is rejected).
+    With ``bounds`` (a :class:`~jaxcalli.bounds.Bounds`), the bounded QP replaces either solver
+    (``velocity`` adds the velocity rows): ``bounded_solver="interior"`` (the banded interior-point
+    method, pure JAX) or ``"proxsuite"`` (on the host); the envelope formula then uses its
+    Lagrangian (bound multipliers included). A failed bounded solve gives ``f = NaN`` with
+    ``on_failure="nan"`` (the line search rejects the trial step) and raises with ``"raise"``
+    (proxsuite; the interior-point method always returns NaN).
     """
     if bounds is not None:
+        if bounded_solver == "interior":
+            return _interior_backend(problem, spans, bounds, velocity)
         return _bounded_backend(problem, spans, bounds, velocity, on_failure)
     if solver == "banded":
-        tables = banded.spline_tables(spans)
-        return Backend(lambda T: banded.banded_qp(with_durations(problem, T), tables), banded.solve_banded, banded.value_at)
+        return banded_backend(problem, banded.spline_tables(spans))
     if solver == "kkt":
-        return Backend(lambda T: qp_data(with_durations(problem, T), spans), solve_kkt, qp_value)
+        def objective(T, sol):
+            timed = with_durations(problem, T)
+            return min_jerk_objective(Spline(sol.x, timed.duration), timed)
+
+        return Backend(lambda T: qp_data(with_durations(problem, T), spans), solve_kkt, qp_value, objective, objective)
     raise InputError(f"solver must be one of {SOLVERS}, got {solver!r}")
+
+
+def banded_backend(problem: MinJerkProblem, tables: banded.SplineTables) -> Backend:
+    """The banded :class:`Backend` for ``problem`` and its (possibly padded) spline tables."""
+
+    def objective(T, sol):
+        return banded.objective_at(with_durations(problem, T), tables, sol.x)
+
+    return Backend(lambda T: banded.banded_qp(with_durations(problem, T), tables), banded.solve_banded, banded.value_at,
+                   objective, objective)
+
+
+class _InteriorSolution(NamedTuple):
+    x: tuple[Array, Array]  # (n, 3) control points and (r, 3) unit-row multipliers, for the Lagrangian
+    value: Array  # f as a sum of squares, NaN if the solve failed
+
+
+def _interior_backend(problem, spans, bounds, velocity) -> Backend:
+    from ..qp.bounded_band import band_bounded_qp, lagrangian_at
+    from ..qp.interior import band_rows, solve_interior
+    from ..status import Status
+
+    tables = banded.spline_tables(spans)
+    rows = band_rows(spans, velocity)
+
+    def build(T):
+        timed = with_durations(problem, T)
+        return timed, band_bounded_qp(timed, bounds, spans, velocity)
+
+    def solve(built):
+        timed, qp = built
+        sol = solve_interior(qp.data, rows, qp.lower, qp.upper)
+        ok = jnp.all(sol.status == int(Status.SOLVED))
+        value = jnp.where(ok, banded.objective_at(timed, tables, sol.x), jnp.nan)
+        return _InteriorSolution((sol.x, sol.z), value)
+
+    def lagrangian(T, sol):
+        return lagrangian_at(with_durations(problem, T), bounds, spans, velocity, *sol.x)
+
+    return Backend(
+        build,
+        solve,
+        lambda built, xz: lagrangian_at(built[0], bounds, spans, velocity, *xz),
+        lambda T, sol: banded.objective_at(with_durations(problem, T), tables, sol.x[0]) + 0.0 * sol.value,
+        lagrangian,
+    )
 
 
 class _BoundedSolution(NamedTuple):
@@ -97,10 +162,15 @@ def _bounded_backend(problem, spans, bounds, velocity, on_failure) -> Backend:
         sol = solve_box_qp(scaled.qp, key=key, on_failure=on_failure)
         return _BoundedSolution(x=(sol.x, sol.bound_multipliers), value=scaled.sigma * sol.value + scaled.const)
 
+    def value_at(p, xz):
+        return lagrangian(p, bounds, spans, velocity, xz[0], xz[1])
+
     return Backend(
         lambda T: with_durations(problem, T),
         solve,
-        lambda p, xz: lagrangian(p, bounds, spans, velocity, xz[0], xz[1]),
+        value_at,
+        lambda T, sol: sol.value,
+        lambda T, sol: value_at(with_durations(problem, T), sol.x),
     )
 
 

@@ -150,9 +150,9 @@ def init(be: Backend, T0: Array, mask: Array, o: TimingOptions) -> DescentState:
 def _line_search(p: _Problem, state: DescentState, mask, o: TimingOptions) -> _LineSearch:
     T, F, g = state.T, state.F, state.g
     direction = T * T * g * state.scale
-    # Non-monotone reference (Grippo-Lampariello-Lucidi): the largest of the last `memory` values.
+    # Non-monotone reference (Grippo-Lampariello-Lucidi): the largest of the last `nonmonotone` values.
     idx = jnp.arange(o.max_iter + 1)
-    recent = (idx <= state.it) & (idx > state.it - o.memory)
+    recent = (idx <= state.it) & (idx > state.it - o.nonmonotone)
     F_ref = jnp.max(jnp.where(recent, state.history_value, -jnp.inf))
 
     def trial(s):

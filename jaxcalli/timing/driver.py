@@ -25,11 +25,11 @@ from ..objective import MinJerkProblem
 from ..options import TimingOptions
 from ..spans import spans_for
 from ..status import Status
-from . import descent
+from . import descent, lbfgs
 from .cost import SOLVERS, backend_for, durations, split_bounds, with_durations
 from .result import ResegmentResult
 
-__all__ = ["PROGRESS_EVERY", "Progress", "resegment"]
+__all__ = ["OPTIMISERS", "PROGRESS_EVERY", "Progress", "resegment", "run_chunks"]
 
 PROGRESS_EVERY = 25
 """Iterations between two progress reports."""
@@ -38,17 +38,23 @@ Progress = Callable[[int, float, float, float], None]
 """``progress(iteration, objective, stationarity, step)``, called on the host between chunks."""
 
 
+OPTIMISERS = {"lbfgs": lbfgs, "gradient": descent}
+"""``options.method`` -> the module with ``init(be, T0, mask, o)``, ``advance(be, state, mask, o, stop)``
+and ``finish(state, mask, o)``."""
+
+
 @functools.partial(jax.jit, static_argnames=("spans", "solver", "velocity"))
 def _start(problem, options, box, spans, solver, velocity):
     be = backend_for(problem, spans, solver, box, velocity, on_failure="nan")
     T0 = durations(problem)
-    return descent.init(be, T0, jnp.ones(T0.shape, bool), options)
+    return OPTIMISERS[options.method].init(be, T0, jnp.ones(T0.shape, bool), options)
 
 
 @functools.partial(jax.jit, static_argnames=("spans", "solver", "velocity"))
 def _continue(problem, options, box, state, stop, spans, solver, velocity):
     be = backend_for(problem, spans, solver, box, velocity, on_failure="nan")
-    return descent.advance(be, state, jnp.ones(state.T.shape, bool), options, stop)
+    mask = jnp.ones(durations(problem).shape, bool)
+    return OPTIMISERS[options.method].advance(be, state, mask, options, stop)
 
 
 def run_chunks(start: Callable, advance: Callable, max_iter: int, progress: Progress | None):
@@ -60,15 +66,14 @@ def run_chunks(start: Callable, advance: Callable, max_iter: int, progress: Prog
         stop = int(np.max(np.asarray(state.it))) + PROGRESS_EVERY
         state = advance(state, jnp.asarray(stop))
         it = np.asarray(state.it)
-        progress(it, np.asarray(state.F), _last(state), np.asarray(state.step))
+        progress(it, np.asarray(state.F), _last(state.history_measure, it), _last(state.history_step, it))
         if np.all((np.asarray(state.status) != int(Status.RUNNING)) | (it >= max_iter)):
             return state
 
 
-def _last(state) -> np.ndarray:
-    """The latest stationarity measure of each batch entry."""
-    h = np.asarray(state.history_measure)
-    it = np.asarray(state.it)
+def _last(history, it) -> np.ndarray:
+    """The entry of ``history`` at iteration ``it`` of each batch entry."""
+    h = np.asarray(history)
     return np.take_along_axis(h, it[..., None], axis=-1)[..., 0] if h.ndim > 1 else h[int(it)]
 
 
@@ -80,18 +85,17 @@ def _run(problem, spans, options, box, velocity, solver, progress) -> ResegmentR
         options.max_iter,
         progress,
     )
-    return descent.finish(state, jnp.ones(state.T.shape, bool), options)
+    return OPTIMISERS[options.method].finish(state, jnp.ones(durations(problem).shape, bool), options)
 
 
-@functools.partial(jax.jit, static_argnames=("spans", "velocity"))
 def _bounded_check(problem, box, spans, velocity):
-    """``(f_b, number of active bound rows)`` of the bounded QP at the problem's own times."""
-    from ..qp.bounded import bounded_qp_data, problem_key
-    from ..qp.box import solve_box_qp
+    """``(f_b, number of active bound rows)`` of the bounded QP at the problem's own times (NaN if it fails);
+    the same compiled solve as the planner's final one (:func:`jaxcalli.qp.solve`)."""
+    from ..qp import solve
 
-    scaled = bounded_qp_data(problem, box, spans, velocity)
-    sol = solve_box_qp(scaled.qp, key=problem_key(problem, box), on_failure="nan")
-    return scaled.sigma * sol.value + scaled.const, jnp.sum(sol.active != 0)
+    sol = solve(problem, spans, solver="interior", bounds=box, velocity=velocity, on_failure="nan")
+    ok = bool(np.all(np.asarray(sol.status) == int(Status.SOLVED)))
+    return (sol.value if ok else jnp.nan), jnp.sum(sol.active != 0)
 
 
 def resegment(

@@ -1,0 +1,443 @@
+"""The bounded minimum-jerk QP by a primal-dual interior-point method on the band form, in pure JAX.
+
+The QP of :mod:`jaxcalli.qp.banded` (pinned boundary control points, Hessian of half-bandwidth 3)
+with two-sided bound rows ``lower <= C x <= upper`` per axis: the acceleration control points
+(rows of ``L``, three neighbours each) and optionally the velocity ones (rows of ``K``, two).
+Every Newton step of Mehrotra's predictor-corrector method solves
+
+    (P + C^T D C) dx = rhs,    D = z_lower / s_lower + z_upper / s_upper  (diagonal, per axis),
+
+a band matrix of the same half-bandwidth, by the banded Cholesky of :mod:`jaxcalli.qp.banded`
+(one factor per axis and step, ``O(n)``). No host callback: ``jit``, ``vmap`` and ``grad`` work.
+
+Scaling: the rows are the unit rows ``L_u`` (``K_u``) with bounds divided by ``alpha**2``
+(``alpha``), and the objective is divided by ``sigma``, the mean of the free diagonal (as in
+:mod:`jaxcalli.qp.bounded`); multipliers are returned in SI units.
+
+Derivatives (``jax.custom_jvp``): the final iterate solves the KKT conditions with
+complementarity ``z s = mu`` (``mu`` below the tolerance); differentiating them at fixed ``mu``
+gives the tangent ``(P + C^T D C) dx = -(dP x + dq) + C^T (D_u d upper + D_l d lower)``, the same
+band system, solved with ``lax.custom_linear_solve`` so that reverse mode transposes it. As ``mu ->
+0``, ``D`` goes to infinity on active rows and to 0 on inactive ones: this is the derivative on the
+active set, to ``O(mu)``.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import Array, lax
+
+from ..spline import derivative_maps_unit
+from ..status import Status
+from .banded import BAND, BandedQP, band_cholesky, band_matvec, band_solve, pinned_system
+
+__all__ = ["BandRows", "IPMState", "band_rows", "solve_interior"]
+
+TOL = 1e-11
+"""Relative tolerance on the dual and primal residuals and on the complementarity."""
+
+MAX_ITER = 80
+"""Interior-point iterations per solve (each one banded factor per axis)."""
+
+LOOSE_TOL = 1e-7
+"""Relative tolerance accepted for an unpolished last iterate (see :func:`solve_interior`)."""
+
+_STEP_TO_BOUNDARY = 0.995
+
+
+class BandRows(NamedTuple):
+    """Bound rows with at most three non-zeros each, on consecutive columns.
+
+    Attributes:
+        coef: ``(r, 3)`` coefficients of row ``i`` on columns ``col0[i] .. col0[i] + 2``.
+        col0: ``(r,)`` int32 first column of each row.
+    """
+
+    coef: Array
+    col0: Array
+
+
+@functools.lru_cache(maxsize=64)
+def _rows_numpy(spans: int, velocity: bool) -> tuple[np.ndarray, np.ndarray]:
+    vel, acc = derivative_maps_unit(spans)
+    coef, col0 = [], []
+    for i in range(1, spans):  # acceleration control points 1 .. m - 1 (0 and m are fixed by the rest boundary)
+        coef.append(acc[i, i : i + 3])
+        col0.append(i)
+    if velocity:
+        for i in range(2, spans):  # velocity control points 2 .. m - 1
+            coef.append(np.concatenate([vel[i, i : i + 2], [0.0]]))
+            col0.append(i)
+    out = (np.asarray(coef, dtype=np.float64), np.asarray(col0, dtype=np.int32))
+    for a in out:
+        a.setflags(write=False)
+    return out
+
+
+def band_rows(spans: int, velocity: bool = False) -> BandRows:
+    """The unit bound rows of :func:`jaxcalli.qp.bounded.bound_rows` in :class:`BandRows` form."""
+    coef, col0 = _rows_numpy(int(spans), bool(velocity))
+    return BandRows(jnp.asarray(coef), jnp.asarray(col0))
+
+
+def _cols(rows: BandRows) -> Array:
+    return rows.col0[:, None] + jnp.arange(3, dtype=rows.col0.dtype)[None, :]  # (r, 3)
+
+
+def rows_matvec(rows: BandRows, x: Array) -> Array:
+    """``C x``: ``(r, d)`` for ``x`` ``(n, d)``."""
+    return jnp.einsum("rj,rjd->rd", rows.coef, x[_cols(rows)])
+
+
+def rows_rmatvec(rows: BandRows, z: Array, n: int) -> Array:
+    """``C^T z``: ``(n, d)`` for ``z`` ``(r, d)``."""
+    contrib = rows.coef[:, :, None] * z[:, None, :]  # (r, 3, d)
+    return jnp.zeros((n, z.shape[1]), z.dtype).at[_cols(rows)].add(contrib)
+
+
+def rows_gram_band(rows: BandRows, weights: Array, n: int) -> Array:
+    """Lower band ``(d, n, 4)`` of ``C^T diag(weights[:, a]) C`` for each axis ``a`` (``weights`` ``(r, d)``)."""
+    cols = _cols(rows)
+    j_idx, k_idx = np.tril_indices(3)
+    target_rows = cols[:, j_idx]  # (r, 6) row index of entry (j, k), j >= k
+    target_cols = jnp.broadcast_to(jnp.asarray(j_idx - k_idx, cols.dtype)[None, :], target_rows.shape)
+    products = rows.coef[:, j_idx] * rows.coef[:, k_idx]  # (r, 6)
+    contrib = products[:, :, None] * weights[:, None, :]  # (r, 6, d)
+    band = jnp.zeros((n, BAND + 1, weights.shape[1]), weights.dtype).at[target_rows, target_cols].add(contrib)
+    return jnp.moveaxis(band, 2, 0)
+
+
+class IPMState(NamedTuple):
+    """Interior-point iterate, per axis (``(..., d)``): primal ``x``, slacks and multipliers of both sides."""
+
+    x: Array
+    s_lo: Array
+    s_hi: Array
+    z_lo: Array
+    z_hi: Array
+    it: Array
+    done: Array
+
+
+class _Problem(NamedTuple):
+    band: Array  # (n, 4) scaled reduced Hessian band (identity on pinned rows)
+    q: Array  # (n, d) scaled linear term
+    rows: BandRows  # pinned columns zeroed
+    lo: Array  # (r, d) scaled, shifted; -inf-free (masked)
+    hi: Array
+    has_lo: Array  # (r, d) bool
+    has_hi: Array
+
+
+def _residuals(p: _Problem, st: IPMState):
+    n = p.band.shape[0]
+    Cx = rows_matvec(p.rows, st.x)
+    z = jnp.where(p.has_hi, st.z_hi, 0.0) - jnp.where(p.has_lo, st.z_lo, 0.0)
+    r_d = band_matvec(p.band, st.x) + p.q + rows_rmatvec(p.rows, z, n)
+    r_lo = jnp.where(p.has_lo, Cx - p.lo - st.s_lo, 0.0)
+    r_hi = jnp.where(p.has_hi, p.hi - Cx - st.s_hi, 0.0)
+    return r_d, r_lo, r_hi
+
+
+def _mu(p: _Problem, st: IPMState) -> Array:
+    """``(d,)`` mean complementarity."""
+    total = jnp.sum(jnp.where(p.has_lo, st.s_lo * st.z_lo, 0.0), axis=0) + jnp.sum(jnp.where(p.has_hi, st.s_hi * st.z_hi, 0.0), axis=0)
+    count = (jnp.sum(p.has_lo, axis=0) + jnp.sum(p.has_hi, axis=0)).astype(total.dtype)
+    return total / jnp.maximum(count, 1.0)
+
+
+def _factor(p: _Problem, st: IPMState):
+    d_lo = jnp.where(p.has_lo, st.z_lo / st.s_lo, 0.0)
+    d_hi = jnp.where(p.has_hi, st.z_hi / st.s_hi, 0.0)
+    bands = p.band[None] + rows_gram_band(p.rows, d_lo + d_hi, p.band.shape[0])  # (d, n, 4)
+    return jax.vmap(band_cholesky)(bands), d_lo, d_hi
+
+
+def _solve_axes(factors: Array, rhs: Array) -> Array:
+    """Solve each axis' band system: ``factors`` ``(d, n, 4)``, ``rhs`` ``(n, d)``."""
+    return jax.vmap(lambda f, b: band_solve(f, b[:, None])[:, 0], in_axes=(0, 1), out_axes=1)(factors, rhs)
+
+
+def _newton(p: _Problem, st: IPMState, factors, d_lo, d_hi, r, comp_lo, comp_hi):
+    """One Newton direction for the complementarity targets ``z s = -comp`` (see the module doc)."""
+    r_d, r_lo, r_hi = r
+    n = p.band.shape[0]
+    g = jnp.where(p.has_lo, -comp_lo / st.s_lo - d_lo * r_lo, 0.0) - jnp.where(p.has_hi, -comp_hi / st.s_hi - d_hi * r_hi, 0.0)
+    dx = _solve_axes(factors, -r_d + rows_rmatvec(p.rows, g, n))
+    Cdx = rows_matvec(p.rows, dx)
+    ds_lo = Cdx + r_lo
+    ds_hi = -Cdx + r_hi
+    dz_lo = jnp.where(p.has_lo, (-comp_lo - st.z_lo * ds_lo) / st.s_lo, 0.0)
+    dz_hi = jnp.where(p.has_hi, (-comp_hi - st.z_hi * ds_hi) / st.s_hi, 0.0)
+    return dx, ds_lo, ds_hi, dz_lo, dz_hi
+
+
+def _step_length(p: _Problem, st: IPMState, step, fraction) -> tuple[Array, Array]:
+    """``(d,)`` step (at most 1, twice) keeping slacks and multipliers positive, times ``fraction``."""
+    _, ds_lo, ds_hi, dz_lo, dz_hi = step
+
+    def limit(v, dv, on):
+        ratio = jnp.where(on & (dv < 0), -v / jnp.where(dv < 0, dv, -1.0), jnp.inf)
+        return jnp.min(ratio, axis=0)
+
+    a = jnp.minimum(jnp.minimum(limit(st.s_lo, ds_lo, p.has_lo), limit(st.s_hi, ds_hi, p.has_hi)),
+                    jnp.minimum(limit(st.z_lo, dz_lo, p.has_lo), limit(st.z_hi, dz_hi, p.has_hi)))
+    a = jnp.minimum(1.0, fraction * a)
+    return a, a  # one step for primal and dual: the dual residual P x + q + C^T z then falls by (1 - a)
+
+
+def _iterate(p: _Problem, st: IPMState, tol) -> IPMState:
+    r = _residuals(p, st)
+    mu = _mu(p, st)
+    factors, d_lo, d_hi = _factor(p, st)
+    # Predictor (affine scaling): complementarity to zero.
+    aff = _newton(p, st, factors, d_lo, d_hi, r, st.s_lo * st.z_lo, st.s_hi * st.z_hi)
+    ap_aff, ad_aff = (a[None, :] for a in _step_length(p, st, aff, 1.0))
+    s_lo_a, s_hi_a = st.s_lo + ap_aff * aff[1], st.s_hi + ap_aff * aff[2]
+    z_lo_a, z_hi_a = st.z_lo + ad_aff * aff[3], st.z_hi + ad_aff * aff[4]
+    mu_aff = _mu(p, st._replace(s_lo=s_lo_a, s_hi=s_hi_a, z_lo=z_lo_a, z_hi=z_hi_a))
+    sigma = jnp.clip((mu_aff / jnp.maximum(mu, 1e-300)) ** 3, 0.0, 1.0)
+    # Corrector: second-order term and centring.
+    comp_lo = st.s_lo * st.z_lo + aff[1] * aff[3] - (sigma * mu)[None, :]
+    comp_hi = st.s_hi * st.z_hi + aff[2] * aff[4] - (sigma * mu)[None, :]
+    step = _newton(p, st, factors, d_lo, d_hi, r, comp_lo, comp_hi)
+    a_p, a_d = _step_length(p, st, step, _STEP_TO_BOUNDARY)
+    finite = jnp.all(jnp.isfinite(step[0]), axis=0) & jnp.all(jnp.isfinite(jnp.concatenate(step[1:])), axis=0)
+    live = ~st.done & finite  # converged axes keep their iterate; a failed factor stops the axis
+    on, ap, ad = live[None, :], a_p[None, :], a_d[None, :]
+    new = IPMState(
+        x=jnp.where(on, st.x + ap * step[0], st.x),
+        s_lo=jnp.where(on & p.has_lo, st.s_lo + ap * step[1], st.s_lo),
+        s_hi=jnp.where(on & p.has_hi, st.s_hi + ap * step[2], st.s_hi),
+        z_lo=jnp.where(on & p.has_lo, st.z_lo + ad * step[3], st.z_lo),
+        z_hi=jnp.where(on & p.has_hi, st.z_hi + ad * step[4], st.z_hi),
+        it=st.it + live.astype(st.it.dtype),
+        done=st.done,
+    )
+    return new._replace(done=st.done | ~finite | _converged(p, new, tol))
+
+
+def _converged(p: _Problem, st: IPMState, tol) -> Array:
+    r_d, r_lo, r_hi = _residuals(p, st)
+    scale_d = 1.0 + jnp.max(jnp.abs(p.q), axis=0)
+    scale_p = 1.0 + jnp.max(jnp.maximum(jnp.where(p.has_lo, jnp.abs(p.lo), 0.0), jnp.where(p.has_hi, jnp.abs(p.hi), 0.0)), axis=0)
+    primal = jnp.maximum(jnp.max(jnp.abs(r_lo), axis=0), jnp.max(jnp.abs(r_hi), axis=0))
+    return (jnp.max(jnp.abs(r_d), axis=0) <= tol * scale_d) & (primal <= tol * scale_p) & (_mu(p, st) <= tol * scale_d * scale_p)
+
+
+def _start(p: _Problem, x0: Array) -> IPMState:
+    """A start from ``x0`` with slacks of a point inside each row's box: ``C x0`` clipped to the middle
+    80 % of a two-sided box (the slacks then add up to its width, as they must at the end), at least a
+    tenth of the widest box above a one-sided bound; multipliers all equal (per axis)."""
+    Cx = rows_matvec(p.rows, x0)
+    both = p.has_lo & p.has_hi
+    width = jnp.where(both, p.hi - p.lo, 0.0)
+    scale = jnp.maximum(jnp.max(width, axis=0, keepdims=True), 1e-12)
+    inside = jnp.clip(Cx, p.lo + 0.1 * width, p.hi - 0.1 * width)
+    s_lo = jnp.where(both, inside - p.lo, jnp.where(p.has_lo, jnp.maximum(Cx - p.lo, 0.1 * scale), 1.0))
+    s_hi = jnp.where(both, p.hi - inside, jnp.where(p.has_hi, jnp.maximum(p.hi - Cx, 0.1 * scale), 1.0))
+    z0 = 1e-3 * jnp.maximum(jnp.max(jnp.abs(p.q), axis=0, keepdims=True), 1.0)
+    z_lo = jnp.where(p.has_lo, z0 * jnp.ones_like(s_lo), 0.0)
+    z_hi = jnp.where(p.has_hi, z0 * jnp.ones_like(s_hi), 0.0)
+    d = x0.shape[1]
+    return IPMState(x0, s_lo, s_hi, z_lo, z_hi, jnp.zeros((d,), jnp.int32), jnp.zeros((d,), bool))
+
+
+def _prepare(data: BandedQP, rows: BandRows, lower: Array, upper: Array) -> tuple[_Problem, Array]:
+    """Pinned columns out of the rows (bounds shifted), objective scaled: ``(problem, sigma)``."""
+    reduced, rhs = pinned_system(data)
+    free = ~data.pinned
+    sigma = jnp.sum(jnp.where(free, reduced[:, 0], 0.0)) / jnp.maximum(jnp.sum(free.astype(reduced.dtype)), 1.0)
+    cols = _cols(rows)
+    pinned_cols = data.pinned[cols]  # (r, 3)
+    offset = jnp.einsum("rj,rjd->rd", jnp.where(pinned_cols, rows.coef, 0.0), data.x_pinned[cols])
+    rows_eff = rows._replace(coef=jnp.where(pinned_cols, 0.0, rows.coef))
+    has_lo, has_hi = jnp.isfinite(lower), jnp.isfinite(upper)
+    p = _Problem(reduced / sigma, -rhs / sigma, rows_eff, jnp.where(has_lo, lower - offset, 0.0),
+                 jnp.where(has_hi, upper - offset, 0.0), has_lo, has_hi)
+    return p, sigma
+
+
+def _run(p: _Problem, x0: Array, tol, max_iter: int) -> IPMState:
+    st = _start(p, x0)
+    Cx = rows_matvec(p.rows, x0)
+    feasible = jnp.all(jnp.where(p.has_lo, Cx >= p.lo, True) & jnp.where(p.has_hi, Cx <= p.hi, True), axis=0)
+    # An axis whose unbounded optimum meets its bounds is solved by it (every multiplier 0): exact.
+    f = feasible[None, :]
+    st = st._replace(z_lo=jnp.where(f, 0.0, st.z_lo), z_hi=jnp.where(f, 0.0, st.z_hi),
+                     s_lo=jnp.where(f & p.has_lo, Cx - p.lo, st.s_lo), s_hi=jnp.where(f & p.has_hi, p.hi - Cx, st.s_hi))
+    st = st._replace(done=feasible | _converged(p, st, tol))
+    return lax.while_loop(lambda s: (~jnp.all(s.done)) & (jnp.max(s.it) < max_iter), lambda s: _iterate(p, s, tol), st)
+
+
+class InteriorSolution(NamedTuple):
+    """Result of :func:`solve_interior`.
+
+    Attributes:
+        x: ``(n, d)`` primal solution (all control points).
+        z: ``(r, d)`` multipliers of the rows in the problem's units (``P x + q + C^T z = 0`` with
+            ``C`` the rows as given), > 0 at an upper bound, < 0 at a lower one.
+        active: ``(r, d)`` int8, +1 / -1 / 0.
+        iterations: ``(d,)`` int32 interior-point iterations; status: ``(d,)`` int32
+            :class:`~jaxcalli.status.Status` codes.
+        w_lo, w_hi: ``(r, d)`` the weights of the tangent system (scaled problem): the penalty on the
+            polished active rows, else the barrier's ``z / s``.
+        polished: ``(d,)`` bool, the active-set polish was accepted.
+    """
+
+    x: Array
+    z: Array
+    active: Array
+    iterations: Array
+    status: Array
+    w_lo: Array
+    w_hi: Array
+    polished: Array
+
+
+_RHO = 1e4
+"""Penalty of the active rows in the polish (scaled units: unit rows, unit mean diagonal)."""
+
+_POLISH_STEPS = 6
+"""Augmented-Lagrangian steps of the polish and of its tangent (each a pair of band sweeps)."""
+
+_POLISH_ROUNDS = 4
+"""Active-set corrections of the polish (each one band factor per axis)."""
+
+
+def _augmented_lagrangian(p: _Problem, weights: Array, target: Array, rhs: Array, z: Array, steps: int):
+    """Solve ``min 1/2 x^T P x + (-rhs)^T x`` s.t. ``C_A x = target`` on the rows where ``weights > 0``, by the
+    method of multipliers with penalty ``weights``: ``(P + C^T W C) x = rhs - C^T z + C^T W target``,
+    ``z <- z + W (C x - target)``, ``steps`` times (``lax.fori_loop``). Returns ``(x, z)``."""
+    n = p.band.shape[0]
+    factors = jax.vmap(band_cholesky)(p.band[None] + rows_gram_band(p.rows, weights, n))
+    shift = rhs + rows_rmatvec(p.rows, weights * target, n)
+
+    def step(_, carry):
+        _, z = carry
+        x = _solve_axes(factors, shift - rows_rmatvec(p.rows, z, n))
+        return x, z + weights * (rows_matvec(p.rows, x) - target)
+
+    return lax.fori_loop(0, steps, step, (jnp.zeros_like(rhs), z))
+
+
+def _polish_on(p: _Problem, active: Array, z: Array):
+    """The equality QP on ``active`` (method of multipliers); ``(x, z, ok, corrected active set)``."""
+    upper, lower = active > 0, active < 0
+    target = jnp.where(upper, p.hi, jnp.where(lower, p.lo, 0.0))
+    weights = jnp.where(upper | lower, _RHO, 0.0)
+    x, z = _augmented_lagrangian(p, weights, target, -p.q, jnp.where(upper | lower, z, 0.0), _POLISH_STEPS)
+    Cx = rows_matvec(p.rows, x)
+    scale_p = 1.0 + jnp.max(jnp.maximum(jnp.where(p.has_lo, jnp.abs(p.lo), 0.0), jnp.where(p.has_hi, jnp.abs(p.hi), 0.0)),
+                            axis=0, keepdims=True)
+    scale_z = 1.0 + jnp.max(jnp.abs(z), axis=0, keepdims=True)
+    below = p.has_lo & ~lower & (Cx < p.lo - 1e-11 * scale_p)
+    above = p.has_hi & ~upper & (Cx > p.hi + 1e-11 * scale_p)
+    wrong = (upper & (z < -1e-10 * scale_z)) | (lower & (z > 1e-10 * scale_z))
+    on_set = jnp.max(jnp.where(upper | lower, jnp.abs(Cx - target), 0.0), axis=0) <= 1e-12 * scale_p[0]
+    ok = on_set & ~jnp.any(below | above | wrong, axis=0) & jnp.all(jnp.isfinite(x), axis=0)
+    corrected = jnp.where(above, 1, jnp.where(below, -1, jnp.where(wrong, 0, active))).astype(active.dtype)
+    return x, z, ok, corrected
+
+
+def _polish(p: _Problem, st: IPMState, active: Array, z: Array):
+    """The exact solution on the active set read off the interior point, and whether it is optimal there.
+
+    The set read off (``z > s``) can miss weakly active rows; each round adds the rows the last
+    solution violates and drops those whose multiplier has the wrong sign (a primal-dual
+    active-set step), for at most :data:`_POLISH_ROUNDS` rounds."""
+
+    def round_(_, carry):
+        active, z, x, ok = carry
+        x_new, z_new, ok_new, corrected = _polish_on(p, active, z)
+        take = (~ok)[None, :]  # axes already solved keep their answer
+        return (jnp.where(take, corrected, active), jnp.where(take, z_new, z), jnp.where(take, x_new, x), ok | ok_new)
+
+    d = active.shape[1]
+    init = (active, z, jnp.zeros_like(st.x), jnp.zeros((d,), bool))
+    active, z, x, ok = lax.fori_loop(0, _POLISH_ROUNDS, round_, init)
+    return x, z, ok, active
+
+
+def _solve(data: BandedQP, rows: BandRows, lower: Array, upper: Array, tol: float, max_iter: int) -> InteriorSolution:
+    p, sigma = _prepare(data, rows, lower, upper)
+    x_unbounded = band_solve(band_cholesky(p.band), -p.q)  # the start: the unbounded optimum
+    st = _run(p, x_unbounded, tol, max_iter)
+    z_hi = jnp.where(p.has_hi, st.z_hi, 0.0)
+    z_lo = jnp.where(p.has_lo, st.z_lo, 0.0)
+    active = jnp.where(p.has_hi & (z_hi > st.s_hi), 1, jnp.where(p.has_lo & (z_lo > st.s_lo), -1, 0)).astype(jnp.int8)
+    x_pol, z_pol, polished, active_pol = _polish(p, st, active, z_hi - z_lo)
+    pol = polished[None, :]
+    active = jnp.where(pol, active_pol, active)
+    x = jnp.where(pol, x_pol, st.x)
+    z = jnp.where(pol, z_pol, z_hi - z_lo)
+    # The last iterate, if the polish is refused: solved at the tolerance, or at LOOSE_TOL when the
+    # factor broke down on the way (slacks near the floating-point floor): the objective is then
+    # within 1e-10 of the optimum on the hard cases measured (tests/test_qp_interior.py).
+    converged = polished | _converged(p, st, tol) | _converged(p, st, LOOSE_TOL)
+    status = jnp.where(converged, int(Status.SOLVED), jnp.where(st.done, int(Status.SOLVER_FAILED), int(Status.SOLVER_MAX_ITER)))
+    w_lo = jnp.where(pol, jnp.where(active < 0, _RHO, 0.0), jnp.where(p.has_lo, z_lo / st.s_lo, 0.0))
+    w_hi = jnp.where(pol, jnp.where(active > 0, _RHO, 0.0), jnp.where(p.has_hi, z_hi / st.s_hi, 0.0))
+    return InteriorSolution(x, sigma * z, active, st.it, status.astype(jnp.int32), w_lo, w_hi, polished)
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(4, 5))
+def solve_interior(data: BandedQP, rows: BandRows, lower: Array, upper: Array, tol: float = TOL,
+                   max_iter: int = MAX_ITER) -> InteriorSolution:
+    """Solve ``min 1/2 x^T P x + q^T x`` (pinned entries fixed) s.t. ``lower <= C x <= upper`` per axis.
+
+    Mehrotra's predictor-corrector from the unbounded optimum, then a polish: the equality QP on the
+    active set read off the last iterate, by the method of multipliers on the same band factor
+    structure, kept when it is primal and dual feasible (exact to rounding; else the interior point).
+
+    Args:
+        data: the band QP (:func:`jaxcalli.qp.banded.banded_qp`).
+        rows: the bound rows (:func:`band_rows`), on all ``n`` control points.
+        lower, upper: ``(r, d)`` bounds on ``C x`` in the rows' units; ``±inf`` for none.
+        tol: relative tolerance; max_iter: iteration cap (static).
+    """
+    return _solve(data, rows, lower, upper, tol, max_iter)
+
+
+@solve_interior.defjvp
+def _solve_interior_jvp(tol, max_iter, primals, tangents):
+    data, rows, lower, upper = primals
+    d_data, _, d_lower, d_upper = tangents
+    sol = solve_interior(data, rows, lower, upper, tol, max_iter)
+    (p, sigma), (dp, _) = jax.jvp(lambda dd, lo, hi: _prepare(dd, rows, lo, hi), (data, lower, upper),
+                                  (d_data, d_lower, d_upper))
+    x, n = sol.x, sol.x.shape[0]
+    # Differentiating the (scaled) conditions at the solution: on the polished active set the equality
+    # QP's tangent (the same method of multipliers, linear in the tangents), else the barrier system.
+    weights = lax.stop_gradient(sol.w_lo + sol.w_hi)
+    d_target = jnp.where(sol.w_hi > 0, dp.hi, 0.0) + jnp.where(sol.w_lo > 0, dp.lo, 0.0)
+    rhs = -(band_matvec(dp.band, x) + dp.q)
+    bands = p.band[None] + rows_gram_band(p.rows, weights, n)
+    factors = lax.stop_gradient(jax.vmap(band_cholesky)(bands))
+
+    def solve(b):
+        return lax.custom_linear_solve(lambda v: _bands_matvec(bands, v), b, solve=lambda _, c: _solve_axes(factors, c),
+                                       symmetric=True)
+
+    shift = rhs + rows_rmatvec(p.rows, weights * d_target, n)
+
+    def step(_, carry):
+        _, dz = carry
+        dx = solve(shift - rows_rmatvec(p.rows, dz, n))
+        return dx, dz + jnp.where(sol.polished[None, :], weights * (rows_matvec(p.rows, dx) - d_target), 0.0)
+
+    dx, dz = lax.fori_loop(0, _POLISH_STEPS, step, (jnp.zeros_like(x), jnp.zeros_like(sol.z)))
+    dz = jnp.where(sol.polished[None, :], dz, weights * rows_matvec(p.rows, dx) - sol.w_hi * dp.hi - sol.w_lo * dp.lo)
+    zeros_int = lambda a: np.zeros(a.shape, dtype=jax.dtypes.float0)
+    return sol, InteriorSolution(dx, sigma * dz, zeros_int(sol.active), zeros_int(sol.iterations), zeros_int(sol.status),
+                                 jnp.zeros_like(sol.w_lo), jnp.zeros_like(sol.w_hi), zeros_int(sol.polished))
+
+
+def _bands_matvec(bands: Array, v: Array) -> Array:
+    """``(d, n, 4)`` bands times ``v`` ``(n, d)``, axis by axis."""
+    return jax.vmap(lambda b, x: band_matvec(b, x[:, None])[:, 0], in_axes=(0, 1), out_axes=1)(bands, v)
