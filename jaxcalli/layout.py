@@ -65,7 +65,7 @@ def character_extent(ch: Character, fit: str = "frame") -> tuple[float, float, f
 def layout_character(ch: Character, options: LayoutOptions = LayoutOptions(), origin=(0.0, 0.0)) -> Character:
     """``ch`` with its points in board metres; its frame becomes the box (y up).
 
-    Timestamps and pressure are kept as they are.
+    Timestamps and pressure are kept as they are; widths are scaled to metres like the points.
     """
     _check(options)
     x0, y0, w, h = character_extent(ch, options.fit)
@@ -81,7 +81,7 @@ def layout_character(ch: Character, options: LayoutOptions = LayoutOptions(), or
         p = np.empty_like(s.points)
         p[:, 0] = ox + options.box / 2 + (s.points[:, 0] - cx) * scale
         p[:, 1] = oy + options.box / 2 + (s.points[:, 1] - cy) * sy
-        strokes.append(Stroke(p, s.t, s.pressure))
+        strokes.append(Stroke(p, s.t, s.pressure, None if s.width is None else s.width * scale))
     return Character(ch.name, tuple(strokes), Frame(options.box, options.box, y_down=False, x0=ox, y0=oy))
 
 

@@ -2,8 +2,8 @@
 
 A character is an ordered list of strokes; the order is the writing order and nothing in jaxcalli
 reorders it. A stroke is an ordered (chronological) list of 2-D points in the source's own units,
-with optional timestamps (seconds) and pen pressure (0..1). Board coordinates (metres) come later,
-from :mod:`jaxcalli.layout`.
+with optional timestamps (seconds), pen pressure (0..1) and ink width (source units, like the
+points). Board coordinates (metres) come later, from :mod:`jaxcalli.layout`.
 
 Everything here is plain NumPy: handwriting is input data, not something we differentiate.
 """
@@ -33,11 +33,15 @@ class Stroke(NamedTuple):
         points: ``(K, 2)`` float64, source units, chronological order, ``K >= 1``.
         t: ``(K,)`` float64 seconds, strictly increasing, or ``None``.
         pressure: ``(K,)`` float64 in ``[0, 1]``, or ``None``.
+        width: ``(K,)`` float64 >= 0, the ink width at each point in source units (an SVG
+            ``stroke-width``, a Make Me a Hanzi outline's width along its median), or ``None``
+            when the source does not say.
     """
 
     points: np.ndarray
     t: np.ndarray | None = None
     pressure: np.ndarray | None = None
+    width: np.ndarray | None = None
 
 
 class Frame(NamedTuple):
@@ -77,12 +81,12 @@ def _as_float_array(value, what: str) -> np.ndarray:
     return arr
 
 
-def make_stroke(points, t=None, pressure=None, *, index: int = 0, source: str = "") -> Stroke:
+def make_stroke(points, t=None, pressure=None, width=None, *, index: int = 0, source: str = "") -> Stroke:
     """Validate and build a :class:`Stroke`.
 
     Raises :class:`InputError` naming ``source``, the stroke ``index`` and the first bad point when
-    points are not finite or too large, the stroke is empty, timestamps are not strictly increasing
-    or pressure is outside ``[0, 1]``.
+    points are not finite or too large, the stroke is empty, timestamps are not strictly increasing,
+    pressure is outside ``[0, 1]`` or a width is negative, not finite or too large.
     """
     where = _where(source, index)
     pts = _as_float_array(points, f"{where}: points")
@@ -127,11 +131,20 @@ def make_stroke(points, t=None, pressure=None, *, index: int = 0, source: str = 
         if bad.any():
             j = int(np.argmax(bad))
             raise InputError(f"{where}, point {j}: pressure {pp[j]} is not in [0, 1]")
-    return Stroke(pts, tt, pp)
+    ww = None
+    if width is not None:
+        ww = _as_float_array(width, f"{where}: width")
+        if ww.shape != (k,):
+            raise InputError(f"{where}: width has shape {ww.shape}, expected ({k},) like the points")
+        bad = ~(np.isfinite(ww) & (ww >= 0.0) & (ww <= MAX_COORDINATE))
+        if bad.any():
+            j = int(np.argmax(bad))
+            raise InputError(f"{where}, point {j}: width {ww[j]} is not a length in [0, {MAX_COORDINATE:g}]")
+    return Stroke(pts, tt, pp, ww)
 
 
 def make_character(name: str, strokes, frame: Frame | None = None, *, source: str = "") -> Character:
-    """Validate and build a :class:`Character` from :class:`Stroke` objects or ``(points, t, pressure)`` tuples."""
+    """Validate and build a :class:`Character` from :class:`Stroke` objects or ``(points, t, pressure, width)`` tuples."""
     label = source or name or "character"
     strokes = list(strokes)
     if not strokes:
@@ -143,7 +156,7 @@ def make_character(name: str, strokes, frame: Frame | None = None, *, source: st
     for i, s in enumerate(strokes):
         if not isinstance(s, Stroke):
             s = Stroke(*s) if isinstance(s, tuple) else Stroke(s)
-        s = make_stroke(s.points, s.t, s.pressure, index=i, source=source)
+        s = make_stroke(s.points, s.t, s.pressure, s.width, index=i, source=source)
         total += s.points.shape[0]
         if total > MAX_POINTS:
             raise InputError(f"{label}: more than {MAX_POINTS} points in all")

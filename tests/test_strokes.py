@@ -8,10 +8,13 @@ from jaxcalli.strokes import MAX_POINTS, Frame, Stroke, make_character, make_str
 
 
 def test_valid_stroke_keeps_values_as_float64():
-    s = make_stroke([[0, 1], [2, 3]], t=[0, 0.5], pressure=[0.0, 1.0])
+    s = make_stroke([[0, 1], [2, 3]], t=[0, 0.5], pressure=[0.0, 1.0], width=[0, 2])
     assert s.points.dtype == np.float64 and s.points.shape == (2, 2)
     np.testing.assert_array_equal(s.t, [0.0, 0.5])
     np.testing.assert_array_equal(s.pressure, [0.0, 1.0])
+    assert s.width.dtype == np.float64
+    np.testing.assert_array_equal(s.width, [0.0, 2.0])
+    assert make_stroke([[0, 1]]).width is None
 
 
 @pytest.mark.parametrize(
@@ -27,6 +30,10 @@ def test_valid_stroke_keeps_values_as_float64():
         (dict(points=[[0, 0], [1, 1]], t=[0, np.nan]), "point 1: timestamp"),
         (dict(points=[[0, 0], [1, 1]], pressure=[0.5, 1.5]), "stroke 3, point 1: pressure 1.5"),
         (dict(points=[["a", 0]]), "must be numbers"),
+        (dict(points=[[0, 0], [1, 1]], width=[1.0]), "width has shape"),
+        (dict(points=[[0, 0], [1, 1]], width=[1.0, np.nan]), "stroke 3, point 1: width nan"),
+        (dict(points=[[0, 0], [1, 1]], width=[-0.5, 1.0]), "stroke 3, point 0: width -0.5"),
+        (dict(points=[[0, 0], [1, 1]], width=[0.0, 1e12]), "stroke 3, point 1: width"),
     ],
 )
 def test_bad_strokes_are_named(kwargs, message):

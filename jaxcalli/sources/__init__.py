@@ -12,14 +12,20 @@ names the file and says what is wrong.
 Formats (``format=`` or detected from the extension, then from the content):
 
 ``"svg"``
-    Every shape (``<path>``, and also lines, polylines, circles ...) in document order; each
-    sub-path (each ``M``) is one stroke. Groups and transforms are applied (svgelements). Curves
-    are sampled so that the chord error on the board stays below ``chord_error`` (default
-    0.5 mm) for a character box of side ``box`` metres, as a tablet would sample a pen.
+    Read as drawn: every shape (``<path>``, and also lines, polylines, circles ...) whose outline
+    SVG paints, in document order; each sub-path (each ``M``) is one stroke, with the computed
+    ``stroke-width`` (transforms applied) as its width. Fills (``stroke`` none), hidden shapes
+    (``display: none``, ``visibility: hidden``, hidden Inkscape layers, ``opacity: 0``) and what
+    is painted only by reference (``<defs>``, clip paths, masks, markers, symbols) are not
+    strokes; ``<use>`` is followed. ``all_shapes=True`` takes every outline instead, as
+    pen-plotter tools do. Groups and transforms are applied (svgelements). Curves are sampled so
+    that the chord error on the board stays below ``chord_error`` (default 0.5 mm) for a
+    character box of side ``box`` metres, as a tablet would sample a pen.
 ``"json"``
     jaxcalli JSON: ``{"name": ..., "strokes": [{"points": [[x, y], ...], "t": [...],
-    "pressure": [...]}], "frame": {"width": W, "height": H, "y_down": true}}``; ``t`` (s),
-    ``pressure`` (0..1), ``frame`` and ``name`` optional. The frame defaults to y down.
+    "pressure": [...], "width": [...]}], "frame": {"width": W, "height": H, "y_down": true}}``;
+    ``t`` (s), ``pressure`` (0..1), ``width`` (ink width at each point, source units), ``frame``
+    and ``name`` optional. The frame defaults to y down.
 ``"inkml"``
     W3C InkML: each ``<trace>`` is a stroke; channels from ``<traceFormat>`` (default ``X Y``);
     ``T`` is read as milliseconds unless its ``units`` say ``s``; ``F`` (force) is divided by the
@@ -28,7 +34,9 @@ Formats (``format=`` or detected from the extension, then from the content):
     convention).
 ``"mmah"``
     Make Me a Hanzi ``graphics.txt`` lines or hanzi-writer character JSON: the ``medians`` are the
-    strokes, in a 1024-unit frame with y up (x 0..1024, y -124..900).
+    strokes, in a 1024-unit frame with y up (x 0..1024, y -124..900). Where the ``strokes``
+    outlines are given (one SVG path per median), each median point's width is twice its
+    distance to its stroke's outline (0 outside it).
 """
 
 from __future__ import annotations
@@ -94,6 +102,7 @@ def load(
     format: str | None = None,
     box: float = 1.0,
     chord_error: float = 0.5e-3,
+    all_shapes: bool = False,
 ) -> list[Character]:
     """Load every character in the handwriting file ``path`` (a list: Make Me a Hanzi files may hold several).
 
@@ -102,6 +111,7 @@ def load(
         format: one of :data:`FORMATS`, or ``None`` to detect it.
         box: side of the character box on the board, metres (sets the SVG sampling tolerance).
         chord_error: largest chord error of sampled curves on the board, metres.
+        all_shapes: SVG only: take every shape's outline, not just the painted strokes.
     """
     p = Path(path)
     if format is not None and format not in FORMATS:
@@ -112,7 +122,7 @@ def load(
     if fmt == "svg" and len(data) > MAX_SVG_BYTES:  # an SVG without the .svg extension
         read_bytes(p, MAX_SVG_BYTES)  # raises, with the SVG limit in the message
     if fmt == "svg":
-        return [load_svg(data, name=p.stem, label=str(p), box=box, chord_error=chord_error)]
+        return [load_svg(data, name=p.stem, label=str(p), box=box, chord_error=chord_error, all_shapes=all_shapes)]
     if fmt == "inkml":
         return [load_inkml(data, name=p.stem, label=str(p))]
     if fmt == "mmah":

@@ -1,4 +1,4 @@
-"""jaxcalli JSON: ``{"strokes": [{"points": [[x, y], ...], "t": [...], "pressure": [...]}], "frame": ...}``."""
+"""jaxcalli JSON: ``{"strokes": [{"points": [[x, y], ...], "t": [...], "pressure": [...], "width": [...]}], "frame": ...}``."""
 
 from __future__ import annotations
 
@@ -34,13 +34,13 @@ def _stroke(s, where: str, label: str, total: int) -> tuple[Stroke, int]:
         raise SourceError(f"{where}: \"points\" must be a list of [x, y] pairs")
     total = check_pairs(pts, where, label, total)
     extras = {}
-    for key in ("t", "pressure"):
+    for key in ("t", "pressure", "width"):
         v = s.get(key)
         if v is not None:
             if not isinstance(v, list):
                 raise SourceError(f"{where}: \"{key}\" must be a list of numbers")
             extras[key] = [number(x, f"{where}, point {j}: {key}") for j, x in enumerate(v)]
-    return Stroke(pts, extras.get("t"), extras.get("pressure")), total
+    return Stroke(pts, extras.get("t"), extras.get("pressure"), extras.get("width")), total
 
 
 @reraise

@@ -1,4 +1,11 @@
-"""SVG: every shape in document order, each sub-path a stroke, curves sampled to a chord error."""
+"""SVG read as drawn: every painted outline in document order, each sub-path (each ``M``) a
+stroke, curves sampled to a chord error, and the computed ``stroke-width`` as the strokes' width.
+
+svgelements does the geometry (groups, transforms, units, viewBox, CSS, ``<use>``) and drops
+``display: none`` content, ``<defs>``, ``<clipPath>`` and ``<pattern>``; :mod:`.svg_tree` sets
+aside masks, markers and symbols before it reads the file; :func:`painted` keeps the shapes whose
+outline SVG paints.
+"""
 
 from __future__ import annotations
 
@@ -11,11 +18,12 @@ import numpy as np
 from ..errors import InputError, SourceError
 from ..strokes import MAX_POINTS, MAX_STROKES, Character, Frame, Stroke, make_character
 from .reader import MAX_SVG_BYTES, open_source, reraise
+from .svg_tree import hide_unrendered, parse_tree, to_bytes
 
-__all__ = ["load_svg"]
+__all__ = ["load_svg", "painted", "sample_shape"]
 
 
-def _segment_count(seg, tol: float) -> int:
+def _segment_count(seg, tol: float, label: str) -> int:
     """Pieces for ``seg`` so that uniform sampling in its parameter has chord error <= ``tol``.
 
     The chord error of a C2 curve sampled at parameter step h is at most ``h**2 / 8 * max|P''|``.
@@ -38,69 +46,118 @@ def _segment_count(seg, tol: float) -> int:
     else:
         return 1
     if not math.isfinite(m):
-        raise SourceError("non-finite curve control point")
+        raise SourceError(f"{label}: a curve has a control point that is not finite")
     return max(1, math.ceil(math.sqrt(m / (8.0 * tol)))) if m > 0 else 1
 
 
-def _svg_strokes(shapes, tol: float, label: str) -> list[np.ndarray]:
+class _Budget:
+    """Points and strokes left before the limits (:data:`MAX_POINTS`, :data:`MAX_STROKES`)."""
+
+    def __init__(self):
+        self.points = MAX_POINTS
+        self.strokes = 0
+
+    def spend(self, n: int, strokes: int, tol: float, label: str) -> None:
+        self.points -= n
+        if self.points < 0 or self.strokes + strokes > MAX_STROKES:
+            raise SourceError(
+                f"{label}: sampling the curves at {tol:.3g} units gives more than {MAX_POINTS} points "
+                f"or {MAX_STROKES} strokes; simplify the drawing"
+            )
+
+
+def _subpaths(shape, tol: float, budget: _Budget, label: str) -> list[np.ndarray]:
+    """The sub-paths of an svgelements ``shape`` sampled to chord error ``tol``, each ``(K, 2)``."""
     import svgelements as se
 
     strokes: list[list[np.ndarray]] = []
     current: list[np.ndarray] | None = None
-    budget = MAX_POINTS
-    for shape in shapes:
-        path = shape if isinstance(shape, se.Path) else se.Path(shape)
-        current = None
-        for seg in path:
-            if isinstance(seg, se.Move):
-                current = [np.array([[seg.end[0], seg.end[1]]], dtype=np.float64)]
-                strokes.append(current)
-                continue
-            if seg.start is None or seg.end is None:
-                continue
-            if current is None:  # a path that does not start with M (svgelements allows it)
-                current = [np.array([[seg.start[0], seg.start[1]]], dtype=np.float64)]
-                strokes.append(current)
-            n = _segment_count(seg, tol)
-            budget -= n
-            if budget < 0 or len(strokes) > MAX_STROKES:
-                raise SourceError(
-                    f"{label}: sampling the curves at {tol:.3g} units gives more than {MAX_POINTS} points "
-                    f"or {MAX_STROKES} strokes; simplify the drawing"
-                )
-            if n == 1:
-                pts = np.array([[seg.end[0], seg.end[1]]], dtype=np.float64)
-            else:
-                pts = np.asarray(seg.npoint(np.linspace(0.0, 1.0, n + 1)[1:]), dtype=np.float64).reshape(-1, 2)
-                pts[-1] = (seg.end[0], seg.end[1])
-            current.append(pts)
+    path = shape if isinstance(shape, se.Path) else se.Path(shape)
+    for seg in path:
+        if isinstance(seg, se.Move):
+            current = [np.array([[seg.end[0], seg.end[1]]], dtype=np.float64)]
+            strokes.append(current)
+            continue
+        if seg.start is None or seg.end is None:
+            continue
+        if current is None:  # a path that does not start with M (svgelements allows it)
+            current = [np.array([[seg.start[0], seg.start[1]]], dtype=np.float64)]
+            strokes.append(current)
+        n = _segment_count(seg, tol, label)
+        budget.spend(n, len(strokes), tol, label)
+        if n == 1:
+            pts = np.array([[seg.end[0], seg.end[1]]], dtype=np.float64)
+        else:
+            pts = np.asarray(seg.npoint(np.linspace(0.0, 1.0, n + 1)[1:]), dtype=np.float64).reshape(-1, 2)
+            pts[-1] = (seg.end[0], seg.end[1])
+        current.append(pts)
+    budget.strokes += len(strokes)
     return [np.concatenate(s, axis=0) for s in strokes]
 
 
-@reraise
-def load_svg(
-    source: bytes | str | os.PathLike,
-    *,
-    name: str = "",
-    label: str = "",
-    box: float = 1.0,
-    chord_error: float = 0.5e-3,
-) -> Character:
-    """Strokes of an SVG document (bytes or a file path), sampled densely; see :mod:`jaxcalli.sources`."""
+def sample_shape(shape, tol: float, label: str = "the shape") -> list[np.ndarray]:
+    """The sub-paths of one svgelements shape, each ``(K, 2)``, sampled to chord error ``tol``."""
+    return _subpaths(shape, tol, _Budget(), label)
+
+
+def _svg_strokes(shapes, tol: float, label: str) -> list[Stroke]:
+    """One :class:`Stroke` per sub-path of ``shapes``, with the shape's stroke width where it is painted."""
+    budget = _Budget()
+    out = []
+    for shape in shapes:
+        width = float(shape.stroke_width) if painted(shape) else None
+        for pts in _subpaths(shape, tol, budget, label):
+            out.append(Stroke(pts, width=None if width is None else np.full(pts.shape[0], width)))
+    return out
+
+
+def _opacity(values) -> float:
+    try:
+        return float(str(values.get("opacity", "1")).strip())
+    except ValueError:
+        return 1.0
+
+
+def painted(shape) -> bool:
+    """Whether SVG paints the outline of an svgelements ``shape``.
+
+    Its computed ``stroke`` is a colour that is not fully transparent (``stroke-opacity``
+    included), its ``stroke-width`` is positive, and it is visible: ``visibility`` not ``hidden``
+    or ``collapse``, ``opacity`` not 0. (``display: none`` content never gets here: svgelements
+    drops it.)
+    """
+    stroke = shape.stroke
+    if stroke is None or stroke.value is None or stroke.alpha == 0:
+        return False
+    width = shape.stroke_width
+    if width is None or not float(width) > 0:
+        return False
+    values = shape.values
+    if str(values.get("visibility", "visible")).strip().lower() in ("hidden", "collapse"):
+        return False
+    return _opacity(values) != 0
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())[:200]
+
+
+def _parse(source: bytes, label: str):
+    """svgelements' reading of the document, after :mod:`.svg_tree` has set aside what SVG does not paint."""
     import svgelements as se
 
-    source, name, label = open_source(source, name, label, "SVG", MAX_SVG_BYTES)
-    if not (box > 0 and chord_error > 0):
-        raise InputError(f"box ({box}) and chord_error ({chord_error}) must be positive")
+    root = parse_tree(source, label)
+    hide_unrendered(root)
     try:
-        svg = se.SVG.parse(io.BytesIO(source), reify=True, on_error="raise")
-    except Exception as e:  # svgelements raises ParseError, ValueError, KeyError ... on bad input
-        raise SourceError(f"{label}: not a readable SVG ({type(e).__name__}: {str(e)[:200]})") from None
-    if not isinstance(svg, se.SVG):
-        raise SourceError(f"{label}: no <svg> element")
-    shapes = [e for e in svg.elements() if isinstance(e, se.Shape)]
-    if not shapes:
-        raise SourceError(f"{label}: no <path> or other shape found")
+        return se.SVG.parse(io.BytesIO(to_bytes(root)), reify=True, on_error="raise")
+    except ValueError as e:  # bad path data, numbers or lengths
+        raise SourceError(f"{label}: not a readable SVG ({_one_line(str(e)) or 'a bad attribute value'})") from None
+    except Exception:  # svgelements raises KeyError, IndexError ... on odd but well-formed documents
+        raise SourceError(f"{label}: not a readable SVG (an element svgelements cannot interpret)") from None
+
+
+def _frame_and_tolerance(svg, shapes, label: str, box: float, chord_error: float) -> tuple[Frame | None, float]:
+    """The document's frame (when it has a size) and the sampling tolerance in source units."""
     frame = None
     w, h = svg.width, svg.height
     if isinstance(w, (int, float)) and isinstance(h, (int, float)) and w > 0 and h > 0 and (svg.viewbox is not None or svg.values.get("width")):
@@ -117,6 +174,42 @@ def load_svg(
     if not extent > 0:
         extent = 1.0
     # Board scale is at most box / extent (layout fits the frame or the strokes' box inside `box`).
-    tol = chord_error * extent / box
-    strokes = _svg_strokes(shapes, tol, label)
-    return make_character(name, [Stroke(s) for s in strokes], frame, source=label)
+    return frame, chord_error * extent / box
+
+
+@reraise
+def load_svg(
+    source: bytes | str | os.PathLike,
+    *,
+    name: str = "",
+    label: str = "",
+    box: float = 1.0,
+    chord_error: float = 0.5e-3,
+    all_shapes: bool = False,
+) -> Character:
+    """Strokes of an SVG document (bytes or a file path), sampled densely; see :mod:`jaxcalli.sources`.
+
+    Only outlines that SVG paints are read (:func:`painted`); ``all_shapes`` takes every shape's
+    outline instead, fills and hidden shapes too, as pen-plotter tools do. Strokes of painted
+    shapes carry the computed ``stroke-width`` (scaled by the transforms, source units) as width.
+    """
+    import svgelements as se
+
+    source, name, label = open_source(source, name, label, "SVG", MAX_SVG_BYTES)
+    if not (box > 0 and chord_error > 0):
+        raise InputError(f"box ({box}) and chord_error ({chord_error}) must be positive")
+    svg = _parse(source, label)
+    if not isinstance(svg, se.SVG):
+        raise SourceError(f"{label}: no <svg> element")
+    every = [e for e in svg.elements() if isinstance(e, se.Shape)]
+    if not every:
+        raise SourceError(f"{label}: no <path> or other shape found")
+    shapes = every if all_shapes else [e for e in every if painted(e)]
+    if not shapes:
+        count = f"its {len(every)} shapes are" if len(every) > 1 else "its one shape is"
+        raise SourceError(
+            f"{label}: no stroked geometry: {count} filled or hidden (stroke none, visibility hidden or "
+            "opacity 0); give the strokes a stroke colour, or read every outline with --svg-all-shapes"
+        )
+    frame, tol = _frame_and_tolerance(svg, shapes, label, box, chord_error)
+    return make_character(name, _svg_strokes(shapes, tol, label), frame, source=label)
