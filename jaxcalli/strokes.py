@@ -15,15 +15,9 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import InputError
+from .limits import MAX_COORDINATE, MAX_POINTS, MAX_STROKES
 
-__all__ = ["Stroke", "Frame", "Character", "MAX_POINTS", "MAX_STROKES", "make_stroke", "make_character"]
-
-#: Most points one character may have in all (a tablet at 200 Hz writing for 40 minutes).
-MAX_POINTS = 500_000
-#: Most strokes one character may have.
-MAX_STROKES = 1_000
-#: Largest absolute coordinate accepted, in source units (anything bigger is a corrupt file).
-MAX_COORDINATE = 1e9
+__all__ = ["Stroke", "Frame", "Character", "MAX_POINTS", "MAX_STROKES", "MAX_COORDINATE", "make_stroke", "make_character"]
 
 
 class Stroke(NamedTuple):
@@ -76,8 +70,8 @@ def _where(source: str, i: int) -> str:
 def _as_float_array(value, what: str) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as e:
-        raise InputError(f"{what} must be numbers ({e})") from None
+    except (TypeError, ValueError):
+        raise InputError(f"{what} must be numbers, in lists of equal lengths") from None
     return arr
 
 

@@ -39,6 +39,8 @@ import numpy as np
 
 from ._atomic import atomic_write_text
 from .errors import InputError, TrajectoryFileError
+from .limits import MAX_POINTS, MAX_STROKES, MAX_TRAJECTORY_BYTES
+from .sources.reader import json_kind, loads_json, preview
 from .spline import DEGREE, Spline, evaluate
 
 __all__ = [
@@ -271,7 +273,7 @@ class _Reader:
         if isinstance(value, bool) and bool not in (kinds if isinstance(kinds, tuple) else (kinds,)):
             raise self.fail(where + key, f"expected {_kind_names(kinds)}, got a boolean")
         if not isinstance(value, kinds):
-            raise self.fail(where + key, f"expected {_kind_names(kinds)}, got {type(value).__name__}")
+            raise self.fail(where + key, f"expected {_kind_names(kinds)}, got {json_kind(value)}")
         return value
 
     def number(self, obj: Mapping, key: str, where: str) -> float:
@@ -299,7 +301,8 @@ class _Reader:
 
 def _kind_names(kinds: type | tuple) -> str:
     kinds = kinds if isinstance(kinds, tuple) else (kinds,)
-    names = {dict: "an object", list: "a list", str: "a string", int: "a number", float: "a number", bool: "a boolean"}
+    names = {dict: "an object", list: "a list", str: "a string", int: "a number" if float in kinds else "an integer",
+             float: "a number", bool: "a boolean"}
     return " or ".join(dict.fromkeys(names.get(k, k.__name__) for k in kinds))
 
 
@@ -307,32 +310,45 @@ def read_trajectory(path: str | os.PathLike) -> Trajectory:
     """Read and validate a trajectory file.
 
     Raises:
-        TrajectoryFileError: the file is missing, not UTF-8 JSON, or a field is missing, of the
-            wrong type or shape, not finite, or inconsistent (knots not clamped uniform on
-            ``[0, duration]``, control-point count not ``len(knots) - 4``); the message names the
-            file and the field.
+        TrajectoryFileError: the file is missing, larger than :data:`~jaxcalli.limits.MAX_TRAJECTORY_BYTES`,
+            not UTF-8 JSON, nested deeper than :data:`~jaxcalli.limits.MAX_JSON_DEPTH`, or a field
+            is missing, of the wrong type or shape, not finite, or inconsistent (knots not clamped
+            uniform on ``[0, duration]``, control-point count not ``len(knots) - 4``, more
+            strokes or points than :data:`~jaxcalli.limits.MAX_STROKES` /
+            :data:`~jaxcalli.limits.MAX_POINTS`); the message names the file and the field.
     """
     path = Path(path)
+    raw = _read_limited(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise TrajectoryFileError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise TrajectoryFileError(f"{path}: cannot read as UTF-8 text ({exc})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
+        data = loads_json(raw, str(path), TrajectoryFileError)
+    except json.JSONDecodeError as exc:  # "Extra data" after the document
         raise TrajectoryFileError(f"{path}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
     return trajectory_from_dict(data, path)
+
+
+def _read_limited(path: Path) -> bytes:
+    """The bytes of a trajectory file, refusing folders and files over :data:`MAX_TRAJECTORY_BYTES`."""
+    try:
+        size = path.stat().st_size
+        if path.is_dir():
+            raise TrajectoryFileError(f"{path}: is a folder, not a trajectory file")
+        if size > MAX_TRAJECTORY_BYTES:
+            raise TrajectoryFileError(f"{path}: file is {size / 2**20:.1f} MiB, more than the limit of "
+                                      f"{MAX_TRAJECTORY_BYTES / 2**20:.0f} MiB for trajectory files")
+        return path.read_bytes()
+    except FileNotFoundError:
+        raise TrajectoryFileError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise TrajectoryFileError(f"{path}: cannot read ({exc.strerror or 'unreadable'})") from None
 
 
 def trajectory_from_dict(data: Any, path: str | os.PathLike = "<trajectory>") -> Trajectory:
     """Validate a parsed trajectory file (see :func:`read_trajectory`)."""
     r = _Reader(Path(path))
     if not isinstance(data, dict):
-        raise r.fail("top level", f"expected an object, got {type(data).__name__}")
+        raise r.fail("top level", f"expected an object, got {json_kind(data)}")
     if data.get("format") != FORMAT:
-        raise r.fail("format", f"expected {FORMAT!r}, got {data.get('format')!r}")
+        raise r.fail("format", f"expected {FORMAT!r}, got {preview(data.get('format'))}")
     version = r.get(data, "version", "", int)
     if version != VERSION:
         raise r.fail("version", f"this jaxcalli reads version {VERSION}, got {version}")
@@ -364,7 +380,7 @@ def trajectory_from_dict(data: Any, path: str | os.PathLike = "<trajectory>") ->
     strokes_raw = r.get(data, "strokes", "", list, optional=True)
     strokes = None
     if strokes_raw is not None:
-        strokes = tuple(r.array(s, f"strokes[{i}]", (2,), min_rows=1) for i, s in enumerate(strokes_raw))
+        strokes = _strokes(r, strokes_raw)
     stats = r.get(data, "stats", "", dict, optional=True) or {}
     spline = Spline(control_points=jnp.asarray(points), duration=jnp.asarray(duration))
     return Trajectory(
@@ -376,6 +392,18 @@ def trajectory_from_dict(data: Any, path: str | os.PathLike = "<trajectory>") ->
         strokes=strokes,
         stats=stats,
     )
+
+
+def _strokes(r: _Reader, raw: list) -> tuple[np.ndarray, ...]:
+    if len(raw) > MAX_STROKES:
+        raise r.fail("strokes", f"{len(raw)} strokes is more than the limit of {MAX_STROKES}")
+    out, total = [], 0
+    for i, s in enumerate(raw):
+        out.append(r.array(s, f"strokes[{i}]", (2,), min_rows=1))
+        total += out[-1].shape[0]
+        if total > MAX_POINTS:
+            raise r.fail("strokes", f"more than {MAX_POINTS} points in all")
+    return tuple(out)
 
 
 def _check_problem(r: _Reader, problem: dict, spans: int, duration: float) -> None:

@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import InputError
+from .limits import MAX_TURNING_POINTS
 
 __all__ = ["segment_distance", "polyline_distance", "split_and_merge", "DEFAULT_THRESHOLD"]
 
@@ -43,14 +44,53 @@ def segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def polyline_distance(p: np.ndarray, poly: np.ndarray) -> np.ndarray:
-    """Distance of each point of ``p`` ``(K, 2)`` to the polyline ``poly`` ``(M, 2)``, ``M >= 1``."""
+    """Distance of each point of ``p`` ``(K, 2)`` to the polyline ``poly`` ``(M, 2)``, ``M >= 1``.
+
+    Long polylines (a 500,000-point tablet stroke) measure only the segments that can be nearest
+    (:func:`_nearby_segments`), so the work grows with the points, not points times segments.
+    """
     p = np.asarray(p, dtype=np.float64)
     poly = np.asarray(poly, dtype=np.float64)
     if poly.shape[0] == 1:
         return segment_distance(p, poly[0], poly[0])
+    if poly.shape[0] > _LONG_POLYLINE:
+        return _nearby_segments(p, poly)
     out = np.full(p.shape[0], np.inf)
     for i in range(poly.shape[0] - 1):
         out = np.minimum(out, segment_distance(p, poly[i], poly[i + 1]))
+    return out
+
+
+_LONG_POLYLINE = 512  # vertices; shorter polylines loop over their segments
+_PAIRS = 2**22  # (point, segment) pairs measured at once
+
+
+def _nearby_segments(p: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """:func:`polyline_distance` for long polylines, exactly: a segment whose end points are both
+    farther than ``d + L`` from a point (``d`` its distance to the nearest vertex, ``L`` the
+    longest segment) cannot be nearer than that vertex, so only segments at vertices within that
+    radius (found with a k-d tree) are measured, in chunks."""
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(poly)
+    d_vertex, _ = tree.query(p)
+    longest = float(np.max(np.linalg.norm(np.diff(poly, axis=0), axis=1)))
+    out = d_vertex.copy()
+    last = poly.shape[0] - 2
+    for k0 in range(0, p.shape[0], 1024):
+        near = tree.query_ball_point(p[k0 : k0 + 1024], d_vertex[k0 : k0 + 1024] + longest)
+        pts = np.repeat(np.arange(k0, k0 + len(near)), [2 * len(v) for v in near])
+        seg = np.concatenate([np.concatenate([np.asarray(v) - 1, np.asarray(v)]) for v in near])
+        ok = (seg >= 0) & (seg <= last)
+        pts, seg = pts[ok], seg[ok]
+        for c in range(0, pts.size, _PAIRS):
+            q, i = pts[c : c + _PAIRS], seg[c : c + _PAIRS]
+            a, ab = poly[i], poly[i + 1] - poly[i]
+            ap = p[q] - a
+            den = np.einsum("ij,ij->i", ab, ab)
+            s = np.clip(np.einsum("ij,ij->i", ap, ab) / np.where(den > 0, den, 1.0), 0.0, 1.0)
+            dist = np.hypot(*(ap - s[:, None] * ab).T)
+            np.minimum.at(out, q, dist)
     return out
 
 
@@ -101,6 +141,9 @@ def split_and_merge(points, threshold: float = DEFAULT_THRESHOLD) -> np.ndarray:
         ok, k = _fits(q, i, j, threshold)
         if not ok:
             breaks.add(k)
+            if len(breaks) > MAX_TURNING_POINTS:
+                raise InputError(f"the stroke has more than {MAX_TURNING_POINTS} turning points at a threshold of "
+                                 f"{threshold * 1e3:g} mm; simplify it or raise the threshold")
             stack.append((i, k))
             stack.append((k, j))
     b = sorted(breaks)

@@ -3,7 +3,6 @@ Hanzi files in tests/data; malformed files of every format fail fast with a Sour
 
 import json
 import re
-import time
 from pathlib import Path
 
 import numpy as np
@@ -196,18 +195,20 @@ def huge_file(tmp_path, fmt, n=10_000_000):
 
 
 @pytest.mark.parametrize("fmt", ["svg", "json", "inkml", "mmah"])
-def test_ten_million_points_fail_fast(tmp_path, fmt):
+def test_ten_million_points_fail_fast(tmp_path, fmt, monkeypatch):
+    """Refused from the file's size: its bytes are never read (so it is fast; timings are in no test)."""
     f = huge_file(tmp_path, fmt)
-    t0 = time.perf_counter()
+    monkeypatch.setattr(Path, "read_bytes", lambda self: pytest.fail("the file was read"))
     with pytest.raises(SourceError, match="limit"):
         load(f)
-    assert time.perf_counter() - t0 < 1.0
 
 
-def test_too_many_points_below_the_byte_limit(tmp_path):
+def test_too_many_points_below_the_byte_limit(tmp_path, monkeypatch):
+    """Refused from the count, before any point is checked."""
+    import jaxcalli.sources.reader as reader
+
     f = tmp_path / "many.json"
     f.write_text(json.dumps({"strokes": [{"points": [[0, 0]] * 600_000}]}, separators=(",", ":")))
-    t0 = time.perf_counter()
+    monkeypatch.setattr(reader, "number", lambda *a: pytest.fail("a point was checked"))
     with pytest.raises(SourceError, match="more than 500000 points"):
         load(f)
-    assert time.perf_counter() - t0 < 2.0

@@ -24,8 +24,9 @@ import numpy as np
 
 from .._atomic import atomic_write_bytes
 from ..errors import InputError, PrecisionError
+from ..limits import MAX_FLIGHT_DURATION_S
 from ..plots import display_name
-from .ink import board_grid
+from .checks import FlightEnvelope, check_batch, check_duration, check_envelope, flight_envelope, ink_grid, planned_ink_grid
 from .metrics import ink_metrics, nominal_width, tracking_metrics
 from .params import SimParams, default_sim_params
 from .simulate import LATENCY_BUFFER, Flight, Reference, simulate_batch
@@ -124,8 +125,14 @@ def sim_params(options: FlightOptions = FlightOptions()) -> SimParams:
         raise InputError(f"mocap_latency_ms must be in [0, {1e3 * (LATENCY_BUFFER - 1) / o.rate_hz:g}) at {o.rate_hz:g} Hz, got {o.mocap_latency_ms!r}")
     if not (o.mocap_noise_mm >= 0 and o.gust_std >= 0):
         raise InputError("mocap_noise_mm and gust_std must be >= 0")
-    if not (o.hover_before_s >= 0 and o.hover_after_s >= 0):
-        raise InputError("hover_before_s and hover_after_s must be >= 0")
+    if not (0 <= o.hover_before_s <= MAX_FLIGHT_DURATION_S and 0 <= o.hover_after_s <= MAX_FLIGHT_DURATION_S):
+        raise InputError(f"hover_before_s and hover_after_s must be in [0, {MAX_FLIGHT_DURATION_S:g}] s")
+    if not (math.isfinite(o.mocap_noise_mm) and math.isfinite(o.gust_std)):
+        raise InputError("mocap_noise_mm and gust_std must be finite")
+    if not (math.isfinite(o.px_per_mm) and 1.0 <= o.px_per_mm <= 100.0):
+        raise InputError(f"px_per_mm must be in [1, 100] (the board is rendered at 1 px/mm or finer), got {o.px_per_mm!r}")
+    if not (isinstance(o.seed, (int, np.integer)) and -(2**63) <= int(o.seed) < 2**63):
+        raise InputError(f"seed must be an integer in [-2^63, 2^63), got {o.seed!r}")
     p = default_sim_params(rate_hz=o.rate_hz)
     return p._replace(
         contact_feedforward=1.0 if o.contact_feedforward else 0.0,
@@ -239,41 +246,36 @@ def fly_trajectories_full(
     if not trajectories:
         raise InputError("fly_trajectories needs at least one trajectory")
     params = sim_params(options)
-    refs, times, board_zs = [], [], []
-    for traj in trajectories:
-        t, p, v, a = reference_from_trajectory(traj, options)
-        bz = float(getattr(traj, "board_z", 0.0))
-        refs.append((_shift_z(p, -bz), v, a))  # simulate with the board at z = 0
-        times.append(t)
-        board_zs.append(bz)
-    flights = fly_references(refs, params, seed=int(options.seed))
+    names = [names[i] if names is not None else (getattr(tr, "name", "") or f"uav{i + 1}") for i, tr in enumerate(trajectories)]
+    labels = [str(sources[i]) if sources is not None else str(names[i]) for i in range(len(trajectories))]
+    prepared = [_prepare(tr, options, params, label) for tr, label in zip(trajectories, labels)]
+    check_batch([q.t.shape[0] for q in prepared])
+    flights = fly_references([q.ref for q in prepared], params, seed=int(options.seed))
 
     results, used = [], set()
-    for i, (traj, flight, (p, _, _), t, bz) in enumerate(zip(trajectories, flights, refs, times, board_zs)):
-        name = names[i] if names is not None else (getattr(traj, "name", "") or f"uav{i + 1}")
-        stem = _safe_name(name, f"uav{i + 1}")
+    for i, (traj, flight, q) in enumerate(zip(trajectories, flights, prepared)):
+        stem = _safe_name(names[i], f"uav{i + 1}")
         while stem in used:
             stem = f"{stem}_{i + 1}"
         used.add(stem)
+        p, t, bz, strokes = q.ref[0], q.t, q.board_z, q.strokes
         valid = np.ones(t.shape[0], dtype=bool)
         planned = p[:, 2] <= 0.0
-        strokes = getattr(traj, "strokes", None)
-        stroke_source = "input strokes"
-        if strokes is None or len(strokes) == 0:
-            strokes = _pen_down_polylines(p, planned)
-            stroke_source = "planned pen-down path (the plan has no input strokes)"
-        strokes = [np.asarray(s, dtype=float).reshape(-1, 2) for s in strokes]
         d_nom, w_nom = nominal_width(p[:, 2], planned, params)
-        grid = board_grid(strokes + [p[planned, :2], flight.tip[flight.width > 0, :2]], px_per_mm=options.px_per_mm)
-        m = {"format": FLIGHT_FORMAT, "version": 1, "name": str(name)}
+        grid, off_board = ink_grid(strokes + [p[planned, :2]], flight.tip[flight.width > 0, :2], options.px_per_mm,
+                                   labels[i], p[0, :2])
+        m = {"format": FLIGHT_FORMAT, "version": 1, "name": str(names[i])}
         if sources is not None:
             m["trajectory"] = str(sources[i])
         m.update(tracking_metrics(flight, p, valid, params))
         ink_m, ink, ink_ref = ink_metrics(flight, valid, strokes, w_nom, grid, planned)
         m.update(ink_m)
         m["nominal_descent_mm"] = 1e3 * d_nom
-        m["ink_reference"] = stroke_source
+        m["ink_reference"] = q.stroke_source
         m["board"] = {"x0": grid.x0, "y0": grid.y0 + 0.0, "pixel_m": grid.pixel, "rows": grid.rows, "cols": grid.cols, "board_z": bz}
+        m["contact_samples_off_board"] = off_board
+        m["envelope"] = q.envelope.as_dict()
+        m["warnings"] = list(q.warnings)
         m["duration_s"] = float(traj.duration)
         m["options"] = {k: (v if not isinstance(v, (np.generic,)) else v.item()) for k, v in options._asdict().items()}
         flight_w = flight._replace(p=_shift_z(flight.p, bz), p_ref=_shift_z(flight.p_ref, bz), tip=_shift_z(flight.tip, bz), p_est=_shift_z(flight.p_est, bz))
@@ -282,6 +284,40 @@ def fly_trajectories_full(
     if out_dir is not None:
         _write_outputs(Path(out_dir), results, options)
     return results
+
+
+class _Prepared(NamedTuple):
+    """One plan ready to fly: reference (p, v, a) with the board at z = 0, times, ink reference, checks."""
+
+    ref: tuple[np.ndarray, np.ndarray, np.ndarray]
+    t: np.ndarray
+    board_z: float
+    strokes: list[np.ndarray]
+    stroke_source: str
+    envelope: FlightEnvelope
+    warnings: tuple[str, ...]
+
+
+def _prepare(traj, options: FlightOptions, params: SimParams, label: str) -> _Prepared:
+    """Check and sample one plan before anything is flown (see :mod:`jaxcalli.sim.checks`)."""
+    duration = float(traj.duration)
+    check_duration(duration, label)
+    steps = round(options.hover_before_s * options.rate_hz) + math.floor(duration * options.rate_hz + 1e-9) + 1 + round(options.hover_after_s * options.rate_hz)
+    check_batch([steps])
+    t, p, v, a = reference_from_trajectory(traj, options)
+    envelope = flight_envelope(p, v, a, params.vehicle)
+    warnings = check_envelope(envelope, params.vehicle, label)
+    bz = float(getattr(traj, "board_z", 0.0))
+    p = _shift_z(p, -bz)  # simulate with the board at z = 0
+    planned = p[:, 2] <= 0.0
+    strokes = getattr(traj, "strokes", None)
+    stroke_source = "input strokes"
+    if strokes is None or len(strokes) == 0:
+        strokes = _pen_down_polylines(p, planned)
+        stroke_source = "planned pen-down path (the plan has no input strokes)"
+    strokes = [np.asarray(s, dtype=float).reshape(-1, 2) for s in strokes]
+    planned_ink_grid(strokes + [p[planned, :2]], options.px_per_mm, label, p[0, :2])
+    return _Prepared((p, v, a), t, bz, strokes, stroke_source, envelope, tuple(warnings))
 
 
 def _pen_down_polylines(p: np.ndarray, planned: np.ndarray) -> list[np.ndarray]:

@@ -77,8 +77,22 @@ def _to_pixels(xy: np.ndarray, grid: BoardGrid):
     return row, col, keep
 
 
+def _window(row: np.ndarray, col: np.ndarray, radius_px: float, grid: BoardGrid) -> tuple[slice, slice]:
+    """Rows and columns that a disc of ``radius_px`` pixels centred in the pixels ``(row, col)``
+    can reach: a pixel centre farther than the radius plus one pixel from every centre pixel
+    is never inked."""
+    pad = int(np.ceil(radius_px)) + 2
+    rows = slice(max(int(row.min()) - pad, 0), min(int(row.max()) + pad + 1, grid.rows))
+    cols = slice(max(int(col.min()) - pad, 0), min(int(col.max()) + pad + 1, grid.cols))
+    return rows, cols
+
+
 def _splat(xy: np.ndarray, w: np.ndarray, grid: BoardGrid) -> np.ndarray:
-    """Union of discs of diameter ``w`` (m) centred at ``xy`` (m), on ``grid``."""
+    """Union of discs of diameter ``w`` (m) centred at ``xy`` (m), on ``grid``.
+
+    The work (and memory) is that of the window the discs can reach (:func:`_window`), not of the
+    whole board, so a short stroke on a large board is cheap.
+    """
     ink = np.zeros((grid.rows, grid.cols), dtype=bool)
     keep = w > 0
     if not np.any(keep):
@@ -88,22 +102,26 @@ def _splat(xy: np.ndarray, w: np.ndarray, grid: BoardGrid) -> np.ndarray:
     row, col = row[inside], col[inside]
     if row.size == 0:
         return ink
+    rs, cs = _window(row, col, 0.5 * float(w.max()) / grid.pixel, grid)
+    shape = (rs.stop - rs.start, cs.stop - cs.start)
+    r, c = row - rs.start, col - cs.start
     # per centre pixel: the widest footprint that falls in it and that footprint's exact position
     order = np.argsort(w, kind="stable")
-    radius_px = np.zeros((grid.rows, grid.cols))
-    cx = np.zeros((grid.rows, grid.cols))
-    cy = np.zeros((grid.rows, grid.cols))
-    radius_px[row[order], col[order]] = 0.5 * w[order] / grid.pixel
-    cx[row[order], col[order]] = (xy[keep][inside][order, 0] - grid.x0) / grid.pixel
-    cy[row[order], col[order]] = (xy[keep][inside][order, 1] - grid.y0) / grid.pixel
-    centres = np.zeros((grid.rows, grid.cols), dtype=bool)
-    centres[row, col] = True
+    radius_px = np.zeros(shape)
+    cx = np.zeros(shape)
+    cy = np.zeros(shape)
+    radius_px[r[order], c[order]] = 0.5 * w[order] / grid.pixel
+    cx[r[order], c[order]] = (xy[keep][inside][order, 0] - grid.x0) / grid.pixel
+    cy[r[order], c[order]] = (xy[keep][inside][order, 1] - grid.y0) / grid.pixel
+    centres = np.zeros(shape, dtype=bool)
+    centres[r, c] = True
     _, (ir, ic) = ndimage.distance_transform_edt(~centres, return_indices=True)
     # exact distance from each pixel centre to the nearest centre pixel's footprint position
-    px = np.arange(grid.cols)[None, :] + 0.5
-    py = (grid.rows - 1 - np.arange(grid.rows))[:, None] + 0.5
+    px = np.arange(cs.start, cs.stop)[None, :] + 0.5
+    py = (grid.rows - 1 - np.arange(rs.start, rs.stop))[:, None] + 0.5
     dist = np.hypot(px - cx[ir, ic], py - cy[ir, ic])
-    return dist <= radius_px[ir, ic]
+    ink[rs, cs] = dist <= radius_px[ir, ic]
+    return ink
 
 
 def render_path(xy, width, grid: BoardGrid) -> np.ndarray:

@@ -5,13 +5,12 @@ from __future__ import annotations
 import math
 import os
 import re
-import xml.etree.ElementTree as ET
 
 import numpy as np
 
 from ..errors import SourceError
 from ..strokes import MAX_POINTS, MAX_STROKES, Character, Stroke, make_character
-from .reader import open_source, reraise
+from .reader import open_source, parse_xml, reraise
 
 __all__ = ["load_inkml"]
 
@@ -69,10 +68,7 @@ def _decode_trace(text: str, nch: int, where: str) -> np.ndarray:
 def load_inkml(source: bytes | str | os.PathLike, *, name: str = "", label: str = "") -> Character:
     """Strokes of an InkML document (bytes or a file path); see :mod:`jaxcalli.sources`."""
     source, name, label = open_source(source, name, label, "InkML")
-    try:
-        root = ET.fromstring(source)
-    except ET.ParseError as e:
-        raise SourceError(f"{label}: not well-formed XML ({e})") from None
+    root = parse_xml(source, label, "InkML")
     if _local(root.tag) != "ink":
         raise SourceError(f"{label}: root element is <{_local(root.tag)}>, expected <ink>")
     names, units, maxima = ["X", "Y"], {}, {}

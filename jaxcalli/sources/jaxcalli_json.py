@@ -6,7 +6,7 @@ import os
 
 from ..errors import SourceError
 from ..strokes import MAX_STROKES, Character, Frame, Stroke, make_character
-from .reader import check_pairs, number, open_source, parse_json, reraise
+from .reader import check_pairs, json_kind, number, open_source, parse_json, reraise
 
 __all__ = ["load_json"]
 
@@ -52,7 +52,7 @@ def load_json(source: bytes | str | os.PathLike, *, name: str = "", label: str =
         raise SourceError(f"{label}: expected one JSON object, found {len(docs)}")
     doc = docs[0]
     if not isinstance(doc, dict):
-        raise SourceError(f"{label}: expected a JSON object with \"strokes\", got {type(doc).__name__}")
+        raise SourceError(f"{label}: expected a JSON object with \"strokes\", got {json_kind(doc)}")
     if "strokes" not in doc:
         raise SourceError(f"{label}: no \"strokes\" key (expected {{\"strokes\": [{{\"points\": [[x, y], ...]}}]}})")
     strokes = doc["strokes"]

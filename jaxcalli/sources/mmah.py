@@ -12,6 +12,7 @@ import os
 import numpy as np
 
 from ..errors import SourceError
+from ..limits import MAX_OUTLINE_WORK
 from ..strokes import Character, Frame, Stroke, make_character
 from .reader import check_pairs, open_source, parse_json, reraise
 
@@ -21,9 +22,6 @@ __all__ = ["MMAH_FRAME", "OUTLINE_TOLERANCE", "MAX_OUTLINE_WORK", "load_mmah", "
 MMAH_FRAME = Frame(width=1024.0, height=1024.0, y_down=False, x0=0.0, y0=-124.0)
 #: Chord error of the sampled outlines, frame units (0.5 of 1024: half a millimetre on a 1 m box).
 OUTLINE_TOLERANCE = 0.5
-#: Most (median point, outline segment) pairs measured in one file: real characters need about
-#: 10^4 (a few median points against a few hundred outline segments a stroke).
-MAX_OUTLINE_WORK = 10**8
 _CHUNK = 2**18  # pairs measured at once (2 MiB a float64 array)
 
 

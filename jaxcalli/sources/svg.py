@@ -18,7 +18,7 @@ import numpy as np
 from ..errors import InputError, SourceError
 from ..strokes import MAX_POINTS, MAX_STROKES, Character, Frame, Stroke, make_character
 from .reader import MAX_SVG_BYTES, open_source, reraise
-from .svg_tree import hide_unrendered, parse_tree, to_bytes
+from .svg_tree import check_references, hide_unrendered, parse_tree, to_bytes
 
 __all__ = ["load_svg", "painted", "sample_shape"]
 
@@ -148,6 +148,7 @@ def _parse(source: bytes, label: str):
 
     root = parse_tree(source, label)
     hide_unrendered(root)
+    check_references(root, label)
     try:
         return se.SVG.parse(io.BytesIO(to_bytes(root)), reify=True, on_error="raise")
     except ValueError as e:  # bad path data, numbers or lengths
