@@ -18,7 +18,9 @@ __all__ = [
     "MAX_POINTS",
     "MAX_STROKES",
     "MAX_COORDINATE",
+    "MIN_FRAME_SIDE",
     "MAX_TURNING_POINTS",
+    "MAX_SPANS",
     "MAX_JSON_DEPTH",
     "MAX_XML_DEPTH",
     "MAX_USE_DEPTH",
@@ -47,9 +49,17 @@ MAX_POINTS = 500_000
 MAX_STROKES = 1_000
 #: Largest absolute coordinate (and ink width) in source units: anything bigger is a corrupt file.
 MAX_COORDINATE = 1e9
+#: Smallest side of a source's frame (its larger side), source units: the layout scales the frame
+#: to the box, and a frame of 1e-300 would send every point to infinity.
+MIN_FRAME_SIDE = 1e-6
 #: Most turning points of one stroke (split-and-merge): the most complex KanjiVG characters
 #: have about 120 in all; each becomes a waypoint of the plan, and the merge pass is quadratic.
 MAX_TURNING_POINTS = 5_000
+#: Most spline spans of one plan (the planner's default is about two a waypoint, or one every
+#: 0.5 s): the spline tables are built span by span and the jerk Gram densely (n^2 float64), so
+#: 8,000 spans take about 0.5 GB and 15 s; the most complex KanjiVG character needs about 300,
+#: a 40-minute tablet recording 4,800. Checked by the planner before anything is built.
+MAX_SPANS = 8_000
 #: Deepest nesting of JSON arrays and objects: jaxcalli JSON needs 4 levels, Make Me a Hanzi 4, a
 #: trajectory file 5; Python's JSON parser recurses and fails near 1,000.
 MAX_JSON_DEPTH = 64

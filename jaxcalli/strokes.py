@@ -15,7 +15,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import InputError
-from .limits import MAX_COORDINATE, MAX_POINTS, MAX_STROKES
+from .limits import MAX_COORDINATE, MAX_POINTS, MAX_STROKES, MIN_FRAME_SIDE
 
 __all__ = ["Stroke", "Frame", "Character", "MAX_POINTS", "MAX_STROKES", "MAX_COORDINATE", "make_stroke", "make_character"]
 
@@ -72,6 +72,8 @@ def _as_float_array(value, what: str) -> np.ndarray:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
         raise InputError(f"{what} must be numbers, in lists of equal lengths") from None
+    except OverflowError:
+        raise InputError(f"{what} holds a number too large for a coordinate") from None
     return arr
 
 
@@ -159,4 +161,7 @@ def make_character(name: str, strokes, frame: Frame | None = None, *, source: st
         vals = (frame.width, frame.height, frame.x0, frame.y0)
         if not all(np.isfinite(v) for v in vals) or frame.width <= 0 or frame.height <= 0:
             raise InputError(f"{label}: frame must have finite, positive width and height, got {frame}")
+        if not (all(abs(v) <= MAX_COORDINATE for v in vals) and MIN_FRAME_SIDE <= max(frame.width, frame.height)):
+            raise InputError(f"{label}: frame {frame.width:g} x {frame.height:g} at ({frame.x0:g}, {frame.y0:g}) is outside "
+                             f"[{MIN_FRAME_SIDE:g}, {MAX_COORDINATE:g}] source units")
     return Character(str(name), tuple(out), frame)

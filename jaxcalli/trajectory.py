@@ -39,7 +39,7 @@ import numpy as np
 
 from ._atomic import atomic_write_text
 from .errors import InputError, TrajectoryFileError
-from .limits import MAX_POINTS, MAX_STROKES, MAX_TRAJECTORY_BYTES
+from .limits import MAX_COORDINATE, MAX_POINTS, MAX_STROKES, MAX_TRAJECTORY_BYTES
 from .sources.reader import json_kind, loads_json, preview
 from .spline import DEGREE, Spline, evaluate
 
@@ -277,9 +277,14 @@ class _Reader:
         return value
 
     def number(self, obj: Mapping, key: str, where: str) -> float:
-        value = float(self.get(obj, key, where, (int, float)))
+        try:
+            value = float(self.get(obj, key, where, (int, float)))
+        except OverflowError:
+            raise self.fail(where + key, "a number too large") from None
         if not math.isfinite(value):
             raise self.fail(where + key, "not a finite number")
+        if abs(value) > MAX_COORDINATE:
+            raise self.fail(where + key, f"{value:g} is beyond ±{MAX_COORDINATE:g}")
         return value
 
     def array(self, value: Any, where: str, shape_tail: tuple[int, ...], min_rows: int = 0) -> np.ndarray:
@@ -287,6 +292,8 @@ class _Reader:
             array = np.asarray(value, dtype=np.float64)
         except (TypeError, ValueError):
             raise self.fail(where, "expected a (nested) list of numbers of equal lengths") from None
+        except OverflowError:
+            raise self.fail(where, "contains a number too large") from None
         if array.ndim != 1 + len(shape_tail) or array.shape[1:] != shape_tail:
             expected = "[" + ", ".join(["N", *map(str, shape_tail)]) + "]"
             raise self.fail(where, f"expected shape {expected}, got {list(array.shape)}")
@@ -294,6 +301,8 @@ class _Reader:
             raise self.fail(where, f"needs at least {min_rows} entries, got {array.shape[0]}")
         if not np.all(np.isfinite(array)):
             raise self.fail(where, "contains NaN or infinite values")
+        if array.size and np.abs(array).max() > MAX_COORDINATE:
+            raise self.fail(where, f"contains values beyond ±{MAX_COORDINATE:g}")
         if any(isinstance(v, bool) for v in np.asarray(value, dtype=object).ravel()):
             raise self.fail(where, "contains booleans where numbers are expected")
         return array

@@ -31,7 +31,8 @@ from .metrics import ink_metrics, nominal_width, tracking_metrics
 from .params import SimParams, default_sim_params
 from .simulate import LATENCY_BUFFER, Flight, Reference, simulate_batch
 
-__all__ = ["PAPER_LOOP", "FlightOptions", "FlightResult", "sim_params", "reference_from_trajectory", "fly_references", "fly_trajectories", "fly_files"]
+__all__ = ["PAPER_LOOP", "FlightOptions", "FlightResult", "PreparedFlight", "sim_params", "reference_from_trajectory",
+           "prepare_flight", "fly_references", "fly_trajectories", "fly_files"]
 
 FLIGHT_FORMAT = "jaxcalli.flight"
 
@@ -248,7 +249,7 @@ def fly_trajectories_full(
     params = sim_params(options)
     names = [names[i] if names is not None else (getattr(tr, "name", "") or f"uav{i + 1}") for i, tr in enumerate(trajectories)]
     labels = [str(sources[i]) if sources is not None else str(names[i]) for i in range(len(trajectories))]
-    prepared = [_prepare(tr, options, params, label) for tr, label in zip(trajectories, labels)]
+    prepared = [prepare_flight(tr, options, params, label) for tr, label in zip(trajectories, labels)]
     check_batch([q.t.shape[0] for q in prepared])
     flights = fly_references([q.ref for q in prepared], params, seed=int(options.seed))
 
@@ -286,7 +287,7 @@ def fly_trajectories_full(
     return results
 
 
-class _Prepared(NamedTuple):
+class PreparedFlight(NamedTuple):
     """One plan ready to fly: reference (p, v, a) with the board at z = 0, times, ink reference, checks."""
 
     ref: tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -298,13 +299,21 @@ class _Prepared(NamedTuple):
     warnings: tuple[str, ...]
 
 
-def _prepare(traj, options: FlightOptions, params: SimParams, label: str) -> _Prepared:
-    """Check and sample one plan before anything is flown (see :mod:`jaxcalli.sim.checks`)."""
+def prepare_flight(traj, options: FlightOptions, params: SimParams, label: str) -> PreparedFlight:
+    """Check and sample one plan before anything is flown (see :mod:`jaxcalli.sim.checks`).
+
+    Raises :class:`InputError` naming ``label`` for a plan that is too long, absurd for the
+    vehicle or too large to render; the warnings (vehicle limits exceeded) are returned.
+    """
     duration = float(traj.duration)
     check_duration(duration, label)
     steps = round(options.hover_before_s * options.rate_hz) + math.floor(duration * options.rate_hz + 1e-9) + 1 + round(options.hover_after_s * options.rate_hz)
     check_batch([steps])
-    t, p, v, a = reference_from_trajectory(traj, options)
+    with np.errstate(all="ignore"):  # checked just below
+        t, p, v, a = reference_from_trajectory(traj, options)
+    if not (np.isfinite(p).all() and np.isfinite(v).all() and np.isfinite(a).all()):
+        raise InputError(f"{label}: the trajectory's position, velocity or acceleration is not finite when sampled "
+                         "(control points too large, or knots too close together)")
     envelope = flight_envelope(p, v, a, params.vehicle)
     warnings = check_envelope(envelope, params.vehicle, label)
     bz = float(getattr(traj, "board_z", 0.0))
@@ -317,7 +326,7 @@ def _prepare(traj, options: FlightOptions, params: SimParams, label: str) -> _Pr
         stroke_source = "planned pen-down path (the plan has no input strokes)"
     strokes = [np.asarray(s, dtype=float).reshape(-1, 2) for s in strokes]
     planned_ink_grid(strokes + [p[planned, :2]], options.px_per_mm, label, p[0, :2])
-    return _Prepared((p, v, a), t, bz, strokes, stroke_source, envelope, tuple(warnings))
+    return PreparedFlight((p, v, a), t, bz, strokes, stroke_source, envelope, tuple(warnings))
 
 
 def _pen_down_polylines(p: np.ndarray, planned: np.ndarray) -> list[np.ndarray]:

@@ -10,13 +10,9 @@ import numpy as np
 
 from ..errors import SourceError
 from ..strokes import MAX_POINTS, MAX_STROKES, Character, Stroke, make_character
-from .reader import open_source, parse_xml, reraise
+from .reader import local_name, open_source, parse_xml, reraise
 
 __all__ = ["load_inkml"]
-
-
-def _local(tag: str) -> str:
-    return tag.rsplit("}", 1)[-1]
 
 
 _INK_TOKEN = re.compile(r"([!'\"]?)\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|[TF*?])")
@@ -69,12 +65,12 @@ def load_inkml(source: bytes | str | os.PathLike, *, name: str = "", label: str 
     """Strokes of an InkML document (bytes or a file path); see :mod:`jaxcalli.sources`."""
     source, name, label = open_source(source, name, label, "InkML")
     root = parse_xml(source, label, "InkML")
-    if _local(root.tag) != "ink":
-        raise SourceError(f"{label}: root element is <{_local(root.tag)}>, expected <ink>")
+    if local_name(root.tag) != "ink":
+        raise SourceError(f"{label}: root element is <{local_name(root.tag)}>, expected <ink>")
     names, units, maxima = ["X", "Y"], {}, {}
     for el in root.iter():
-        if _local(el.tag) == "traceFormat":
-            chans = [c for c in el if _local(c.tag) == "channel"]
+        if local_name(el.tag) == "traceFormat":
+            chans = [c for c in el if local_name(c.tag) == "channel"]
             if chans:
                 names = [c.get("name", "") for c in chans]
                 units = {c.get("name"): (c.get("units") or "").lower() for c in chans}
@@ -87,7 +83,7 @@ def load_inkml(source: bytes | str | os.PathLike, *, name: str = "", label: str 
     iF = names.index("F") if "F" in names else None
     strokes = []
     total = 0
-    traces = [el for el in root.iter() if _local(el.tag) == "trace"]
+    traces = [el for el in root.iter() if local_name(el.tag) == "trace"]
     if len(traces) > MAX_STROKES:
         raise SourceError(f"{label}: {len(traces)} traces is more than the limit of {MAX_STROKES}")
     for i, tr in enumerate(traces):
@@ -112,7 +108,8 @@ def load_inkml(source: bytes | str | os.PathLike, *, name: str = "", label: str 
                 raise SourceError(f"{label}: channel F has max={fmax!r}, not a number") from None
             if fmax is None or not fmax > 0:
                 fmax = max(1.0, float(np.nanmax(f))) if np.isfinite(f).all() else 1.0
-            pr = f / fmax
+            with np.errstate(all="ignore"):  # a tiny max overflows: make_stroke refuses the pressure
+                pr = f / fmax
         strokes.append(Stroke(pts, t, pr))
     if not strokes:
         raise SourceError(f"{label}: no <trace> elements")

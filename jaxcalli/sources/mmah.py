@@ -12,7 +12,7 @@ import os
 import numpy as np
 
 from ..errors import SourceError
-from ..limits import MAX_OUTLINE_WORK
+from ..limits import MAX_COORDINATE, MAX_OUTLINE_WORK
 from ..strokes import Character, Frame, Stroke, make_character
 from .reader import check_pairs, open_source, parse_json, reraise
 
@@ -25,7 +25,7 @@ OUTLINE_TOLERANCE = 0.5
 _CHUNK = 2**18  # pairs measured at once (2 MiB a float64 array)
 
 
-def _rings(outline, where: str, tol: float) -> list[np.ndarray]:
+def _rings(outline, where: str, tol: float, budget) -> list[np.ndarray]:
     """The closed rings of one outline (an SVG path string), each ``(R, 2)``, sampled to ``tol``."""
     import svgelements as se
 
@@ -35,13 +35,13 @@ def _rings(outline, where: str, tol: float) -> list[np.ndarray]:
         raise SourceError(f"{where}: outline must be an SVG path string")
     try:
         path = se.Path(outline)
-        rings = sample_shape(path, tol, where)
+        rings = sample_shape(path, tol, where, budget)
     except ValueError:
         raise SourceError(f"{where}: outline is not readable SVG path data ({outline[:40]!r})") from None
     out = []
     for ring in rings:
-        if not np.isfinite(ring).all():
-            raise SourceError(f"{where}: outline has coordinates that are not finite")
+        if not (np.abs(ring) <= MAX_COORDINATE).all():  # NaN fails too
+            raise SourceError(f"{where}: outline has coordinates that are not finite or exceed {MAX_COORDINATE:g}")
         if ring.shape[0] >= 2:
             out.append(ring if np.array_equal(ring[0], ring[-1]) else np.vstack([ring, ring[:1]]))
     return out
@@ -82,14 +82,16 @@ def _widths(doc: dict, medians: list, where: str, work: list[int]) -> list[np.nd
     if not isinstance(outlines, list) or len(outlines) != len(medians):
         n = len(outlines) if isinstance(outlines, list) else "no list of"
         raise SourceError(f"{where}: \"strokes\" has {n} outlines for {len(medians)} medians; give one outline per median")
-    out = []
+    from .svg import SampleBudget
+
+    out, budget = [], SampleBudget()
     for i, (outline, m) in enumerate(zip(outlines, medians)):
-        rings = _rings(outline, f"{where}: stroke {i}", OUTLINE_TOLERANCE)
+        rings = _rings(outline, f"{where}: stroke {i}", OUTLINE_TOLERANCE, budget)
         work[0] += len(m) * sum(r.shape[0] - 1 for r in rings)
         if work[0] > MAX_OUTLINE_WORK:
             raise SourceError(f"{where}: the outlines are too detailed for their medians (more than "
                               f"{MAX_OUTLINE_WORK:.0e} point-segment distances); simplify them")
-        out.append(outline_widths(np.asarray(m, dtype=np.float64), rings))
+        out.append(outline_widths(m, rings))
     return out
 
 
@@ -103,12 +105,12 @@ def _character(doc, where: str, label: str, default_name: str, total: int, work:
         if not isinstance(m, list):
             raise SourceError(f"{where}: median {i} must be a list of [x, y] pairs")
         total = check_pairs(m, f"{where}: stroke {i}", label, total)
-    widths = _widths(doc, med, where, work)
     nm = doc.get("character", default_name)
     if not isinstance(nm, str):
         raise SourceError(f"{where}: \"character\" must be a string")
-    strokes = [Stroke(m, width=w) for m, w in zip(med, widths)]
-    return make_character(nm, strokes, MMAH_FRAME, source=where), total
+    plain = make_character(nm, [Stroke(m) for m in med], MMAH_FRAME, source=where)  # points checked first
+    widths = _widths(doc, [s.points for s in plain.strokes], where, work)
+    return plain._replace(strokes=tuple(s._replace(width=w) for s, w in zip(plain.strokes, widths))), total
 
 
 @reraise

@@ -34,6 +34,7 @@ __all__ = [
     "loads_json",
     "parse_json",
     "parse_xml",
+    "local_name",
     "json_kind",
     "preview",
     "number",
@@ -184,6 +185,11 @@ def _xml_message(e: ET.ParseError) -> str:
     return f"not well-formed XML: {text}"
 
 
+def local_name(tag) -> str:
+    """``{namespace}name`` -> ``name`` (comments and processing instructions have no name)."""
+    return tag.rsplit("}", 1)[-1] if isinstance(tag, str) else ""
+
+
 def parse_xml(data: bytes, label: str, what: str = "XML") -> ET.Element:
     """The root element of the XML ``data``, refusing nesting deeper than :data:`MAX_XML_DEPTH`.
 
@@ -202,8 +208,14 @@ def parse_xml(data: bytes, label: str, what: str = "XML") -> ET.Element:
                 if depth > MAX_XML_DEPTH:
                     raise SourceError(f"{label}: elements nested deeper than {MAX_XML_DEPTH} levels, the limit for {what} files")
         parser.close()
+    except SourceError:
+        raise
     except ET.ParseError as e:
         raise SourceError(f"{label}: not a readable {what} ({_xml_message(e)})") from None
+    except (LookupError, ValueError):  # an unknown or multi-byte encoding in the XML declaration
+        head = data[:120].split(b"?>")[0].decode("ascii", "replace")
+        raise SourceError(f"{label}: not a readable {what} (its XML declaration names an encoding that "
+                          f"cannot be read: {' '.join(head.split())[:80]!r}; use UTF-8)") from None
     if root is None:  # pragma: no cover - expat reports "no element found" first
         raise SourceError(f"{label}: not a readable {what} (no element found)")
     return root
@@ -213,7 +225,10 @@ def number(v, what: str) -> float:
     """``v`` as a float; raises :class:`SourceError` naming ``what`` unless it is a JSON number."""
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise SourceError(f"{what} must be a number, got {preview(v)}")
-    return float(v)
+    try:
+        return float(v)
+    except OverflowError:  # an integer of hundreds of digits
+        raise SourceError(f"{what} is a number too large for a coordinate ({len(str(v))} digits)") from None
 
 
 def check_pairs(pts, where: str, label: str, total: int) -> int:

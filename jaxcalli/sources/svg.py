@@ -20,7 +20,7 @@ from ..strokes import MAX_POINTS, MAX_STROKES, Character, Frame, Stroke, make_ch
 from .reader import MAX_SVG_BYTES, open_source, reraise
 from .svg_tree import check_references, hide_unrendered, parse_tree, to_bytes
 
-__all__ = ["load_svg", "painted", "sample_shape"]
+__all__ = ["SampleBudget", "load_svg", "painted", "sample_shape"]
 
 
 def _segment_count(seg, tol: float, label: str) -> int:
@@ -50,7 +50,7 @@ def _segment_count(seg, tol: float, label: str) -> int:
     return max(1, math.ceil(math.sqrt(m / (8.0 * tol)))) if m > 0 else 1
 
 
-class _Budget:
+class SampleBudget:
     """Points and strokes left before the limits (:data:`MAX_POINTS`, :data:`MAX_STROKES`)."""
 
     def __init__(self):
@@ -66,7 +66,7 @@ class _Budget:
             )
 
 
-def _subpaths(shape, tol: float, budget: _Budget, label: str) -> list[np.ndarray]:
+def _subpaths(shape, tol: float, budget: SampleBudget, label: str) -> list[np.ndarray]:
     """The sub-paths of an svgelements ``shape`` sampled to chord error ``tol``, each ``(K, 2)``."""
     import svgelements as se
 
@@ -95,14 +95,15 @@ def _subpaths(shape, tol: float, budget: _Budget, label: str) -> list[np.ndarray
     return [np.concatenate(s, axis=0) for s in strokes]
 
 
-def sample_shape(shape, tol: float, label: str = "the shape") -> list[np.ndarray]:
-    """The sub-paths of one svgelements shape, each ``(K, 2)``, sampled to chord error ``tol``."""
-    return _subpaths(shape, tol, _Budget(), label)
+def sample_shape(shape, tol: float, label: str = "the shape", budget: SampleBudget | None = None) -> list[np.ndarray]:
+    """The sub-paths of one svgelements shape, each ``(K, 2)``, sampled to chord error ``tol``
+    (drawing on ``budget`` when several shapes share the limits)."""
+    return _subpaths(shape, tol, budget if budget is not None else SampleBudget(), label)
 
 
 def _svg_strokes(shapes, tol: float, label: str) -> list[Stroke]:
     """One :class:`Stroke` per sub-path of ``shapes``, with the shape's stroke width where it is painted."""
-    budget = _Budget()
+    budget = SampleBudget()
     out = []
     for shape in shapes:
         width = float(shape.stroke_width) if painted(shape) else None
@@ -199,18 +200,22 @@ def load_svg(
     source, name, label = open_source(source, name, label, "SVG", MAX_SVG_BYTES)
     if not (box > 0 and chord_error > 0):
         raise InputError(f"box ({box}) and chord_error ({chord_error}) must be positive")
-    svg = _parse(source, label)
-    if not isinstance(svg, se.SVG):
-        raise SourceError(f"{label}: no <svg> element")
-    every = [e for e in svg.elements() if isinstance(e, se.Shape)]
-    if not every:
-        raise SourceError(f"{label}: no <path> or other shape found")
-    shapes = every if all_shapes else [e for e in every if painted(e)]
-    if not shapes:
-        count = f"its {len(every)} shapes are" if len(every) > 1 else "its one shape is"
-        raise SourceError(
-            f"{label}: no stroked geometry: {count} filled or hidden (stroke none, visibility hidden or "
-            "opacity 0); give the strokes a stroke colour, or read every outline with --svg-all-shapes"
-        )
-    frame, tol = _frame_and_tolerance(svg, shapes, label, box, chord_error)
-    return make_character(name, _svg_strokes(shapes, tol, label), frame, source=label)
+    # Infinite or huge coordinates make svgelements' arithmetic overflow; the results are
+    # checked (finite extents, finite points), so its floating-point warnings are not wanted.
+    with np.errstate(all="ignore"):
+        svg = _parse(source, label)
+        if not isinstance(svg, se.SVG):
+            raise SourceError(f"{label}: no <svg> element")
+        every = [e for e in svg.elements() if isinstance(e, se.Shape)]
+        if not every:
+            raise SourceError(f"{label}: no <path> or other shape found")
+        shapes = every if all_shapes else [e for e in every if painted(e)]
+        if not shapes:
+            count = f"its {len(every)} shapes are" if len(every) > 1 else "its one shape is"
+            raise SourceError(
+                f"{label}: no stroked geometry: {count} filled or hidden (stroke none, visibility hidden or "
+                "opacity 0); give the strokes a stroke colour, or read every outline with --svg-all-shapes"
+            )
+        frame, tol = _frame_and_tolerance(svg, shapes, label, box, chord_error)
+        strokes = _svg_strokes(shapes, tol, label)
+    return make_character(name, strokes, frame, source=label)

@@ -17,9 +17,9 @@ from typing import NamedTuple
 
 from ..errors import SourceError
 from ..limits import MAX_SVG_ELEMENTS, MAX_USE_DEPTH, MAX_XML_DEPTH
-from .reader import parse_xml
+from .reader import local_name, parse_xml
 
-__all__ = ["NOT_RENDERED", "Expanded", "local_name", "parse_tree", "hide_unrendered", "check_references", "to_bytes"]
+__all__ = ["NOT_RENDERED", "Expanded", "parse_tree", "hide_unrendered", "check_references", "to_bytes"]
 
 #: Containers whose content is painted only through a reference (``mask=``, ``marker-start=``,
 #: ``<use>``), never where it stands. svgelements already skips ``<defs>``, ``<clipPath>`` and
@@ -34,11 +34,6 @@ class Expanded(NamedTuple):
     depth: int  # levels, the element itself included
     elements: int  # elements, the element itself included
     uses: int  # most <use> elements on one chain from the element down
-
-
-def local_name(tag) -> str:
-    """``{namespace}name`` -> ``name`` (comments and processing instructions have no name)."""
-    return tag.rsplit("}", 1)[-1] if isinstance(tag, str) else ""
 
 
 def parse_tree(data: bytes, label: str) -> ET.Element:
