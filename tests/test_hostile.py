@@ -110,12 +110,13 @@ def test_a_stroke_with_too_many_turning_points_names_the_file(tmp_path, capsys):
 
 @pytest.mark.xfail(strict=True, reason="the planner does not check MAX_SPANS yet (lead: see the report)")
 def test_a_plan_with_too_many_spans_is_refused_before_building_it(tmp_path, capsys, monkeypatch):
-    """4,000 zigzag points (a 60 kB file) ask for about 96,000 spans: a 68 GiB dense jerk Gram."""
+    """1,000 zigzag points (a 15 kB file) ask for about 24,000 spans (4,000 points: 96,000 spans,
+    a 68 GiB dense jerk Gram)."""
     import jaxcalli.spline as spline
 
     monkeypatch.setattr(spline, "span_coefficients", lambda *a: pytest.fail("the spline tables were built"))
     f = tmp_path / "zigzag.json"
-    f.write_text(json.dumps({"strokes": [{"points": [[(i % 2) * 100, i * 0.5] for i in range(4000)]}]}))
+    f.write_text(json.dumps({"strokes": [{"points": [[(i % 2) * 100, i * 0.5] for i in range(1000)]}]}))
     rc = cli.main(["plan", str(f), "--out", str(tmp_path / "o"), "--no-plot", "--no-resegment", "-q"])
     err = capsys.readouterr().err
     assert rc == 2 and "spans" in err, err

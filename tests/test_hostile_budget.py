@@ -9,7 +9,6 @@ By default the largest accepted inputs are loaded (the part that grows with them
 
 import json
 import os
-import resource
 import subprocess
 import sys
 from pathlib import Path
@@ -40,13 +39,25 @@ print(json.dumps({"runs": out, "vm_peak_kb": int(peak[0]) if peak else None}))
 """
 
 
-def _limited():
-    resource.setrlimit(resource.RLIMIT_AS, (BUDGET_BYTES, BUDGET_BYTES))
+#: Sets the limit in the new interpreter before anything is imported, then runs argv[1:] as
+#: ``python`` would: ``-m module ...`` or ``-c code ...`` (a ``preexec_fn`` would run Python
+#: between fork and exec in a process whose JAX threads are running).
+LAUNCHER = f"""
+import resource, runpy, sys
+resource.setrlimit(resource.RLIMIT_AS, ({BUDGET_BYTES}, {BUDGET_BYTES}))
+flag, target, *rest = sys.argv[1:]
+sys.argv = [target, *rest]
+if flag == "-m":
+    runpy.run_module(target, run_name="__main__", alter_sys=True)
+else:
+    exec(compile(target, "<budget>", "exec"), {{"__name__": "__main__"}})
+"""
 
 
 def _python(args, timeout=900) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, *args], capture_output=True, text=True, env=ENV, timeout=timeout,
-                          preexec_fn=_limited)
+    """``python ARGS`` (``-m MODULE ...`` or ``-c CODE ...``) under the address-space limit."""
+    return subprocess.run([sys.executable, "-c", LAUNCHER, *args], capture_output=True, text=True, env=ENV,
+                          timeout=timeout)
 
 
 def _driver(runs) -> dict:
