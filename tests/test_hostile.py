@@ -9,7 +9,7 @@ import pytest
 from jaxcalli import cli
 from jaxcalli.limits import MAX_TURNING_POINTS
 
-from .hostile import CASES, SECRET, check_rule, trajectory_dict, stroke_points, write_cases
+from .hostile import CASES, SECRET, check_rule, stroke_points, trajectory_dict, write_cases
 
 
 @pytest.fixture(scope="module")

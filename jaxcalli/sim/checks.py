@@ -14,7 +14,8 @@ refusing more than :data:`~jaxcalli.limits.MAX_BOARD_PIXELS`.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple, Sequence
+from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 

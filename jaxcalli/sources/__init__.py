@@ -48,7 +48,7 @@ from ..errors import InputError, SourceError
 from ..strokes import Character
 from .inkml import load_inkml
 from .jaxcalli_json import load_json
-from .kanjivg import BUNDLED_HANZI, _kanjivg_files, builtin_character, has_builtin
+from .kanjivg import BUNDLED_HANZI, builtin_character, has_builtin, kanjivg_files
 from .mmah import load_mmah
 from .reader import MAX_FILE_BYTES, MAX_SVG_BYTES, read_bytes
 from .svg import load_svg
@@ -60,6 +60,7 @@ __all__ = [
     "BUNDLED_HANZI",
     "builtin_character",
     "has_builtin",
+    "kanjivg_files",
     "detect_format",
     "load",
     "load_svg",
@@ -69,6 +70,7 @@ __all__ = [
 ]
 
 FORMATS = ("svg", "json", "inkml", "mmah")
+_kanjivg_files = kanjivg_files  # the name tests/test_sources.py knows
 
 _EXTENSIONS = {".svg": "svg", ".inkml": "inkml", ".ink": "inkml", ".json": "json", ".txt": "mmah"}
 

@@ -14,14 +14,14 @@ from .mmah import load_mmah
 from .reader import read_bytes
 from .svg import load_svg
 
-__all__ = ["BUNDLED_HANZI", "builtin_character", "has_builtin"]
+__all__ = ["BUNDLED_HANZI", "builtin_character", "has_builtin", "kanjivg_files"]
 
 #: Make Me a Hanzi files bundled with jaxcalli for characters KanjiVG lacks (see its README.md).
 BUNDLED_HANZI = Path(__file__).parent.parent / "data" / "hanzi"
 
 
 @functools.lru_cache(maxsize=1)
-def _kanjivg_files() -> dict[str, Path]:
+def kanjivg_files() -> dict[str, Path]:
     """Map of code point (5 hex digits) to the plain KanjiVG SVG, from the installed distribution."""
     try:
         dist = importlib.metadata.distribution("kanjivg")
@@ -42,7 +42,7 @@ def _bundled_file(char: str) -> Path | None:
 
 def has_builtin(char: str) -> bool:
     """Whether ``char`` (one character) is built in (KanjiVG, or a bundled Make Me a Hanzi file)."""
-    return len(char) == 1 and (f"{ord(char):05x}" in _kanjivg_files() or _bundled_file(char) is not None)
+    return len(char) == 1 and (f"{ord(char):05x}" in kanjivg_files() or _bundled_file(char) is not None)
 
 
 def builtin_character(char: str, *, box: float = 1.0, chord_error: float = 0.5e-3) -> Character:
@@ -54,7 +54,7 @@ def builtin_character(char: str, *, box: float = 1.0, chord_error: float = 0.5e-
     """
     if not isinstance(char, str) or len(char) != 1:
         raise SourceError(f"built-in characters are looked up one at a time, got {char!r}")
-    files = _kanjivg_files()
+    files = kanjivg_files()
     bundled = _bundled_file(char)
     if f"{ord(char):05x}" not in files and bundled is not None:
         return load_mmah(read_bytes(bundled), name=char, label=f"Make Me a Hanzi {char} (bundled)")[0]
