@@ -39,7 +39,9 @@ import numpy as np
 
 from ._atomic import atomic_write_text
 from .errors import InputError, TrajectoryFileError
+from .sources.reader import json_kind, loads_json, preview
 from .spline import DEGREE, Spline, evaluate
+from .trajectory_fields import FieldReader, check_problem, check_strokes, read_limited
 
 __all__ = [
     "FORMAT",
@@ -251,88 +253,33 @@ def write_trajectory(trajectory: Trajectory, path: str | os.PathLike) -> Path:
 # --------------------------------------------------------------------------- reading
 
 
-class _Reader:
-    """Field access that names the file and the key path in every error."""
-
-    def __init__(self, path: Path):
-        self.path = path
-
-    def fail(self, where: str, what: str) -> TrajectoryFileError:
-        return TrajectoryFileError(f"{self.path}: {where}: {what}")
-
-    def get(self, obj: Mapping, key: str, where: str, kinds: type | tuple, optional: bool = False) -> Any:
-        if key not in obj:
-            if optional:
-                return None
-            raise self.fail(where + key, "missing")
-        value = obj[key]
-        if value is None and optional:
-            return None
-        if isinstance(value, bool) and bool not in (kinds if isinstance(kinds, tuple) else (kinds,)):
-            raise self.fail(where + key, f"expected {_kind_names(kinds)}, got a boolean")
-        if not isinstance(value, kinds):
-            raise self.fail(where + key, f"expected {_kind_names(kinds)}, got {type(value).__name__}")
-        return value
-
-    def number(self, obj: Mapping, key: str, where: str) -> float:
-        value = float(self.get(obj, key, where, (int, float)))
-        if not math.isfinite(value):
-            raise self.fail(where + key, "not a finite number")
-        return value
-
-    def array(self, value: Any, where: str, shape_tail: tuple[int, ...], min_rows: int = 0) -> np.ndarray:
-        try:
-            array = np.asarray(value, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise self.fail(where, "expected a (nested) list of numbers of equal lengths") from None
-        if array.ndim != 1 + len(shape_tail) or array.shape[1:] != shape_tail:
-            expected = "[" + ", ".join(["N", *map(str, shape_tail)]) + "]"
-            raise self.fail(where, f"expected shape {expected}, got {list(array.shape)}")
-        if array.shape[0] < min_rows:
-            raise self.fail(where, f"needs at least {min_rows} entries, got {array.shape[0]}")
-        if not np.all(np.isfinite(array)):
-            raise self.fail(where, "contains NaN or infinite values")
-        if any(isinstance(v, bool) for v in np.asarray(value, dtype=object).ravel()):
-            raise self.fail(where, "contains booleans where numbers are expected")
-        return array
-
-
-def _kind_names(kinds: type | tuple) -> str:
-    kinds = kinds if isinstance(kinds, tuple) else (kinds,)
-    names = {dict: "an object", list: "a list", str: "a string", int: "a number", float: "a number", bool: "a boolean"}
-    return " or ".join(dict.fromkeys(names.get(k, k.__name__) for k in kinds))
-
-
 def read_trajectory(path: str | os.PathLike) -> Trajectory:
     """Read and validate a trajectory file.
 
     Raises:
-        TrajectoryFileError: the file is missing, not UTF-8 JSON, or a field is missing, of the
-            wrong type or shape, not finite, or inconsistent (knots not clamped uniform on
-            ``[0, duration]``, control-point count not ``len(knots) - 4``); the message names the
-            file and the field.
+        TrajectoryFileError: the file is missing, larger than :data:`~jaxcalli.limits.MAX_TRAJECTORY_BYTES`,
+            not UTF-8 JSON, nested deeper than :data:`~jaxcalli.limits.MAX_JSON_DEPTH`, or a field
+            is missing, of the wrong type or shape, not finite, or inconsistent (knots not clamped
+            uniform on ``[0, duration]``, control-point count not ``len(knots) - 4``, more
+            strokes or points than :data:`~jaxcalli.limits.MAX_STROKES` /
+            :data:`~jaxcalli.limits.MAX_POINTS`); the message names the file and the field.
     """
     path = Path(path)
+    raw = read_limited(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise TrajectoryFileError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise TrajectoryFileError(f"{path}: cannot read as UTF-8 text ({exc})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
+        data = loads_json(raw, str(path), TrajectoryFileError)
+    except json.JSONDecodeError as exc:  # "Extra data" after the document
         raise TrajectoryFileError(f"{path}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
     return trajectory_from_dict(data, path)
 
 
 def trajectory_from_dict(data: Any, path: str | os.PathLike = "<trajectory>") -> Trajectory:
     """Validate a parsed trajectory file (see :func:`read_trajectory`)."""
-    r = _Reader(Path(path))
+    r = FieldReader(Path(path))
     if not isinstance(data, dict):
-        raise r.fail("top level", f"expected an object, got {type(data).__name__}")
+        raise r.fail("top level", f"expected an object, got {json_kind(data)}")
     if data.get("format") != FORMAT:
-        raise r.fail("format", f"expected {FORMAT!r}, got {data.get('format')!r}")
+        raise r.fail("format", f"expected {FORMAT!r}, got {preview(data.get('format'))}")
     version = r.get(data, "version", "", int)
     if version != VERSION:
         raise r.fail("version", f"this jaxcalli reads version {VERSION}, got {version}")
@@ -356,7 +303,7 @@ def trajectory_from_dict(data: Any, path: str | os.PathLike = "<trajectory>") ->
 
     problem = r.get(data, "problem", "", dict, optional=True)
     if problem is not None:
-        _check_problem(r, problem, spans, duration)
+        check_problem(r, problem, spans, duration)
     pen_raw = r.get(data, "pen", "", list)
     pen = r.array(pen_raw, "pen", (2,)) if pen_raw else np.zeros((0, 2))
     if np.any(pen[:, 1] < pen[:, 0]):
@@ -364,7 +311,7 @@ def trajectory_from_dict(data: Any, path: str | os.PathLike = "<trajectory>") ->
     strokes_raw = r.get(data, "strokes", "", list, optional=True)
     strokes = None
     if strokes_raw is not None:
-        strokes = tuple(r.array(s, f"strokes[{i}]", (2,), min_rows=1) for i, s in enumerate(strokes_raw))
+        strokes = check_strokes(r, strokes_raw)
     stats = r.get(data, "stats", "", dict, optional=True) or {}
     spline = Spline(control_points=jnp.asarray(points), duration=jnp.asarray(duration))
     return Trajectory(
@@ -376,29 +323,3 @@ def trajectory_from_dict(data: Any, path: str | os.PathLike = "<trajectory>") ->
         strokes=strokes,
         stats=stats,
     )
-
-
-def _check_problem(r: _Reader, problem: dict, spans: int, duration: float) -> None:
-    r.number(problem, "w_g", "problem.")
-    if r.get(problem, "spans", "problem.", int) != spans:
-        raise r.fail("problem.spans", f"must equal the spline's span count {spans}")
-    if r.get(problem, "boundary", "problem.", str) != "rest":
-        raise r.fail("problem.boundary", "only 'rest' is defined in version 1")
-    wp = r.get(problem, "waypoints", "problem.", dict)
-    t = r.array(r.get(wp, "t", "problem.waypoints.", list), "problem.waypoints.t", (), min_rows=2)
-    count = t.shape[0]
-    p = r.array(r.get(wp, "p", "problem.waypoints.", list), "problem.waypoints.p", (3,))
-    w = r.array(r.get(wp, "w", "problem.waypoints.", list), "problem.waypoints.w", ())
-    pen_down = r.get(wp, "pen_down", "problem.waypoints.", list)
-    for key, n in (("p", p.shape[0]), ("w", w.shape[0]), ("pen_down", len(pen_down))):
-        if n != count:
-            raise r.fail(f"problem.waypoints.{key}", f"has {n} entries, t has {count}")
-    if not all(isinstance(v, bool) for v in pen_down):
-        raise r.fail("problem.waypoints.pen_down", "expected a list of booleans")
-    if np.any(np.diff(t) <= 0) or abs(t[0]) > 1e-12 or abs(t[-1] - duration) > 1e-9 * max(1.0, duration):
-        raise r.fail("problem.waypoints.t", "must increase strictly from 0 to the duration")
-    if np.any(w < 0):
-        raise r.fail("problem.waypoints.w", "weights must be >= 0")
-    bounds = problem.get("bounds")
-    if bounds is not None and not isinstance(bounds, dict):
-        raise r.fail("problem.bounds", "expected null or an object")
