@@ -2,9 +2,10 @@
 ``benchmarks/results/bounded_qp.md``.
 
 Compared, on the same random-walk waypoint problem with acceleration bounds active:
-- ``proxsuite-in-JAX``: :func:`jaxcalli.qp_bounded.min_jerk_bounded` (warm: the cached proxsuite
-  object is updated and warm-started; the data change slightly between calls, as in a line search);
-- ``equality-only``: :func:`jaxcalli.planner.min_jerk_spline` (no bounds; the floor);
+- ``proxsuite-in-JAX``: :func:`jaxcalli.min_jerk_spline` with ``solver="proxsuite"`` and bounds
+  (warm: the proxsuite object kept for the problem is updated and warm-started; the data change
+  slightly between calls, as in a line search);
+- ``equality-only``: :func:`jaxcalli.min_jerk_spline` with ``solver="kkt"`` (no bounds; the floor);
 - ``qpax``: the pure-JAX interior-point peer (``qpax.solve_qp_primal``) on the same scaled,
   eliminated QP (one-sided rows ``[C; -C] x <= [u; -l]``), per axis under ``vmap``.
 Gradient: ``jax.grad`` of the optimal value (proxsuite, equality) or of ``sum(x * P x)/2 + g.x``
@@ -12,27 +13,40 @@ Gradient: ``jax.grad`` of the optimal value (proxsuite, equality) or of ``sum(x 
 Also: a batch of four problems under ``vmap``, and the condition numbers of the active-set KKT
 matrix before and after the time scaling, for short segments.
 
-Usage: ``python benchmarks/bench_bounded_qp.py [--sizes 25 100 400 1000] [--repeat 5]``.
+Usage: ``python benchmarks/bench_bounded_qp.py [--sizes 25 100 400 1000] [--repeat 5] [--quick] [--out FILE]``.
 """
 
 from __future__ import annotations
 
 import argparse
 import platform
-import time
 from pathlib import Path
 
 import jax
 
 jax.config.update("jax_enable_x64", True)
 
+import _bench  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from jaxcalli.bounds import BoundSpec  # noqa: E402
 from jaxcalli.planner import make_problem, min_jerk_spline  # noqa: E402
-from jaxcalli.qp_bounded import bounded_qp_data, min_jerk_bounded, shortest_feasible_duration  # noqa: E402
+from jaxcalli.qp.bounded import bounded_qp_data  # noqa: E402
+from jaxcalli.qp.feasibility import shortest_feasible_duration  # noqa: E402
 from jaxcalli.spline import acceleration_map  # noqa: E402
+
+RESULTS = Path(__file__).parent / "results" / "bounded_qp.md"
+
+
+def min_jerk_bounded(problem, bounds, spans):
+    """The bounded minimum-jerk solve by proxsuite (acceleration rows only; a failed solve raises)."""
+    return min_jerk_spline(problem, spans, "proxsuite", bounds, False, "raise")
+
+
+def min_jerk_equality(problem, spans):
+    """The equality-only solve by the dense KKT LU."""
+    return min_jerk_spline(problem, spans, "kkt")
 
 
 def problem_of(n_control: int, seed: int = 0, knot: float = 0.5):
@@ -45,17 +59,13 @@ def problem_of(n_control: int, seed: int = 0, knot: float = 0.5):
 
 
 def timed(fn, repeat):
-    best = np.inf
-    for _ in range(repeat):
-        start = time.perf_counter()
-        jax.block_until_ready(fn())
-        best = min(best, time.perf_counter() - start)
-    return best
+    """Best of ``repeat`` calls (each already compiled)."""
+    return _bench.measure(fn, repeats=repeat, warmup=0).best
 
 
 def bench_size(n_control: int, repeat: int, qpax_max: int):
     problem, spans = problem_of(n_control)
-    free = min_jerk_spline(problem, spans)
+    free = min_jerk_equality(problem, spans)
     acc = np.asarray(acceleration_map(spans, problem.duration) @ free.spline.control_points)
     peak = np.abs(acc).max(axis=0)
     spec = BoundSpec(max_accel=0.6 * float(peak[:2].max()), max_accel_z=0.6 * float(peak[2]))
@@ -64,8 +74,8 @@ def bench_size(n_control: int, repeat: int, qpax_max: int):
 
     f_bounded = jax.jit(lambda t: min_jerk_bounded(problem._replace(times=t), bounds, spans).spline.control_points)
     g_bounded = jax.jit(jax.grad(lambda t: min_jerk_bounded(problem._replace(times=t), bounds, spans).value))
-    f_eq = jax.jit(lambda t: min_jerk_spline(problem._replace(times=t), spans).spline.control_points)
-    g_eq = jax.jit(jax.grad(lambda t: min_jerk_spline(problem._replace(times=t), spans).value))
+    f_eq = jax.jit(lambda t: min_jerk_equality(problem._replace(times=t), spans).spline.control_points)
+    g_eq = jax.jit(jax.grad(lambda t: min_jerk_equality(problem._replace(times=t), spans).value))
     row = {"n": n_control}
     ref = f_bounded(problem.times)
     jax.block_until_ready(g_bounded(problem.times))
@@ -119,7 +129,7 @@ def bench_size(n_control: int, repeat: int, qpax_max: int):
 def conditioning(knot: float, n_control: int = 25):
     """cond of the active-set KKT matrix [[P, C_A^T], [C_A, 0]] unscaled (SI) vs scaled, and of P."""
     problem, spans = problem_of(n_control, knot=knot)
-    free = min_jerk_spline(problem, spans)
+    free = min_jerk_equality(problem, spans)
     acc = np.asarray(acceleration_map(spans, problem.duration) @ free.spline.control_points)
     peak = np.abs(acc).max(axis=0)
     for factor in (0.6, 0.7, 0.8, 0.9, 0.95):
@@ -146,13 +156,16 @@ def main():
     parser.add_argument("--sizes", type=int, nargs="+", default=[25, 100, 400, 1000])
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--qpax-max", type=int, default=400, help="largest size run with qpax (its dense IPM is slow)")
-    parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "bounded_qp.md")
+    _bench.add_output_args(parser, RESULTS, "--sizes 25 --repeat 1 --qpax-max 0, conditioning at one knot spacing")
     args = parser.parse_args()
+    knots = (0.5, 0.05, 0.01)
+    if args.quick:
+        args.sizes, args.repeat, args.qpax_max, knots = [25], 1, 0, knots[:1]
     rows = []
     for n in args.sizes:
         rows.append(bench_size(n, args.repeat, args.qpax_max))
         print(rows[-1], flush=True)
-    conds = [conditioning(k) for k in (0.5, 0.05, 0.01)]
+    conds = [conditioning(k) for k in knots]
     ms = lambda v: f"{1e3 * v:.2f}" if v is not None else "-"  # noqa: E731
     lines = [
         "# Bounded QP benchmark",
@@ -179,9 +192,8 @@ def main():
     ]
     for c in conds:
         lines.append(f"| {c['knot']} | {c['alpha']:.0f} | {c['active']} | {c['kkt_si']:.2e} | {c['kkt_scaled']:.2e} | {c['cond_P']:.2e} |")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
+    _bench.write_text(_bench.output_path(args, RESULTS), "\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ and Skybrush exports with their read-back checks.
 
     python benchmarks/bench_export.py                  # plans 一马当先 and 光 first (about 40 s)
     python benchmarks/bench_export.py out/*.trajectory.json
-    python benchmarks/bench_export.py --quick          # a small two-stroke plan, seconds
+    python benchmarks/bench_export.py --quick          # a small two-stroke plan, seconds (table under results/quick/)
 """
 
 from __future__ import annotations
@@ -18,13 +18,13 @@ import math
 import platform
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import jax
 
 jax.config.update("jax_enable_x64", True)
 
+import _bench  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxcalli as jc  # noqa: E402
@@ -35,6 +35,7 @@ from jaxcalli.export.pieces import window  # noqa: E402
 
 
 CHARACTERS = "一马当先光"
+RESULTS = Path(__file__).parent / "results" / "export.md"
 
 
 def _quiet(_message: str) -> None:
@@ -58,9 +59,7 @@ def _trajectories(args) -> list[tuple[str, object]]:
 
 
 def _timed(fn):
-    start = time.perf_counter()
-    value = fn()
-    return value, time.perf_counter() - start
+    return _bench.once(fn)
 
 
 def _refit_row(traj, max_pieces: int, tolerance: float) -> dict:
@@ -103,10 +102,9 @@ def _refusal(reference, board_z, max_pieces, tolerance):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("files", nargs="*", help=f"trajectory files (default: plan {CHARACTERS})")
-    parser.add_argument("--quick", action="store_true", help="a small two-stroke plan only")
+    _bench.add_output_args(parser, RESULTS, "a small two-stroke plan only")
     parser.add_argument("--max-pieces", type=int, default=31)
     parser.add_argument("--tolerance-mm", type=float, default=2.0)
-    parser.add_argument("--out", default="benchmarks/results/export.md")
     args = parser.parse_args()
     rows = []
     for name, traj in _trajectories(args):
@@ -135,10 +133,7 @@ def main() -> None:
                      f"| {r['skyc_s']:.2f} |")
     text = "\n".join(lines) + "\n"
     print(text)
-    if not args.quick:
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text(text, encoding="utf-8")
-        print(f"wrote {args.out}")
+    _bench.write_text(_bench.output_path(args, RESULTS), text)
 
 
 if __name__ == "__main__":

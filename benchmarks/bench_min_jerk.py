@@ -5,28 +5,27 @@ built and solved) by the KKT system, by elimination and by the banded Cholesky, 
 same, already built QP (three solves, one per axis, sharing the Hessian: the QP build is not in
 its time). Compile time of the jitted paths is reported separately. Accuracy: max |x - x_kkt|.
 
-    python benchmarks/bench_min_jerk.py [--repeats 20] [--out benchmarks/results/min_jerk.md]
+    python benchmarks/bench_min_jerk.py [--repeats 20] [--out benchmarks/results/min_jerk.md] [--quick]
 """
 
 from __future__ import annotations
 
 import argparse
 import platform
-import time
 from pathlib import Path
 
 import jax
 
 jax.config.update("jax_enable_x64", True)
 
-import jax.numpy as jnp  # noqa: E402
+import _bench  # noqa: E402
 import numpy as np  # noqa: E402
 import proxsuite  # noqa: E402
 
 import jaxcalli as jc  # noqa: E402
-from jaxcalli.objective import qp_data  # noqa: E402
 
 CONTROL_POINTS = (50, 200, 1000)
+RESULTS = Path(__file__).parent / "results" / "min_jerk.md"
 
 
 def make_case(n_control: int, seed: int = 0):
@@ -39,15 +38,6 @@ def make_case(n_control: int, seed: int = 0):
     times[1:-1] += rng.uniform(-0.05, 0.05, n_waypoints - 2)
     walk = np.cumsum(rng.normal(scale=0.02, size=(n_waypoints, 3)), axis=0)
     return jc.make_problem(walk, times, w_g=1e-3, spans=spans)
-
-
-def timed(fn, repeats: int) -> float:
-    samples = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        samples.append(time.perf_counter() - start)
-    return float(np.median(samples))
 
 
 def proxsuite_solver(data):
@@ -80,24 +70,25 @@ def proxsuite_solver(data):
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=20)
-    parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "min_jerk.md")
+    _bench.add_output_args(parser, RESULTS, f"{CONTROL_POINTS[0]} control points, 2 repeats")
     args = parser.parse_args()
+    sizes = CONTROL_POINTS[:1] if args.quick else CONTROL_POINTS
+    if args.quick:
+        args.repeats = 2
 
     rows = []
-    for n_control in CONTROL_POINTS:
+    for n_control in sizes:
         problem, spans = make_case(n_control)
         result = {}
-        for method in ("kkt", "elimination", "banded"):
-            fn = jax.jit(lambda p, method=method: jc.min_jerk_spline.__wrapped__(p, spans, method).spline.control_points)
-            start = time.perf_counter()
-            x = fn(problem).block_until_ready()
-            compile_s = time.perf_counter() - start
-            warm = timed(lambda: fn(problem).block_until_ready(), args.repeats)
-            result[method] = (np.asarray(x), warm, compile_s)
-        data = qp_data(problem, spans)
+        for solver in ("kkt", "elimination", "banded"):
+            fn = jax.jit(lambda p, solver=solver: jc.min_jerk_spline(p, spans, solver).spline.control_points)
+            x, compile_s = _bench.once(fn, problem)
+            warm = _bench.measure(fn, problem, repeats=args.repeats, warmup=0).median
+            result[solver] = (np.asarray(x), warm, compile_s)
+        data = jc.qp_data(problem, spans)
         solve = proxsuite_solver(data)
         x_prox = solve()
-        warm_prox = timed(solve, args.repeats)
+        warm_prox = _bench.measure(solve, repeats=args.repeats, warmup=0).median
         x_kkt = result["kkt"][0]
         rows.append(
             (
@@ -137,9 +128,7 @@ def main() -> None:
     )
     table = "# Minimum-jerk solve (equality constraints only)\n\n" + header + body + note
     print(table)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(table, encoding="utf-8")
-    print(f"wrote {args.out}")
+    _bench.write_text(_bench.output_path(args, RESULTS), table)
 
 
 if __name__ == "__main__":

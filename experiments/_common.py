@@ -1,29 +1,33 @@
-"""Shared pieces of the issue-5 experiments: test paths, timing, Markdown tables.
+"""Shared pieces of the issue-5 experiments: the test problems and the final solve.
 
-Importing this module enables float64 (the experiments are scripts; library modules never do).
+Timing, tables, ``--quick`` / ``--out`` and the machine line are in ``benchmarks/_bench.py``
+(shared with the benchmarks; re-exported here as ``c.bench``). Importing this module enables
+float64 (the experiments are scripts; library modules never do).
 """
 
 from __future__ import annotations
 
-import functools
-import platform
-import time
+import sys
 from pathlib import Path
 
 import jax
 
 jax.config.update("jax_enable_x64", True)
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+import _bench as bench  # noqa: E402
 import numpy as np  # noqa: E402
 
-from jaxcalli import planner  # noqa: E402
-from jaxcalli.layout import layout_character  # noqa: E402
-from jaxcalli.path import build_waypoints  # noqa: E402
-from jaxcalli.sources import builtin_character, has_builtin  # noqa: E402
-from jaxcalli.strokes import make_character  # noqa: E402
+import jaxcalli as jc  # noqa: E402
+from jaxcalli import qp  # noqa: E402
+from jaxcalli.pipeline import load_sources  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
-W_G_WRITING = 1e-4  # the CLI's jerk weight for writing (jaxcalli.cli.DEFAULT_W_G_WRITING)
+OPTIONS = jc.PlanOptions()
+"""The pipeline's defaults (those of ``jaxcalli write``): layout, path options, ``w_g``."""
+MACHINE = bench.machine()  # at start: the load average before the run
+QUICK_CHARACTER = "一"  # the smallest built-in test character (59 waypoints): the --quick runs' input
 
 
 def vortex_strokes(seed: int = 0, turns: float = 3.0, samples: int = 400):
@@ -46,91 +50,62 @@ def vortex_strokes(seed: int = 0, turns: float = 3.0, samples: int = 400):
     return pts, t
 
 
-def vortex_character():
-    from jaxcalli.strokes import Frame
+def vortex_character() -> jc.Character:
+    """The vortex as a one-stroke character in its 100-unit frame (laid out like any source)."""
+    from jaxcalli.strokes import make_character
 
     pts, t = vortex_strokes()
-    return make_character("vortex", [(pts, t, None)], Frame(100.0, 100.0, y_down=True))
+    return make_character("vortex", [(pts, t, None)], jc.Frame(100.0, 100.0, y_down=True))
 
 
-def character_waypoints(ch):
-    """Waypoints of a character through the library's pipeline (default layout and path)."""
-    return build_waypoints(layout_character(ch))
-
-
-def example(name: str):
-    """``(problem, spans, waypoints)`` of ``"vortex"`` or a built-in character, with the CLI's ``w_g``."""
+def source(name: str):
+    """``"vortex"`` or a built-in character, as a source of the pipeline."""
     if name == "vortex":
-        ch = vortex_character()
-    else:
-        if not has_builtin(name):
-            raise SystemExit(f"{name} is not a built-in character (is kanjivg installed?)")
-        ch = builtin_character(name)
-    wp = character_waypoints(ch)
-    problem, spans = planner.make_problem(wp.points, wp.times, wp.weights, w_g=W_G_WRITING)
+        return vortex_character()
+    from jaxcalli.sources import has_builtin
+
+    if not has_builtin(name):
+        raise SystemExit(f"{name} is not a built-in character (is kanjivg installed?)")
+    return name
+
+
+def waypoints(src, options: jc.PlanOptions = OPTIONS) -> jc.Waypoints:
+    """The waypoints at the path's own times that :func:`jaxcalli.plan_character` plans for ``src``.
+
+    The pipeline's first stage with its own loader and options (the rest of a plan, the solve and
+    the check, is not needed here and costs a compilation): laid out by ``options.layout`` (none
+    when it is None: a board character), path by ``options.path``.
+    """
+    (_, _, ch), = load_sources([src], options)
+    board = ch if options.layout is None else jc.layout_character(ch, options.layout)
+    return jc.build_waypoints(board, options.path)
+
+
+def example(name: str, options: jc.PlanOptions = OPTIONS):
+    """``(problem, spans, waypoints)`` of ``"vortex"`` or a built-in character: the pipeline's
+    waypoints, ``w_g`` and default spans."""
+    wp = waypoints(source(name), options)
+    problem, spans = jc.make_problem(wp.points, wp.times, wp.weights, w_g=options.w_g)
     return problem, spans, wp
 
 
 def spiral_problem(n: int, seed: int = 0):
-    """A vortex subsampled to exactly ``n`` waypoints in a 1 m box, times from the hand (``w_g`` of the CLI)."""
+    """A vortex subsampled to exactly ``n`` waypoints in a 1 m box, times from the hand (the pipeline's ``w_g``)."""
     pts, t = vortex_strokes(seed, samples=max(400, 4 * n))
     idx = np.linspace(0, pts.shape[0] - 1, n).round().astype(int)
     p = np.zeros((n, 3))
     p[:, :2] = pts[idx] / 100.0
     times = t[idx]
     times = times / times[-1] * (0.5 * n)  # about 0.5 s a segment
-    return planner.make_problem(p, times, w_g=W_G_WRITING)
-
-
-@functools.lru_cache(maxsize=None)
-def _final_solver(spans: int):
-    from jaxcalli import banded
-
-    tables = banded.spline_tables(spans)
-    return jax.jit(lambda problem: banded.solve_banded(banded.banded_qp(problem, tables)))
+    return jc.make_problem(p, times, w_g=OPTIONS.w_g)
 
 
 def final_solve(problem, spans: int):
-    """The minimum-jerk solve by the banded backend (as plan_batch does): O(n), unlike the
-    planner's dense KKT LU, which dominates at thousands of control points."""
-    return _final_solver(spans)(problem)
+    """The minimum-jerk solve by the banded solver (as plan_batch does): O(n), unlike the dense
+    KKT LU, which dominates at thousands of control points."""
+    return qp.solve(problem, spans, solver="banded")
 
 
-def bench(fn, *args, repeats: int = 20, min_time: float = 0.0):
-    """``(best, median)`` warm wall time in seconds of ``fn(*args)`` (blocked on the result)."""
-    jax.block_until_ready(fn(*args))
-    times = []
-    start = time.perf_counter()
-    while len(times) < repeats or time.perf_counter() - start < min_time:
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn(*args))
-        times.append(time.perf_counter() - t0)
-    return float(np.min(times)), float(np.median(times))
-
-
-def cold(fn, *args):
-    """Seconds of the first call (compilation included)."""
-    t0 = time.perf_counter()
-    jax.block_until_ready(fn(*args))
-    return time.perf_counter() - t0
-
-
-def machine() -> str:
-    import os
-
-    return (f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
-            f"jax {jax.__version__}, load average {os.getloadavg()[0]:.1f} at start")
-
-
-def table(header, rows) -> str:
-    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    out += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
-    return "\n".join(out)
-
-
-def write(name: str, text: str) -> Path:
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    path = RESULTS / name
-    path.write_text(text, encoding="utf-8")
-    print(f"wrote {path}")
-    return path
+def write(out: Path, name: str, text: str) -> Path:
+    """Write the table ``name`` into the folder ``out``."""
+    return bench.write_text(out / name, text)

@@ -1,12 +1,12 @@
 """Measure issue 6's flight targets and write experiments/results/flight_targets.md plus figures.
 
-    python experiments/flight_targets.py [--out experiments/results] [--no-peer]
+    python experiments/flight_targets.py [--out experiments/results] [--no-peer] [--quick]
 
-Plans 光, 成, 一, 先 as ``jaxcalli write`` does (``jaxcalli.cli.plan_job`` with the default layout,
-path options and the CLI's jerk weight), flies 光 and 成 under several models (the paper's outer
-loop exactly, the defaults, and one-at-a-time changes for the error budget), flies the same plans
-in the rotorpy peer where it is installed, times four UAVs x 60 s at 200 Hz in one vmap-ed call,
-and writes the figures of the four-UAV flight with the default options.
+Plans 光, 成, 一, 先 as ``jaxcalli write`` does (``jaxcalli.plan_character`` with the default
+``PlanOptions``: layout, path options, jerk weight, re-segmentation), flies 光 and 成 under several
+models (the paper's outer loop exactly, the defaults, and one-at-a-time changes for the error
+budget), flies the same plans in the rotorpy peer where it is installed, times four UAVs x 60 s at
+200 Hz in one vmap-ed call, and writes the figures of the four-UAV flight with the default options.
 """
 
 from __future__ import annotations
@@ -14,26 +14,18 @@ from __future__ import annotations
 import argparse
 import platform
 import sys
-import time
-from pathlib import Path
 
+import _common as c
 import jax
+import numpy as np
 
-jax.config.update("jax_enable_x64", True)
-
-import numpy as np  # noqa: E402
-
-from jaxcalli.cli import DEFAULT_W_G_WRITING, PlanJob, plan_job  # noqa: E402
-from jaxcalli.timing import TimingOptions  # noqa: E402
-from jaxcalli.layout import LayoutOptions  # noqa: E402
-from jaxcalli.path import PathOptions  # noqa: E402
-from jaxcalli.sim import PAPER_LOOP, FlightOptions, fly_references, fly_trajectories_full, sim_params  # noqa: E402
-from jaxcalli.sim.brush import footprint_width, normal_force  # noqa: E402
-from jaxcalli.sim.flight import reference_from_trajectory  # noqa: E402
-from jaxcalli.sim.ink import board_grid, render_path, render_polylines  # noqa: E402
-from jaxcalli.sim.metrics import nominal_width, tracking_metrics  # noqa: E402
-from jaxcalli.sim.simulate import Reference, simulate_batch  # noqa: E402
-from jaxcalli.sources import builtin_character  # noqa: E402
+import jaxcalli as jc
+from jaxcalli.sim import PAPER_LOOP, FlightOptions, fly_references, fly_trajectories_full, sim_params
+from jaxcalli.sim.brush import footprint_width, normal_force
+from jaxcalli.sim.flight import reference_from_trajectory
+from jaxcalli.sim.ink import board_grid, render_path, render_polylines
+from jaxcalli.sim.metrics import nominal_width, tracking_metrics
+from jaxcalli.sim.simulate import Reference, simulate_batch
 
 D = FlightOptions()  # the defaults: paper loop + brush feedforwards + latency prediction
 SCENARIOS = [
@@ -49,11 +41,9 @@ SCENARIOS = [
 TARGET = "D. **defaults**: C + friction feedforward + latency prediction, nominal model"
 
 
-def plan(ch: str, path: PathOptions = PathOptions(), timing: TimingOptions | None = TimingOptions()):
+def plan(ch: str, timing: jc.TimingOptions | None = jc.TimingOptions()) -> jc.Trajectory:
     """Plan as `jaxcalli write` does: re-segmented with the total time kept, unless ``timing`` is None."""
-    traj, *_ = plan_job(PlanJob(ch, builtin_character(ch), ch), LayoutOptions(), path, w_g=DEFAULT_W_G_WRITING,
-                        log=lambda m: None, timing=timing)
-    return traj
+    return jc.plan_character(ch, c.OPTIONS.replace(timing=timing)).trajectory
 
 
 def fmt(x, nd=2):
@@ -110,10 +100,10 @@ def free_air(trajs):
     return out
 
 
-def timing(trajs, repeats: int = 5):
-    """Warm and first-call time of simulate_batch for 4 UAVs x 60 s at 200 Hz."""
+def timing(trajs, repeats: int = 5, seconds: float = 60.0):
+    """Warm and first-call time of simulate_batch for 4 UAVs x ``seconds`` s at 200 Hz."""
     params = sim_params(D)
-    n = int(60.0 * 200) + 1
+    n = int(seconds * 200) + 1
     refs = []
     for tr in trajs:
         t = np.minimum(np.arange(n) / 200.0, tr.duration)
@@ -121,45 +111,42 @@ def timing(trajs, repeats: int = 5):
         refs.append((tr.position(t), tr.velocity(t) * inside, tr.acceleration(t) * inside))
     ref = Reference(*(jax.numpy.asarray(np.stack([r[i] for r in refs])) for i in range(3)))
     keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.key(0), i))(jax.numpy.arange(len(trajs)))
-    t0 = time.perf_counter()
-    jax.block_until_ready(simulate_batch(ref, params, keys))
-    first = time.perf_counter() - t0
-    warm = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(simulate_batch(ref, params, keys))
-        warm.append(time.perf_counter() - t0)
-    t0 = time.perf_counter()
-    fly_references(refs, params)
-    with_transfer = time.perf_counter() - t0
-    return first, float(np.median(warm)), float(np.min(warm)), with_transfer, n
+    first = c.bench.first_call(simulate_batch, ref, params, keys)
+    warm = c.bench.measure(simulate_batch, ref, params, keys, repeats=repeats, warmup=0)
+    _, with_transfer = c.bench.once(fly_references, refs, params)
+    return first, warm.median, warm.best, with_transfer, n
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=str(Path(__file__).resolve().parent / "results"))
     ap.add_argument("--no-peer", action="store_true", help="skip the rotorpy rows")
+    c.bench.add_output_args(ap, c.RESULTS, f"{c.QUICK_CHARACTER} alone, models A and D, no free-time row, a 2 s speed test, no peer")
     args = ap.parse_args(argv)
-    out = Path(args.out)
+    out = c.bench.output_path(args, c.RESULTS)
     fig_dir = out / "flight"
-    chars = ["光", "成", "一", "先"]
-    trajs = {c: plan(c) for c in chars}
-    pair = [trajs["光"], trajs["成"]]
+    chars, flown, free_time = ["光", "成", "一", "先"], ["光", "成"], ["光", "成"]
+    scenarios, speed_seconds, repeats = SCENARIOS, 60.0, 5
+    if args.quick:
+        chars, flown, free_time = [c.QUICK_CHARACTER], [c.QUICK_CHARACTER], []
+        scenarios, speed_seconds, repeats, args.no_peer = [SCENARIOS[0], SCENARIOS[3]], 2.0, 1, True
+    trajs = {ch: plan(ch) for ch in chars}
+    pair = [trajs[ch] for ch in flown]
 
     rows = []
-    for label, opt in SCENARIOS:
+    for label, opt in scenarios:
         for r in fly_trajectories_full(pair, None, opt):
             rows.append((label, r.metrics))
-    slow = [plan(c, timing=None) for c in ("光", "成")]
+    slow = [plan(ch, timing=None) for ch in flown]
     slow_rows = [("D, plans at the path's own times (`--no-resegment`)", r.metrics) for r in fly_trajectories_full(slow, None, D)]
-    free = [plan(c, timing=TimingOptions(mode="free")) for c in ("光", "成")]
-    slow_rows += [("D, plans re-segmented with free total time (`--free-time`)", r.metrics)
-                  for r in fly_trajectories_full(free, None, D)]
+    if free_time:
+        free = [plan(ch, timing=jc.TimingOptions(mode="free")) for ch in free_time]
+        slow_rows += [("D, plans re-segmented with free total time (`--free-time`)", r.metrics)
+                      for r in fly_trajectories_full(free, None, D)]
     ceilings = [plan_ceiling(tr) for tr in pair + slow]
 
     peer_note, peer = "", None
     if args.no_peer:
-        peer_note = "rotorpy rows skipped (--no-peer)."
+        peer_note = "rotorpy rows skipped (--no-peer)." if not args.quick else "rotorpy rows skipped (--quick)."
     else:
         try:
             import rotorpy  # noqa: F401
@@ -168,23 +155,19 @@ def main(argv=None):
         else:
             from jaxcalli.sim.peer_rotorpy import fly_rotorpy, peer_metrics
 
-            t0 = time.perf_counter()
-            peer = [peer_metrics(fly_rotorpy(tr, rate_hz=100.0)) for tr in pair]
-            peer_s = time.perf_counter() - t0
+            peer, peer_s = c.bench.once(lambda: [peer_metrics(fly_rotorpy(tr, rate_hz=100.0)) for tr in pair])
     air = free_air(pair)
 
-    first, warm, best, with_transfer, n = timing([trajs[c] for c in chars])
-    t0 = time.perf_counter()
-    fly_trajectories_full([trajs[c] for c in chars], fig_dir, D)
-    t_full = time.perf_counter() - t0
-    fly_trajectories_full([trajs[c] for c in chars], fig_dir / "paper_loop", PAPER_LOOP)
+    first, warm, best, with_transfer, n = timing([trajs[ch] for ch in chars], repeats, speed_seconds)
+    _, t_full = c.bench.once(fly_trajectories_full, [trajs[ch] for ch in chars], fig_dir, D)
+    fly_trajectories_full([trajs[ch] for ch in chars], fig_dir / "paper_loop", PAPER_LOOP)
 
     L = ["# Flight targets (issue 6)\n"]
     L.append(f"Produced by `python experiments/flight_targets.py` on {platform.machine()} CPU, {jax.device_count()} JAX device(s) "
              f"({jax.devices()[0].platform}), jax {jax.__version__}, Python {sys.version.split()[0]}. "
              "Simulation at 200 Hz, mocap 100 Hz with 0.2 mm noise and 10 ms latency (nominal), ground effect and brush friction on, seed 0. "
-             "Plans exactly as `jaxcalli write` makes them (`jaxcalli.cli.plan_job`, default layout and `PathOptions`: writing 0.1 m/s, "
-             f"press 10 mm, lift 8 cm, w_g = {DEFAULT_W_G_WRITING:g}, waypoint times re-segmented with the total time kept) "
+             "Plans exactly as `jaxcalli write` makes them (`jaxcalli.plan_character`, default layout and `PathOptions`: writing 0.1 m/s, "
+             f"press 10 mm, lift 8 cm, w_g = {c.OPTIONS.w_g:g}, waypoint times re-segmented with the total time kept) "
              "for 1 m characters. "
              "This is simulation: the published aerial writing reached 2.9 cm RMS and IoU 0.59 in real flight.\n")
     L.append("Targets: RMS position error in contact <= 5 mm; ink IoU >= 0.8; no stray ink from transits; no bearing fault. "
@@ -232,21 +215,20 @@ def main(argv=None):
     else:
         L.append(f"rotorpy flights: {peer_s:.1f} s for both characters. The peer has no board or brush, so compare it with the free-air row; "
                  "'contact' there means the samples where the plan has the brush down.\n")
-    L.append("## Speed: four UAVs x 60 s at 200 Hz in one call\n")
+    L.append(f"## Speed: {len(chars)} UAVs x {speed_seconds:g} s at 200 Hz in one call\n")
     L.append("| quantity | value |")
     L.append("|---|---|")
     L.append(f"| steps per UAV | {n} |")
     L.append(f"| first call (compile + run) | {first:.2f} s |")
-    L.append(f"| warm `simulate_batch`, median of 5 (min) | {warm:.3f} s ({best:.3f} s) |")
+    L.append(f"| warm `simulate_batch`, median of {repeats} (min) | {warm:.3f} s ({best:.3f} s) |")
     L.append(f"| warm `fly_references` (numpy in and out) | {with_transfer:.3f} s |")
-    L.append(f"| `fly_trajectories` with metrics, ink and all figures (4 UAVs) | {t_full:.2f} s |")
+    L.append(f"| `fly_trajectories` with metrics, ink and all figures ({len(chars)} UAVs) | {t_full:.2f} s |")
     L.append(f"| target: warm < 2 s | {'met' if warm < 2.0 else 'missed'} |")
     L.append("")
     L.append("Figures (defaults, row D) in `experiments/results/flight/`: `<char>.fig12.png` (position, cf. paper Fig. 12), "
              "`<char>.fig13.png` (velocity, Fig. 13), `<char>.fig14.png` (input | plan and flight | ink, Fig. 14), `<char>.ink.png`, "
              "and `flight_panel.png` (the four UAVs' ink); the paper's loop exactly (row A) in `flight/paper_loop/`.")
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "flight_targets.md").write_text("\n".join(L) + "\n", encoding="utf-8")
+    c.write(out, "flight_targets.md", "\n".join(L) + "\n")
     print("\n".join(L))
 
 

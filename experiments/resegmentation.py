@@ -1,9 +1,9 @@
 """Reproduce the paper's re-segmentation claims (sec. 5.4, Fig. 6-9) on a hand-drawn vortex and 光.
 
-    python experiments/resegmentation.py [--max-accel 0.5]
+    python experiments/resegmentation.py [--max-accel 0.2] [--quick] [--out DIR]
 
 For each example: the plan at the path's own times, then re-segmented with fixed total time and
-with free total time (time cost k_T = jaxcalli.timing.DEFAULT_K_T). Writes
+with free total time (time cost k_T = jaxcalli.options.DEFAULT_K_T). Writes
 experiments/results/resegmentation.md (before/after table, warm and cold timings of 光) and
 the figures resegmentation_<vortex|guang>_path.png (input vs spline without / with re-segmentation, the
 paper's Fig. 6 and 8) and resegmentation_<vortex|guang>_accel.png (acceleration references, Fig. 7 and 9).
@@ -19,18 +19,20 @@ import _common as c
 import jax.numpy as jnp
 import numpy as np
 
-from jaxcalli import batch, planner, timing
-from jaxcalli.bounds import BoundSpec
+import jaxcalli as jc
+from jaxcalli import timing
+from jaxcalli.options import DEFAULT_K_T
 from jaxcalli.plots import display_name
+from jaxcalli.status import Status
 
 COLD = """
 import time; t0 = time.perf_counter()
 import jax; jax.config.update("jax_enable_x64", True)
 import sys; sys.path.insert(0, {here!r})
 import _common as c
-from jaxcalli import batch
+import jaxcalli as jc
 problem, spans, wp = c.example("光")
-plan = batch.plan_batch([problem], [spans])[0]
+plan = jc.plan_batch([problem], [spans])[0]
 print(time.perf_counter() - t0)
 """
 
@@ -44,6 +46,7 @@ def figures(name, wp, plans, out):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    out.mkdir(parents=True, exist_ok=True)
     fig, axes = plt.subplots(1, len(plans), figsize=(4.2 * len(plans), 4.2), sharex=True, sharey=True)
     for ax, (label, sol, times) in zip(axes, plans):
         t = jnp.linspace(0.0, float(times[-1]), 4000)
@@ -83,54 +86,64 @@ def metrics(problem, spans, sol):
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--max-accel", type=float, default=0.2)
+    c.bench.add_output_args(ap, c.RESULTS, f"{c.QUICK_CHARACTER} only, fixed time only, one repeat, no 1e-9 reference "
+                                         "runs, no plan_batch row (batch_speed.py has it), no cold process")
     args = ap.parse_args()
+    out = c.bench.output_path(args, c.RESULTS)
+    examples, timed, repeats, modes = ("vortex", "光"), "光", 10, ("fixed", "free")
+    if args.quick:  # each mode and each timed call is a program to compile: keep few
+        examples, timed, repeats, modes = (c.QUICK_CHARACTER,), c.QUICK_CHARACTER, 1, ("fixed",)
     rows, timings = [], []
-    for name in ("vortex", "光"):
+    for name in examples:
         problem, spans, wp = c.example(name)
         plans = []
-        base = planner.min_jerk_spline(problem, spans)
+        base = jc.min_jerk_spline(problem, spans, "kkt")
         m0 = metrics(problem, spans, base)
         rows.append([name, "before (path timing)", "-", *fmt(m0)])
         plans.append(("without re-segmentation", base, problem.times))
-        for mode in ("fixed", "free"):
-            opts = timing.TimingOptions(mode=mode)
+        for mode in modes:
+            opts = jc.TimingOptions(mode=mode)
             r = timing.resegment(problem, spans, opts)
-            ref = timing.resegment(problem, spans, opts._replace(rtol=1e-9, max_iter=20000))
             new = timing.with_durations(problem, r.durations)
-            sol = planner.min_jerk_spline(new, spans)
+            sol = jc.min_jerk_spline(new, spans, "kkt")
             m = metrics(new, spans, sol)
-            gap = (float(r.objective) - float(ref.objective)) / abs(float(ref.objective))
-            rows.append([name, f"re-segmented, {mode} time", f"{int(r.iterations)} ({timing.STATUS[int(r.status)]}); "
-                         f"{gap * 100:.2g} % above a 1e-9 run ({int(ref.iterations)} it.)", *fmt(m)])
+            iterations = f"{int(r.iterations)} ({Status.describe(r.status)})"
+            if not args.quick:
+                ref = timing.resegment(problem, spans, opts.replace(rtol=1e-9, max_iter=20000))
+                gap = (float(r.objective) - float(ref.objective)) / abs(float(ref.objective))
+                iterations += f"; {gap * 100:.2g} % above a 1e-9 run ({int(ref.iterations)} it.)"
+            rows.append([name, f"re-segmented, {mode} time", iterations, *fmt(m)])
             plans.append((f"re-segmented, {mode} total time", sol, new.times))
-        figures(name, wp, plans, c.RESULTS)
-        if name == "光":
-            timings += time_guang(problem, spans, args.max_accel)
-    cold = [float(subprocess.run([sys.executable, "-c", COLD.format(here=str(c.Path(__file__).parent))],
-                                 capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1])
-            for _ in range(2)]
-    timings.append(["cold: fresh process, import + load 光 + plan_batch([光]) (compile included)", f"{min(cold):.2f} s (best of 2)", "< 10 s"])
+        figures(name, wp, plans, out)
+        if name == timed:
+            timings += time_character(name, problem, spans, args.max_accel, repeats, batch=not args.quick)
+    if not args.quick:
+        cold = [float(subprocess.run([sys.executable, "-c", COLD.format(here=str(c.Path(__file__).parent))],
+                                     capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1])
+                for _ in range(2)]
+        timings.append(["cold: fresh process, import + load 光 + plan_batch([光]) (compile included)", f"{min(cold):.2f} s (best of 2)", "< 10 s"])
+    figure_names = ",\n".join(", ".join(f"`resegmentation_{SLUG.get(n, n)}_{kind}.png`" for kind in ("path", "accel"))
+                               for n in examples)
     text = f"""# Re-segmentation: the paper's claims (issue 5)
 
 `python experiments/resegmentation.py --max-accel {args.max_accel}`. Waypoints from the library's
-pipeline (default layout, `jaxcalli.path` defaults), jerk weight w_g = {c.W_G_WRITING:g} s^5 (the
-CLI's), default spans; k_T = {timing.DEFAULT_K_T:g} m^2/s in free time. "fit" is the distance of the
+pipeline (default layout, `jaxcalli.path` defaults), jerk weight w_g = {c.OPTIONS.w_g:g} s^5 (the
+CLI's), default spans; k_T = {DEFAULT_K_T:g} m^2/s in free time. "fit" is the distance of the
 spline at t_k to waypoint k; peak |a| over 32 samples per span.
 
-{c.table(["example", "plan", "iterations", "T (s)", "f (m^2)", "jerk (m^2/s^5)", "fit rms (mm)", "fit max (mm)", "peak |a| (m/s^2)"], rows)}
+{c.bench.table(["example", "plan", "iterations", "T (s)", "f (m^2)", "jerk (m^2/s^5)", "fit rms (mm)", "fit max (mm)", "peak |a| (m/s^2)"], rows)}
 
-## Timings of 光 (warm = best of repeats)
+## Timings of {timed} (warm = best of repeats)
 
-{c.table(["what", "time", "target"], timings)}
+{c.bench.table(["what", "time", "target"], timings)}
 
-Figures: `resegmentation_vortex_path.png`, `resegmentation_vortex_accel.png`,
-`resegmentation_guang_path.png`, `resegmentation_guang_accel.png` (光).
+Figures: {figure_names}.
 
-Machine: {c.machine()}.
+Machine: {c.MACHINE}.
 """
-    c.write("resegmentation.md", text)
+    c.write(out, "resegmentation.md", text)
     print(text)
 
 
@@ -138,37 +151,40 @@ def fmt(m):
     return [f"{m['T']:.1f}", f"{m['f']:.3g}", f"{m['jerk']:.3g}", f"{m['rms']:.2f}", f"{m['fmax']:.2f}", f"{m['amax']:.3f}"]
 
 
-def time_guang(problem, spans, max_accel):
+def time_character(name, problem, spans, max_accel, repeats, batch=True):
+    """The timing rows of one character (光 in the committed table); the plan_batch row if ``batch``."""
     out = []
-    opts = timing.TimingOptions()
+    opts = jc.TimingOptions()
+    measure = c.bench.measure
 
     def complete():
         r = timing.resegment(problem, spans, opts)
         return c.final_solve(timing.with_durations(problem, r.durations), spans)
 
-    best, med = c.bench(complete, repeats=10)
-    out.append(["warm complete plan (resegment + banded final solve), no bound", f"{best * 1e3:.1f} ms (median {med * 1e3:.1f})", "< 100 ms"])
+    t = measure(complete, repeats=repeats)
+    out.append(["warm complete plan (resegment + banded final solve), no bound", f"{t.best * 1e3:.1f} ms (median {t.median * 1e3:.1f})", "< 100 ms"])
     r = timing.resegment(problem, spans, opts)
-    best, med = c.bench(lambda: timing.resegment(problem, spans, opts), repeats=10)
-    out.append([f"... of which the re-segmentation ({int(r.iterations)} iterations, {int(r.evaluations)} QP solves)", f"{best * 1e3:.1f} ms", ""])
+    t = measure(lambda: timing.resegment(problem, spans, opts), repeats=repeats)
+    out.append([f"... of which the re-segmentation ({int(r.iterations)} iterations, {int(r.evaluations)} QP solves)", f"{t.best * 1e3:.1f} ms", ""])
     new = timing.with_durations(problem, r.durations)
-    best, med = c.bench(lambda: planner.min_jerk_spline(new, spans), repeats=10)
-    out.append(["planner.min_jerk_spline (dense KKT LU) at the final times, for comparison", f"{best * 1e3:.1f} ms", ""])
-    best, med = c.bench(lambda: batch.plan_batch([problem], [spans]), repeats=10)
-    out.append(["warm plan_batch([光]) (the same, padded to its bucket)", f"{best * 1e3:.1f} ms (median {med * 1e3:.1f})", "< 100 ms"])
-    spec = BoundSpec(max_accel=max_accel)
-    active0 = int(np.abs(np.asarray(planner.solve_min_jerk(problem.waypoints, problem.times, problem.weights,
-                                                           w_g=float(problem.w_g), spans=spans, bounds=spec).active)).sum())
+    t = measure(lambda: jc.min_jerk_spline(new, spans, "kkt"), repeats=repeats)
+    out.append(["planner.min_jerk_spline (dense KKT LU) at the final times, for comparison", f"{t.best * 1e3:.1f} ms", ""])
+    if batch:
+        t = measure(lambda: jc.plan_batch([problem], [spans]), repeats=repeats)
+        out.append([f"warm plan_batch([{name}]) (the same, padded to its bucket)", f"{t.best * 1e3:.1f} ms (median {t.median * 1e3:.1f})", "< 100 ms"])
+    spec = jc.BoundSpec(max_accel=max_accel)
+    active0 = int(np.abs(np.asarray(jc.solve_min_jerk(problem.waypoints, problem.times, problem.weights,
+                                                      w_g=float(problem.w_g), spans=spans, bounds=spec).active)).sum())
 
     def bounded():
         r = timing.resegment(problem, spans, opts, bounds=spec)
-        return planner.solve_min_jerk(problem.waypoints, timing.with_durations(problem, r.durations).times, problem.weights,
-                                      w_g=float(problem.w_g), spans=spans, bounds=spec)
+        return jc.solve_min_jerk(problem.waypoints, timing.with_durations(problem, r.durations).times, problem.weights,
+                                 w_g=float(problem.w_g), spans=spans, bounds=spec)
 
     sol = bounded()
-    best, med = c.bench(bounded, repeats=5)
+    t = measure(bounded, repeats=max(1, repeats // 2))
     out.append([f"warm complete plan with --max-accel {max_accel} ({active0} bound rows active before, "
-                f"{int(np.abs(np.asarray(sol.active)).sum())} after)", f"{best * 1e3:.0f} ms (median {med * 1e3:.0f})", "< 300 ms"])
+                f"{int(np.abs(np.asarray(sol.active)).sum())} after)", f"{t.best * 1e3:.0f} ms (median {t.median * 1e3:.0f})", "< 300 ms"])
     return out
 
 

@@ -1,0 +1,93 @@
+"""Every script in experiments/ and benchmarks/ runs on a tiny input (``--quick``) and writes its table.
+
+Each script runs in its own process, as a user runs it (``python experiments/x.py``), with
+``MPLBACKEND=Agg``, and writes under this test's temporary folder (``--out``). The processes share
+a persistent JAX compilation cache in pytest's cache folder, so programs that several scripts
+compile (the re-segmentation of the quick character, for one) are compiled once, and a second run
+of the suite compiles almost nothing. No timing is asserted.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# (script, table it writes); an experiment's --out is a folder, a benchmark's the table itself
+SCRIPTS = [
+    ("experiments/batch_speed.py", "batch_speed.md"),
+    ("experiments/flight_targets.py", "flight_targets.md"),
+    ("experiments/gradient_accuracy.py", "gradient_accuracy.md"),
+    ("experiments/gradient_cost.py", "gradient_cost.md"),
+    ("experiments/resegmentation.py", "resegmentation.md"),
+    ("experiments/scale.py", "scale.md"),
+    ("benchmarks/bench_bounded_qp.py", "bounded_qp.md"),
+    ("benchmarks/bench_export.py", "export.md"),
+    ("benchmarks/bench_min_jerk.py", "min_jerk.md"),
+]
+
+
+CACHE_LIMIT = 256 * 2**20
+"""The compilation cache is emptied when it grows past this many bytes (stale entries pile up)."""
+
+
+@pytest.fixture(scope="session")
+def compilation_cache(request, tmp_path_factory) -> Path:
+    cache = getattr(request.config, "cache", None)  # None with -p no:cacheprovider
+    if cache is None:
+        return tmp_path_factory.mktemp("jax-cache")
+    folder = cache.mkdir("jax-compilation-cache")
+    if sum(f.stat().st_size for f in folder.iterdir() if f.is_file()) > CACHE_LIMIT:
+        shutil.rmtree(folder)
+        folder = cache.mkdir("jax-compilation-cache")
+    return folder
+
+
+def test_every_script_is_run_here():
+    found = {str(p.relative_to(ROOT)) for d in ("experiments", "benchmarks") for p in (ROOT / d).glob("*.py")
+             if not p.name.startswith("_")}
+    assert found == {script for script, _ in SCRIPTS}
+
+
+@pytest.mark.parametrize("script, table", SCRIPTS, ids=[Path(s).stem for s, _ in SCRIPTS])
+def test_script_quick_writes_its_table(script, table, tmp_path, compilation_cache):
+    out = tmp_path if script.startswith("experiments/") else tmp_path / table
+    env = {
+        **os.environ,
+        "MPLBACKEND": "Agg",
+        "JAX_COMPILATION_CACHE_DIR": str(compilation_cache),
+        "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",
+        "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES": "0",
+    }
+    proc = subprocess.run([sys.executable, script, "--quick", "--out", str(out)], cwd=ROOT, env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, f"{script} --quick failed:\n{proc.stdout[-2000:]}\n{proc.stderr[-4000:]}"
+    text = (tmp_path / table).read_text(encoding="utf-8")
+    assert text.startswith("# ") and "|---" in text, text[:500]
+
+
+def _bench():
+    spec = importlib.util.spec_from_file_location("_bench", ROOT / "benchmarks" / "_bench.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("default", ["experiments/results", "benchmarks/results/min_jerk.md"])
+def test_quick_runs_never_write_over_the_committed_results(default):
+    bench = _bench()
+    committed = ROOT / default
+    quick = bench.quick_path(committed)
+    assert quick != committed and bench.QUICK in quick.relative_to(ROOT).parts
+    if shutil.which("git") is None or not (ROOT / ".git").exists():
+        pytest.skip("not a git checkout")
+    probe = quick / "probe.md" if not committed.suffix else quick
+    ignored = subprocess.run(["git", "check-ignore", "-q", "--no-index", str(probe.relative_to(ROOT))], cwd=ROOT)
+    assert ignored.returncode == 0, f"{probe} is not git-ignored"
