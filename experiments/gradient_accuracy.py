@@ -20,7 +20,7 @@ from jaxcalli import timing
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=60)
-    c.bench.add_output_args(ap, c.RESULTS, "--n 15, fixed time only, two steps h")
+    c.bench.add_output_args(ap, c.RESULTS, "--n 15, fixed time only, one step h = 1e-6")
     args = ap.parse_args()
     out = c.bench.output_path(args, c.RESULTS)
     if args.quick:
@@ -30,7 +30,7 @@ def main() -> None:
     hs = 10.0 ** -np.arange(2, 10.5, 0.5)
     modes = timing.MODES
     if args.quick:  # a compilation per (mode, gradient, h): keep few
-        hs, modes = hs[[4, 8]], modes[:1]
+        hs, modes = hs[[8]], modes[:1]
     rows, curves = [], {}
     for mode in modes:
         ad = np.asarray(timing.segment_cost_grad(problem, durations, spans, mode=mode))
