@@ -209,9 +209,15 @@ def _add_export(sub, parents):
     add_export_command(sub, parents[0])
 
 
+def _add_pad(sub, parents):
+    from .pad.cli import add_pad_command
+
+    add_pad_command(sub, parents[1])
+
+
 #: Subcommands: name -> function adding its parser. `write` and `plan` get the common, planning,
 #: flight and export options; `fly` the common and flight options; `export` the common ones and its own.
-_SUBCOMMANDS = {"write": _add_write, "plan": _add_plan, "fly": _add_fly, "export": _add_export}
+_SUBCOMMANDS = {"write": _add_write, "plan": _add_plan, "fly": _add_fly, "export": _add_export, "pad": _add_pad}
 
 
 def build_parser() -> argparse.ArgumentParser:
