@@ -1,5 +1,7 @@
 """Remake docs/pad.png: 永 written on the pad with synthetic pen events, planned with the default
-options (re-segmented, 1 m box) and flown, in Debian's Chromium driven by Playwright.
+options (re-segmented, 1 m box) and flown, in Debian's Chromium driven by Playwright. It plans
+twice (first under another name, so the second is planned again, not taken from the cache): the
+picture shows the times of a compiled ("warm") plan, the pad's steady state.
 
 Usage: ``python docs/pad_screenshot.py [--out docs/pad.png] [--chromium /usr/bin/chromium]``
 """
@@ -51,12 +53,14 @@ def main() -> None:
         page = browser.new_page(viewport={"width": 1100, "height": 820})
         page.goto(srv.url)
         page.wait_for_selector("#status:has-text('Write a character')")
-        page.fill("#name", "永")
+        page.fill("#name", "warm-up")
         b = page.locator("#pad").bounding_box()
         page.evaluate(WRITE, [b["x"], b["y"], b["width"], b["height"], pad_strokes("永")])
-        page.click("#plan")
-        page.wait_for_selector("#status:has-text('Planned and flown'), #status.error", timeout=600_000)
-        print(page.locator("#status").inner_text(), "|", page.locator("#timing").inner_text())
+        for name in ("warm-up", "永"):
+            page.fill("#name", name)
+            page.click("#plan")
+            page.wait_for_selector("#status:has-text('Planned and flown'), #status.error", timeout=600_000)
+            print(name, page.locator("#status").inner_text(), "|", page.locator("#timing").inner_text())
         page.screenshot(path=args.out)
         browser.close()
     srv.stop()
