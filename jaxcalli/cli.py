@@ -209,9 +209,15 @@ def _add_export(sub, parents):
     add_export_command(sub, parents[0])
 
 
+def _add_batch(sub, parents):
+    from .batch.cli import add_batch_command
+
+    add_batch_command(sub, parents[1])
+
+
 #: Subcommands: name -> function adding its parser. `write` and `plan` get the common, planning,
 #: flight and export options; `fly` the common and flight options; `export` the common ones and its own.
-_SUBCOMMANDS = {"write": _add_write, "plan": _add_plan, "fly": _add_fly, "export": _add_export}
+_SUBCOMMANDS = {"write": _add_write, "plan": _add_plan, "fly": _add_fly, "export": _add_export, "batch": _add_batch}
 
 
 def build_parser() -> argparse.ArgumentParser:

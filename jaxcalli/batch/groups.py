@@ -1,0 +1,59 @@
+"""Characters grouped into batches by size bucket, so that each compiled program is reused.
+
+:func:`jaxcalli.plan_batch` pads a batch to the buckets of its largest waypoint count ``N`` and
+span count ``m`` (:func:`jaxcalli.batched.bucket`) and its size to a power of two; a new
+combination compiles a new program. :func:`make_batches` therefore puts only characters of
+one ``(bucket(N), bucket(m))`` in a batch, splits each bucket into batches of nearly equal size
+(at most ``batch_size``), and where the sizes would round to different powers of two, pads
+the smaller batches with copies of a character (planned and dropped), so that every batch of a
+bucket runs the same program. Large buckets come first, so the longest tasks start early.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Sequence
+from typing import NamedTuple
+
+from ..batched import bucket
+
+__all__ = ["Batch", "make_batches", "power_of_two"]
+
+
+class Batch(NamedTuple):
+    """One task: ``entries`` of one size ``bucket`` (padded ``N``, ``m``), and ``padding`` copies to add."""
+
+    bucket: tuple[int, int]
+    entries: list
+    padding: int = 0
+
+
+def power_of_two(n: int) -> int:
+    """The smallest power of two ``>= n``."""
+    p = 1
+    while p < n:
+        p *= 2
+    return p
+
+
+def make_batches(sized: Sequence[tuple[object, int, int]], batch_size: int, *, batched: bool = True) -> list[Batch]:
+    """Batches of ``(entry, N, m)`` (see the module doc); ``batched=False`` (no batched
+    re-segmentation: ``timing=None`` or bounds) adds no padding."""
+    if batch_size < 1:
+        raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+    groups: dict[tuple[int, int], list] = defaultdict(list)
+    for entry, n, m in sorted(sized, key=lambda s: (s[1], s[2])):  # equal shapes side by side
+        groups[(bucket(n), bucket(m))].append(entry)
+    out = []
+    for key in sorted(groups, key=lambda k: (-k[0], -k[1])):
+        entries = groups[key]
+        k = -(-len(entries) // batch_size)
+        q, r = divmod(len(entries), k)
+        sizes = [q + 1] * r + [q] * (k - r)
+        target = power_of_two(sizes[0])
+        start = 0
+        for size in sizes:
+            pad = target // 2 + 1 - size if batched and power_of_two(size) < target else 0
+            out.append(Batch(key, entries[start:start + size], pad))
+            start += size
+    return out

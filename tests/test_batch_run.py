@@ -1,0 +1,209 @@
+"""The batch runner in this process: spec, bucket batches, manifest, resume, failures, compiles."""
+
+import hashlib
+import json
+import os
+
+import numpy as np
+import pytest
+from scipy.interpolate import BSpline
+
+import jaxcalli as jc
+import jaxcalli.batch as jb
+from jaxcalli.batch.groups import make_batches
+from jaxcalli.batch.manifest import Manifest
+from jaxcalli.batched import bucket
+from jaxcalli.errors import InputError, PlanCheckError
+
+from .batch_helpers import FAST, SHORT_RESEGMENT, latest, records, stroke_files
+
+# --------------------------------------------------------------------------- spec
+
+
+def test_text_spec_is_one_item_per_character_once():
+    items = jb.parse_spec("一 马一当")
+    assert [(i.key, i.source) for i in items] == [("一", "一"), ("马", "马"), ("当", "当")]
+
+
+def test_list_spec_reads_characters_and_files_relative_to_it(tmp_path):
+    listing = stroke_files(tmp_path / "in", ["a", "b"], bad=["broken"])
+    listing.write_text(listing.read_text(encoding="utf-8") + "\n光\n", encoding="utf-8")
+    items = jb.parse_spec(listing)
+    assert [i.key for i in items] == ["a", "b", "broken", "光"]
+    assert isinstance(items[0].source, jc.Character) and items[3].source == "光"
+    assert items[2].source is None and items[2].error[0] == "SourceError"
+
+
+def test_kanjivg_all_is_every_plain_kanjivg_file():
+    import importlib.metadata
+    import re
+
+    files = importlib.metadata.distribution("kanjivg").files
+    plain = {f.parts[-1][:5] for f in files if re.fullmatch(r"[0-9a-f]{5}\.svg", f.parts[-1]) and f.parts[-2] == "kanji"}
+    chars = jb.builtin_characters()
+    assert len(chars) == len(plain) > 6000
+    assert {f"{ord(c):05x}" for c in chars} == plain and "光" in chars
+
+
+def test_empty_spec_is_refused():
+    with pytest.raises(InputError, match="names no character"):
+        jb.parse_spec("  ")
+
+
+# --------------------------------------------------------------------------- batches
+
+
+@pytest.mark.parametrize("count, batch_size", [(1, 8), (9, 8), (17, 8), (5, 2), (30, 4), (3, 1)])
+def test_batches_hold_one_bucket_and_run_one_program(count, batch_size):
+    sizes = [(f"c{i}", 20 + 7 * (i % 3), 40 + 13 * (i % 3)) for i in range(count)]  # one (16.., 48..) bucket
+    sizes += [(f"d{i}", 100 + i % 20, 200 + i % 20) for i in range(count)]  # another
+    batches = make_batches(sizes, batch_size)
+    entries = [e for b in batches for e in b.entries]
+    assert sorted(entries) == sorted(s[0] for s in sizes)  # every character exactly once
+    shape = {s[0]: (bucket(s[1]), bucket(s[2])) for s in sizes}
+    for key in {b.bucket for b in batches}:
+        mine = [b for b in batches if b.bucket == key]
+        assert all(shape[e] == key and len(b.entries) <= batch_size for b in mine for e in b.entries)
+        # plan_batch pads a batch to a power of two: one padded size per bucket, one program
+        padded = {1 << (len(b.entries) + b.padding - 1).bit_length() for b in mine}
+        assert len(padded) == 1, [(len(b.entries), b.padding) for b in mine]
+    assert batches[0].bucket == (128, 256)  # large buckets first
+
+
+# --------------------------------------------------------------------------- manifest
+
+
+def test_options_hash_is_canonical_json_of_to_dict():
+    d = FAST.to_dict()
+    expected = hashlib.sha256(json.dumps(d, sort_keys=True, separators=(",", ":")).encode()).hexdigest()[:16]
+    assert jb.options_hash(FAST) == "sha256:" + expected
+    assert jb.options_hash(FAST.replace(w_g=2e-4)) != jb.options_hash(FAST)
+
+
+def test_manifest_drops_a_torn_last_line_and_keeps_the_latest_record(tmp_path):
+    lines = [{"kind": "header", "format": "jaxcalli.batch-manifest", "version": 1},
+             {"kind": "character", "key": "a", "status": "failed", "attempt": 1},
+             {"kind": "character", "key": "a", "status": "done"}]
+    (tmp_path / "manifest.jsonl").write_text("".join(json.dumps(r) + "\n" for r in lines) + '{"kind": "char', encoding="utf-8")
+    with Manifest.open(tmp_path) as m:
+        assert m.records == {"a": lines[2]}
+    text = (tmp_path / "manifest.jsonl").read_text(encoding="utf-8")
+    assert text.endswith("\n") and [json.loads(x) for x in text.splitlines()][1:] == [lines[2]]  # compacted
+
+
+def test_manifest_refuses_a_corrupt_line_in_the_middle(tmp_path):
+    (tmp_path / "manifest.jsonl").write_text('{"kind": "header", "format": "jaxcalli.batch-manifest"}\nnot json\n{"kind": "run"}\n', encoding="utf-8")
+    with pytest.raises(InputError, match=r"manifest.jsonl:2: not a manifest record"):
+        Manifest.open(tmp_path)
+
+
+def test_one_run_at_a_time_per_folder(tmp_path):
+    with Manifest.open(tmp_path):
+        with pytest.raises(InputError, match="another jaxcalli batch is running there"):
+            Manifest.open(tmp_path)
+    Manifest.open(tmp_path).close()  # released
+
+
+def test_stale_temporary_files_of_a_killed_run_are_removed(tmp_path):
+    stale = tmp_path / ".a.trajectory.json.x1y2.tmp"
+    stale.write_text("{half", encoding="utf-8")
+    mine = tmp_path / ".notes.tmp"
+    mine.write_text("kept", encoding="utf-8")
+    Manifest.open(tmp_path).close()
+    assert not stale.exists() and mine.exists()
+
+
+# --------------------------------------------------------------------------- runs
+
+
+def _run(spec, out, options=FAST, **kw):
+    return jb.run(spec, out, options, quiet=True, **kw)
+
+
+def test_run_writes_readable_plans_and_resumes(tmp_path):
+    listing = stroke_files(tmp_path / "in", ["a", "b", "c"])
+    out = tmp_path / "out"
+    s = _run(listing, out, batch_size=2)
+    assert (s.planned, s.n_failed, s.skipped) == (3, 0, 0)
+    recs = latest(out)
+    assert sorted(recs) == ["a", "b", "c"] and all(r["status"] == "done" for r in recs.values())
+    for key, r in recs.items():
+        traj = jc.read_trajectory(out / f"{key}.trajectory.json")  # complete and valid
+        t = np.linspace(0.0, traj.duration, 50)
+        assert np.allclose(BSpline(traj.knots, traj.control_points, 3)(t), traj.position(t))
+        assert r["options_hash"] == jb.options_hash(FAST) and r["stats"]["duration_s"] == pytest.approx(traj.duration)
+        assert r["bucket"] == [bucket(r["stats"]["waypoints"]), bucket(r["stats"]["spans"])]
+    again = _run(listing, out)
+    assert (again.planned, again.skipped) == (0, 3)
+    (out / "b.trajectory.json").unlink()  # a lost file is planned again
+    assert _run(listing, out).planned == 1 and (out / "b.trajectory.json").is_file()
+    changed = _run(listing, out, FAST.replace(w_g=2e-4))  # other options: planned again
+    assert changed.planned == 3 and {r["options_hash"] for r in latest(out).values()} == {jb.options_hash(FAST.replace(w_g=2e-4))}
+    assert not [f for f in os.listdir(out) if f.endswith(".tmp")]
+
+
+def test_a_failing_character_is_recorded_retried_once_and_the_run_goes_on(tmp_path):
+    listing = stroke_files(tmp_path / "in", ["a", "b"], bad=["broken"])
+    out = tmp_path / "out"
+    s = _run(listing, out)
+    assert s.planned == 2 and s.failed == {"SourceError": 1}
+    bad = latest(out)["broken"]
+    assert bad["status"] == "failed" and bad["attempt"] == 1 and "point 1" in bad["error"] and "\n" not in bad["error"]
+    assert not (out / "broken.trajectory.json").exists()
+    s2 = _run(listing, out)  # retried once ...
+    assert (s2.planned, s2.failed, s2.skipped) == (0, {"SourceError": 1}, 2) and latest(out)["broken"]["attempt"] == 2
+    s3 = _run(listing, out)  # ... then left alone
+    assert (s3.failed, s3.skipped_failed) == ({}, 1)
+    assert _run(listing, out, retry_failed=True).failed == {"SourceError": 1}
+
+
+def _fake_planner(fail: str):
+    """plan_characters as the pipeline documents it (prepare in order, plan in order, events),
+    raising PlanCheckError at ``fail``; records the batches it was given."""
+    import jaxcalli.pipeline
+
+    real, calls = jaxcalli.pipeline.plan_characters, []
+
+    def plan_characters(sources, options, *, names, labels, progress=None):
+        calls.append(list(names))
+        report = progress or (lambda e: None)
+        for n in names:
+            report(jc.ProgressEvent(n, "prepared", n))
+        plans = []
+        for n, src in zip(names, sources):
+            if n == fail:
+                raise PlanCheckError(f"{n}: the plan fails its checks: made up")
+            plans.append(real([src], FAST, names=[n])[0])
+            report(jc.ProgressEvent(n, "planned", n))
+        return plans
+
+    return plan_characters, calls
+
+
+def test_a_character_failing_inside_a_batch_costs_only_itself(tmp_path, monkeypatch):
+    listing = stroke_files(tmp_path / "in", ["a", "b", "c", "d"])
+    fake, calls = _fake_planner("c")
+    monkeypatch.setattr("jaxcalli.pipeline.plan_characters", fake)
+    s = _run(listing, tmp_path / "out", batch_size=4)
+    assert s.planned == 3 and s.failed == {"PlanCheckError": 1}
+    assert calls == [["a", "b", "c", "d"], ["a", "b", "d"]]  # the rest planned together again
+    assert latest(tmp_path / "out")["c"]["error"] == "c: the plan fails its checks: made up"
+
+
+def test_the_batched_program_compiles_once_per_bucket(tmp_path):
+    listing = stroke_files(tmp_path / "in", [f"k{i}" for i in range(6)])
+    s = _run(listing, tmp_path / "out", SHORT_RESEGMENT, batch_size=2)  # three batches of one bucket
+    assert s.planned == 6 and s.batched_compiles[0] > 0 and s.repeated_compiles == 0
+    stats = [r["stats"] for r in latest(tmp_path / "out").values()]
+    assert all(st["times"] == "re-segmented" and st["resegment"]["batched"] for st in stats)
+
+
+def test_planning_here_needs_float64(tmp_path):
+    import jax
+
+    jax.config.update("jax_enable_x64", False)
+    try:
+        with pytest.raises(jc.PrecisionError):
+            _run("一", tmp_path / "out")
+    finally:
+        jax.config.update("jax_enable_x64", True)
