@@ -207,3 +207,31 @@ def test_planning_here_needs_float64(tmp_path):
             _run("一", tmp_path / "out")
     finally:
         jax.config.update("jax_enable_x64", True)
+
+
+# --------------------------------------------------------------------------- command
+
+
+@pytest.mark.parametrize("args, message", [
+    ([], "give either SPEC"),
+    (["一", "--kanjivg", "all"], "give either SPEC"),
+    (["一", "--dask", "local", "--scheduler", "tcp://127.0.0.1:1"], "not both"),
+    (["一", "--scheduler", "tcp://127.0.0.1:1", "--workers", "2"], "--workers is for local runs"),
+])
+def test_command_refuses_contradictory_arguments_in_one_line(tmp_path, capsys, args, message):
+    from jaxcalli.cli import main
+
+    assert main(["batch", *args, "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_command_plans_a_list_and_prints_the_summary(tmp_path, capsys):
+    from jaxcalli.cli import main
+
+    listing = stroke_files(tmp_path / "in", ["a", "b"], bad=["broken"])
+    assert main(["batch", str(listing), "--out", str(tmp_path / "out"), "--no-resegment"]) == 0
+    err = capsys.readouterr().err
+    assert "done: 2 planned, 1 failed" in err and "failed: 1 x SourceError" in err
+    assert sorted(p.name for p in (tmp_path / "out").glob("*.trajectory.json")) == ["a.trajectory.json", "b.trajectory.json"]

@@ -40,8 +40,7 @@ class DaskExecutor:
     def __init__(self, client: Any):
         self.client = client
         self._futures: list = []
-        workers = len(client.scheduler_info(n_workers=-1).get("workers", {})) if hasattr(client, "scheduler_info") else 0
-        self.description = f"Dask at {client.scheduler.address} ({workers} workers now)"
+        self.description = f"Dask at {client.scheduler.address} ({len(client.nthreads())} workers now)"
 
     def run(self, fn: Callable, calls: Sequence[tuple]) -> Iterator[tuple[int, Any, BaseException | None]]:
         distributed = _distributed()

@@ -158,12 +158,17 @@ class _RunState:
 
     def done(self, key: str, result: CharResult, **extra) -> None:
         from .._atomic import atomic_write_bytes
+        from ..errors import JaxcalliError
         from ..trajectory import write_trajectory
 
         out = self.manifest.out
-        if result.png is not None:
-            atomic_write_bytes(out / f"{key}.png", result.png)
-        write_trajectory(result.trajectory, out / f"{key}.trajectory.json")  # last, as OutputSet does
+        try:
+            if result.png is not None:
+                atomic_write_bytes(out / f"{key}.png", result.png)
+            write_trajectory(result.trajectory, out / f"{key}.trajectory.json")  # last, as OutputSet does
+        except JaxcalliError as e:  # e.g. a number that is not finite; a full disk stops the run
+            self.fail(key, type(e).__name__, " ".join(str(e).split()), **extra)
+            return
         files = self.files(key)
         self.manifest.append(self._record(key, "done", files=files, stats=_scalars(result.trajectory.stats), **extra))
         self.planned += 1
