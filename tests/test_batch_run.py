@@ -157,9 +157,9 @@ def test_a_failing_character_is_recorded_retried_once_and_the_run_goes_on(tmp_pa
     assert _run(listing, out, retry_failed=True).failed == {"SourceError": 1}
 
 
-def _fake_planner(fail: str):
-    """plan_characters as the pipeline documents it (prepare in order, plan in order, events),
-    raising PlanCheckError at ``fail``; records the batches it was given."""
+def _fake_planner(fail: str, *, when: str = "planning"):
+    """plan_characters as the pipeline documents it (load all, prepare in order, plan in order,
+    events), raising at ``fail`` when ``loading`` or ``planning``; records the batches it was given."""
     import jaxcalli.pipeline
 
     real, calls = jaxcalli.pipeline.plan_characters, []
@@ -167,6 +167,8 @@ def _fake_planner(fail: str):
     def plan_characters(sources, options, *, names, labels, progress=None):
         calls.append(list(names))
         report = progress or (lambda e: None)
+        if when == "loading" and fail in names:
+            raise jc.SourceError(f"{fail}: unreadable")
         for n in names:
             report(jc.ProgressEvent(n, "prepared", n))
         plans = []
@@ -188,6 +190,15 @@ def test_a_character_failing_inside_a_batch_costs_only_itself(tmp_path, monkeypa
     assert s.planned == 3 and s.failed == {"PlanCheckError": 1}
     assert calls == [["a", "b", "c", "d"], ["a", "b", "d"]]  # the rest planned together again
     assert latest(tmp_path / "out")["c"]["error"] == "c: the plan fails its checks: made up"
+
+
+def test_when_the_events_cannot_tell_which_failed_each_is_planned_alone(tmp_path, monkeypatch):
+    listing = stroke_files(tmp_path / "in", ["a", "b", "c"])
+    fake, calls = _fake_planner("b", when="loading")
+    monkeypatch.setattr("jaxcalli.pipeline.plan_characters", fake)
+    s = _run(listing, tmp_path / "out", batch_size=4)
+    assert s.planned == 2 and s.failed == {"SourceError": 1}
+    assert calls == [["a", "b", "c"], ["a"], ["b"], ["c"]]
 
 
 def test_the_batched_program_compiles_once_per_bucket(tmp_path):
