@@ -13,13 +13,15 @@ FAST = jc.PlanOptions(timing=None)
 SHORT_RESEGMENT = jc.PlanOptions(timing=jc.TimingOptions(max_iter=10))
 
 
-def stroke_files(folder: Path, names, *, bad=()) -> Path:
-    """Write ``NAME.json`` (one diagonal stroke, the same for all) for each name, a broken file
-    for each name in ``bad``, and a list file naming them all; returns the list file."""
+def stroke_files(folder: Path, names, *, bad=(), longer=()) -> Path:
+    """Write ``NAME.json`` (one diagonal stroke, the same for all) for each name, a slightly longer
+    one (62 instead of 59 waypoints: another size, the same bucket) for each name in ``longer``, a
+    broken file for each name in ``bad``, and a list file naming them all; returns the list file."""
     folder.mkdir(parents=True, exist_ok=True)
     doc = {"frame": {"width": 10, "height": 10}, "strokes": [{"points": [[2, 2], [8, 8]]}]}
+    long_doc = {"frame": {"width": 10, "height": 10}, "strokes": [{"points": [[2, 2], [8.9, 8.3]]}]}
     for n in names:
-        (folder / f"{n}.json").write_text(json.dumps(doc), encoding="utf-8")
+        (folder / f"{n}.json").write_text(json.dumps(long_doc if n in longer else doc), encoding="utf-8")
     for n in bad:
         (folder / f"{n}.json").write_text('{"strokes": [{"points": [[1, 2], [3]]}]}', encoding="utf-8")
     listing = folder / "list.txt"

@@ -202,11 +202,13 @@ def test_when_the_events_cannot_tell_which_failed_each_is_planned_alone(tmp_path
 
 
 def test_the_batched_program_compiles_once_per_bucket(tmp_path):
-    listing = stroke_files(tmp_path / "in", [f"k{i}" for i in range(6)])
-    s = _run(listing, tmp_path / "out", SHORT_RESEGMENT, batch_size=2)  # three batches of one bucket
+    names = [f"k{i}" for i in range(6)]
+    listing = stroke_files(tmp_path / "in", names, longer=names[3:])  # two sizes of one bucket
+    s = _run(listing, tmp_path / "out", SHORT_RESEGMENT, batch_size=2)  # three batches
     assert s.planned == 6 and s.batched_compiles[0] > 0 and s.repeated_compiles == 0
-    stats = [r["stats"] for r in latest(tmp_path / "out").values()]
-    assert all(st["times"] == "re-segmented" and st["resegment"]["batched"] for st in stats)
+    recs = latest(tmp_path / "out")
+    assert len({r["stats"]["waypoints"] for r in recs.values()}) == 2 and len({tuple(r["bucket"]) for r in recs.values()}) == 1
+    assert all(r["stats"]["times"] == "re-segmented" and r["stats"]["resegment"]["batched"] for r in recs.values())
 
 
 def test_planning_here_needs_float64(tmp_path):

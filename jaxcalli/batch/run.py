@@ -30,11 +30,6 @@ __all__ = ["run"]
 SIZE_CHUNK = 64
 """Characters per sizing task."""
 
-PROGRAM_COMPILE_S = 1.0
-"""A task that spent this long compiling in the batched call compiled the bucket's program (its
-loops take seconds to compile); less is the few small operations on each character's own shapes
-(``times[-1]`` and the like, a tenth of a second), which are not a second compilation."""
-
 
 def run(spec: str | os.PathLike | Sequence, out: str | os.PathLike, options: PlanOptions = PlanOptions(),
         client: Any = None, *, workers: int | None = None, png: bool = False, batch_size: int = 8,
@@ -190,7 +185,7 @@ class _RunState:
         self.per_character[1] += result.compiles.per_character[1]
         self.batched[0] += n
         self.batched[1] += secs
-        if secs >= PROGRAM_COMPILE_S:
+        if n:
             self.compiled[(result.worker, bucket)] += 1
             self.report(f"compiled the batched program of bucket N<={bucket[0]}, m<={bucket[1]} (batch of {size}) "
                         f"on {result.worker}: {n} XLA programs, {secs:.1f} s")

@@ -56,8 +56,9 @@ class CharResult(NamedTuple):
 
 
 class CompileLog(NamedTuple):
-    """XLA compilations during one task: in the batched re-segmentation, and in the per-character
-    stages (final solve, checks, figure), as ``(count, seconds)``."""
+    """XLA compilations during one task, as ``(count, seconds)``: of the batched re-segmentation's
+    programs, and of everything shaped by one character (the per-character stages after it: final
+    solve, checks, figure; and single operations on one character's arrays inside it)."""
 
     batched: tuple[int, float] = (0, 0.0)
     per_character: tuple[int, float] = (0, 0.0)
@@ -91,7 +92,19 @@ def configure_worker() -> None:
 def _on_event(event: str, duration: float, **kwargs) -> None:
     log = getattr(_local, "log", None)
     if event == _COMPILE_EVENT and log is not None:
-        log.append((_local.phase, float(duration)))
+        phase = _local.phase
+        if phase == "batched" and _is_eager_op(str(kwargs.get("fun_name", ""))):
+            phase = "per-character"  # e.g. times[-1] of one character's problem: its own shape
+        log.append((phase, float(duration)))
+
+
+def _is_eager_op(fun_name: str) -> bool:
+    """Whether a compilation is of one ``jax.lax`` / ``jax.numpy`` operation run eagerly (named
+    ``jit(dynamic_slice)`` and the like), not of a jitted program."""
+    import jax
+
+    name = fun_name[4:-1] if fun_name.startswith("jit(") and fun_name.endswith(")") else fun_name
+    return hasattr(jax.lax, name) or hasattr(jax.numpy, name)
 
 
 def worker_id() -> str:
