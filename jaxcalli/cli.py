@@ -215,9 +215,16 @@ def _add_pad(sub, parents):
     add_pad_command(sub, parents[1])
 
 
+def _add_batch(sub, parents):
+    from .batch.cli import add_batch_command
+
+    add_batch_command(sub, parents[1])
+
+
 #: Subcommands: name -> function adding its parser. `write` and `plan` get the common, planning,
 #: flight and export options; `fly` the common and flight options; `export` the common ones and its own.
-_SUBCOMMANDS = {"write": _add_write, "plan": _add_plan, "fly": _add_fly, "export": _add_export, "pad": _add_pad}
+_SUBCOMMANDS = {"write": _add_write, "plan": _add_plan, "fly": _add_fly, "export": _add_export, "pad": _add_pad,
+               "batch": _add_batch}
 
 
 def build_parser() -> argparse.ArgumentParser:
