@@ -166,7 +166,7 @@ def main():
         rows.append(bench_size(n, args.repeat, args.qpax_max))
         print(rows[-1], flush=True)
     conds = [conditioning(k) for k in knots]
-    ms = lambda v: f"{1e3 * v:.2f}" if v is not None else "-"  # noqa: E731
+    ms = lambda v: f"{1e3 * v:.2f}" if v is not None else "-"
     lines = [
         "# Bounded QP benchmark",
         "",

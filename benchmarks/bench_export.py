@@ -29,10 +29,9 @@ import numpy as np  # noqa: E402
 
 import jaxcalli as jc  # noqa: E402
 from jaxcalli.export import ExportOptions, ToleranceError, build_exports, crazyflie_stats, spline_pieces  # noqa: E402
+from jaxcalli.export.pieces import window  # noqa: E402
 from jaxcalli.export.refit import refit  # noqa: E402
 from jaxcalli.export.split import stroke_windows  # noqa: E402
-from jaxcalli.export.pieces import window  # noqa: E402
-
 
 CHARACTERS = "一马当先光"
 RESULTS = Path(__file__).parent / "results" / "export.md"

@@ -90,8 +90,8 @@ def worker(mode: str, chars: str, box: float) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="one character, path times, 0.3 m box; write nothing")
-    parser.add_argument("--out", default="benchmarks/results/pad.md")
+    parser.add_argument("--quick", action="store_true", help="one character, path times, 0.3 m box")
+    parser.add_argument("--out", default=None, help="the table (default benchmarks/results/pad.md; --quick: not written)")
     parser.add_argument("--worker", choices=sorted(MODES), help=argparse.SUPPRESS)
     parser.add_argument("--chars", default=CHARACTERS, help=argparse.SUPPRESS)
     parser.add_argument("--box", type=float, default=1.0, help=argparse.SUPPRESS)
@@ -124,10 +124,11 @@ def main() -> None:
                      f"| {ink} | {r['duration_s']:.1f} |")
     text = "\n".join(lines) + "\n"
     print(text)
-    if not args.quick:
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text(text, encoding="utf-8")
-        print(f"wrote {args.out}")
+    out = args.out or (None if args.quick else "benchmarks/results/pad.md")
+    if out is not None:
+        Path(out).parent.mkdir(parents=True, exist_ok=True)
+        Path(out).write_text(text, encoding="utf-8")
+        print(f"wrote {out}")
 
 
 if __name__ == "__main__":

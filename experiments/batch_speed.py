@@ -18,12 +18,11 @@ if "--host-devices" in sys.argv:  # must be set before JAX starts
     n = sys.argv[sys.argv.index("--host-devices") + 1]
     os.environ["XLA_FLAGS"] = f"--xla_force_host_platform_device_count={n}"
 
-import _common as c  # noqa: E402
-import jax  # noqa: E402
+import _common as c
+import jax
 
-import jaxcalli as jc  # noqa: E402
-from jaxcalli import timing  # noqa: E402
-
+import jaxcalli as jc
+from jaxcalli import timing
 
 PROGRAM_SECONDS = 0.25
 """A compilation longer than this is a batched program compiled again; shorter ones (milliseconds)

@@ -35,7 +35,7 @@ def main() -> None:
     for mode in modes:
         ad = np.asarray(timing.segment_cost_grad(problem, durations, spans, mode=mode))
         scale = np.abs(ad).max()
-        err = lambda g: float(np.abs(np.asarray(g) - ad).max() / scale)  # noqa: E731
+        err = lambda g: float(np.abs(np.asarray(g) - ad).max() / scale)
         env = err(timing.segment_cost_grad(problem, durations, spans, mode=mode, gradient="envelope"))
         kkt = err(timing.segment_cost_grad(problem, durations, spans, mode=mode, solver="kkt"))
         for fd in ("forward", "central"):

@@ -67,7 +67,7 @@ def main() -> None:
             r = measure(n, args.repeats, dense, min_time=0.0 if args.quick else 0.2)
             results[(dense, n)] = r
             print(("dense " if dense else "banded ") + str(n), {k: v for k, v in r.items() if k not in ("n", "spans")}, flush=True)
-    ms = lambda v: f"{v[0] * 1e3:.3g} ({v[1] * 1e3:.3g})"  # noqa: E731
+    ms = lambda v: f"{v[0] * 1e3:.3g} ({v[1] * 1e3:.3g})"
     sections = []
     for dense in (False, True):
         rows = []

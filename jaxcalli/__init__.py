@@ -11,6 +11,7 @@ jaxcalli plans in float64: call ``jax.config.update("jax_enable_x64", True)`` on
 import importlib as _importlib
 import typing as _typing
 
+from .errors import BoundsFitWarning as BoundsFitWarning
 from .errors import InfeasibleError as InfeasibleError
 from .errors import InputError as InputError
 from .errors import JaxcalliError as JaxcalliError
@@ -89,6 +90,7 @@ _EXPORTS = {
 
 __all__ = sorted(
     [
+        "BoundsFitWarning",
         "InfeasibleError",
         "InputError",
         "JaxcalliError",

@@ -27,7 +27,10 @@ reused by any new character that falls in the same buckets.
 
 from __future__ import annotations
 
+import logging
+import os
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple
 
 import jax
@@ -39,6 +42,7 @@ from . import timing
 from ._checks import require_x64
 from .errors import InputError
 from .objective import MinJerkProblem
+from .options import EXECUTORS as OPTION_EXECUTORS
 from .options import TimingOptions
 from .planner import MinJerkSolution
 from .qp import banded
@@ -48,7 +52,7 @@ from .status import Status
 from .timing.cost import banded_backend
 from .timing.driver import OPTIMISERS, Progress, run_chunks
 
-__all__ = ["BUCKETS", "BatchPlan", "bucket", "plan_batch"]
+__all__ = ["BUCKETS", "EXECUTORS", "BatchPlan", "bucket", "choose_executor", "plan_batch"]
 
 BUCKETS = (16, 24, 32, 48, 64, 96, 128, 192, 256, 384, 512, 768, 1024, 1536, 2048, 3072, 4096)
 """Padded sizes for waypoint and span counts; beyond the last, multiples of 1024."""
@@ -156,6 +160,34 @@ def _cost_and_grad_jit(problems, tables, seg_masks, T):
     return jax.vmap(_cost_and_grad_one)(problems, tables, seg_masks, T)
 
 
+EXECUTORS = OPTION_EXECUTORS
+"""How :func:`plan_batch` runs a batch: ``"vmap"`` (one padded, ``vmap``-ed program sharded over
+the devices), ``"loop"`` (one padded program per character, each in its own size bucket, one
+after another), ``"threads"`` (the same per-character programs on a thread pool, one thread a
+core), ``"auto"`` (see :func:`choose_executor`)."""
+
+logger = logging.getLogger("jaxcalli")
+
+
+def choose_executor(executor: str, count: int, devices: Sequence[jax.Device]) -> str:
+    """The executor ``"auto"`` stands for: ``"vmap"`` on an accelerator; on a CPU, per-character
+    programs, on a thread pool when there are several characters and cores.
+
+    Why (``benchmarks/bench_retiming.py``, ``benchmarks/results/retiming.md``): XLA's CPU backend
+    runs a ``vmap``-ed ``lax.scan`` (the banded factor and sweeps) as one loop whose every step
+    does the whole batch's small operations, so four characters cost about as much as four
+    runs; padding them to a common size and the lockstep loop (every character iterates until the
+    slowest stops) cost more on top. Per-character programs avoid both; threads add the second core.
+    """
+    if executor not in EXECUTORS:
+        raise InputError(f"executor must be one of {EXECUTORS}, got {executor!r}")
+    if executor != "auto":
+        return executor
+    if devices[0].platform != "cpu":
+        return "vmap"
+    return "threads" if count > 1 and (os.cpu_count() or 1) > 1 else "loop"
+
+
 def plan_batch(
     problems: Sequence[MinJerkProblem],
     spans: Sequence[int] | None = None,
@@ -165,6 +197,7 @@ def plan_batch(
     buckets: Sequence[int] = BUCKETS,
     devices: Sequence[jax.Device] | None = None,
     progress: Progress | None = None,
+    executor: str = "auto",
 ) -> list[BatchPlan]:
     """Plan several characters (minimum jerk, with re-segmentation by default) in one call.
 
@@ -173,11 +206,13 @@ def plan_batch(
         spans: span count per problem, default :func:`~jaxcalli.default_spans` of each.
         resegment: run the re-segmentation of :func:`jaxcalli.timing.resegment` first.
         options: :class:`~jaxcalli.TimingOptions`, shared by the batch.
-        buckets: padded sizes (see :data:`BUCKETS`).
+        buckets: padded sizes (see :data:`BUCKETS`): a compiled program serves every character
+            of the same buckets.
         devices: devices to shard the batch axis over, default ``jax.local_devices()``.
         progress: optional ``progress(iteration, objective, stationarity, step)`` called on the
             host every :data:`~jaxcalli.timing.PROGRESS_EVERY` iterations, with one value per
             padded batch entry (arrays).
+        executor: one of :data:`EXECUTORS` (the choice is logged on the ``jaxcalli`` logger).
 
     Returns:
         One :class:`BatchPlan` per problem, in order; each equals its unbatched plan
@@ -198,6 +233,22 @@ def plan_batch(
         if resegment:
             options.check(p.times.shape[0] - 1, float(p.times[-1]))
     devices = list(jax.local_devices() if devices is None else devices)
+    name = choose_executor(executor, len(problems), devices)
+    logger.info("plan_batch: %d problem(s), executor %r (asked %r) on %s", len(problems), name, executor, devices[0].platform)
+    if name == "vmap":
+        return _plan_vmapped(problems, spans, resegment, options, buckets, devices, progress)
+
+    def one(i):
+        return _plan_vmapped([problems[i]], [spans[i]], resegment, options, buckets, devices[:1], progress)[0]
+
+    if name == "loop" or len(problems) == 1:
+        return [one(i) for i in range(len(problems))]
+    with ThreadPoolExecutor(max_workers=min(len(problems), os.cpu_count() or 1)) as pool:
+        return list(pool.map(one, range(len(problems))))
+
+
+def _plan_vmapped(problems, spans, resegment, options, buckets, devices, progress) -> list[BatchPlan]:
+    """The padded, ``vmap``-ed plan of ``problems`` sharded over ``devices``."""
     stacked, tables, seg_masks = _stack(problems, spans, buckets, len(devices))
     mesh = Mesh(np.asarray(devices), ("batch",))
     along = NamedSharding(mesh, PartitionSpec("batch"))
@@ -212,11 +263,13 @@ def plan_batch(
             progress,
         )
         result = _finish_jit(state, seg_masks, options)
-        T, f, grad = result.durations, result.value, result.grad
+        T, grad = result.durations, result.grad
     else:
         T = timing.durations(stacked) * seg_masks
-        f, grad = _cost_and_grad_jit(stacked, tables, seg_masks, T)
-    out = jax.device_get(dict(_final_jit(stacked, tables, seg_masks, T), f=f, grad=grad, result=result))
+        _, grad = _cost_and_grad_jit(stacked, tables, seg_masks, T)
+    # f is the final solve's value (a sum of squares) at the times returned, not the optimiser's
+    # own figure (with the envelope gradient a Lagrangian, which agrees only to ~1e-7 relative).
+    out = jax.device_get(dict(_final_jit(stacked, tables, seg_masks, T), grad=grad, result=result))
     return [_unpad(out, i, p, m) for i, (p, m) in enumerate(zip(problems, spans))]
 
 
@@ -276,6 +329,6 @@ def _unpad(out: dict, i: int, problem: MinJerkProblem, m: int) -> BatchPlan:
         spans=m,
         solution=solution,
         timing=result,
-        segment_cost=float(out["f"][i]),
+        segment_cost=value,
         segment_cost_grad=np.asarray(out["grad"][i][: n_wp - 1]),
     )

@@ -37,13 +37,12 @@ import dataclasses
 import math
 from typing import Any, NamedTuple
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
 from .errors import InputError
-from .spline import Spline, evaluate
+from .spline import Spline, evaluate_numpy
 
 __all__ = [
     "GRAVITY",
@@ -268,9 +267,9 @@ class BoundSpec:
         )
 
 
-@jax.jit
-def _dense_derivatives(spline: Spline, t: Array) -> tuple[Array, Array, Array]:
-    return evaluate(spline, t, 1), evaluate(spline, t, 2), evaluate(spline, t, 3)
+def _dense_derivatives(spline: Spline, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    c, T = np.asarray(spline.control_points), float(spline.duration)
+    return tuple(evaluate_numpy(c, T, t, k) for k in (1, 2, 3))
 
 
 def verify_bounds(spline: Spline, spec: BoundSpec | None = None, samples_per_span: int = 32) -> dict:
@@ -293,7 +292,7 @@ def verify_bounds(spline: Spline, spec: BoundSpec | None = None, samples_per_spa
     duration = float(spline.duration)
     t = np.union1d(np.linspace(0.0, duration, samples_per_span * m + 1), np.arange(m + 1) * (duration / m))
     t = np.clip(t, 0.0, duration)
-    v, a, j = (np.asarray(x) for x in _dense_derivatives(spline, jnp.asarray(t)))
+    v, a, j = _dense_derivatives(spline, t)
     g = spec.gravity
     thrust = a + np.array([0.0, 0.0, g])  # p'' - g with g = (0, 0, -9.81)
     thrust_norm = np.linalg.norm(thrust, axis=1)

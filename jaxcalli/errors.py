@@ -17,6 +17,7 @@ __all__ = [
     "InfeasibleError",
     "PlanCheckError",
     "PrecisionError",
+    "BoundsFitWarning",
 ]
 
 
@@ -54,3 +55,8 @@ class PlanCheckError(JaxcalliError):
 
 class PrecisionError(JaxcalliError):
     """JAX is not running in float64; the planner needs ``jax.config.update("jax_enable_x64", True)``."""
+
+
+class BoundsFitWarning(UserWarning):
+    """Bounds pull the pen-down path far from the strokes (:func:`jaxcalli.plan_waypoints`); the
+    pipeline's check refuses such plans instead (:class:`PlanCheckError`)."""

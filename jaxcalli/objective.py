@@ -23,7 +23,7 @@ from typing import NamedTuple
 import jax.numpy as jnp
 from jax import Array
 
-from .spline import DEGREE, Spline, basis_matrix, evaluate, jerk_gram
+from .spline import DEGREE, Spline, basis_matrix, evaluate, jerk_gram, span_coefficients
 
 __all__ = [
     "EliminatedQP",
@@ -151,10 +151,18 @@ def eliminate(data: QPData, spans: int) -> EliminatedQP:
 
 
 def jerk_cost(spline: Spline) -> Array:
-    """``()`` jerk integral ``sum_axes integral_0^T |S'''(t)|^2 dt`` in m^2/s^5 (exact)."""
-    G = jerk_gram(spline.spans, spline.duration)
+    """``()`` jerk integral ``sum_axes integral_0^T |S'''(t)|^2 dt`` in m^2/s^5 (exact).
+
+    The jerk is constant on each span, so the integral is ``alpha**5`` times the sum of squares of
+    its span values in ``u``; unlike ``s^T G s``, whose terms cancel to ``1e-16 |s|^2 |G|``, this is
+    accurate to rounding relative to the result.
+    """
+    m = spline.spans
+    third = 6.0 * jnp.asarray(span_coefficients(m))[:, :, 3]  # (m, 4)
     s = spline.control_points
-    return jnp.sum(s * (G @ s))
+    windows = s[jnp.arange(m)[:, None] + jnp.arange(DEGREE + 1)[None, :]]  # (m, 4, d)
+    jerk_u = jnp.einsum("ja,jad->jd", third, windows)
+    return (m / spline.duration) ** 5 * jnp.sum(jerk_u * jerk_u)
 
 
 def fit_cost(spline: Spline, problem: MinJerkProblem) -> Array:

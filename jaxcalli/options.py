@@ -65,6 +65,7 @@ DEFAULT_MIN_SEGMENT_TIME = 0.05
 SOLVERS = ("auto", "kkt", "elimination", "banded", "interior", "proxsuite")
 """Solvers of the equality-constrained QP (see :func:`jaxcalli.qp.solve`)."""
 
+EXECUTORS = ("auto", "vmap", "loop", "threads")
 MODES = ("fixed", "free")
 METHODS = ("lbfgs", "gradient")
 GRADIENTS = ("ad", "envelope", "forward", "central")
@@ -207,6 +208,9 @@ class PlanOptions:
         timing: time re-segmentation options; ``None`` keeps the path's times.
         retries: how often a plan that fails its checks is planned again, each time with all
             waypoint times 1.5 times longer.
+        executor: how unbounded plans are run (:data:`jaxcalli.batched.EXECUTORS`): ``"auto"``
+            picks per-character programs on a CPU (a thread each core) and one ``vmap``-ed
+            program on an accelerator.
     """
 
     layout: LayoutOptions | None = LayoutOptions()
@@ -216,6 +220,7 @@ class PlanOptions:
     bounds: BoundSpec | None = None
     timing: TimingOptions | None = TimingOptions()
     retries: int = 2
+    executor: str = "auto"
 
     def __post_init__(self) -> None:
         if self.layout is not None and not isinstance(self.layout, LayoutOptions):
@@ -237,6 +242,8 @@ class PlanOptions:
             raise InputError(f"timing must be a TimingOptions or None, got {type(self.timing).__name__}")
         if isinstance(self.retries, bool) or not isinstance(self.retries, int) or self.retries < 0:
             raise InputError(f"retries must be an integer >= 0, got {self.retries!r}")
+        if self.executor not in EXECUTORS:
+            raise InputError(f"executor must be one of {EXECUTORS}, got {self.executor!r}")
 
     def replace(self, **changes: Any) -> PlanOptions:
         """A copy with some fields changed (validated)."""

@@ -16,16 +16,18 @@ from __future__ import annotations
 
 import os
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
+from ._checks import require_x64
 from ._files import safe_name, unique_names
-from .errors import InfeasibleError, InputError, PlanCheckError
+from .errors import BoundsFitWarning, InfeasibleError, InputError, PlanCheckError
 from .layout import layout_character
-from .options import PlanOptions
+from .options import PlanOptions, TimingOptions
 from .path import PlanCheck, Waypoints, build_waypoints, check_plan
 from .strokes import Character
 from .trajectory import Trajectory
@@ -125,6 +127,7 @@ def plan_character(source: Source, options: PlanOptions = PlanOptions(), *, name
         InfeasibleError: the bounds cannot be met; the message says the shortest time and speeds.
         PlanCheckError: no attempt passes :func:`~jaxcalli.path.check_plan`.
     """
+    require_x64("plan_character")
     plans = plan_characters([source], options, names=None if name is None else [name], progress=progress)
     if len(plans) != 1:
         raise InputError(f"{source}: holds {len(plans)} characters; use plan_characters for several")
@@ -140,6 +143,7 @@ def plan_characters(sources: Sequence[Source], options: PlanOptions = PlanOption
     ``vmap``-ed call (:func:`jaxcalli.plan_batch`). ``names`` and ``labels`` (for messages)
     override the defaults, one per character.
     """
+    require_x64("plan_characters")
     if not isinstance(options, PlanOptions):
         raise InputError(f"options must be a jaxcalli.PlanOptions, got {type(options).__name__}")
     report = progress or (lambda event: None)
@@ -151,44 +155,114 @@ def plan_characters(sources: Sequence[Source], options: PlanOptions = PlanOption
             loaded = [tuple(str(g) if i == k else v for i, v in enumerate(row)) for g, row in zip(given, loaded)]
     jobs = [_Job(n, label, ch) for n, label, ch in loaded]
     prepared = [_prepare(job, options, report) for job in jobs]
-    retimed: list[Any] = [None] * len(jobs)
-    if options.timing is not None and options.bounds is None and len(jobs) > 1:
-        retimed = _resegment_batch(prepared, options, report)
-    return [_plan(job, board, wp, options, report, r) for job, (board, wp), r in zip(jobs, prepared, retimed)]
+    if options.bounds is None and options.solver == "auto":
+        return _plan_padded(jobs, prepared, options, report)
+    return [_plan(job, board, wp, options, report) for job, (board, wp) in zip(jobs, prepared)]
 
 
 def _prepare(job: _Job, options: PlanOptions, report: ProgressCallback) -> tuple[Character, Waypoints]:
-    board = job.character if options.layout is None else layout_character(job.character, options.layout)
-    wp = build_waypoints(board, options.path)
+    from .spans import default_spans
+
+    try:
+        board = job.character if options.layout is None else layout_character(job.character, options.layout)
+        wp = build_waypoints(board, options.path)
+        default_spans(len(wp.times), wp.times[-1])  # refuses a plan over MAX_SPANS before anything is built
+    except InputError as e:  # name the file or character the error is about
+        if str(e).startswith(job.label):
+            raise
+        raise InputError(f"{job.label}: {e}") from None
     n_turn = sum(len(q) for q in wp.turning)
     report(ProgressEvent(job.name, "prepared",
                          f"{job.name}: {len(board.strokes)} strokes, {n_turn} turning points, {len(wp.times)} waypoints; planning ..."))
     return board, wp
 
 
-class _Retimed(NamedTuple):
-    times: np.ndarray
-    spans: int
-    stats: dict
+class _Step(NamedTuple):
+    label: str  # "re-segmented" or "path times"
+    slow: float  # time scale against the path's times
+    resegment: bool
 
 
-def _resegment_batch(prepared, options: PlanOptions, report: ProgressCallback) -> list[_Retimed]:
+def _schedule(options: PlanOptions) -> list[_Step]:
+    """Re-segmented times first, then the path's own times, then ``retries`` times 1.5 times slower."""
+    steps = [_Step("re-segmented", 1.0, True)] if options.timing is not None else []
+    return steps + [_Step("path times", 1.5**k, False) for k in range(options.retries + 1)]
+
+
+def _plan_padded(jobs, prepared, options: PlanOptions, report: ProgressCallback) -> list[Plan]:
+    """Unbounded plans through :func:`jaxcalli.plan_batch`: padded to size buckets, so one compiled
+    program serves every character of a bucket; each step of :func:`_schedule` is one call for the
+    characters whose plan has not passed its checks yet."""
     from .batched import plan_batch
     from .planner import make_problem
+    from .spans import default_spans
+
+    spans = [default_spans(len(wp.times), wp.times[-1]) for _, wp in prepared]
+    plans: list[Plan | None] = [None] * len(jobs)
+    pending, checks = list(range(len(jobs))), {}
+    schedule = _schedule(options)
+    for k, step in enumerate(schedule):
+        if not pending:
+            break
+        problems = [make_problem(prepared[i][1].points, prepared[i][1].times * step.slow, prepared[i][1].weights,
+                                 w_g=options.w_g, spans=spans[i])[0] for i in pending]
+        if step.resegment and len(pending) > 1:
+            report(ProgressEvent("batch", "batch", f"re-segmenting {len(pending)} characters in one batched call ..."))
+        t0 = time.perf_counter()
+        results = plan_batch(problems, [spans[i] for i in pending], resegment=step.resegment,
+                             options=options.timing or TimingOptions(), executor=options.executor,
+                             progress=_iteration_reporter("batch" if len(pending) > 1 else jobs[pending[0]].name, report))
+        seconds = time.perf_counter() - t0
+        if step.resegment and len(pending) > 1:
+            report(ProgressEvent("batch", "batch", f"re-segmented {len(pending)} characters ({seconds:.1f} s)"))
+        still = []
+        for i, problem, result in zip(pending, problems, results):
+            plan, chk = _checked(jobs[i], *prepared[i], result, problem, step, options, len(pending) > 1, seconds)
+            if plan is not None:
+                plans[i] = plan
+                report(ProgressEvent(jobs[i].name, "planned", _planned_message(jobs[i].name, plan.trajectory, chk, step.label, seconds)))
+                continue
+            still.append(i)
+            checks[i] = chk
+            if k + 1 < len(schedule):
+                nxt = schedule[k + 1]
+                again = "at the path's own times" if nxt.slow == 1.0 else f"{nxt.slow:g}x slower"
+                report(ProgressEvent(jobs[i].name, "retry", f"{jobs[i].name}: check failed ({chk.messages[0]}); planning again {again}"))
+        pending = still
+    if pending:
+        raise _check_failure(jobs[pending[0]], checks[pending[0]], options)
+    return plans
+
+
+def _checked(job: _Job, board: Character, wp: Waypoints, result, problem, step: _Step, options: PlanOptions,
+             batched: bool, seconds: float):
+    """The trajectory of one batched result and its check: ``(Plan or None, PlanCheck)``."""
+    from .planner import assemble_trajectory
     from .stats import resegment_stats
 
-    problems = [make_problem(wp.points, wp.times, wp.weights, w_g=options.w_g) for _, wp in prepared]
-    report(ProgressEvent("batch", "batch", f"re-segmenting {len(prepared)} characters in one batched call ..."))
-    t0 = time.perf_counter()
-    plans = plan_batch([p for p, _ in problems], [m for _, m in problems], resegment=True, options=options.timing,
-                       progress=_iteration_reporter("batch", report))
-    report(ProgressEvent("batch", "batch", f"re-segmented {len(prepared)} characters ({time.perf_counter() - t0:.1f} s)"))
-    out = []
-    for (problem, _), plan in zip(problems, plans):
-        stats = dict(resegment_stats(plan.timing, options.timing, float(problem.duration)), batched=True)
-        del stats["initial_duration_s"]
-        out.append(_Retimed(np.asarray(plan.problem.times), plan.spans, stats))
-    return out
+    resegment = None
+    if step.resegment:
+        resegment = resegment_stats(result.timing, options.timing, float(problem.duration))
+        if batched:
+            resegment["batched"] = True
+    segment = {"segment_cost": float(result.segment_cost), "segment_cost_grad": np.asarray(result.segment_cost_grad).tolist()}
+    traj = assemble_trajectory(result.problem, result.spans, result.solution, np.asarray(wp.pen_down), name=job.name,
+                               board_z=options.path.board_z, strokes=tuple(s.points for s in board.strokes),
+                               solver="banded", segment=segment, resegment=resegment)
+    used = wp.retimed(np.asarray(traj.problem["waypoints"]["t"]))
+    chk = check_plan(traj, board, used, options.path)
+    if not chk.ok:
+        return None, chk
+    stats = {**traj.stats, "ink_error_m": chk.ink_error, "min_transit_height_m": chk.min_transit_height,
+             "time_scale": step.slow, "times": step.label}
+    if resegment is not None:  # the block last, as the files have always had it
+        stats["resegment"] = stats.pop("resegment")
+    return Plan(job.name, job.label, traj.replace(stats=stats), board, used, chk), chk
+
+
+def _check_failure(job: _Job, chk: PlanCheck, options: PlanOptions) -> PlanCheckError:
+    advice = "a smaller --w-g, lower speeds" + (" or looser bounds" if options.bounds is not None else "")
+    return PlanCheckError(f"{job.label}: the plan fails its checks: {'; '.join(chk.messages)} (try {advice})")
 
 
 def _iteration_reporter(name: str, report: ProgressCallback):
@@ -199,59 +273,43 @@ def _iteration_reporter(name: str, report: ProgressCallback):
     return progress
 
 
-class _Attempt(NamedTuple):
-    label: str
-    times: np.ndarray
-    resegment: Any  # TimingOptions or None
-    slow: float  # time scale against the path's times
-
-
-def _attempts(wp: Waypoints, options: PlanOptions, retimed: _Retimed | None) -> list[_Attempt]:
-    """Re-segmented times first (batched, or inside the planner), then the path's own times,
-    then ``retries`` times with all times 1.5 times longer."""
-    attempts = []
-    if retimed is not None:
-        attempts.append(_Attempt("re-segmented", retimed.times, None, 1.0))
-    elif options.timing is not None:
-        attempts.append(_Attempt("re-segmented", wp.times, options.timing, 1.0))
-    attempts += [_Attempt("path times", wp.times * 1.5**k, None, 1.5**k) for k in range(options.retries + 1)]
-    return attempts
-
-
-def _plan(job: _Job, board: Character, wp: Waypoints, options: PlanOptions, report: ProgressCallback,
-          retimed: _Retimed | None) -> Plan:
-    """Plan and check one job; the first attempt that passes :func:`check_plan` wins."""
+def _plan(job: _Job, board: Character, wp: Waypoints, options: PlanOptions, report: ProgressCallback) -> Plan:
+    """Plan and check one job with :func:`jaxcalli.plan_waypoints` (bounds, or an explicit solver); the
+    first step of :func:`_schedule` whose plan passes :func:`check_plan` wins."""
     from .planner import plan_waypoints
     from .spans import default_spans
 
-    spans = retimed.spans if retimed is not None else default_spans(len(wp.times), wp.times[-1])
+    spans = default_spans(len(wp.times), wp.times[-1])
     strokes = [s.points for s in board.strokes]
-    attempts = _attempts(wp, options, retimed)
-    for i, attempt in enumerate(attempts):
+    schedule = _schedule(options)
+    for i, step in enumerate(schedule):
         t0 = time.perf_counter()
+        times = wp.times * step.slow
         try:
-            traj = plan_waypoints(wp.points, attempt.times, wp.weights, wp.pen_down, w_g=options.w_g, name=job.name,
-                                  board_z=options.path.board_z, strokes=strokes, bounds=options.bounds,
-                                  resegment=attempt.resegment, spans=spans, solver=options.solver,
-                                  progress=None if attempt.resegment is None else _iteration_reporter(job.name, report))
+            with warnings.catch_warnings():  # the check below refuses (and retries) what the warning is about
+                warnings.simplefilter("ignore", BoundsFitWarning)
+                traj = plan_waypoints(wp.points, times, wp.weights, wp.pen_down, w_g=options.w_g, name=job.name,
+                                      board_z=options.path.board_z, strokes=strokes, bounds=options.bounds,
+                                      resegment=options.timing if step.resegment else None, spans=spans,
+                                      solver=options.solver,
+                                      progress=_iteration_reporter(job.name, report) if step.resegment else None)
         except InfeasibleError as e:
-            raise _infeasible(job, e, attempt.times, options) from None
+            raise _infeasible(job, e, times, options) from None
         used = wp.retimed(np.asarray(traj.problem["waypoints"]["t"]))
         chk = check_plan(traj, board, used, options.path)
         if chk.ok:
             stats = {**traj.stats, "ink_error_m": chk.ink_error, "min_transit_height_m": chk.min_transit_height,
-                     "time_scale": attempt.slow, "times": attempt.label}
-            if retimed is not None and attempt.label == "re-segmented":
-                stats["resegment"] = retimed.stats
+                     "time_scale": step.slow, "times": step.label}
+            if "resegment" in stats:
+                stats["resegment"] = stats.pop("resegment")
             traj = traj.replace(stats=stats)
-            report(ProgressEvent(job.name, "planned", _planned_message(job.name, traj, chk, attempt.label, time.perf_counter() - t0)))
+            report(ProgressEvent(job.name, "planned", _planned_message(job.name, traj, chk, step.label, time.perf_counter() - t0)))
             return Plan(job.name, job.label, traj, board, used, chk)
-        if i + 1 < len(attempts):
-            nxt = attempts[i + 1]
+        if i + 1 < len(schedule):
+            nxt = schedule[i + 1]
             again = "at the path's own times" if nxt.slow == 1.0 else f"{nxt.slow:g}x slower"
             report(ProgressEvent(job.name, "retry", f"{job.name}: check failed ({chk.messages[0]}); planning again {again}"))
-    advice = "a smaller --w-g, lower speeds" + (" or looser bounds" if options.bounds is not None else "")
-    raise PlanCheckError(f"{job.label}: the plan fails its checks: {'; '.join(chk.messages)} (try {advice})")
+    raise _check_failure(job, chk, options)
 
 
 def _planned_message(name: str, traj: Trajectory, chk: PlanCheck, label: str, seconds: float) -> str:

@@ -31,6 +31,7 @@ from .trajectory import Trajectory, contact_intervals
 
 __all__ = [
     "MinJerkSolution",
+    "assemble_trajectory",
     "default_spans",
     "make_problem",
     "min_jerk_spline",
@@ -87,6 +88,7 @@ def make_problem(
     Raises:
         InputError: naming the argument and what to change.
     """
+    require_x64("make_problem")
     p = as_float_array(waypoints, "waypoints")
     if p.ndim != 2 or p.shape[1] != 3:
         raise InputError(f"waypoints must have shape (N, 3) (x, y, z in metres), got {p.shape}")
@@ -169,10 +171,14 @@ def min_jerk_spline(
         solver: ``"kkt"`` (one LU solve of the KKT system), ``"elimination"`` (Cholesky of
             the free block, the paper's eq. 38-43), ``"banded"`` (banded Cholesky, O(n)),
             ``"auto"``; with ``bounds``, ``"proxsuite"`` (or ``"auto"``). See :mod:`jaxcalli.qp`.
-        bounds: optional :class:`~jaxcalli.bounds.Bounds` (per-axis boxes, ``±inf`` for none).
+        bounds: optional :class:`~jaxcalli.bounds.Bounds` (per-axis boxes, ``±inf`` for none), or
+            a :class:`~jaxcalli.bounds.BoundSpec` (converted here, outside any trace).
         velocity: static: with ``bounds``, impose the velocity rows too.
         on_failure: with ``bounds``: ``"raise"`` or ``"nan"``.
     """
+    require_x64("min_jerk_spline")
+    if isinstance(bounds, BoundSpec):
+        bounds, velocity = bounds.bounds(), velocity or bounds.has_velocity
     return _wrap(problem, qp.solve(problem, spans, solver=solver, bounds=bounds, velocity=velocity, on_failure=on_failure))
 
 
@@ -352,21 +358,59 @@ def plan_waypoints(
         solution = _solve_checked(problem, spans, solver)
     else:
         solution = _solve_bounded_checked(problem, spans, spec, solver)
-    stats = solution_stats(solution, problem, flags)
-    stats["solver"] = solver_name
-    stats.update(timing.segment_stats(problem, spans, bounds=spec))
-    if resegment_block is not None:
-        stats["resegment"] = resegment_block
+    segment = timing.segment_stats(problem, spans, bounds=spec)
+    traj = assemble_trajectory(problem, spans, solution, flags, name=name, board_z=board_z, strokes=stroke_arrays,
+                               solver=solver_name, segment=segment, resegment=resegment_block, bounds=spec)
     if spec is not None:
-        stats["bounds"] = verify_bounds(solution.spline, spec)
+        _warn_bounded_fit(traj, name)
+    return traj
+
+
+BOUNDED_FIT_WARNING_M = 0.008
+"""A bounded plan whose pen-down waypoints lie further than this from the trajectory (m) warns
+(:class:`~jaxcalli.errors.BoundsFitWarning`); the pipeline's check refuses such plans outright
+(``PathOptions.ink_tolerance``, the same 8 mm by default)."""
+
+
+def _warn_bounded_fit(traj: Trajectory, name: str) -> None:
+    import warnings
+
+    from .errors import BoundsFitWarning
+
+    fit = traj.stats.get("fit_max_pen_down_m")
+    if fit is not None and fit > BOUNDED_FIT_WARNING_M:
+        warnings.warn(
+            f"{name or 'plan'}: the bounds pull a pen-down waypoint {1e3 * fit:.1f} mm off the trajectory "
+            f"(more than {1e3 * BOUNDED_FIT_WARNING_M:g} mm): the writing will be distorted; allow more time "
+            "(slower times, or a longer total time) or looser bounds",
+            BoundsFitWarning, stacklevel=3)
+
+
+def assemble_trajectory(problem: MinJerkProblem, spans: int, solution: MinJerkSolution, pen_down: np.ndarray, *,
+                        name: str, board_z: float, strokes, solver: str, segment: dict, resegment: dict | None = None,
+                        bounds: BoundSpec | None = None) -> Trajectory:
+    """The :class:`Trajectory` of a solved problem, its file's ``problem`` block and ``stats`` (host work only).
+
+    ``segment`` is ``{"segment_cost": f, "segment_cost_grad": [...]}`` at the problem's times
+    (:func:`jaxcalli.timing.segment_stats`, or a batched plan's own); ``resegment`` the block of
+    :func:`jaxcalli.stats.resegment_stats`. Used by :func:`plan_waypoints` and by the pipeline's
+    batched path, so that both write the same file.
+    """
+    stats = solution_stats(solution, problem, pen_down)
+    stats["solver"] = solver
+    stats.update(segment)
+    if resegment is not None:
+        stats["resegment"] = resegment
+    if bounds is not None:
+        stats["bounds"] = verify_bounds(solution.spline, bounds)
         stats["bounds"]["active_rows"] = int(np.count_nonzero(np.asarray(solution.active)))
         stats["bounds"]["qp_iterations"] = np.asarray(solution.iterations).tolist()
     return Trajectory(
         spline=solution.spline,
         name=str(name),
-        board_z=board_z,
-        problem=_problem_block(problem, spans, flags, spec),
+        board_z=float(board_z),
+        problem=_problem_block(problem, spans, pen_down, bounds),
         pen=contact_intervals(solution.spline, board_z),
-        strokes=stroke_arrays,
+        strokes=strokes,
         stats=stats,
     )

@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import InputError
+from .limits import MAX_SPANS
 from .options import DEFAULT_KNOT_INTERVAL
 
-__all__ = ["default_spans", "spans_for"]
+__all__ = ["check_spans", "default_spans", "spans_for"]
 
 
 def default_spans(n_waypoints: int, duration: float) -> int:
@@ -17,13 +18,26 @@ def default_spans(n_waypoints: int, duration: float) -> int:
     :data:`~jaxcalli.options.DEFAULT_KNOT_INTERVAL` apart, so long pen-down segments stay straight.
     """
     by_time = int(np.ceil(float(duration) / DEFAULT_KNOT_INTERVAL - 1e-9))
-    return max(4, 2 * (int(n_waypoints) - 1), by_time)
+    spans = max(4, 2 * (int(n_waypoints) - 1), by_time)
+    return check_spans(spans, f"{int(n_waypoints)} waypoints over {float(duration):.1f} s")
+
+
+def check_spans(spans: int, detail: str = "") -> int:
+    """``spans``, or an :class:`~jaxcalli.errors.InputError` when it exceeds :data:`~jaxcalli.limits.MAX_SPANS`
+    (``detail`` says where the count came from)."""
+    if spans > MAX_SPANS:
+        raise InputError(
+            f"the plan would need {spans} spline spans{f' ({detail})' if detail else ''}, "
+            f"more than the limit of {MAX_SPANS}: raise --threshold (fewer turning points) or split the input "
+            "into several characters"
+        )
+    return spans
 
 
 def spans_for(problem, spans: int | None) -> int:
     """``spans``, or the default span count of ``problem``'s own plan (needs concrete times)."""
     if spans is not None:
-        return int(spans)
+        return check_spans(int(spans), "asked for")
     import jax
 
     try:

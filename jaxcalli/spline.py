@@ -31,6 +31,7 @@ __all__ = [
     "basis_matrix",
     "evaluate",
     "derivative_maps_unit",
+    "evaluate_numpy",
     "jerk_gram",
     "jerk_gram_unit",
     "knot_vector",
@@ -226,6 +227,35 @@ def evaluate(spline: Spline, t: ArrayLike, order: int = 0) -> Array:
     index, values = _local_basis(t, spline.spans, duration, order)
     gathered = spline.control_points[index[:, None] + jnp.arange(DEGREE + 1, dtype=index.dtype)[None, :]]  # (K, 4, d)
     return jnp.einsum("ka,kad->kd", values, gathered)
+
+
+def evaluate_numpy(control_points, duration: float, t, order: int = 0) -> np.ndarray:
+    """:func:`evaluate` on the host in NumPy: no compilation, whatever the sizes (for checks and plots).
+
+    Args:
+        control_points: ``(m + 3, d)``; duration: ``T`` s; t: ``(K,)`` times; order: 0..3.
+
+    Returns:
+        ``(K, d)`` float64, the same numbers as :func:`evaluate` to rounding.
+    """
+    c = np.asarray(control_points, dtype=np.float64)
+    t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+    m = c.shape[0] - DEGREE
+    if order not in (0, 1, 2, 3):
+        from .errors import InputError
+
+        raise InputError(f"order must be 0, 1, 2 or 3 (position .. jerk), got {order!r}")
+    alpha = m / float(duration)
+    u = t * alpha
+    index = np.clip(np.floor(u + 16 * np.finfo(np.float64).eps * max(1, m)), 0, m - 1).astype(np.int64)
+    r = u - index
+    powers = [np.ones_like(r), r, r * r, r * r * r]
+    dpowers = np.stack([_FALLING[order][p] * powers[p - order] if p >= order else np.zeros_like(r)
+                        for p in range(DEGREE + 1)], axis=-1)  # (K, 4)
+    coeffs = span_coefficients(m)[index]  # (K, 4 basis, 4 powers)
+    values = np.einsum("kap,kp->ka", coeffs, dpowers) * alpha**order
+    windows = c[index[:, None] + np.arange(DEGREE + 1)[None, :]]  # (K, 4, d)
+    return np.einsum("ka,kad->kd", values, windows)
 
 
 @functools.lru_cache(maxsize=64)

@@ -5,24 +5,23 @@ Every key is named with its unit (``_m``, ``_m_per_s2``, ...); ``docs/`` lists t
 
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
 import numpy as np
-from jax import Array
 
 from .objective import MinJerkProblem
 from .options import TimingOptions
-from .spline import DEGREE, Spline, evaluate
+from .spline import DEGREE, Spline, evaluate_numpy
 from .status import Status
 
 __all__ = ["resegment_stats", "solution_stats"]
 
 
-@jax.jit
-def _dense_samples(spline: Spline, problem: MinJerkProblem) -> tuple[Array, Array, Array]:
-    t = jnp.linspace(0.0, spline.duration, 32 * spline.spans + 1)
-    residual = jnp.linalg.norm(evaluate(spline, problem.times) - problem.waypoints, axis=1)
-    return evaluate(spline, t, 1), evaluate(spline, t, 2), residual
+def _dense_samples(spline: Spline, problem: MinJerkProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Velocity and acceleration at 32 samples a span, and the waypoint residuals (host, no compilation)."""
+    c, T = np.asarray(spline.control_points), float(spline.duration)
+    t = np.linspace(0.0, T, 32 * spline.spans + 1)
+    residual = np.linalg.norm(evaluate_numpy(c, T, np.asarray(problem.times)) - np.asarray(problem.waypoints), axis=1)
+    return evaluate_numpy(c, T, t, 1), evaluate_numpy(c, T, t, 2), residual
 
 
 def solution_stats(solution, problem: MinJerkProblem, pen_down: np.ndarray) -> dict:

@@ -25,7 +25,6 @@ field and names what is wrong.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import json
 import math
 import os
@@ -40,7 +39,7 @@ import numpy as np
 from ._atomic import atomic_write_text
 from .errors import InputError, TrajectoryFileError
 from .sources.reader import json_kind, loads_json, preview
-from .spline import DEGREE, Spline, evaluate
+from .spline import DEGREE, Spline, evaluate_numpy
 from .trajectory_fields import FieldReader, check_problem, check_strokes, read_limited
 
 __all__ = [
@@ -58,11 +57,6 @@ FORMAT = "jaxcalli.trajectory"
 VERSION = 1
 FRAME = "x right, y up the board, z up; board surface at z = board_z"
 UNITS = "m, s"
-
-
-@functools.partial(jax.jit, static_argnames="order")
-def _evaluate_jit(spline: Spline, t: jax.Array, order: int) -> jax.Array:
-    return evaluate(spline, t, order)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -110,17 +104,20 @@ class Trajectory:
     def evaluate(self, t: Any, order: int = 0) -> np.ndarray:
         """Position (``order=0``), velocity, acceleration or jerk (1, 2, 3) at times ``t`` ``(K,)``.
 
-        Returns ``(K, 3)`` in m/s**order. Times outside ``[0, duration]`` raise :class:`InputError`
-        (the vehicle hovers at the end points there; use :meth:`sample` for a clamped reference).
+        Returns ``(K, 3)`` in m/s**order, or ``(3,)`` for a scalar ``t``. Times outside
+        ``[0, duration]`` raise :class:`InputError` (the vehicle hovers at the end points there;
+        use :meth:`sample` for a clamped reference).
         """
-        t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        if np.ndim(t) == 0:
+            return self.evaluate(np.asarray([t], dtype=np.float64), order)[0]
+        t = np.asarray(t, dtype=np.float64)
         if t.ndim != 1:
             raise InputError(f"t must be a 1-D array of times, got shape {t.shape}")
         if not np.all(np.isfinite(t)) or t.size and (t.min() < 0 or t.max() > self.duration * (1 + 1e-12)):
             raise InputError(f"t must be finite and within [0, {self.duration:g}] s")
         if order not in (0, 1, 2, 3):
             raise InputError(f"order must be 0, 1, 2 or 3, got {order!r}")
-        return np.asarray(_evaluate_jit(self.spline, jnp.asarray(np.minimum(t, self.duration)), order))
+        return evaluate_numpy(self.control_points, self.duration, np.minimum(t, self.duration), order)
 
     def position(self, t: Any) -> np.ndarray:
         """``(K, 3)`` brush-tip position in metres."""
@@ -152,6 +149,10 @@ class Trajectory:
 
         return BSpline(self.knots, self.control_points, DEGREE)
 
+    def __repr__(self) -> str:
+        return (f"Trajectory(name={self.name!r}, duration={self.duration:.6g} s, spans={self.spans}, "
+                f"strokes={len(self.pen)}, stats={len(self.stats)} keys)")
+
     def replace(self, **changes: Any) -> Trajectory:
         """A copy with some fields changed."""
         return dataclasses.replace(self, **changes)
@@ -166,7 +167,7 @@ def contact_intervals(spline: Spline, board_z: float = 0.0, resolution: float = 
     duration = float(spline.duration)
     count = max(int(math.ceil(duration / resolution)), 16 * spline.spans) + 1
     t = np.linspace(0.0, duration, count)
-    z = np.asarray(_evaluate_jit(spline, jnp.asarray(t), 0))[:, 2] - board_z
+    z = evaluate_numpy(spline.control_points, duration, t, 0)[:, 2] - board_z
     down = z <= 0.0
     intervals = []
     k = 0

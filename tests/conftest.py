@@ -3,6 +3,8 @@
 import os
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+# The CLI turns on a per-user compilation cache (jaxcalli.compile_cache); tests never write to $HOME.
+os.environ.setdefault("JAXCALLI_NO_COMPILATION_CACHE", "1")
 
 import jax
 

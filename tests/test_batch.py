@@ -102,7 +102,7 @@ SHARDED = textwrap.dedent(
         return out
     batch._final_jit = spy
     pairs = _problems()
-    plans = batch.plan_batch([p for p, _ in pairs], [m for _, m in pairs], options=OPTIONS)
+    plans = batch.plan_batch([p for p, _ in pairs], [m for _, m in pairs], options=OPTIONS, executor="vmap")
     err = max(float(np.abs(np.asarray(planner.min_jerk_spline(p.problem, p.spans).spline.control_points)
                            - np.asarray(p.solution.spline.control_points)).max()) for p in plans)
     print(json.dumps({{"devices": len(jax.local_devices()), "sharded_over": seen[0], "err": err,

@@ -15,7 +15,7 @@ from jaxcalli.batch.manifest import Manifest
 from jaxcalli.batched import bucket
 from jaxcalli.errors import InputError, PlanCheckError
 
-from .batch_helpers import FAST, SHORT_RESEGMENT, latest, records, stroke_files
+from .batch_helpers import FAST, SHORT_RESEGMENT, latest, stroke_files
 
 # --------------------------------------------------------------------------- spec
 

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import qpsolvers
 
+import jaxcalli as jc
 from jaxcalli.bounds import GRAVITY, BoundSpec, verify_bounds
 from jaxcalli.errors import InfeasibleError, InputError
 from jaxcalli.objective import qp_data
@@ -110,3 +111,18 @@ def test_verify_bounds_reports_hover_figures_for_a_resting_spline():
     out = verify_bounds(spline, BoundSpec(max_accel=1.0, mass=2.0))
     assert out["peak_thrust_N"] == pytest.approx(2.0 * GRAVITY) and out["max_tilt_deg"] == 0.0
     assert out["body_rate_bound_eq15_rad_per_s"] == 0.0 and out["bounds_met"]
+
+
+def test_a_bound_that_wrecks_the_writing_warns_from_python():
+    """plan_waypoints warns when bounds pull a pen-down waypoint more than 8 mm off; the unbounded
+    plan of the same waypoints does not."""
+    import warnings
+
+    pts = np.array([[0.0, 0.0, 0.05], [0.0, 0.0, -0.005], [0.3, 0.0, -0.005], [0.3, 0.3, -0.005], [0.3, 0.3, 0.05]])
+    t = np.array([0.0, 1.0, 3.0, 5.0, 6.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        jc.plan_waypoints(pts, t, pen_down=pts[:, 2] < 0)
+    with pytest.warns(jc.BoundsFitWarning, match="mm off the trajectory"):
+        traj = jc.plan_waypoints(pts, t, pen_down=pts[:, 2] < 0, bounds=jc.BoundSpec(max_accel=0.1))
+    assert traj.stats["fit_max_pen_down_m"] > 0.008

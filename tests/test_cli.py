@@ -126,11 +126,15 @@ def test_ten_million_point_file_exit_2_quickly(tmp_path, capsys):
 
 
 def test_subprocess_smoke(tmp_path):
-    env = {**os.environ, "MPLBACKEND": "Agg"}
+    """The command in a fresh process; it fills the per-user compilation cache (here a temporary
+    XDG_CACHE_HOME) that a second cold run reads."""
+    env = {k: v for k, v in os.environ.items() if k not in ("JAXCALLI_NO_COMPILATION_CACHE", "JAX_COMPILATION_CACHE_DIR")}
+    env.update(MPLBACKEND="Agg", XDG_CACHE_HOME=str(tmp_path / "cache"))
     r = subprocess.run([sys.executable, "-m", "jaxcalli.cli", "write", "一", "--out", str(tmp_path), "--no-plot"],
                        capture_output=True, text=True, env=env, timeout=120)
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "一.trajectory.json").exists()
+    assert any((tmp_path / "cache" / "jaxcalli" / "jax").iterdir())
     r = subprocess.run([sys.executable, "-m", "jaxcalli.cli", "plan", str(tmp_path / "nope.svg")],
                        capture_output=True, text=True, env=env, timeout=60)
     assert r.returncode == 2 and "Traceback" not in r.stderr and r.stderr.count("\n") == 1
@@ -239,3 +243,13 @@ def test_free_time_batch_plans_on_the_spline_it_re_segmented(tmp_path):
         assert traj.stats["resegment"]["mode"] == "free" and traj.duration < ref.duration
         assert traj.spans == ref.spans
         assert traj.stats["segment_cost"] == pytest.approx(traj.stats["objective_m2"], rel=1e-9)
+
+
+def test_the_compilation_cache_can_be_turned_off(tmp_path, monkeypatch):
+    from jaxcalli.compile_cache import OPT_OUT, enable_compilation_cache
+
+    monkeypatch.setenv(OPT_OUT, "1")
+    assert enable_compilation_cache(tmp_path / "c") is None and not (tmp_path / "c").exists()
+    monkeypatch.delenv(OPT_OUT)
+    monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", str(tmp_path / "theirs"))
+    assert enable_compilation_cache(tmp_path / "c") is None  # the user's own setting wins

@@ -9,6 +9,9 @@ from ``jaxcalli write 一马当先`` (re-segmented in one batched call). Each is
 to 1e-9 (m, s), every number in ``stats`` to 1e-9 relative, the rest exactly.
 
 The fast cases run by default; ``JAXCALLI_GOLDEN=all`` runs every file (slow: about a minute).
+Fields that the re-timing work changed on purpose (issue 10) are compared where they still mean the
+same thing: ``stats.resegment`` gained ``method``, ``gradient`` and ``kkt_residual``; extra keys
+are allowed, and a renamed key is mapped (:data:`RENAMED`).
 """
 
 import gzip
@@ -17,6 +20,7 @@ import math
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import jaxcalli as jc
@@ -31,11 +35,21 @@ SELECTED = CASES if os.environ.get("JAXCALLI_GOLDEN") == "all" else sorted(FAST)
 
 
 def _options(mode: str) -> jc.PlanOptions:
+    """The options that reproduce each recording with today's code.
+
+    The re-segmented files came from the gradient method (``method="gradient"``; 500 iterations that
+    do not converge, so rounding-level changes grow) run on each character's own, unpadded banded
+    problem (``solver="banded"``; ``"auto"`` now pads to size buckets) or, for the batch, on the
+    ``vmap``-ed padded one (``executor="vmap"``); the bounded one with proxsuite.
+    """
     if mode == "fixed":
         return jc.PlanOptions(timing=None)
-    if mode == "bounded":  # recorded with proxsuite, then the only bounded solver
+    if mode == "bounded":
         return jc.PlanOptions(timing=None, bounds=jc.BoundSpec(max_accel=0.05), solver="proxsuite")
-    return jc.PlanOptions(timing=jc.TimingOptions(method="gradient"))
+    gradient = jc.TimingOptions(method="gradient")
+    if mode == "batch4":
+        return jc.PlanOptions(timing=gradient, executor="vmap")
+    return jc.PlanOptions(timing=gradient, solver="banded")
 
 
 def _source(name: str):
@@ -72,16 +86,37 @@ def _golden(case: str) -> dict:
         return _renamed(json.load(f))
 
 
+def _jerk_rounding(golden: dict) -> float:
+    """Rounding error bound of the recorded jerk integral: it was computed as ``s^T G s``, whose terms
+    cancel, so it is only good to ``eps |s|^T |G| |s|`` (up to 2e-7 relative here); today's sum of
+    squares is good to rounding. The jerk and the fit derived from it are compared to that bound."""
+    from jaxcalli.spline import jerk_gram_unit
+
+    s = np.asarray(golden["spline"]["control_points"])
+    m = s.shape[0] - 3
+    G = np.abs(jerk_gram_unit(m)) * (m / golden["duration"]) ** 5
+    return 4 * np.finfo(np.float64).eps * float(np.sum(np.abs(s) * (G @ np.abs(s))))
+
+
+def _check(got: dict, want: dict, case: str) -> None:
+    bound = _jerk_rounding(want)
+    w_g = want["problem"]["w_g"]
+    for key, tol in (("jerk_cost_m2_per_s5", bound), ("fit_cost_m2", w_g * bound)):
+        assert abs(got["stats"][key] - want["stats"][key]) <= max(tol, 1e-9 * abs(want["stats"][key])), f"{case}.stats.{key}"
+        got["stats"][key] = want["stats"][key]
+    _compare(got, want, case)
+
+
 @pytest.mark.parametrize("case", [c for c in SELECTED if not c.startswith("batch4__")])
 def test_single_plans_are_unchanged(case):
     mode, name = case.split("__")
     plan = jc.plan_character(_source(name), _options(mode), name=name)
-    _compare(trajectory_to_dict(plan.trajectory), _golden(case), case)
+    _check(trajectory_to_dict(plan.trajectory), _golden(case), case)
 
 
 @pytest.mark.skipif(os.environ.get("JAXCALLI_GOLDEN") != "all", reason="slow: set JAXCALLI_GOLDEN=all")
 def test_batched_plans_are_unchanged():
-    plans = jc.plan_characters(list("一马当先"), _options("reseg"))
+    plans = jc.plan_characters(list("一马当先"), _options("batch4"))
     for plan in plans:
         case = f"batch4__{plan.name}"
-        _compare(trajectory_to_dict(plan.trajectory), _golden(case), case)
+        _check(trajectory_to_dict(plan.trajectory), _golden(case), case)

@@ -102,13 +102,11 @@ def test_a_stroke_with_too_many_turning_points(tmp_path, capsys):
     assert rc == 2 and f"more than {MAX_TURNING_POINTS} turning points" in err
 
 
-@pytest.mark.xfail(strict=True, reason="the CLI does not yet prefix planning errors with the file (lead: see the report)")
 def test_a_stroke_with_too_many_turning_points_names_the_file(tmp_path, capsys):
     cli.main(["plan", str(_zigzag(tmp_path)), "--out", str(tmp_path / "o"), "--no-plot", "--no-resegment", "-q"])
     assert "zigzag.json" in capsys.readouterr().err
 
 
-@pytest.mark.xfail(strict=True, reason="the planner does not check MAX_SPANS yet (lead: see the report)")
 def test_a_plan_with_too_many_spans_is_refused_before_building_it(tmp_path, capsys, monkeypatch):
     """1,000 zigzag points (a 15 kB file) ask for about 24,000 spans (4,000 points: 96,000 spans,
     a 68 GiB dense jerk Gram)."""

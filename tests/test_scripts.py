@@ -28,9 +28,12 @@ SCRIPTS = [
     ("experiments/gradient_cost.py", "gradient_cost.md"),
     ("experiments/resegmentation.py", "resegmentation.md"),
     ("experiments/scale.py", "scale.md"),
+    ("benchmarks/bench_batch_run.py", "batch_run.md"),
     ("benchmarks/bench_bounded_qp.py", "bounded_qp.md"),
     ("benchmarks/bench_export.py", "export.md"),
     ("benchmarks/bench_min_jerk.py", "min_jerk.md"),
+    ("benchmarks/bench_pad.py", "pad.md"),
+    ("benchmarks/bench_retiming.py", "retiming.md"),
 ]
 
 

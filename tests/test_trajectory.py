@@ -145,3 +145,11 @@ def test_minimal_file_without_problem_is_read(tmp_path):
             "problem": None, "pen": [], "stats": {}}
     traj = jc.read_trajectory(_write(tmp_path, data))
     np.testing.assert_allclose(traj.position([1.0]), BSpline(np.array(data["spline"]["knots"], float), np.array(data["spline"]["control_points"], float), 3)(1.0)[None])
+
+
+def test_a_scalar_time_gives_one_point_and_the_repr_is_short(trajectory):
+    t = np.array([0.0, 1.0, trajectory.duration])
+    assert trajectory.position(1.0).shape == (3,)
+    np.testing.assert_array_equal(trajectory.velocity(1.0), trajectory.velocity(t)[1])
+    text = repr(trajectory)
+    assert len(text) < 200 and f"spans={trajectory.spans}" in text

@@ -64,7 +64,7 @@ def _count(text: str) -> int:
 
 def run_batch(args) -> int:
     """Run ``jaxcalli batch``; exit code 0 also when some characters failed (they are in the manifest)."""
-    from ..cli import plan_options
+    from ..cli.arguments import plan_options
     from ..errors import InputError
     from .run import run
     from .spec import KANJIVG_ALL

@@ -61,7 +61,7 @@ def options_hash(options: Any) -> str:
 
 def utc_now() -> str:
     """The time now, ISO 8601 in UTC to the second."""
-    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+    return datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
 
 
 class Manifest:

@@ -63,9 +63,9 @@ def builtin_characters() -> list[str]:
 
     Empty when the ``kanjivg`` package is not installed.
     """
-    from ..sources import _kanjivg_files  # TODO: a public accessor in jaxcalli.sources
+    from ..sources import kanjivg_files
 
-    return [chr(int(code, 16)) for code in sorted(_kanjivg_files())]
+    return [chr(int(code, 16)) for code in sorted(kanjivg_files())]
 
 
 def parse_spec(spec: str | os.PathLike | Sequence, *, box: float = 1.0) -> list[Item]:

@@ -196,6 +196,8 @@ def _plan_isolating(jobs: list[Entry], options) -> dict[str, Any]:
     """
     from ..pipeline import plan_characters
 
+    if options.executor == "auto":  # a batch is one padded program per bucket, compiled once for the run
+        options = options.replace(executor="vmap")
     outcome: dict[str, Any] = {}
     remaining = list(jobs)
     while remaining:

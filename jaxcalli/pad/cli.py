@@ -72,7 +72,7 @@ def _check_installed() -> None:
 def run_pad(args) -> int:
     """Run ``jaxcalli pad`` until Ctrl+C; returns the exit code."""
     _check_installed()
-    from ..cli import plan_options
+    from ..cli.arguments import plan_options
     from ..errors import InputError
     from .server import LOOPBACK, PadServer
     from .service import PadService

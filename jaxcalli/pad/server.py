@@ -26,7 +26,7 @@ from __future__ import annotations
 import hmac
 import importlib.resources
 import sys
-from typing import Awaitable, Callable
+from collections.abc import Awaitable, Callable
 
 from starlette.applications import Starlette
 from starlette.concurrency import run_in_threadpool

@@ -43,6 +43,7 @@ __all__ = [
     "band_matvec",
     "band_solve",
     "banded_qp",
+    "jerk_integral",
     "objective_at",
     "solve_banded",
     "spline_tables",
@@ -239,13 +240,21 @@ def objective_at(problem: MinJerkProblem, tables: SplineTables, x: Array) -> Arr
     window = x[index[:, None] + jnp.arange(BAND + 1, dtype=index.dtype)[None, :]]  # (N, 4, 3)
     residual = jnp.einsum("ka,kad->kd", values, window) - problem.waypoints
     fit = jnp.sum(problem.weights[:, None] * residual * residual)
-    # The jerk is constant on each span: its integral is a sum of squares of the span values (in u),
-    # not x^T G x, whose terms cancel to 1e-16 |x|^2 |G| (far more than the jerk itself).
+    return problem.w_g * jerk_integral(tables, x, alpha) + fit
+
+
+def jerk_integral(tables: SplineTables, x: Array, alpha: Array) -> Array:
+    """``()`` ``integral |S'''(t)|^2 dt`` of control points ``x`` ``(n, 3)`` (``alpha = m / T``).
+
+    The jerk is constant on each span: the integral is ``alpha**5`` times a sum of squares of the
+    span values in ``u``, not ``x^T G x``, whose terms cancel to ``1e-16 |x|^2 |G|`` (far more than
+    the jerk itself near a smooth optimum).
+    """
     spans = tables.coefficients.shape[0]
     third = 6.0 * tables.coefficients[:, :, 3]  # (m_b, 4), zero on padded spans
     windows = x[jnp.arange(spans)[:, None] + jnp.arange(BAND + 1)[None, :]]  # (m_b, 4, 3)
     jerk_u = jnp.einsum("ja,jad->jd", third, windows)
-    return problem.w_g * alpha**5 * jnp.sum(jerk_u * jerk_u) + fit
+    return alpha**5 * jnp.sum(jerk_u * jerk_u)
 
 
 def banded_qp(problem: MinJerkProblem, tables: SplineTables) -> BandedQP:

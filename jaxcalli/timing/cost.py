@@ -20,6 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
+from .._checks import require_x64
 from ..errors import InputError
 from ..objective import MinJerkProblem, min_jerk_objective, qp_data
 from ..qp import banded
@@ -212,6 +213,7 @@ def segment_cost(
     Returns:
         ``()`` ``f(T)``, without any time cost.
     """
+    require_x64("segment_cost")
     spans = spans_for(problem, spans)
     box, velocity = split_bounds(bounds)
     if solver not in SOLVERS:

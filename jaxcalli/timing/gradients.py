@@ -32,6 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array, lax
 
+from .._checks import require_x64
 from ..errors import InputError
 from ..objective import MinJerkProblem
 from ..options import GRADIENTS, MODES
@@ -132,6 +133,7 @@ def segment_cost_grad(
     Returns:
         ``(N - 1,)`` gradient.
     """
+    require_x64("segment_cost_grad")
     if mode not in MODES:
         raise InputError(f"mode must be 'fixed' (keep the total time) or 'free' (with a time cost k_T), got {mode!r}")
     if gradient not in GRADIENTS:

@@ -1,0 +1,231 @@
+"""Benchmark: the re-timing targets of issue 10, each row marked met or missed.
+
+Sections (all through the library pipeline, :func:`jaxcalli.plan_character`, with the defaults of
+``jaxcalli write`` unless a row says otherwise):
+
+1. convergence: the KKT residual (``stats.resegment.kkt_residual``, relative), iterations and
+   the segment cost of projected L-BFGS (the default) against the paper's projected gradient
+   descent (``method="gradient"``), fixed and free total time;
+2. warm complete plans of 光 (path, solve, re-segmentation, checks), without and with an active
+   ``--max-accel 0.01``;
+3. a sweep of ``--max-accel`` from 1 m/s² down past the infeasibility threshold: each plan is
+   re-solved independently (proxsuite at the planned times: value within 1e-6, bounds met on
+   dense samples) or ends in the shortest-time message; anything else is a solver failure;
+4. 一马当先 with each executor of :func:`jaxcalli.plan_batch` against the sum of the singles;
+5. a line of characters on one board (``--shared-board``) at two sizes;
+6. the cold start of ``jaxcalli write 光`` in a fresh process, twice, with an empty
+   per-user compilation cache before the first.
+
+    python benchmarks/bench_retiming.py            # about 10 minutes on 2 cores
+    python benchmarks/bench_retiming.py --quick    # 一 only, seconds (table under results/quick/)
+
+Wall-clock figures on a shared machine: compare rows of one run, not runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import _bench  # noqa: E402
+
+import jaxcalli as jc  # noqa: E402
+from jaxcalli.errors import InfeasibleError, PlanCheckError  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = Path(__file__).parent / "results" / "retiming.md"
+TABLET = ROOT / "tests" / "data" / "tablet.json"
+KKT_TARGET = 1e-3
+SWEEP = (1.0, 0.3, 0.1, 0.03, 0.01, 0.003, 0.001, 0.0005, 0.0002, 0.0001)
+LINE = "永和九年在癸丑暮春之初会于会稽山"
+
+
+def _met(ok: bool) -> str:
+    return "met" if ok else "**missed**"
+
+
+def _options(mode="fixed", method="lbfgs", max_accel=None, **more):
+    bounds = jc.BoundSpec(max_accel=max_accel) if max_accel is not None else None
+    return jc.PlanOptions(timing=jc.TimingOptions(mode=mode, method=method), bounds=bounds, **more)
+
+
+def _warm(fn, repeats):
+    fn()  # compiles
+    t = _bench.measure(fn, repeats=repeats, warmup=0)
+    return t.median
+
+
+def convergence(sources, modes) -> tuple[str, bool]:
+    rows, ok_all = [], True
+    for src in sources:
+        label = Path(src).name if os.sep in str(src) else src
+        for mode in modes:
+            out = {}
+            for method in ("lbfgs", "gradient"):
+                plan, seconds = _bench.once(lambda s=src, o=_options(mode, method): jc.plan_character(s, o))
+                r = plan.trajectory.stats["resegment"]
+                out[method] = (r, plan.trajectory.stats["segment_cost"] + _time_cost(plan, mode), seconds)
+            (rl, fl, tl), (rg, fg, tg) = out["lbfgs"], out["gradient"]
+            ok = rl["kkt_residual"] <= KKT_TARGET and fl <= fg * (1 + 1e-9)
+            ok_all &= ok
+            rows.append([label, mode, f"{rl['kkt_residual']:.2e}", rl["iterations"], rl["status"], f"{fl:.6e}",
+                         f"{rg['kkt_residual']:.2e}", rg["iterations"], f"{fg:.6e}", f"{100 * (fl / fg - 1):+.2f} %",
+                         f"{tl:.2f} / {tg:.2f}", _met(ok)])
+    header = ["source", "mode", "L-BFGS KKT", "it", "status", "L-BFGS cost", "gradient KKT", "it", "gradient cost",
+              "L-BFGS vs gradient", "first-call s (L-BFGS / gradient)", "KKT <= 1e-3, cost <= gradient's"]
+    return _bench.table(header, rows), ok_all
+
+
+def _time_cost(plan, mode) -> float:
+    """The free-time objective adds ``k_T T`` (m²): the costs compared are the optimised ones."""
+    return jc.TimingOptions().k_T * plan.trajectory.duration if mode == "free" else 0.0
+
+
+def warm_plans(char, repeats) -> tuple[str, list]:
+    rows, figures = [], []
+    for label, options, target in (("no bounds", _options(), 0.050), ("--max-accel 0.01", _options(max_accel=0.01), 0.300)):
+        try:
+            seconds = _warm(lambda o=options: jc.plan_character(char, o), repeats)
+            plan = jc.plan_character(char, options)
+            r = plan.trajectory.stats["resegment"]
+            ok = seconds <= target and r["kkt_residual"] <= KKT_TARGET
+            rows.append([char, label, f"{1e3 * seconds:.1f}", f"{1e3 * target:.0f}", f"{r['kkt_residual']:.2e}",
+                         r["iterations"], plan.trajectory.stats["times"], _met(ok)])
+        except (InfeasibleError, PlanCheckError) as e:
+            rows.append([char, label, "—", f"{1e3 * target:.0f}", "—", "—", f"{type(e).__name__}: {str(e)[:90]}", _met(False)])
+        figures.append(rows[-1])
+    header = ["character", "bounds", "warm plan ms (median)", "target ms", "KKT", "it", "times", "target"]
+    return _bench.table(header, rows), figures
+
+
+def _resolve_ok(plan, max_accel) -> tuple[bool, str]:
+    """Re-solve the plan's QP with proxsuite at its own final times and check the bounds densely."""
+    traj = plan.trajectory
+    spec = jc.BoundSpec(max_accel=max_accel)
+    wp = plan.waypoints
+    ref = jc.solve_min_jerk(wp.points, wp.times, wp.weights, spans=traj.spans, solver="proxsuite", bounds=spec)
+    rel = abs(float(ref.value) - traj.stats["objective_m2"]) / abs(float(ref.value))
+    met = jc.verify_bounds(traj.spline, spec)["bounds_met"]
+    return rel <= 1e-6 and met, f"re-solve {rel:.0e}, bounds {'met' if met else 'NOT met'}"
+
+
+def sweep(chars, accels) -> tuple[str, int]:
+    rows, failures = [], 0
+    for char in chars:
+        for a in accels:
+            t0 = time.perf_counter()
+            try:
+                plan = jc.plan_character(char, _options(max_accel=a))
+                ok, detail = _resolve_ok(plan, a)
+                outcome = f"planned ({plan.trajectory.stats['times']}, x{plan.trajectory.stats['time_scale']:g})"
+                failures += not ok
+            except InfeasibleError as e:
+                ok, outcome, detail = True, "shortest-time message", str(e)[:110]
+            except PlanCheckError as e:
+                ok, outcome, detail = True, "plan check failed (not a solver failure)", str(e)[:110]
+            except Exception as e:  # a solver failure: what the target rules out
+                failures += 1
+                ok, outcome, detail = False, f"FAILED: {type(e).__name__}", str(e)[:110]
+            rows.append([char, f"{a:g}", outcome, detail.replace("|", "/"), f"{time.perf_counter() - t0:.1f}"])
+    header = ["character", "--max-accel", "outcome", "detail", "s (first call of a size compiles)"]
+    return _bench.table(header, rows), failures
+
+
+def executors(text, repeats) -> tuple[str, dict]:
+    chars = list(text)
+    singles = {c: _warm(lambda c=c: jc.plan_character(c), repeats) for c in chars}
+    total = sum(singles.values())
+    times = {}
+    for name in ("loop", "threads", "vmap"):
+        options = jc.PlanOptions(executor=name)
+        times[name] = _warm(lambda o=options: jc.plan_characters(chars, o), repeats)
+    auto = _warm(lambda: jc.plan_characters(chars), repeats)
+    rows = [[f"{c} alone", f"{1e3 * s:.0f}", ""] for c, s in singles.items()]
+    rows.append(["sum of the singles", f"{1e3 * total:.0f}", ""])
+    for name, s in times.items():
+        rows.append([f"plan_characters, executor {name!r}", f"{1e3 * s:.0f}", f"{s / total:.2f}x the sum"])
+    rows.append(["plan_characters, executor 'auto' (the default)", f"{1e3 * auto:.0f}",
+                 f"{auto / total:.2f}x the sum; {_met(auto <= total)} (<= the sum), {_met(auto <= 0.100)} (<= 100 ms)"])
+    return _bench.table(["call", "warm ms (median)", "against the singles"], rows), {"auto": auto, "sum": total, **times}
+
+
+def line(text_short, text_long, repeats) -> tuple[str, dict]:
+    rows, seconds = [], {}
+    for text in (text_short, text_long):
+        board = jc.join_on_board([jc.builtin_character(c) for c in text], jc.LayoutOptions(), name="line")
+        options = jc.PlanOptions(layout=None)
+        s = _warm(lambda b=board, o=options: jc.plan_character(b, o), repeats)
+        plan = jc.plan_character(board, options)
+        seconds[len(text)] = s
+        rows.append([len(text), len(plan.waypoints.times), plan.trajectory.spans, f"{s:.2f}",
+                     f"{plan.trajectory.stats['resegment']['kkt_residual']:.2e}", plan.trajectory.stats["resegment"]["iterations"]])
+    n_short, n_long = len(text_short), len(text_long)
+    ratio = seconds[n_long] / seconds[n_short]
+    rows.append([f"{n_long}/{n_short}", "", "", f"ratio {ratio:.2f}", "", ""])
+    return _bench.table(["characters", "waypoints", "spans", "warm s (median)", "KKT", "it"], rows), {
+        "long": seconds[n_long], "ratio": ratio, "n": (n_short, n_long)}
+
+
+def cold_start(char, extra) -> tuple[str, tuple[float, float]]:
+    cache = Path(tempfile.mkdtemp(prefix="bench-cache-"))
+    env = {k: v for k, v in os.environ.items() if k not in ("JAXCALLI_NO_COMPILATION_CACHE", "JAX_COMPILATION_CACHE_DIR")}
+    env.update(XDG_CACHE_HOME=str(cache), MPLBACKEND="Agg")
+    runs = []
+    for _ in range(2):
+        out = tempfile.mkdtemp(prefix="bench-cold-")
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "jaxcalli.cli", "write", char, "--no-plot", "-q", "--out", out, *extra],
+                       check=True, env=env, cwd=ROOT)
+        runs.append(time.perf_counter() - t0)
+    size = sum(f.stat().st_size for f in cache.rglob("*") if f.is_file())
+    rows = [["first (empty cache)", f"{runs[0]:.1f}", ""],
+            ["second", f"{runs[1]:.1f}", f"{100 * runs[1] / runs[0]:.0f} % of the first; {_met(runs[1] <= 0.4 * runs[0])} (<= 40 %)"],
+            ["cache size", f"{size / 2**20:.1f} MiB", ""]]
+    cmd = " ".join(["jaxcalli write", char, "--no-plot -q", *extra])
+    return f"`{cmd}` in a fresh process (interpreter start and imports included):\n\n" + _bench.table(
+        ["run", "s", "target"], rows), (runs[0], runs[1])
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    _bench.add_output_args(parser, RESULTS, "一 only, two sweep values, a 1- and 2-character line")
+    args = parser.parse_args(argv)
+    machine = _bench.machine()
+    q = args.quick
+    sections = []
+
+    def add(title, body):
+        sections.append(f"## {title}\n\n{body}\n")
+        print(sections[-1], flush=True)
+
+    table, _ = convergence(["一"] if q else ["光", "成", "永", str(TABLET)], ["fixed"] if q else ["fixed", "free"])
+    add("1. Convergence (KKT residual <= 1e-3, cost at or below projected gradient's)", table)
+    table, _ = warm_plans("一" if q else "光", 2 if q else 10)
+    add("2. Warm complete plan (<= 50 ms; <= 300 ms with --max-accel 0.01 active)", table)
+    table, failures = sweep(["一"] if q else ["光", "成", "永", "一"], (1.0, 0.01) if q else SWEEP)
+    add(f"3. --max-accel sweep: {failures} solver failure(s) or failed re-solve(s); target 0: {_met(failures == 0)}", table)
+    table, _ = executors("一二" if q else "一马当先", 2 if q else 10)
+    add("4. Executors (<= 100 ms warm and <= the sum of the singles on CPU)", table)
+    table, fig = line("一" if q else LINE[:4], "一二" if q else LINE, 1 if q else 3)
+    targets = f"long line <= 1.5 s: {_met(fig['long'] <= 1.5)}; time(4N)/time(N) <= 5: {_met(fig['ratio'] <= 5)}"
+    add(f"5. A line on one board ({fig['n'][0]} and {fig['n'][1]} characters): {targets}", table)
+    table, _ = cold_start("一" if q else "光", ["--no-resegment"] if q else [])
+    add("6. Cold start with the per-user compilation cache (second <= 40 % of the first)", table)
+
+    text = (f"# Re-timing (issue 10): targets, met or missed\n\n`python benchmarks/bench_retiming.py{' --quick' if q else ''}` "
+            f"on {machine}. Wall-clock figures on a shared machine: compare rows of one run.\n\n" + "\n".join(sections))
+    _bench.write_text(_bench.output_path(args, RESULTS), text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,132 @@
+"""What the planning and flying subcommands do: call the library pipeline, stage the files in a
+temporary folder inside ``--out`` and move them into place as one set (:class:`jaxcalli._files.OutputSet`)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from .arguments import flight_options, plan_options
+
+__all__ = ["run_fly", "run_plan", "run_write"]
+
+def report_flights(metrics, log) -> None:
+    for m in metrics:
+        log(f"{m['name']}: flown; RMS position error with the brush down "
+            f"{m['rms_position_error_contact_mm']:.1f} mm, ink IoU {m['ink_iou']:.2f}, "
+            f"stray ink from transits {m['stray_ink_transit_mm2']:.0f} mm², bearing faults {m['bearing_faults']}")
+        for warning in m.get("warnings", ()):
+            log(f"warning: {warning}")
+
+
+def _logger(args):
+    return (lambda *a: None) if args.quiet else (lambda msg: print(msg, flush=True))
+
+
+def _progress_printer(log):
+    """Print the pipeline's progress events; re-segmentation iterations at most once a second."""
+    last = [time.perf_counter()]
+
+    def report(event) -> None:
+        if event.stage == "resegment":
+            now = time.perf_counter()
+            if now - last[0] <= 1.0:
+                return
+            last[0] = now
+        log(event.message)
+
+    return report
+
+
+#: Files a run writes per character besides ``NAME.trajectory.json``: the picture, and the flight's.
+PLOT_FILES = ("{}.png",)
+FLIGHT_FILES = ("{}.flight.json", "{}.ink.png", "{}.fig12.png", "{}.fig13.png", "{}.fig14.png")
+
+
+def _stale(names, args) -> list[str]:
+    """Outputs of an earlier run that this run does not write again (they would not match)."""
+    patterns = (PLOT_FILES if args.no_plot else ()) + (() if getattr(args, "fly", False) else FLIGHT_FILES)
+    return [p.format(n) for n in names for p in patterns]
+
+
+def _write_plans(plans, args, log, exports=None) -> int:
+    from .._files import OutputSet
+    from ..trajectory import write_trajectory
+
+    with OutputSet(Path(args.out)) as out:
+        for plan in plans:
+            write_trajectory(plan.trajectory, out.tmp / f"{plan.name}.trajectory.json")
+            if not args.no_plot:
+                from ..plots import plot_plan
+
+                plot_plan(plan.trajectory, out.tmp / f"{plan.name}.png", turning=plan.waypoints.turning)
+        if getattr(args, "fly", False):
+            from ..sim import fly_trajectories
+
+            log(f"flying {len(plans)} UAV{'s' if len(plans) > 1 else ''} ...")
+            metrics = fly_trajectories([p.trajectory for p in plans], out.tmp, flight_options(args),
+                                       names=[p.name for p in plans])
+            report_flights(metrics, log)
+        if exports is not None:
+            from ..export.cli import export_trajectories
+
+            export_trajectories([p.trajectory for p in plans], [p.name for p in plans], out.tmp, exports, log)
+        out.commit(log, remove=_stale([p.name for p in plans], args))
+    return 0
+
+
+def _plan_and_write(sources, args, *, names=None, labels=None, options=None) -> int:
+    from ..export.cli import export_options
+    from ..pipeline import plan_characters
+
+    log = _logger(args)
+    exports = export_options(args)  # checked before any planning
+    plans = plan_characters(sources, options or plan_options(args), names=names, labels=labels,
+                            progress=_progress_printer(log))
+    return _write_plans(plans, args, log, exports)
+
+
+def run_write(args) -> int:
+    from .._files import safe_name
+    from ..errors import InputError
+    from ..layout import join_on_board
+    from ..sources import builtin_character
+
+    text = "".join(args.text.split())
+    if not text:
+        raise InputError("TEXT is empty: give the characters to write, e.g. jaxcalli write 光")
+    chars = [builtin_character(c, box=args.box) for c in text]  # all found before any planning
+    if not args.shared_board:
+        return _plan_and_write(chars, args)
+    options = plan_options(args)
+    joined = join_on_board(chars, options.layout, name=text)
+    return _plan_and_write([joined], args, names=[safe_name(text)], options=options.replace(layout=None))
+
+
+def run_plan(args) -> int:
+    from .._files import safe_name, unique_names
+    from ..sources import load
+
+    sources, names, labels = [], [], []
+    for f in args.files:
+        chars = load(f, format=args.format, box=args.box, all_shapes=args.svg_all_shapes)  # all read before any planning
+        stem = Path(f).stem
+        sources += chars
+        names += [stem if len(chars) == 1 else f"{stem}-{ch.name}" for ch in chars]
+        labels += [str(f)] * len(chars)
+    return _plan_and_write(sources, args, names=unique_names([safe_name(n) for n in names]), labels=labels)
+
+
+def run_fly(args) -> int:
+    from .._files import OutputSet
+    from ..sim import fly_files
+
+    log = _logger(args)
+    with OutputSet(Path(args.out)) as out:
+        log(f"flying {len(args.files)} UAV{'s' if len(args.files) > 1 else ''} ...")
+        metrics = fly_files(args.files, out.tmp, flight_options(args))
+        report_flights(metrics, log)
+        out.commit(log)
+    return 0
+
+
