@@ -29,12 +29,16 @@ __all__ = ["OutputSet", "safe_name", "unique_names"]
 
 
 def safe_name(text: str, fallback: str = "character") -> str:
-    """``text`` as a file-name stem: letters, digits, ``-`` and ``_`` kept (NFC), anything else
-    written as its code point (``U+002F``), so that no name leaves its folder."""
+    """``text`` as a file-name stem: letters, digits, ``-``, ``_`` and inner dots kept (NFC), any
+    other character written as its code point (``a b`` -> ``a_U+0020_b``), so that no name leaves
+    its folder or hides (no leading dot)."""
     text = unicodedata.normalize("NFC", str(text))
-    if text not in ("", ".", "..") and all(c.isalnum() or c in "-_" for c in text):
-        return text
-    out = "-".join(c if (c.isalnum() or c in "-_") else f"U+{ord(c):04X}" for c in text)
+
+    def kept(i: int, c: str) -> bool:
+        return c.isalnum() or c in "-_" or (c == "." and 0 < i < len(text) - 1)
+
+    out = "".join(c if kept(i, c) else f"_U+{ord(c):04X}_" for i, c in enumerate(text))
+    out = out.replace("__", "_").strip("_") if out != text else out
     return out or fallback
 
 

@@ -56,10 +56,11 @@ MIN_FRAME_SIDE = 1e-6
 #: have about 120 in all; each becomes a waypoint of the plan, and the merge pass is quadratic.
 MAX_TURNING_POINTS = 5_000
 #: Most spline spans of one plan (the planner's default is about two a waypoint, or one every
-#: 0.5 s): the spline tables are built span by span and the jerk Gram densely (n^2 float64), so
-#: 8,000 spans take about 0.5 GB and 15 s; the most complex KanjiVG character needs about 300,
-#: a 40-minute tablet recording 4,800. Checked by the planner before anything is built.
-MAX_SPANS = 8_000
+#: 0.5 s): the default solvers (banded, interior point) are O(m) in time and memory, but a dense
+#: solver asked for explicitly (kkt, elimination, proxsuite) needs m^2 floats, 2 GiB a matrix at
+#: the limit; the most complex KanjiVG character needs about 300, the 16-character line of the
+#: scale benchmark 12,100. Checked by the planner before anything is built.
+MAX_SPANS = 16_000
 #: Deepest nesting of JSON arrays and objects: jaxcalli JSON needs 4 levels, Make Me a Hanzi 4, a
 #: trajectory file 5; Python's JSON parser recurses and fails near 1,000.
 MAX_JSON_DEPTH = 64

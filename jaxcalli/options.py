@@ -66,8 +66,13 @@ SOLVERS = ("auto", "kkt", "elimination", "banded", "interior", "proxsuite")
 """Solvers of the equality-constrained QP (see :func:`jaxcalli.qp.solve`)."""
 
 EXECUTORS = ("auto", "vmap", "loop", "threads")
+"""How :func:`jaxcalli.plan_batch` runs several problems (see :data:`jaxcalli.batched.EXECUTORS`)."""
+
 MODES = ("fixed", "free")
+"""Re-segmentation modes: total time kept, or free with a time cost ``k_T``."""
+
 METHODS = ("lbfgs", "gradient")
+"""Re-segmentation optimisers: projected L-BFGS (default), the paper's projected gradient descent."""
 GRADIENTS = ("ad", "envelope", "forward", "central")
 
 
@@ -203,7 +208,9 @@ class PlanOptions:
             board metres (e.g. several characters joined on one board).
         path: the brush path (speeds, lift height, turning-point threshold, checks).
         w_g: jerk weight in s^5.
-        solver: the QP solver of the plan (one of :data:`SOLVERS`; bounded plans use proxsuite).
+        solver: the QP solver of the plan (one of :data:`SOLVERS`). ``"auto"``: the banded
+            Cholesky without bounds (dense KKT for small plans), the banded interior-point method
+            with bounds (proxsuite where it does not converge); ``"proxsuite"`` for the reference.
         bounds: optional vehicle bounds; ``None`` for none.
         timing: time re-segmentation options; ``None`` keeps the path's times.
         retries: how often a plan that fails its checks is planned again, each time with all

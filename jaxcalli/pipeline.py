@@ -25,7 +25,7 @@ import numpy as np
 
 from ._checks import require_x64
 from ._files import safe_name, unique_names
-from .errors import BoundsFitWarning, InfeasibleError, InputError, PlanCheckError
+from .errors import BoundsFitWarning, InfeasibleError, InputError, PlanCheckError, SolverError
 from .layout import layout_character
 from .options import PlanOptions, TimingOptions
 from .path import PlanCheck, Waypoints, build_waypoints, check_plan
@@ -237,7 +237,7 @@ def _plan_padded(jobs, prepared, options: PlanOptions, report: ProgressCallback)
 def _checked(job: _Job, board: Character, wp: Waypoints, result, problem, step: _Step, options: PlanOptions,
              batched: bool, seconds: float):
     """The trajectory of one batched result and its check: ``(Plan or None, PlanCheck)``."""
-    from .planner import assemble_trajectory
+    from .assemble import assemble_trajectory
     from .stats import resegment_stats
 
     resegment = None
@@ -295,6 +295,13 @@ def _plan(job: _Job, board: Character, wp: Waypoints, options: PlanOptions, repo
                                       progress=_iteration_reporter(job.name, report) if step.resegment else None)
         except InfeasibleError as e:
             raise _infeasible(job, e, times, options) from None
+        except SolverError as e:  # near the feasibility threshold: the slower steps have room to spare
+            if i + 1 == len(schedule):
+                raise SolverError(f"{job.label}: {e}") from None
+            nxt = schedule[i + 1]
+            again = "at the path's own times" if nxt.slow == 1.0 else f"{nxt.slow:g}x slower"
+            report(ProgressEvent(job.name, "retry", f"{job.name}: {e}; planning again {again}"))
+            continue
         used = wp.retimed(np.asarray(traj.problem["waypoints"]["t"]))
         chk = check_plan(traj, board, used, options.path)
         if chk.ok:

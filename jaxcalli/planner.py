@@ -8,6 +8,7 @@ naming it, check that JAX runs in float64, and check the result is finite.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
@@ -18,20 +19,20 @@ from jax import Array
 
 from . import qp, timing
 from ._checks import as_float_array, require_x64
-from .bounds import BoundSpec, verify_bounds
+from .assemble import assemble_trajectory, warn_bounded_fit
+from .bounds import BoundSpec
 from .errors import InfeasibleError, InputError, SolverError
 from .objective import MinJerkProblem, fit_cost, jerk_cost
 from .options import DEFAULT_W_G, TimingOptions
 from .qp.feasibility import check_feasible
 from .spans import default_spans
 from .spline import Spline
-from .stats import resegment_stats, solution_stats
+from .stats import resegment_stats
 from .status import Status
-from .trajectory import Trajectory, contact_intervals
+from .trajectory import Trajectory
 
 __all__ = [
     "MinJerkSolution",
-    "assemble_trajectory",
     "default_spans",
     "make_problem",
     "min_jerk_spline",
@@ -228,9 +229,16 @@ def _check_bounds(bounds: Any) -> BoundSpec | None:
 def _solve_bounded_checked(problem: MinJerkProblem, spans: int, spec: BoundSpec, solver: str = "auto") -> MinJerkSolution:
     require_x64()
     check_feasible(problem, spec, spans)
-    solution = min_jerk_spline(problem, spans, qp.resolve_solver(solver, spans, True), spec.bounds(),
-                               spec.has_velocity, "nan")
+    name = qp.resolve_solver(solver, spans, True)
+    solution = min_jerk_spline(problem, spans, name, spec.bounds(), spec.has_velocity, "nan")
     status = np.asarray(solution.status)
+    if name == "interior" and solver == "auto" and np.any((status != int(Status.SOLVED)) & (status != int(Status.INFEASIBLE))):
+        # The interior-point method can stall on very tight bounds (its end game loses the dual
+        # residual); proxsuite, slower but robust there, takes over for this solve.
+        logging.getLogger("jaxcalli").info("the interior-point QP did not converge (status %s); solving with proxsuite",
+                                              status.tolist())
+        solution = min_jerk_spline(problem, spans, "proxsuite", spec.bounds(), spec.has_velocity, "nan")
+        status = np.asarray(solution.status)
     if np.any(status != int(Status.SOLVED)):
         axis = int(np.flatnonzero(status != int(Status.SOLVED))[0])
         code = Status(int(status[axis]))
@@ -283,21 +291,6 @@ def _strokes(strokes: Any) -> tuple[np.ndarray, ...] | None:
             raise InputError(f"strokes[{i}] must have shape (K, 2) with K >= 1, got {s.shape}")
         out.append(s)
     return tuple(out)
-
-
-def _problem_block(problem: MinJerkProblem, spans: int, flags: np.ndarray, spec: BoundSpec | None) -> dict:
-    return {
-        "w_g": float(problem.w_g),
-        "spans": spans,
-        "waypoints": {
-            "t": np.asarray(problem.times).tolist(),
-            "p": np.asarray(problem.waypoints).tolist(),
-            "w": np.asarray(problem.weights).tolist(),
-            "pen_down": flags.tolist(),
-        },
-        "boundary": "rest",
-        "bounds": None if spec is None else spec.to_dict(),
-    }
 
 
 def plan_waypoints(
@@ -362,55 +355,5 @@ def plan_waypoints(
     traj = assemble_trajectory(problem, spans, solution, flags, name=name, board_z=board_z, strokes=stroke_arrays,
                                solver=solver_name, segment=segment, resegment=resegment_block, bounds=spec)
     if spec is not None:
-        _warn_bounded_fit(traj, name)
+        warn_bounded_fit(traj, name)
     return traj
-
-
-BOUNDED_FIT_WARNING_M = 0.008
-"""A bounded plan whose pen-down waypoints lie further than this from the trajectory (m) warns
-(:class:`~jaxcalli.errors.BoundsFitWarning`); the pipeline's check refuses such plans outright
-(``PathOptions.ink_tolerance``, the same 8 mm by default)."""
-
-
-def _warn_bounded_fit(traj: Trajectory, name: str) -> None:
-    import warnings
-
-    from .errors import BoundsFitWarning
-
-    fit = traj.stats.get("fit_max_pen_down_m")
-    if fit is not None and fit > BOUNDED_FIT_WARNING_M:
-        warnings.warn(
-            f"{name or 'plan'}: the bounds pull a pen-down waypoint {1e3 * fit:.1f} mm off the trajectory "
-            f"(more than {1e3 * BOUNDED_FIT_WARNING_M:g} mm): the writing will be distorted; allow more time "
-            "(slower times, or a longer total time) or looser bounds",
-            BoundsFitWarning, stacklevel=3)
-
-
-def assemble_trajectory(problem: MinJerkProblem, spans: int, solution: MinJerkSolution, pen_down: np.ndarray, *,
-                        name: str, board_z: float, strokes, solver: str, segment: dict, resegment: dict | None = None,
-                        bounds: BoundSpec | None = None) -> Trajectory:
-    """The :class:`Trajectory` of a solved problem, its file's ``problem`` block and ``stats`` (host work only).
-
-    ``segment`` is ``{"segment_cost": f, "segment_cost_grad": [...]}`` at the problem's times
-    (:func:`jaxcalli.timing.segment_stats`, or a batched plan's own); ``resegment`` the block of
-    :func:`jaxcalli.stats.resegment_stats`. Used by :func:`plan_waypoints` and by the pipeline's
-    batched path, so that both write the same file.
-    """
-    stats = solution_stats(solution, problem, pen_down)
-    stats["solver"] = solver
-    stats.update(segment)
-    if resegment is not None:
-        stats["resegment"] = resegment
-    if bounds is not None:
-        stats["bounds"] = verify_bounds(solution.spline, bounds)
-        stats["bounds"]["active_rows"] = int(np.count_nonzero(np.asarray(solution.active)))
-        stats["bounds"]["qp_iterations"] = np.asarray(solution.iterations).tolist()
-    return Trajectory(
-        spline=solution.spline,
-        name=str(name),
-        board_z=float(board_z),
-        problem=_problem_block(problem, spans, pen_down, bounds),
-        pen=contact_intervals(solution.spline, board_z),
-        strokes=strokes,
-        stats=stats,
-    )

@@ -8,6 +8,7 @@ drawn, through its object API (no pyplot, no global backend state).
 
 from __future__ import annotations
 
+import functools
 import io
 import os
 from pathlib import Path
@@ -17,13 +18,44 @@ import numpy as np
 
 from ._atomic import atomic_write_bytes
 
-__all__ = ["plot_plan"]
+__all__ = ["cjk_family", "display_name", "plot_plan", "title_font"]
+
+
+#: Font families with CJK glyphs, looked for among the installed fonts (first found wins).
+CJK_FAMILIES = ("Noto Sans CJK", "Noto Serif CJK", "Source Han Sans", "Source Han Serif", "WenQuanYi",
+                "Droid Sans Fallback", "AR PL", "IPAexGothic", "IPAGothic", "TakaoGothic", "Unifont")
+
+
+@functools.lru_cache(maxsize=1)
+def cjk_family() -> str | None:
+    """The name of an installed font family with CJK glyphs (matplotlib's font list), or ``None``.
+
+    Nothing global is changed: figures pass it per text (:func:`title_font`). On Debian,
+    ``apt install fonts-noto-cjk`` provides one.
+    """
+    from matplotlib import font_manager
+
+    names = sorted({f.name for f in font_manager.fontManager.ttflist})
+    for wanted in CJK_FAMILIES:
+        for name in names:
+            if name.startswith(wanted):
+                return name
+    return None
 
 
 def display_name(name: str) -> str:
-    """``name`` for a figure title: matplotlib's default font has no CJK glyphs, so non-ASCII
-    characters are written as code points (光 -> U+5149)."""
+    """``name`` for a figure title: the glyphs (光) when a CJK font is installed
+    (:func:`cjk_family`), else non-ASCII characters as code points (光 -> U+5149)."""
+    if name.isascii() or cjk_family() is not None:
+        return name
     return "".join(c if c.isascii() else f" U+{ord(c):04X} " for c in name).strip()
+
+
+def title_font() -> dict:
+    """Keyword arguments for a title that may hold CJK glyphs: the CJK family first, then
+    matplotlib's default (``{}`` when there is no CJK font)."""
+    family = cjk_family()
+    return {"fontfamily": [family, "DejaVu Sans"]} if family else {}
 
 
 def plot_plan(trajectory: Any, path: str | os.PathLike, *, turning=None, title: str | None = None,
@@ -93,7 +125,7 @@ def plot_plan(trajectory: Any, path: str | os.PathLike, *, turning=None, title: 
         title = f"{name or 'trajectory'}: {T:.1f} s, {len(trajectory.pen)} pen-down intervals"
         if "peak_acceleration_norm_m_per_s2" in stats:
             title += f", peak |a| {stats['peak_acceleration_norm_m_per_s2']:.2f} m/s²"
-    fig.suptitle(title)
+    fig.suptitle(title, **title_font())
 
     buffer = io.BytesIO()
     fig.savefig(buffer, dpi=100, format="png")

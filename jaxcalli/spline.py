@@ -33,6 +33,7 @@ __all__ = [
     "derivative_maps_unit",
     "evaluate_numpy",
     "jerk_gram",
+    "jerk_gram_band_unit",
     "jerk_gram_unit",
     "knot_vector",
     "locate",
@@ -252,10 +253,9 @@ def evaluate_numpy(control_points, duration: float, t, order: int = 0) -> np.nda
     powers = [np.ones_like(r), r, r * r, r * r * r]
     dpowers = np.stack([_FALLING[order][p] * powers[p - order] if p >= order else np.zeros_like(r)
                         for p in range(DEGREE + 1)], axis=-1)  # (K, 4)
-    coeffs = span_coefficients(m)[index]  # (K, 4 basis, 4 powers)
-    values = np.einsum("kap,kp->ka", coeffs, dpowers) * alpha**order
-    windows = c[index[:, None] + np.arange(DEGREE + 1)[None, :]]  # (K, 4, d)
-    return np.einsum("ka,kad->kd", values, windows)
+    windows = c[np.arange(m)[:, None] + np.arange(DEGREE + 1)[None, :]]  # (m, 4 basis, d)
+    polynomials = np.einsum("sap,sad->spd", span_coefficients(m), windows)  # (m, 4 powers, d) per span
+    return np.einsum("kp,kpd->kd", dpowers, polynomials[index]) * alpha**order
 
 
 @functools.lru_cache(maxsize=64)
@@ -268,6 +268,19 @@ def jerk_gram_unit(spans: int) -> np.ndarray:
         gram[j : j + 4, j : j + 4] += np.outer(third[j], third[j])
     gram.setflags(write=False)
     return gram
+
+
+@functools.lru_cache(maxsize=64)
+def jerk_gram_band_unit(spans: int) -> np.ndarray:
+    """``(m + 3, 4)`` read-only lower band of :func:`jerk_gram_unit`: ``band[i, d] = G[i, i - d]``
+    (zero where ``i < d``), built in ``O(m)`` without the dense matrix."""
+    third = 6.0 * span_coefficients(spans)[:, :, 3]  # (m, 4)
+    band = np.zeros((spans + DEGREE, DEGREE + 1))
+    for a in range(DEGREE + 1):
+        for b in range(a + 1):  # entry (j + a, j + b) of span j's outer product, d = a - b
+            band[a : a + spans, a - b] += third[:, a] * third[:, b]
+    band.setflags(write=False)
+    return band
 
 
 def jerk_gram(spans: int, duration: ArrayLike) -> Array:

@@ -167,18 +167,12 @@ def contact_intervals(spline: Spline, board_z: float = 0.0, resolution: float = 
     duration = float(spline.duration)
     count = max(int(math.ceil(duration / resolution)), 16 * spline.spans) + 1
     t = np.linspace(0.0, duration, count)
-    z = evaluate_numpy(spline.control_points, duration, t, 0)[:, 2] - board_z
-    down = z <= 0.0
+    z = evaluate_numpy(np.asarray(spline.control_points)[:, 2:3], duration, t, 0)[:, 0] - board_z
+    down = np.concatenate([[False], z <= 0.0, [False]])
+    edges = np.flatnonzero(np.diff(down.astype(np.int8)))  # run starts and ends (exclusive), in turn
     intervals = []
-    k = 0
-    while k < count:
-        if not down[k]:
-            k += 1
-            continue
-        start = k
-        while k < count and down[k]:
-            k += 1
-        end = k - 1
+    for start, stop in zip(edges[::2], edges[1::2]):
+        end = stop - 1
         t_down = t[start] if start == 0 else _crossing(t[start - 1], t[start], z[start - 1], z[start])
         t_up = t[end] if end == count - 1 else _crossing(t[end], t[end + 1], z[end], z[end + 1])
         intervals.append((float(t_down), float(t_up)))

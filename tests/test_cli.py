@@ -4,7 +4,6 @@ import json
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -91,13 +90,13 @@ BAD = {
 
 
 @pytest.mark.parametrize("name", sorted(BAD))
-def test_malformed_file_exit_2_one_line(tmp_path, capsys, name):
+def test_malformed_file_exit_2_one_line(tmp_path, capsys, monkeypatch, name):
+    """Every file is read before any planning: a bad second file stops the run before the first is planned."""
     f = tmp_path / name
     f.write_text(BAD[name], encoding="utf-8")
     out = tmp_path / "o"
-    t0 = time.perf_counter()
+    monkeypatch.setattr("jaxcalli.pipeline._prepare", lambda *a: pytest.fail("planning started"))
     assert cli.main(["plan", str(DATA / "tablet.json"), str(f), "--out", str(out)]) == 2
-    assert time.perf_counter() - t0 < 2.0
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and name in err and err.startswith("jaxcalli: error:")
     assert _files(out) == []  # the good file before it is not planned either
@@ -116,12 +115,13 @@ def test_unknown_character_and_usage_errors(tmp_path, capsys):
     capsys.readouterr()
 
 
-def test_ten_million_point_file_exit_2_quickly(tmp_path, capsys):
+def test_ten_million_point_file_exit_2_unparsed(tmp_path, capsys, monkeypatch):
+    """Refused from its size: never parsed (how fast that is: benchmarks, not here)."""
     f = tmp_path / "huge.json"
     f.write_bytes(b'{"strokes": [{"points": [[0, 0]' + b",[1,1]" * 9_999_999 + b"]}]}")
-    t0 = time.perf_counter()
+    monkeypatch.setattr("jaxcalli.sources.reader.json_depth", lambda *a: pytest.fail("the file was parsed"))
+    monkeypatch.setattr("jaxcalli.sources.reader._loads", lambda *a: pytest.fail("the file was parsed"))
     assert cli.main(["plan", str(f), "--out", str(tmp_path / "o")]) == 2
-    assert time.perf_counter() - t0 < 1.0
     assert "limit" in capsys.readouterr().err
 
 
@@ -253,3 +253,11 @@ def test_the_compilation_cache_can_be_turned_off(tmp_path, monkeypatch):
     monkeypatch.delenv(OPT_OUT)
     monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", str(tmp_path / "theirs"))
     assert enable_compilation_cache(tmp_path / "c") is None  # the user's own setting wins
+
+
+@pytest.mark.parametrize("text, name", [("s1.strokes", "s1.strokes"), ("光", "光"), ("a b/c", "a_U+0020_b_U+002F_c"),
+                                        ("..", "U+002E_U+002E"), (".hidden", "U+002E_hidden"), ("", "character")])
+def test_output_names_are_readable_and_stay_in_their_folder(text, name):
+    from jaxcalli._files import safe_name
+
+    assert safe_name(text) == name

@@ -6,8 +6,8 @@ file has increasing times and the pressures sent, and ``jaxcalli plan`` reads it
 one browser for the module; screenshots are kept under the test's tmp folder (and copied to
 ``$JAXCALLI_PAD_SCREENSHOT`` when that is set, e.g. docs/pad.png for the README).
 
-Without Chromium the tests fail where apt-get could install it (.ci/run does), and are skipped
-only where neither the browser nor apt is there.
+Without Chromium the first test installs it with apt-get (as .ci/run does), fails where that is
+not possible, and the tests are skipped only where neither the browser nor apt is there.
 """
 
 import io
@@ -15,6 +15,7 @@ import json
 import math
 import os
 import shutil
+import subprocess
 import time
 from pathlib import Path
 
@@ -31,13 +32,39 @@ from jaxcalli.pad.server import PadServer  # noqa: E402
 from jaxcalli.pad.service import PadService  # noqa: E402
 
 
-def chromium_path() -> str:
+def _find_chromium() -> str | None:
     for candidate in (os.environ.get("JAXCALLI_CHROMIUM"), shutil.which("chromium"), "/usr/bin/chromium",
                       shutil.which("chromium-browser")):
         if candidate and Path(candidate).is_file():
             return candidate
+    return None
+
+
+def _apt_install_chromium() -> str:
+    """Install Debian's chromium as .ci/run does (as root, or through sudo); ``""`` or the error."""
+    sudo = [] if os.geteuid() == 0 else (["sudo", "-n"] if shutil.which("sudo") else None)
+    if sudo is None:
+        return "not root and no sudo"
+    env = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
+    for cmd in (["apt-get", "update", "-qq"], ["apt-get", "install", "-y", "-qq", "--no-install-recommends", "chromium"]):
+        proc = subprocess.run(sudo + cmd, env=env, capture_output=True, text=True, timeout=900)
+        if proc.returncode != 0:
+            return proc.stderr.strip()[-300:]
+    return ""
+
+
+def chromium_path() -> str:
+    """The system Chromium; installed with apt-get first when it is missing and apt-get is there,
+    so that the README's test command holds on a fresh Debian machine."""
+    found = _find_chromium()
+    if found:
+        return found
     if shutil.which("apt-get"):
-        pytest.fail("Chromium is missing: apt-get install chromium (bash .ci/run installs it)")
+        problem = _apt_install_chromium()
+        found = _find_chromium()
+        if found:
+            return found
+        pytest.fail(f"Chromium is missing and apt-get could not install it ({problem}): apt-get install chromium")
     pytest.skip("no Chromium and no apt-get to install it; the browser tests need Debian's chromium")
 
 

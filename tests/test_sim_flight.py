@@ -120,3 +120,13 @@ def test_fly_files_reads_planned_trajectory(tmp_path):
     (r,) = fly_files([path], tmp_path / "out", FlightOptions(figures=False))
     assert r["trajectory"] == str(path) and (tmp_path / "out" / "line.ink.png").exists()
     assert r["planned_contact_s"] > 0.5
+
+
+def test_figures_name_characters_by_glyph_when_a_cjk_font_is_installed(monkeypatch):
+    from jaxcalli import plots
+
+    monkeypatch.setattr(plots, "cjk_family", lambda: None)
+    assert plots.display_name("光 2") == "U+5149  2" and plots.title_font() == {}
+    monkeypatch.setattr(plots, "cjk_family", lambda: "Noto Sans CJK JP")
+    assert plots.display_name("光 2") == "光 2"
+    assert plots.title_font() == {"fontfamily": ["Noto Sans CJK JP", "DejaVu Sans"]}

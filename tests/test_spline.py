@@ -174,3 +174,13 @@ def test_bad_span_count_is_an_input_error(bad):
 def test_bad_order_is_an_input_error():
     with pytest.raises(InputError, match="order"):
         sp.basis_matrix([0.0], 3, 1.0, order=4)
+
+
+@pytest.mark.parametrize("spans", [4, 5, 9, 40])
+def test_the_jerk_gram_band_is_the_dense_grams_band(spans):
+    from jaxcalli.spline import jerk_gram_band_unit, jerk_gram_unit
+
+    dense, band = jerk_gram_unit(spans), jerk_gram_band_unit(spans)
+    for d in range(4):
+        np.testing.assert_array_equal(band[d:, d], np.diagonal(dense, -d))
+        assert not band[:d, d].any()

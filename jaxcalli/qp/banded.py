@@ -32,7 +32,7 @@ import numpy as np
 from jax import Array, lax
 
 from ..objective import MinJerkProblem
-from ..spline import DEGREE, jerk_gram_unit, locate, span_coefficients
+from ..spline import DEGREE, jerk_gram_band_unit, locate, span_coefficients
 from .solution import QPSolution, solved
 
 __all__ = [
@@ -76,11 +76,9 @@ def tables_numpy(spans: int, padded: int) -> tuple[np.ndarray, np.ndarray]:
     """Read-only numpy ``(coefficients, gram)`` of :class:`SplineTables` (cached per ``(m, m_b)``)."""
     coeffs = np.zeros((padded, 4, 4))
     coeffs[:spans] = span_coefficients(spans)
-    dense = jerk_gram_unit(spans)
     n = spans + DEGREE
     gram = np.zeros((padded + DEGREE, BAND + 1))
-    for d in range(BAND + 1):
-        gram[d:n, d] = np.diagonal(dense, -d)
+    gram[:n] = jerk_gram_band_unit(spans)  # O(m): no dense Gram, whatever the size
     coeffs.setflags(write=False)
     gram.setflags(write=False)
     return coeffs, gram

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..plots import display_name
+from ..plots import display_name, title_font
 from .ink import BoardGrid
 
 __all__ = ["tracking_figure", "process_figure", "ink_panel_figure", "figure_png"]
@@ -45,14 +45,14 @@ def tracking_figure(t, ref, resp, quantity: str = "position", contact=None, titl
         ax.set_ylabel(f"{name} ({unit})")
     axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("t (s)")
-    fig.suptitle(title or f"{quantity} tracking (grey: brush on the board)")
+    fig.suptitle(title or f"{quantity} tracking (grey: brush on the board)", **title_font())
     return fig
 
 
 def _ink_axes(ax, ink: np.ndarray, grid: BoardGrid, title: str):
     ax.imshow(ink, cmap="gray_r", vmin=0, vmax=1, extent=grid.extent(), interpolation="nearest")
     ax.set_aspect("equal")
-    ax.set_title(title, fontsize=9)
+    ax.set_title(title, fontsize=9, **title_font())
     ax.set_xlabel("x (m)")
 
 
@@ -77,7 +77,8 @@ def process_figure(strokes: Sequence[np.ndarray], tip_ref, tip, contact_ref, ink
     for a in (a0, a1, a2):
         a.set_xlim(grid.extent()[:2])
         a.set_ylim(grid.extent()[2:])
-    fig.suptitle(f"{display_name(name)}: input | plan and flight | ink" if name else "input | plan and flight | ink")
+    fig.suptitle(f"{display_name(name)}: input | plan and flight | ink" if name else "input | plan and flight | ink",
+                 **title_font())
     return fig
 
 

@@ -1,0 +1,85 @@
+"""A solved minimum-jerk problem as a :class:`~jaxcalli.trajectory.Trajectory`: the file's
+``problem`` block, its ``stats`` and the pen intervals (host work only), and the warning when
+bounds distort the writing. Shared by :func:`jaxcalli.plan_waypoints` and the pipeline's batched
+path, so that both write the same file."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .bounds import BoundSpec, verify_bounds
+from .objective import MinJerkProblem
+from .stats import solution_stats
+from .trajectory import Trajectory, contact_intervals
+
+if TYPE_CHECKING:
+    from .planner import MinJerkSolution
+
+__all__ = ["BOUNDED_FIT_WARNING_M", "assemble_trajectory", "warn_bounded_fit"]
+
+
+def _problem_block(problem: MinJerkProblem, spans: int, flags: np.ndarray, spec: BoundSpec | None) -> dict:
+    return {
+        "w_g": float(problem.w_g),
+        "spans": spans,
+        "waypoints": {
+            "t": np.asarray(problem.times).tolist(),
+            "p": np.asarray(problem.waypoints).tolist(),
+            "w": np.asarray(problem.weights).tolist(),
+            "pen_down": flags.tolist(),
+        },
+        "boundary": "rest",
+        "bounds": None if spec is None else spec.to_dict(),
+    }
+
+
+BOUNDED_FIT_WARNING_M = 0.008
+"""A bounded plan whose pen-down waypoints lie further than this from the trajectory (m) warns
+(:class:`~jaxcalli.errors.BoundsFitWarning`); the pipeline's check refuses such plans outright
+(``PathOptions.ink_tolerance``, the same 8 mm by default)."""
+
+
+def warn_bounded_fit(traj: Trajectory, name: str) -> None:
+    import warnings
+
+    from .errors import BoundsFitWarning
+
+    fit = traj.stats.get("fit_max_pen_down_m")
+    if fit is not None and fit > BOUNDED_FIT_WARNING_M:
+        warnings.warn(
+            f"{name or 'plan'}: the bounds pull a pen-down waypoint {1e3 * fit:.1f} mm off the trajectory "
+            f"(more than {1e3 * BOUNDED_FIT_WARNING_M:g} mm): the writing will be distorted; allow more time "
+            "(slower times, or a longer total time) or looser bounds",
+            BoundsFitWarning, stacklevel=3)
+
+
+def assemble_trajectory(problem: MinJerkProblem, spans: int, solution: MinJerkSolution, pen_down: np.ndarray, *,
+                        name: str, board_z: float, strokes, solver: str, segment: dict, resegment: dict | None = None,
+                        bounds: BoundSpec | None = None) -> Trajectory:
+    """The :class:`Trajectory` of a solved problem, its file's ``problem`` block and ``stats`` (host work only).
+
+    ``segment`` is ``{"segment_cost": f, "segment_cost_grad": [...]}`` at the problem's times
+    (:func:`jaxcalli.timing.segment_stats`, or a batched plan's own); ``resegment`` the block of
+    :func:`jaxcalli.stats.resegment_stats`. Used by :func:`plan_waypoints` and by the pipeline's
+    batched path, so that both write the same file.
+    """
+    stats = solution_stats(solution, problem, pen_down)
+    stats["solver"] = solver
+    stats.update(segment)
+    if resegment is not None:
+        stats["resegment"] = resegment
+    if bounds is not None:
+        stats["bounds"] = verify_bounds(solution.spline, bounds)
+        stats["bounds"]["active_rows"] = int(np.count_nonzero(np.asarray(solution.active)))
+        stats["bounds"]["qp_iterations"] = np.asarray(solution.iterations).tolist()
+    return Trajectory(
+        spline=solution.spline,
+        name=str(name),
+        board_z=float(board_z),
+        problem=_problem_block(problem, spans, pen_down, bounds),
+        pen=contact_intervals(solution.spline, board_z),
+        strokes=strokes,
+        stats=stats,
+    )
