@@ -140,12 +140,12 @@ def sweep(chars, accels) -> tuple[str, int]:
     return _bench.table(header, rows), failures
 
 
-def executors(text, repeats) -> tuple[str, dict]:
+def executors(text, repeats, names=("loop", "threads", "vmap")) -> tuple[str, dict]:
     chars = list(text)
     singles = {c: _warm(lambda c=c: jc.plan_character(c), repeats) for c in chars}
     total = sum(singles.values())
     times = {}
-    for name in ("loop", "threads", "vmap"):
+    for name in names:
         options = jc.PlanOptions(executor=name)
         times[name] = _warm(lambda o=options: jc.plan_characters(chars, o), repeats)
     auto = _warm(lambda: jc.plan_characters(chars), repeats)
@@ -197,7 +197,7 @@ def cold_start(char, extra) -> tuple[str, tuple[float, float]]:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    _bench.add_output_args(parser, RESULTS, "一 only, two sweep values, a 1- and 2-character line")
+    _bench.add_output_args(parser, RESULTS, "一 only, two sweep values, no vmap and no line")
     args = parser.parse_args(argv)
     machine = _bench.machine()
     q = args.quick
@@ -211,13 +211,17 @@ def main(argv=None) -> int:
     add("1. Convergence (KKT residual <= 1e-3, cost at or below projected gradient's)", table)
     table, _ = warm_plans("一" if q else "光", 2 if q else 10)
     add("2. Warm complete plan (<= 50 ms; <= 300 ms with --max-accel 0.01 active)", table)
-    table, failures = sweep(["一"] if q else ["光", "成", "永", "一"], (1.0, 0.01) if q else SWEEP)
+    table, failures = sweep(["一"] if q else ["光", "成", "永", "一"], (0.3, 0.01) if q else SWEEP)
     add(f"3. --max-accel sweep: {failures} solver failure(s) or failed re-solve(s); target 0: {_met(failures == 0)}", table)
-    table, _ = executors("一二" if q else "一马当先", 2 if q else 10)
+    # --quick: no vmap-ed batch and no line (each a program of its own to compile; tests/test_batch.py covers vmap)
+    table, _ = executors("一二" if q else "一马当先", 1 if q else 10, ("loop", "threads") if q else ("loop", "threads", "vmap"))
     add("4. Executors (<= 100 ms warm and <= the sum of the singles on CPU)", table)
-    table, fig = line("一" if q else LINE[:4], "一二" if q else LINE, 1 if q else 3)
-    targets = f"long line <= 1.5 s: {_met(fig['long'] <= 1.5)}; time(4N)/time(N) <= 5: {_met(fig['ratio'] <= 5)}"
-    add(f"5. A line on one board ({fig['n'][0]} and {fig['n'][1]} characters): {targets}", table)
+    if q:
+        add("5. A line on one board", "not run with --quick")
+    else:
+        table, fig = line(LINE[:4], LINE, 3)
+        targets = f"long line <= 1.5 s: {_met(fig['long'] <= 1.5)}; time(4N)/time(N) <= 5: {_met(fig['ratio'] <= 5)}"
+        add(f"5. A line on one board ({fig['n'][0]} and {fig['n'][1]} characters): {targets}", table)
     table, _ = cold_start("一" if q else "光", ["--no-resegment"] if q else [])
     add("6. Cold start with the per-user compilation cache (second <= 40 % of the first)", table)
 
