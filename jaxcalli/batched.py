@@ -222,6 +222,15 @@ def plan_batch(
     problems = list(problems)
     if not problems:
         raise InputError("plan_batch needs at least one problem")
+    if all(isinstance(p, tuple) and len(p) == 2 and isinstance(p[0], MinJerkProblem) for p in problems):
+        # what make_problem returns: (problem, spans) pairs
+        if spans is None:
+            spans = [m for _, m in problems]
+        problems = [p for p, _ in problems]
+    for i, p in enumerate(problems):
+        if not isinstance(p, MinJerkProblem):
+            raise InputError(f"problems[{i}] must be a jaxcalli.MinJerkProblem (or make_problem's (problem, spans) pair), "
+                             f"got {type(p).__name__}")
     if spans is None:
         spans = [default_spans(p.times.shape[0], float(p.times[-1])) for p in problems]
     spans = [int(m) for m in spans]

@@ -18,8 +18,10 @@ __all__ = ["OPT_OUT", "cache_folder", "enable_compilation_cache"]
 OPT_OUT = "JAXCALLI_NO_COMPILATION_CACHE"
 """Environment variable: any value but ``""`` or ``"0"`` turns the cache off."""
 
-MIN_COMPILE_SECONDS = 0.2
-"""Programs that compile faster than this are not stored (they are cheaper to compile than to read)."""
+MIN_COMPILE_SECONDS = 0.0
+"""Programs that compile faster than this are not stored. 0: every program, also the many small
+ones of a plan (measured on 光: the second cold run 3.3 s against 4.3 s with a 0.2 s threshold;
+the whole cache stays under 1 MiB)."""
 
 
 def cache_folder() -> Path:

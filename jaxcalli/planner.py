@@ -178,6 +178,7 @@ def min_jerk_spline(
         on_failure: with ``bounds``: ``"raise"`` or ``"nan"``.
     """
     require_x64("min_jerk_spline")
+    _check_spans(spans)
     if isinstance(bounds, BoundSpec):
         bounds, velocity = bounds.bounds(), velocity or bounds.has_velocity
     return _wrap(problem, qp.solve(problem, spans, solver=solver, bounds=bounds, velocity=velocity, on_failure=on_failure))

@@ -35,8 +35,12 @@ def check_spans(spans: int, detail: str = "") -> int:
 
 
 def spans_for(problem, spans: int | None) -> int:
-    """``spans``, or the default span count of ``problem``'s own plan (needs concrete times)."""
+    """``spans`` (checked: an integer >= 4), or the default span count of ``problem``'s own plan
+    (needs concrete times)."""
     if spans is not None:
+        if isinstance(spans, bool) or not isinstance(spans, (int, np.integer)) or spans < 4:
+            raise InputError(f"spans must be an integer >= 4 (the number of spline spans; None for the default), "
+                             f"got {spans!r} (options such as gradient= and mode= are keyword arguments)")
         return check_spans(int(spans), "asked for")
     import jax
 

@@ -28,7 +28,7 @@ from ..qp.kkt import qp_value, solve_kkt
 from ..spans import spans_for
 from ..spline import Spline
 
-__all__ = ["Backend", "SOLVERS", "backend_for", "banded_backend", "durations", "segment_cost", "split_bounds", "with_durations"]
+__all__ = ["Backend", "SOLVERS", "backend_for", "check_durations", "banded_backend", "durations", "segment_cost", "split_bounds", "with_durations"]
 
 SOLVERS = ("banded", "kkt")
 """Equality solvers of ``f`` (the bounded QP replaces them when bounds are given)."""
@@ -218,7 +218,27 @@ def segment_cost(
     box, velocity = split_bounds(bounds)
     if solver not in SOLVERS:
         raise InputError(f"solver must be one of {SOLVERS}, got {solver!r}")
-    return _cost_jit(problem, jnp.asarray(durations), box, spans, solver, velocity)
+    return _cost_jit(problem, check_durations(problem, durations), box, spans, solver, velocity)
+
+
+def check_durations(problem: MinJerkProblem, durations: Any) -> Array:
+    """``durations`` as an array of the ``N - 1`` segment durations of ``problem``, or an
+    :class:`~jaxcalli.errors.InputError` saying what they are; their values are checked (finite,
+    > 0) when they are concrete, outside ``jit``."""
+    T = jnp.asarray(durations)
+    n = problem.times.shape[0]
+    if T.shape != (n - 1,):
+        raise InputError(
+            f"durations must have shape ({n - 1},), the segment durations between the {n} waypoints, got shape "
+            f"{T.shape}; from the waypoint times: jaxcalli.durations(problem) or jnp.diff(times)"
+        )
+    try:
+        values = np.asarray(T)
+    except (jax.errors.TracerArrayConversionError, jax.errors.ConcretizationTypeError):
+        return T  # traced (under jit, vmap or grad): the shape is checked, the values cannot be
+    if not (np.all(np.isfinite(values)) and np.all(values > 0)):
+        raise InputError(f"durations must be finite and > 0 (seconds), got min {values.min():.4g}")
+    return T
 
 
 @functools.partial(jax.jit, static_argnames=("spans", "solver", "velocity"))

@@ -37,7 +37,7 @@ from ..errors import InputError
 from ..objective import MinJerkProblem
 from ..options import GRADIENTS, MODES
 from ..spans import spans_for
-from .cost import SOLVERS, Backend, backend_for, durations, split_bounds
+from .cost import SOLVERS, Backend, backend_for, check_durations, durations, split_bounds
 
 __all__ = ["GRADIENTS", "MODES", "fd_directions", "gradient", "segment_cost_grad", "segment_stats"]
 
@@ -142,7 +142,8 @@ def segment_cost_grad(
         raise InputError(f"solver must be one of {SOLVERS}, got {solver!r}")
     spans = spans_for(problem, spans)
     box, velocity = split_bounds(bounds)
-    return _gradient_jit(problem, jnp.asarray(durations), box, spans, gradient, mode, h, batched, solver, velocity)
+    return _gradient_jit(problem, check_durations(problem, durations), box, spans, gradient, mode, h, batched, solver,
+                         velocity)
 
 
 @functools.partial(jax.jit, static_argnames=("spans", "method", "mode", "h", "batched", "solver", "velocity"))
