@@ -12,7 +12,8 @@ __all__ = ["ResegmentResult"]
 
 
 class ResegmentResult(NamedTuple):
-    """Result of :func:`~jaxcalli.timing.resegment` (a pytree; every field may carry a batch axis).
+    """Result of :func:`~jaxcalli.timing.resegment` (a pytree; inside :func:`jaxcalli.plan_batch`'s
+    ``vmap``-ed program every field carries a batch axis).
 
     Attributes:
         durations: ``(S,)`` final durations, s (0 for padded segments).
