@@ -313,7 +313,12 @@ def plan_waypoints(
     """Plan a :class:`Trajectory` through waypoints (the minimum-jerk solve plus bookkeeping).
 
     Args:
-        waypoints, times, weights, w_g, spans, solver: as :func:`solve_min_jerk`.
+        waypoints: ``(N, 3)`` brush-tip waypoints in metres (as :func:`solve_min_jerk`).
+        times: ``(N,)`` waypoint times in seconds.
+        weights: optional ``(N,)`` fit weights.
+        w_g: jerk weight in s^5.
+        spans: span count, default :func:`~jaxcalli.default_spans`.
+        solver: the QP solver (see :func:`solve_min_jerk`).
         pen_down: ``(N,)`` booleans, True where the waypoint has the brush on the board
             (recorded in the file; default all False).
         name: what is written (e.g. the character).

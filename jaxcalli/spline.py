@@ -230,11 +230,14 @@ def evaluate(spline: Spline, t: ArrayLike, order: int = 0) -> Array:
     return jnp.einsum("ka,kad->kd", values, gathered)
 
 
-def evaluate_numpy(control_points, duration: float, t, order: int = 0) -> np.ndarray:
+def evaluate_numpy(control_points: ArrayLike, duration: float, t: ArrayLike, order: int = 0) -> np.ndarray:
     """:func:`evaluate` on the host in NumPy: no compilation, whatever the sizes (for checks and plots).
 
     Args:
-        control_points: ``(m + 3, d)``; duration: ``T`` s; t: ``(K,)`` times; order: 0..3.
+        control_points: ``(m + 3, d)`` control points.
+        duration: ``T`` in seconds.
+        t: ``(K,)`` times in seconds.
+        order: 0 (position) to 3 (jerk).
 
     Returns:
         ``(K, d)`` float64, the same numbers as :func:`evaluate` to rounding.

@@ -21,6 +21,7 @@ chronological order are always kept.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .errors import InputError
 from .limits import MAX_TURNING_POINTS
@@ -103,7 +104,7 @@ def _fits(pts: np.ndarray, i: int, j: int, threshold: float) -> tuple[bool, int]
     return bool(d[k] <= threshold), i + 1 + k
 
 
-def split_and_merge(points, threshold: float = DEFAULT_THRESHOLD) -> np.ndarray:
+def split_and_merge(points: ArrayLike, threshold: float = DEFAULT_THRESHOLD) -> np.ndarray:
     """Indices (sorted, ``int``) of the turning points of one stroke.
 
     Args:

@@ -27,6 +27,7 @@ a fast descent makes the smoothing spline overshoot the press and bounce off the
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -258,7 +259,7 @@ def _press_heights(s: Stroke, idx: np.ndarray, o: PathOptions) -> np.ndarray:
     return o.board_z - depth
 
 
-def build_waypoints(board: Character, options: PathOptions = PathOptions(), indices=None) -> Waypoints:
+def build_waypoints(board: Character, options: PathOptions = PathOptions(), indices: Sequence | None = None) -> Waypoints:
     """Waypoints, times, weights and pen flags for ``board`` (a character in board metres).
 
     Args:

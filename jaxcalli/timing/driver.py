@@ -114,9 +114,11 @@ def resegment(
     Not for ``jax.vmap``: it is a host-side driver (it checks its inputs, runs the optimiser in
     compiled chunks for progress reports and decides on the bounded phase between them). For
     batches use :func:`jaxcalli.plan_batch` (``executor="vmap"`` runs one ``vmap``-ed program of
-    the same optimiser over padded problems); its results equal this function's to 1e-9 in the
-    durations, control points and costs, whatever the batch size and padding
-    (``tests/test_batch.py::test_resegmented_batch_equals_unbatched``).
+    the same optimiser over padded problems). Over a fixed number of iterations its results equal
+    this function's to 1e-9 in the durations, control points and costs, whatever the batch size
+    and padding (``tests/test_batch.py::test_resegmented_batch_equals_unbatched``); run to
+    convergence, rounding in the padded arithmetic can stop the two a few iterations apart, and
+    they then agree to the stopping tolerance ``TimingOptions.tol``.
 
     Args:
         problem: a validated problem (:func:`~jaxcalli.make_problem`).

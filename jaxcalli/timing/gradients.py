@@ -121,7 +121,11 @@ def segment_cost_grad(
     """Gradient of :func:`~jaxcalli.timing.segment_cost` in the durations (m^2/s), by ``gradient``.
 
     Args:
-        problem, durations, spans, bounds, solver: as :func:`~jaxcalli.timing.segment_cost`.
+        problem: the problem (:func:`~jaxcalli.make_problem`).
+        durations: ``(N - 1,)`` segment durations in seconds.
+        spans: span count, default that of the problem's own plan.
+        bounds: optional bounds, as :func:`~jaxcalli.timing.segment_cost`.
+        solver: the equality solver, as :func:`~jaxcalli.timing.segment_cost`.
         gradient: ``"ad"``, ``"envelope"``, ``"forward"`` or ``"central"`` (module doc).
         mode: ``"free"``: the full gradient ``df/dT``; ``"fixed"``: its zero-sum projection
             (the gradient within fixed total time).
