@@ -25,7 +25,7 @@ from .errors import InfeasibleError, InputError, SolverError
 from .objective import MinJerkProblem, fit_cost, jerk_cost
 from .options import DEFAULT_W_G, TimingOptions
 from .qp.feasibility import check_feasible
-from .spans import default_spans
+from .spans import check_span_count, default_spans
 from .spline import Spline
 from .stats import resegment_stats
 from .status import Status
@@ -121,18 +121,11 @@ def make_problem(
         raise InputError(f"w_g must be a positive number (jerk weight in s^5), got {w_g!r}")
     if spans is None:
         spans = default_spans(n, t[-1])
-    _check_spans(spans)
+    spans = check_span_count(spans)
     problem = MinJerkProblem(
         waypoints=jnp.asarray(p), times=jnp.asarray(t), weights=jnp.asarray(w), w_g=jnp.asarray(w_g_value)
     )
     return problem, int(spans)
-
-
-def _check_spans(spans: Any) -> None:
-    if isinstance(spans, bool) or not isinstance(spans, (int, np.integer)) or spans < 4:
-        raise InputError(
-            f"spans must be an integer >= 4 (the rest boundary fixes 6 of the m + 3 control points), got {spans!r}"
-        )
 
 
 @jax.jit
@@ -178,7 +171,7 @@ def min_jerk_spline(
         on_failure: with ``bounds``: ``"raise"`` or ``"nan"``.
     """
     require_x64("min_jerk_spline")
-    _check_spans(spans)
+    check_span_count(spans)
     if isinstance(bounds, BoundSpec):
         bounds, velocity = bounds.bounds(), velocity or bounds.has_velocity
     return _wrap(problem, qp.solve(problem, spans, solver=solver, bounds=bounds, velocity=velocity, on_failure=on_failure))

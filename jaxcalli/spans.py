@@ -8,7 +8,7 @@ from .errors import InputError
 from .limits import MAX_SPANS
 from .options import DEFAULT_KNOT_INTERVAL
 
-__all__ = ["check_spans", "default_spans", "spans_for"]
+__all__ = ["check_span_count", "check_spans", "default_spans", "spans_for"]
 
 
 def default_spans(n_waypoints: int, duration: float) -> int:
@@ -34,14 +34,21 @@ def check_spans(spans: int, detail: str = "") -> int:
     return spans
 
 
+def check_span_count(spans) -> int:
+    """A span count asked for by a caller, as an ``int``: an integer >= 4 (the rest boundary fixes 6
+    of the ``m + 3`` control points) and at most :data:`~jaxcalli.limits.MAX_SPANS`; else an
+    :class:`~jaxcalli.errors.InputError` naming ``spans``."""
+    if isinstance(spans, bool) or not isinstance(spans, (int, np.integer)) or spans < 4:
+        raise InputError(f"spans must be an integer >= 4 (the number of spline spans; the rest boundary fixes 6 "
+                         f"of the m + 3 control points), got {spans!r} (options such as gradient= are keyword arguments)")
+    return check_spans(int(spans), "asked for")
+
+
 def spans_for(problem, spans: int | None) -> int:
     """``spans`` (checked: an integer >= 4), or the default span count of ``problem``'s own plan
     (needs concrete times)."""
     if spans is not None:
-        if isinstance(spans, bool) or not isinstance(spans, (int, np.integer)) or spans < 4:
-            raise InputError(f"spans must be an integer >= 4 (the number of spline spans; None for the default), "
-                             f"got {spans!r} (options such as gradient= and mode= are keyword arguments)")
-        return check_spans(int(spans), "asked for")
+        return check_span_count(spans)
     import jax
 
     try:

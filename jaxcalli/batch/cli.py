@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import argparse
 
+from ..cli.arguments import count
+
 __all__ = ["add_batch_command", "run_batch"]
 
 
@@ -39,27 +41,17 @@ def add_batch_command(sub, planning: argparse.ArgumentParser) -> argparse.Argume
     g.add_argument("-q", "--quiet", action="store_true", help="print only errors")
     g.add_argument("--debug", action="store_true", help="show a traceback on internal errors")
     g = p.add_argument_group("where it runs (default: this process, on JAX's local devices)")
-    g.add_argument("--workers", type=_count, default=None, metavar="N",
+    g.add_argument("--workers", type=count, default=None, metavar="N",
                    help="plan in N local processes (with --dask local: N Dask worker processes, default 2)")
     g.add_argument("--dask", choices=("local",), default=None,
                    help="run on a Dask LocalCluster (pip install 'jaxcalli[dask]')")
     g.add_argument("--scheduler", metavar="tcp://HOST:PORT", default=None,
                    help="run on the Dask cluster of this scheduler (start it with `dask scheduler`, its workers "
                         "with `dask worker tcp://HOST:PORT --nthreads 1`)")
-    g.add_argument("--batch-size", type=_count, default=8, metavar="B",
+    g.add_argument("--batch-size", type=count, default=8, metavar="B",
                    help="characters per task; each task holds one size bucket (default: 8)")
     p.set_defaults(func=run_batch)
     return p
-
-
-def _count(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
-    return v
 
 
 def run_batch(args) -> int:

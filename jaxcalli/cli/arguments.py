@@ -8,32 +8,35 @@ Adding an option to every planning command: add it to :func:`planning_parent` an
 from __future__ import annotations
 
 import argparse
+import math
 
 from ..options import DEFAULT_K_T, DEFAULT_W_G, EXECUTORS, METHODS, PathOptions
 
-__all__ = ["DEFAULT_OUT", "common_parent", "flight_options", "flight_parent", "nonnegative", "plan_options",
-           "planning_parent", "positive"]
+__all__ = ["DEFAULT_OUT", "checked_number", "common_parent", "count", "flight_options", "flight_parent", "nonnegative", "plan_options",
+           "planning_parent", "port", "positive"]
 
 DEFAULT_OUT = "out"
 
-def positive(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (v > 0 and v < float("inf")):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return v
+def checked_number(convert, accept, expected: str, unparsed: str):
+    """An argparse ``type=`` that converts with ``convert`` and accepts what ``accept`` passes;
+    the errors say ``expected <unparsed>`` or ``expected <expected>`` and quote the text."""
+
+    def parse(text: str):
+        try:
+            v = convert(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {unparsed}, got {text!r}") from None
+        if not accept(v):
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
+        return v
+
+    return parse
 
 
-def nonnegative(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (v >= 0 and v < float("inf")):
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
-    return v
+positive = checked_number(float, lambda v: 0 < v < math.inf, "a positive number", "a number")
+nonnegative = checked_number(float, lambda v: 0 <= v < math.inf, "a number >= 0", "a number")
+count = checked_number(int, lambda v: v >= 1, "a whole number >= 1", "a whole number")
+port = checked_number(int, lambda v: 0 <= v <= 65535, "a port from 0 to 65535", "a port number")
 
 
 def common_parent() -> argparse.ArgumentParser:

@@ -16,6 +16,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from ..cli.arguments import port
+
 __all__ = ["DEFAULT_OUT", "DEFAULT_PORT", "INSTALL_HINT", "add_pad_command", "run_pad"]
 
 DEFAULT_PORT = 8765
@@ -37,7 +39,7 @@ def add_pad_command(sub, planning: argparse.ArgumentParser) -> argparse.Argument
     g = p.add_argument_group("server")
     g.add_argument("--out", metavar="DIR", default=DEFAULT_OUT,
                    help=f"folder for the saved files (default: {DEFAULT_OUT})")
-    g.add_argument("--port", type=_port, default=DEFAULT_PORT, metavar="P",
+    g.add_argument("--port", type=port, default=DEFAULT_PORT, metavar="P",
                    help=f"port to listen on; 0 for any free port (default: {DEFAULT_PORT})")
     g.add_argument("--host", default="127.0.0.1", metavar="H",
                    help="address to listen on (default: 127.0.0.1, this machine only; another address lets other "
@@ -47,16 +49,6 @@ def add_pad_command(sub, planning: argparse.ArgumentParser) -> argparse.Argument
     g.add_argument("--debug", action="store_true", help="print tracebacks of internal errors on the console")
     p.set_defaults(func=run_pad)
     return p
-
-
-def _port(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a port number, got {text!r}") from None
-    if not 0 <= v <= 65535:
-        raise argparse.ArgumentTypeError(f"expected a port from 0 to 65535, got {text!r}")
-    return v
 
 
 def _check_installed() -> None:
