@@ -5,19 +5,68 @@ path, so that both write the same file."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import NamedTuple
 
+import jax.numpy as jnp
 import numpy as np
+from jax import Array
 
 from .bounds import BoundSpec, verify_bounds
 from .objective import MinJerkProblem
+from .qp import QPSolution
+from .spline import DEGREE, Spline
 from .stats import solution_stats
 from .trajectory import Trajectory, contact_intervals
 
-if TYPE_CHECKING:
-    from .planner import MinJerkSolution
+__all__ = ["BOUNDED_FIT_WARNING_M", "MinJerkSolution", "assemble_trajectory", "min_jerk_solution", "warn_bounded_fit"]
 
-__all__ = ["BOUNDED_FIT_WARNING_M", "assemble_trajectory", "warn_bounded_fit"]
+
+class MinJerkSolution(NamedTuple):
+    """Result of a minimum-jerk solve (a pytree; fields may carry a batch axis).
+
+    Attributes:
+        spline: the optimal spline (control points ``(m + 3, 3)`` m, duration s).
+        value: ``()`` optimal objective ``J = w_g * jerk + fit`` (m^2).
+        jerk_cost: ``()`` jerk integral ``integral |S'''|^2 dt`` (m^2/s^5).
+        fit_cost: ``()`` weighted fit ``sum_k w_k |S(t_k) - d_k|^2`` (m^2).
+        multipliers: ``(6, 3)`` Lagrange multipliers of the six fixed boundary control points.
+        bound_multipliers: ``(r, 3)`` multipliers of the bound rows in SI units (m^2 per m/s^2,
+            or per m/s), > 0 at an upper bound, < 0 at a lower one; ``(0, 3)`` without bounds.
+        active: ``(r, 3)`` int8, +1 / -1 / 0 (upper, lower, inactive).
+        iterations: ``(3,)`` iterations of the QP solver per axis (0 for a direct solve).
+        status: ``(3,)`` :class:`~jaxcalli.status.Status` codes per axis.
+    """
+
+    spline: Spline
+    value: Array
+    jerk_cost: Array
+    fit_cost: Array
+    multipliers: Array
+    bound_multipliers: Array
+    active: Array
+    iterations: Array
+    status: Array
+
+
+def min_jerk_solution(qp_solution: QPSolution, spans: int, duration, jerk_cost, fit_cost) -> MinJerkSolution:
+    """The :class:`MinJerkSolution` of one problem from its (possibly padded) :class:`~jaxcalli.qp.QPSolution`
+    (the one place where it is assembled): the first ``spans + 3`` control points, ``duration`` s, and
+    the two cost terms (m^2/s^5 and m^2, computed with the solve); ``value`` is the solver's.
+    Host or traced arrays alike."""
+    n = spans + DEGREE
+    return MinJerkSolution(
+        spline=Spline(control_points=jnp.asarray(qp_solution.x)[:n], duration=jnp.asarray(duration)),
+        value=jnp.asarray(qp_solution.value),
+        jerk_cost=jnp.asarray(jerk_cost),
+        fit_cost=jnp.asarray(fit_cost),
+        multipliers=jnp.asarray(qp_solution.multipliers),
+        bound_multipliers=jnp.asarray(qp_solution.bound_multipliers),
+        active=jnp.asarray(qp_solution.active),
+        iterations=jnp.asarray(qp_solution.iterations),
+        status=jnp.asarray(qp_solution.status),
+    )
+
+
 
 
 def _problem_block(problem: MinJerkProblem, spans: int, flags: np.ndarray, spec: BoundSpec | None) -> dict:

@@ -3,10 +3,11 @@
 (The batch *runner* over whole character sets, with its manifest, is :mod:`jaxcalli.batch`.)
 
 The airshow flew four UAVs writing four characters at once; :func:`plan_batch` plans them
-together: each character is padded to a common size, the batch is ``jax.vmap``-ed through the
-re-segmentation (:mod:`jaxcalli.timing`) and the final minimum-jerk solve, and the batch
-axis is sharded over ``jax.local_devices()`` with :mod:`jax.sharding`, so a larger fleet runs on
-more devices without new code.
+together: each character is padded to a common size, the batch goes through the one
+re-segmentation driver (:func:`jaxcalli.timing.driver.resegment_batch`, ``vmap``-ed) and the final
+minimum-jerk solve (the same :class:`~jaxcalli.qp.QPSolver`), and the batch axis is sharded over
+``jax.local_devices()`` with :mod:`jax.sharding`, so a larger fleet runs on more devices without
+new code. This module keeps only the bucketing, the padding and the executor choice.
 
 Padding, and why every result equals its unbatched plan:
 
@@ -19,6 +20,11 @@ Padding, and why every result equals its unbatched plan:
   (:func:`jaxcalli.qp.banded.spline_tables`), and control points ``m + 3 .. m_b + 2`` are pinned to 0
   with identity rows, decoupled from the rest. The banded solve then does the same arithmetic on
   the real part as the unpadded solve.
+* bound rows (with bounds): each block of rows is padded with empty rows of infinite bounds
+  (:func:`jaxcalli.qp.band_rows.band_rows`), which never bind.
+* solvers that need a problem on its own spline (``"kkt"``, ``"elimination"``, ``"proxsuite"``:
+  :attr:`~jaxcalli.qp.QPSolver.pads` False) are not padded: each character is its own program
+  (executors ``"loop"`` and ``"threads"``; ``"vmap"`` is refused with a reason).
 
 Buckets: ``N_b`` and ``m_b`` are rounded up to :data:`BUCKETS` (steps of at most 1.5x), and the
 batch size up to a power of two that the device count divides, so the compiled program is
@@ -27,11 +33,12 @@ reused by any new character that falls in the same buckets.
 
 from __future__ import annotations
 
+import functools
 import logging
 import os
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -40,17 +47,17 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import timing
 from ._checks import require_x64
-from .errors import InputError
-from .objective import MinJerkProblem
+from .assemble import MinJerkSolution, min_jerk_solution
+from .bounds import BoundSpec
+from .errors import InfeasibleError, InputError, JaxcalliError, SolverError
+from .objective import MinJerkProblem, jerk_integral
 from .options import EXECUTORS as OPTION_EXECUTORS
 from .options import TimingOptions
-from .planner import MinJerkSolution
-from .qp import banded
+from .qp import QPSolution, QPSolver, banded
+from .qp.band_rows import EMPTY, band_rows
 from .spans import default_spans
-from .spline import DEGREE, Spline
-from .status import Status
-from .timing.cost import banded_backend
-from .timing.driver import OPTIMISERS, Progress, run_chunks
+from .timing.cost import SegmentCost, solver_pair, split_bounds
+from .timing.driver import Batch, Progress, over_batch, resegment_batch, unbatch
 
 __all__ = ["BUCKETS", "EXECUTORS", "BatchPlan", "bucket", "choose_executor", "plan_batch"]
 
@@ -81,11 +88,14 @@ class BatchPlan(NamedTuple):
     Attributes:
         problem: the problem with the final (re-segmented) waypoint times.
         spans: its span count ``m``.
-        solution: the minimum-jerk solution at those times, as :func:`~jaxcalli.planner.min_jerk_spline`.
+        solution: the minimum-jerk solution at those times (:class:`~jaxcalli.MinJerkSolution`).
         timing: the :class:`~jaxcalli.timing.ResegmentResult` (``durations`` and ``grad`` cut to
             the real ``N - 1`` segments), or ``None`` without re-segmentation.
         segment_cost: ``f`` at the final times, without the time cost (m^2).
         segment_cost_grad: ``(N - 1,)`` ``df/dT`` at the final times (m^2/s).
+        error: None, or the :class:`~jaxcalli.errors.SolverError` that says why this character's
+            plan is not usable (a failed bounded solve or re-segmentation): a value per character,
+            the other characters of the batch are unaffected.
     """
 
     problem: MinJerkProblem
@@ -94,6 +104,7 @@ class BatchPlan(NamedTuple):
     timing: timing.ResegmentResult | None
     segment_cost: float
     segment_cost_grad: np.ndarray
+    error: JaxcalliError | None = None
 
 
 def _pad(problem: MinJerkProblem, n_pad: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -107,57 +118,32 @@ def _pad(problem: MinJerkProblem, n_pad: int) -> tuple[np.ndarray, np.ndarray, n
     return d, t, w
 
 
-def _backend(problem, tables) -> timing.Backend:
-    return banded_backend(problem, tables)
+class _Final(NamedTuple):
+    """The final solve of one padded character (a batch axis in :func:`_final_jit`)."""
+
+    times: Any
+    solution: QPSolution
+    jerk: Any
+    fit: Any
+    value: Any
+    grad: Any
 
 
-def _start_one(problem, tables, seg_mask, options):
-    T0 = timing.durations(problem) * seg_mask
-    return OPTIMISERS[options.method].init(_backend(problem, tables), T0, seg_mask, options)
+def _final_one(problem, tables, mask, bounds, rows, T, solver, with_grad: bool) -> _Final:
+    be = SegmentCost(problem, tables, solver, bounds, rows)
+    timed = be.timed(T)
+    sol = be.solve(T)
+    alpha = tables.spans.astype(T.dtype) / timed.times[-1]
+    jerk = jerk_integral(tables.coefficients, sol.x, alpha)
+    value = banded.objective_at(timed, tables, sol.x)  # a sum of squares, accurate to rounding
+    grad = jax.grad(be.cost)(T) * mask if with_grad else jnp.zeros_like(T)
+    return _Final(timed.times, sol, jerk, value - timed.w_g * jerk, value, grad)
 
 
-def _continue_one(problem, tables, seg_mask, options, state, stop):
-    return OPTIMISERS[options.method].advance(_backend(problem, tables), state, seg_mask, options, stop)
-
-
-def _final_one(problem, tables, seg_mask, T):
-    """The minimum-jerk solve at durations ``T`` of one padded character (vmapped)."""
-    be = _backend(problem, tables)
-    final = timing.with_durations(problem, T)
-    sol = banded.solve_banded(be.build(T))
-    alpha = tables.spans.astype(T.dtype) / final.times[-1]
-    jerk = jnp.sum(sol.x * banded.band_matvec(alpha**5 * tables.gram, sol.x))
-    return dict(times=final.times, x=sol.x, multipliers=sol.multipliers, value=sol.value, jerk=jerk)
-
-
-def _cost_and_grad_one(problem, tables, seg_mask, T):
-    value, grad = jax.value_and_grad(_backend(problem, tables).cost)(T)
-    return value, grad * seg_mask
-
-
-@jax.jit
-def _start_jit(problems, tables, seg_masks, options):
-    return jax.vmap(_start_one, in_axes=(0, 0, 0, None))(problems, tables, seg_masks, options)
-
-
-@jax.jit
-def _continue_jit(problems, tables, seg_masks, options, state, stop):
-    return jax.vmap(_continue_one, in_axes=(0, 0, 0, None, 0, None))(problems, tables, seg_masks, options, state, stop)
-
-
-@jax.jit
-def _final_jit(problems, tables, seg_masks, T):
-    return jax.vmap(_final_one)(problems, tables, seg_masks, T)
-
-
-@jax.jit
-def _finish_jit(state, seg_masks, options):
-    return jax.vmap(OPTIMISERS[options.method].finish, in_axes=(0, 0, None))(state, seg_masks, options)
-
-
-@jax.jit
-def _cost_and_grad_jit(problems, tables, seg_masks, T):
-    return jax.vmap(_cost_and_grad_one)(problems, tables, seg_masks, T)
+@functools.partial(jax.jit, static_argnames=("solver", "with_grad"))
+def _final_jit(batch: Batch, T, solver, with_grad):
+    one = functools.partial(_final_one, solver=solver, with_grad=with_grad)
+    return over_batch(one, (0, 0, 0, 0, 0, 0))(*batch, T)
 
 
 EXECUTORS = OPTION_EXECUTORS
@@ -169,9 +155,11 @@ core), ``"auto"`` (see :func:`choose_executor`)."""
 logger = logging.getLogger("jaxcalli")
 
 
-def choose_executor(executor: str, count: int, devices: Sequence[jax.Device]) -> str:
+def choose_executor(executor: str, count: int, devices: Sequence[jax.Device], pads: bool = True) -> str:
     """The executor ``"auto"`` stands for: ``"vmap"`` on an accelerator; on a CPU, per-character
-    programs, on a thread pool when there are several characters and cores.
+    programs, on a thread pool when there are several characters and cores. Problems that cannot
+    be padded to one size (``pads`` False: no buckets, or a solver that cannot pad, with problems
+    of different sizes) run per character; ``"vmap"`` is then refused.
 
     Why (``benchmarks/bench_retiming.py``, ``benchmarks/results/retiming.md``): XLA's CPU backend
     runs a ``vmap``-ed ``lax.scan`` (the banded factor and sweeps) as one loop whose every step
@@ -181,11 +169,55 @@ def choose_executor(executor: str, count: int, devices: Sequence[jax.Device]) ->
     """
     if executor not in EXECUTORS:
         raise InputError(f"executor must be one of {EXECUTORS}, got {executor!r}")
+    if executor == "vmap" and not pads and count > 1:
+        raise InputError("executor 'vmap' runs problems of different sizes as one padded program, which needs a solver "
+                         "that works on padded problems ('banded' or 'interior') and size buckets: use executor 'loop' "
+                         "or 'threads'")
     if executor != "auto":
         return executor
-    if devices[0].platform != "cpu":
+    if devices[0].platform != "cpu" and pads:
         return "vmap"
     return "threads" if count > 1 and (os.cpu_count() or 1) > 1 else "loop"
+
+
+def _problems_and_spans(problems, spans) -> tuple[list[MinJerkProblem], list[int]]:
+    """The problems (``make_problem``'s pairs allowed) and their span counts, checked."""
+    problems = list(problems)
+    if not problems:
+        raise InputError("plan_batch needs at least one problem")
+    if all(isinstance(p, tuple) and len(p) == 2 and isinstance(p[0], MinJerkProblem) for p in problems):
+        if spans is None:  # what make_problem returns: (problem, spans) pairs
+            spans = [m for _, m in problems]
+        problems = [p for p, _ in problems]
+    for i, p in enumerate(problems):
+        if not isinstance(p, MinJerkProblem):
+            raise InputError(f"problems[{i}] must be a jaxcalli.MinJerkProblem (or make_problem's (problem, spans) pair), "
+                             f"got {type(p).__name__}")
+    if spans is None:
+        spans = [default_spans(p.times.shape[0], float(p.times[-1])) for p in problems]
+    spans = [int(m) for m in spans]
+    if len(spans) != len(problems):
+        raise InputError(f"spans has {len(spans)} entries for {len(problems)} problems")
+    for i, m in enumerate(spans):
+        if m < 4:
+            raise InputError(f"spans[{i}] must be >= 4, got {m}")
+    return problems, spans
+
+
+class _Setup(NamedTuple):
+    """What every character of one :func:`plan_batch` call shares (static)."""
+
+    resegment: bool
+    options: TimingOptions
+    equality: QPSolver
+    bounded: QPSolver | None
+    bounds: Any
+    velocity: bool
+    buckets: Sequence[int]
+
+    @property
+    def final(self) -> QPSolver:
+        return self.bounded or self.equality
 
 
 def plan_batch(
@@ -194,6 +226,8 @@ def plan_batch(
     *,
     resegment: bool = True,
     options: TimingOptions = TimingOptions(),
+    bounds: BoundSpec | None = None,
+    solver: str = "auto",
     buckets: Sequence[int] = BUCKETS,
     devices: Sequence[jax.Device] | None = None,
     progress: Progress | None = None,
@@ -206,8 +240,14 @@ def plan_batch(
         spans: span count per problem, default :func:`~jaxcalli.default_spans` of each.
         resegment: run the re-segmentation of :func:`jaxcalli.timing.resegment` first.
         options: :class:`~jaxcalli.TimingOptions`, shared by the batch.
+        bounds: optional :class:`~jaxcalli.BoundSpec`, shared by the batch: the bounded QP
+            (re-timed as :func:`jaxcalli.timing.resegment` does).
+        solver: a QP solver name (:func:`jaxcalli.timing.cost.solver_pair`; ``"auto"``: banded,
+            the interior point with bounds). Solvers that cannot pad run each character alone.
         buckets: padded sizes (see :data:`BUCKETS`): a compiled program serves every character
-            of the same buckets.
+            of the same buckets; ``()``: no padding (each problem on its own spline, as
+            :func:`jaxcalli.timing.resegment`; problems of different sizes then need executor
+            ``"loop"`` or ``"threads"``).
         devices: devices to shard the batch axis over, default ``jax.local_devices()``.
         progress: optional ``progress(iteration, objective, stationarity, step)`` called on the
             host every :data:`~jaxcalli.timing.PROGRESS_EVERY` iterations, with one value per
@@ -216,39 +256,27 @@ def plan_batch(
 
     Returns:
         One :class:`BatchPlan` per problem, in order; each equals its unbatched plan
-        (:func:`~jaxcalli.timing.resegment` then :func:`~jaxcalli.min_jerk_spline`) to rounding.
+        (:func:`~jaxcalli.timing.resegment` then :func:`~jaxcalli.min_jerk_spline`) to rounding. A
+        character whose solve fails has :attr:`BatchPlan.error` set; the others are unaffected.
     """
     require_x64("plan_batch")
-    problems = list(problems)
-    if not problems:
-        raise InputError("plan_batch needs at least one problem")
-    if all(isinstance(p, tuple) and len(p) == 2 and isinstance(p[0], MinJerkProblem) for p in problems):
-        # what make_problem returns: (problem, spans) pairs
-        if spans is None:
-            spans = [m for _, m in problems]
-        problems = [p for p, _ in problems]
-    for i, p in enumerate(problems):
-        if not isinstance(p, MinJerkProblem):
-            raise InputError(f"problems[{i}] must be a jaxcalli.MinJerkProblem (or make_problem's (problem, spans) pair), "
-                             f"got {type(p).__name__}")
-    if spans is None:
-        spans = [default_spans(p.times.shape[0], float(p.times[-1])) for p in problems]
-    spans = [int(m) for m in spans]
-    if len(spans) != len(problems):
-        raise InputError(f"spans has {len(spans)} entries for {len(problems)} problems")
-    for i, (p, m) in enumerate(zip(problems, spans)):
-        if m < 4:
-            raise InputError(f"spans[{i}] must be >= 4, got {m}")
-        if resegment:
+    problems, spans = _problems_and_spans(problems, spans)
+    if resegment:
+        for p in problems:
             options.check(p.times.shape[0] - 1, float(p.times[-1]))
+    box, velocity = split_bounds(bounds)
+    equality, bounded = solver_pair(solver, max(spans), box is not None)
+    buckets = tuple(buckets) if _pads(equality, bounded) else ()
+    setup = _Setup(resegment, options, equality, bounded, box, velocity, buckets)
     devices = list(jax.local_devices() if devices is None else devices)
-    name = choose_executor(executor, len(problems), devices)
-    logger.info("plan_batch: %d problem(s), executor %r (asked %r) on %s", len(problems), name, executor, devices[0].platform)
+    name = choose_executor(executor, len(problems), devices, bool(buckets) or _same_size(problems, spans))
+    logger.info("plan_batch: %d problem(s), executor %r (asked %r) on %s, solver %r", len(problems), name, executor,
+                devices[0].platform, setup.final.name)
     if name == "vmap":
-        return _plan_vmapped(problems, spans, resegment, options, buckets, devices, progress)
+        return _plan_vmapped(problems, spans, setup, devices, progress)
 
     def one(i):
-        return _plan_vmapped([problems[i]], [spans[i]], resegment, options, buckets, devices[:1], progress)[0]
+        return _plan_vmapped([problems[i]], [spans[i]], setup, devices[:1], progress)[0]
 
     if name == "loop" or len(problems) == 1:
         return [one(i) for i in range(len(problems))]
@@ -256,41 +284,46 @@ def plan_batch(
         return list(pool.map(one, range(len(problems))))
 
 
-def _plan_vmapped(problems, spans, resegment, options, buckets, devices, progress) -> list[BatchPlan]:
+def _same_size(problems, spans) -> bool:
+    return len({p.times.shape[0] for p in problems}) == 1 and len(set(spans)) == 1
+
+
+def _pads(equality: QPSolver, bounded: QPSolver | None) -> bool:
+    return equality.pads and (bounded is None or bounded.pads)
+
+
+def _plan_vmapped(problems, spans, setup: _Setup, devices, progress) -> list[BatchPlan]:
     """The padded, ``vmap``-ed plan of ``problems`` sharded over ``devices``."""
-    stacked, tables, seg_masks = _stack(problems, spans, buckets, len(devices))
+    batch = _stack(problems, spans, setup, len(devices))
     mesh = Mesh(np.asarray(devices), ("batch",))
-    along = NamedSharding(mesh, PartitionSpec("batch"))
-    stacked, tables, seg_masks = jax.device_put((stacked, tables, seg_masks), along)
-    options = jax.device_put(options, NamedSharding(mesh, PartitionSpec()))
+    batch = jax.device_put(batch, NamedSharding(mesh, PartitionSpec("batch")))
+    options = jax.device_put(setup.options, NamedSharding(mesh, PartitionSpec()))
     result = None
-    if resegment:
-        state = run_chunks(
-            lambda: _start_jit(stacked, tables, seg_masks, options),
-            lambda s, stop: _continue_jit(stacked, tables, seg_masks, options, s, stop),
-            options.max_iter,
-            progress,
-        )
-        result = _finish_jit(state, seg_masks, options)
-        T, grad = result.durations, result.grad
+    if setup.resegment:
+        result = resegment_batch(batch, options, setup.bounded, progress, setup.equality)
+        T = jnp.asarray(result.durations)
     else:
-        T = timing.durations(stacked) * seg_masks
-        _, grad = _cost_and_grad_jit(stacked, tables, seg_masks, T)
+        T = timing.durations(batch.problems) * batch.masks
     # f is the final solve's value (a sum of squares) at the times returned, not the optimiser's
     # own figure (with the envelope gradient a Lagrangian, which agrees only to ~1e-7 relative).
-    out = jax.device_get(dict(_final_jit(stacked, tables, seg_masks, T), grad=grad, result=result))
-    return [_unpad(out, i, p, m) for i, (p, m) in enumerate(zip(problems, spans))]
+    final = jax.device_get(_final_jit(batch, T, setup.final, not setup.resegment))
+    grad = final.grad if result is None else result.grad
+    rows_kind = None if batch.rows is None else np.asarray(batch.rows.kind)
+    return [_unpad(final, grad, result, rows_kind, i, p, m) for i, (p, m) in enumerate(zip(problems, spans))]
 
 
-def _stack(problems, spans, buckets, devices):
-    """The padded, stacked problems, spline tables and segment masks (host arrays)."""
-    n_pad = bucket(max(p.times.shape[0] for p in problems), buckets)
-    m_pad = bucket(max(spans), buckets)
+def _stack(problems, spans, setup: _Setup, devices: int) -> Batch:
+    """The padded, stacked problems, spline tables, segment masks and bound rows (host arrays)."""
+    sizes = [p.times.shape[0] for p in problems]
+    n_pad = bucket(max(sizes), setup.buckets) if setup.buckets else max(sizes)
+    m_pad = bucket(max(spans), setup.buckets) if setup.buckets else max(spans)
+    if not setup.buckets and (len(set(sizes)) > 1 or len(set(spans)) > 1):
+        raise InputError("problems of different sizes cannot share one unpadded program")  # choose_executor prevents it
     b_pad = _batch_bucket(len(problems), devices)
     extra = b_pad - len(problems)
     padded = [_pad(p, n_pad) for p in problems] + [_pad(problems[0], n_pad)] * extra
     spans_all = list(spans) + [spans[0]] * extra
-    sizes = [p.times.shape[0] for p in problems] + [problems[0].times.shape[0]] * extra
+    sizes = sizes + [sizes[0]] * extra
     w_g = [float(p.w_g) for p in problems] + [float(problems[0].w_g)] * extra
     stacked = MinJerkProblem(
         waypoints=np.stack([d for d, _, _ in padded]),
@@ -304,40 +337,52 @@ def _stack(problems, spans, buckets, devices):
         coefficients=np.stack([c for c, _ in tabs]),
         gram=np.stack([g for _, g in tabs]),
     )
-    seg_masks = np.stack([np.arange(n_pad - 1) < n - 1 for n in sizes]).astype(np.float64)
-    return stacked, tables, seg_masks
+    masks = np.stack([np.arange(n_pad - 1) < n - 1 for n in sizes]).astype(np.float64)
+    if setup.bounds is None:
+        return Batch(stacked, tables, masks)
+    bounds = jax.tree_util.tree_map(lambda a: np.broadcast_to(np.asarray(a), (b_pad,) + np.shape(a)), setup.bounds)
+    rows = [band_rows(m, setup.velocity, m_pad, numpy=True) for m in spans_all]
+    rows = jax.tree_util.tree_map(lambda *a: np.stack(a), *rows)
+    return Batch(stacked, tables, masks, bounds, rows)
 
 
-def _unpad(out: dict, i: int, problem: MinJerkProblem, m: int) -> BatchPlan:
+def _unpad(final: _Final, grad, result, rows_kind, i: int, problem: MinJerkProblem, m: int) -> BatchPlan:
     n_wp = problem.times.shape[0]
-    n = m + DEGREE
-    times = np.asarray(out["times"][i][:n_wp])
-    final = problem._replace(times=jnp.asarray(times))
-    x = np.asarray(out["x"][i][:n])
-    fixed = [0, 1, 2, n - 3, n - 2, n - 1]
-    value = float(out["value"][i])
-    jerk = float(out["jerk"][i])
-    solution = MinJerkSolution(
-        spline=Spline(control_points=jnp.asarray(x), duration=jnp.asarray(times[-1])),
-        value=jnp.asarray(value),
-        jerk_cost=jnp.asarray(jerk),
-        fit_cost=jnp.asarray(value - float(problem.w_g) * jerk),
-        multipliers=jnp.asarray(np.asarray(out["multipliers"][i])[fixed]),
-        bound_multipliers=jnp.zeros((0, 3)),
-        active=jnp.zeros((0, 3), jnp.int8),
-        iterations=jnp.zeros(3, jnp.int32),
-        status=jnp.full(3, int(Status.SOLVED), jnp.int32),
-    )
-    result = None
-    if out["result"] is not None:
-        r = jax.tree_util.tree_map(lambda a: np.asarray(a[i]), out["result"])
-        result = r._replace(durations=r.durations[: n_wp - 1], initial_durations=r.initial_durations[: n_wp - 1],
-                            grad=r.grad[: n_wp - 1])
+    times = np.asarray(final.times[i][:n_wp])
+    sol = jax.tree_util.tree_map(lambda a: np.asarray(a[i]), final.solution)
+    if rows_kind is not None:  # the real bound rows only
+        real = rows_kind[i] != EMPTY
+        sol = sol._replace(bound_multipliers=sol.bound_multipliers[real], active=sol.active[real])
+    sol = sol._replace(value=final.value[i])
+    solution = min_jerk_solution(sol, m, times[-1], final.jerk[i], final.fit[i])
+    timing_result = None if result is None else unbatch(result, i, n_wp - 1)
     return BatchPlan(
-        problem=final,
+        problem=problem._replace(times=jnp.asarray(times)),
         spans=m,
         solution=solution,
-        timing=result,
-        segment_cost=value,
-        segment_cost_grad=np.asarray(out["grad"][i][: n_wp - 1]),
+        timing=timing_result,
+        segment_cost=float(final.value[i]),
+        segment_cost_grad=np.asarray(grad[i][: n_wp - 1]),
+        error=_error(sol, timing_result),
     )
+
+
+def _error(sol: QPSolution, result) -> JaxcalliError | None:
+    """Why a character's plan is not usable (a value, see :attr:`BatchPlan.error`), or None."""
+    from .status import Status
+
+    if result is not None and int(result.status) == int(Status.SOLVER_FAILED):
+        return SolverError("the bounded QP failed during time re-segmentation (no converged solve at the start or "
+                           "at the unbounded optimum); check that the bounds can be met, or plan without re-segmentation")
+    status = np.asarray(sol.status)
+    if np.any(status != int(Status.SOLVED)):
+        axis = int(np.flatnonzero(status != int(Status.SOLVED))[0])
+        code = Status(int(status[axis]))
+        if code == Status.INFEASIBLE:
+            return InfeasibleError(f"the bounds cannot be met on axis {'xyz'[axis]} (the bounded QP is infeasible)")
+        return SolverError(f"the bounded QP did not converge on axis {'xyz'[axis]} ({code.message}); "
+                           "try fewer spans or looser bounds")
+    if not np.all(np.isfinite(np.asarray(sol.x))):
+        return SolverError("the minimum-jerk solve returned non-finite control points; the problem is badly "
+                           "conditioned (try fewer spans, a larger w_g, or longer segment times)")
+    return None

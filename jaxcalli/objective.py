@@ -33,6 +33,7 @@ __all__ = [
     "boundary_values",
     "eliminate",
     "jerk_cost",
+    "jerk_integral",
     "fit_cost",
     "min_jerk_objective",
     "qp_data",
@@ -150,19 +151,26 @@ def eliminate(data: QPData, spans: int) -> EliminatedQP:
     return EliminatedQP(P=P_pp, g=g, const=const, x_fixed=xF)
 
 
-def jerk_cost(spline: Spline) -> Array:
-    """``()`` jerk integral ``sum_axes integral_0^T |S'''(t)|^2 dt`` in m^2/s^5 (exact).
+def jerk_integral(coefficients: Array, x: Array, alpha: Array) -> Array:
+    """``()`` ``sum_axes integral |S'''(t)|^2 dt`` (m^2/s^5) of control points ``x`` ``(n, d)``.
 
-    The jerk is constant on each span, so the integral is ``alpha**5`` times the sum of squares of
-    its span values in ``u``; unlike ``s^T G s``, whose terms cancel to ``1e-16 |s|^2 |G|``, this is
-    accurate to rounding relative to the result.
+    ``coefficients`` ``(m, 4, 4)`` are the spline's :func:`~jaxcalli.spline.span_coefficients`
+    (zero on padded spans), ``alpha = m / T``. The jerk is constant on each span, so the integral is
+    ``alpha**5`` times the sum of squares of its span values in ``u``; unlike ``x^T G x``, whose
+    terms cancel to ``1e-16 |x|^2 |G|`` (far more than the jerk itself near a smooth optimum), this
+    is accurate to rounding relative to the result. The one copy of the jerk integral.
     """
-    m = spline.spans
-    third = 6.0 * jnp.asarray(span_coefficients(m))[:, :, 3]  # (m, 4)
-    s = spline.control_points
-    windows = s[jnp.arange(m)[:, None] + jnp.arange(DEGREE + 1)[None, :]]  # (m, 4, d)
+    m = coefficients.shape[0]
+    third = 6.0 * coefficients[:, :, 3]  # (m, 4)
+    windows = x[jnp.arange(m)[:, None] + jnp.arange(DEGREE + 1)[None, :]]  # (m, 4, d)
     jerk_u = jnp.einsum("ja,jad->jd", third, windows)
-    return (m / spline.duration) ** 5 * jnp.sum(jerk_u * jerk_u)
+    return alpha**5 * jnp.sum(jerk_u * jerk_u)
+
+
+def jerk_cost(spline: Spline) -> Array:
+    """``()`` jerk integral ``sum_axes integral_0^T |S'''(t)|^2 dt`` in m^2/s^5 (exact; :func:`jerk_integral`)."""
+    m = spline.spans
+    return jerk_integral(jnp.asarray(span_coefficients(m)), spline.control_points, m / spline.duration)
 
 
 def fit_cost(spline: Spline, problem: MinJerkProblem) -> Array:

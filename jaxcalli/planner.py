@@ -8,27 +8,25 @@ naming it, check that JAX runs in float64, and check the result is finite.
 
 from __future__ import annotations
 
-import logging
 from collections.abc import Callable
-from typing import Any, NamedTuple
+from typing import Any
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax import Array
 
-from . import qp, timing
+from . import qp
 from ._checks import as_float_array, require_x64
-from .assemble import assemble_trajectory, warn_bounded_fit
+from .assemble import MinJerkSolution, assemble_trajectory, min_jerk_solution, warn_bounded_fit
 from .bounds import BoundSpec
-from .errors import InfeasibleError, InputError, SolverError
+from .errors import InputError, SolverError
 from .objective import MinJerkProblem, fit_cost, jerk_cost
 from .options import DEFAULT_W_G, TimingOptions
 from .qp.feasibility import check_feasible
 from .spans import check_span_count, default_spans
 from .spline import Spline
 from .stats import resegment_stats
-from .status import Status
+from .timing.cost import check_solver
 from .trajectory import Trajectory
 
 __all__ = [
@@ -39,33 +37,6 @@ __all__ = [
     "plan_waypoints",
     "solve_min_jerk",
 ]
-
-
-class MinJerkSolution(NamedTuple):
-    """Result of a minimum-jerk solve (a pytree; fields may carry a batch axis).
-
-    Attributes:
-        spline: the optimal spline (control points ``(m + 3, 3)`` m, duration s).
-        value: ``()`` optimal objective ``J = w_g * jerk + fit`` (m^2).
-        jerk_cost: ``()`` jerk integral ``integral |S'''|^2 dt`` (m^2/s^5).
-        fit_cost: ``()`` weighted fit ``sum_k w_k |S(t_k) - d_k|^2`` (m^2).
-        multipliers: ``(6, 3)`` Lagrange multipliers of the six fixed boundary control points.
-        bound_multipliers: ``(r, 3)`` multipliers of the bound rows in SI units (m^2 per m/s^2,
-            or per m/s), > 0 at an upper bound, < 0 at a lower one; ``(0, 3)`` without bounds.
-        active: ``(r, 3)`` int8, +1 / -1 / 0 (upper, lower, inactive).
-        iterations: ``(3,)`` iterations of the QP solver per axis (0 for a direct solve).
-        status: ``(3,)`` :class:`~jaxcalli.status.Status` codes per axis.
-    """
-
-    spline: Spline
-    value: Array
-    jerk_cost: Array
-    fit_cost: Array
-    multipliers: Array
-    bound_multipliers: Array
-    active: Array
-    iterations: Array
-    status: Array
 
 
 def make_problem(
@@ -131,17 +102,7 @@ def make_problem(
 @jax.jit
 def _wrap(problem: MinJerkProblem, sol: qp.QPSolution) -> MinJerkSolution:
     spline = Spline(control_points=sol.x, duration=problem.duration)
-    return MinJerkSolution(
-        spline=spline,
-        value=sol.value,
-        jerk_cost=jerk_cost(spline),
-        fit_cost=fit_cost(spline, problem),
-        multipliers=sol.multipliers,
-        bound_multipliers=sol.bound_multipliers,
-        active=sol.active,
-        iterations=sol.iterations,
-        status=sol.status,
-    )
+    return min_jerk_solution(sol, spline.spans, problem.duration, jerk_cost(spline), fit_cost(spline, problem))
 
 
 def min_jerk_spline(
@@ -207,9 +168,7 @@ def solve_min_jerk(
     problem, spans = make_problem(waypoints, times, weights, w_g=w_g, spans=spans)
     spec = _check_bounds(bounds)
     qp.resolve_solver(solver, spans, spec is not None)  # a bad solver fails before any solve
-    if spec is not None:
-        return _solve_bounded_checked(problem, spans, spec, solver)
-    return _solve_checked(problem, spans, solver)
+    return _plan_one(problem, spans, spec, solver, None, None).solution
 
 
 def _check_bounds(bounds: Any) -> BoundSpec | None:
@@ -220,50 +179,25 @@ def _check_bounds(bounds: Any) -> BoundSpec | None:
     return None if bounds.is_empty else bounds
 
 
-def _solve_bounded_checked(problem: MinJerkProblem, spans: int, spec: BoundSpec, solver: str = "auto") -> MinJerkSolution:
-    require_x64()
-    check_feasible(problem, spec, spans)
-    name = qp.resolve_solver(solver, spans, True)
-    solution = min_jerk_spline(problem, spans, name, spec.bounds(), spec.has_velocity, "nan")
-    status = np.asarray(solution.status)
-    if name == "interior" and solver == "auto" and np.any((status != int(Status.SOLVED)) & (status != int(Status.INFEASIBLE))):
-        # The interior-point method can stall on very tight bounds (its end game loses the dual
-        # residual); proxsuite, slower but robust there, takes over for this solve.
-        logging.getLogger("jaxcalli").info("the interior-point QP did not converge (status %s); solving with proxsuite",
-                                              status.tolist())
-        solution = min_jerk_spline(problem, spans, "proxsuite", spec.bounds(), spec.has_velocity, "nan")
-        status = np.asarray(solution.status)
-    if np.any(status != int(Status.SOLVED)):
-        axis = int(np.flatnonzero(status != int(Status.SOLVED))[0])
-        code = Status(int(status[axis]))
-        if code == Status.INFEASIBLE:
-            raise InfeasibleError(f"the bounds cannot be met on axis {'xyz'[axis]} (the bounded QP is infeasible)")
-        raise SolverError(f"the bounded QP did not converge on axis {'xyz'[axis]} ({code.message}); try fewer spans or looser bounds")
-    if not bool(jnp.all(jnp.isfinite(solution.spline.control_points))):
-        raise SolverError("the bounded QP returned non-finite control points")
-    return solution
+def _plan_one(problem: MinJerkProblem, spans: int, spec: BoundSpec | None, solver: str, resegment: Any,
+              progress: Callable | None):
+    """One problem through :func:`jaxcalli.plan_batch` (a batch of one, on its own unpadded spline: the
+    same driver and final solve as every batch); its :attr:`~jaxcalli.batched.BatchPlan.error` raised."""
+    from .batched import plan_batch
 
-
-def _solve_checked(problem: MinJerkProblem, spans: int, solver: str) -> MinJerkSolution:
-    require_x64()
-    solution = min_jerk_spline(problem, spans, qp.resolve_solver(solver, spans))
-    if not bool(jnp.all(jnp.isfinite(solution.spline.control_points))):
-        raise SolverError(
-            "the minimum-jerk solve returned non-finite control points; the problem is badly "
-            "conditioned (try fewer spans, a larger w_g, or longer segment times)"
-        )
-    return solution
-
-
-def _resegment(problem: MinJerkProblem, spans: int, options: Any, spec: BoundSpec | None, progress) -> tuple[MinJerkProblem, dict]:
-    if not isinstance(options, TimingOptions):
-        raise InputError(f"resegment must be a jaxcalli.TimingOptions or None, got {type(options).__name__}")
-    result = timing.resegment(problem, spans, options, bounds=spec, progress=progress)
-    durations = np.asarray(result.durations)
-    if not np.all(np.isfinite(durations)) or np.any(durations <= 0) or not np.isfinite(float(result.value)):
-        raise SolverError("time re-segmentation returned invalid durations; rerun without re-segmentation")
-    retimed = timing.with_durations(problem, jnp.asarray(durations))
-    return retimed, resegment_stats(result, options, float(problem.duration))
+    if resegment is not None and not isinstance(resegment, TimingOptions):
+        raise InputError(f"resegment must be a jaxcalli.TimingOptions or None, got {type(resegment).__name__}")
+    if spec is not None:
+        check_feasible(problem, spec, spans)  # infeasible bounds: say the shortest time first
+    [plan] = plan_batch([problem], [spans], resegment=resegment is not None, options=resegment or TimingOptions(),
+                        bounds=spec, solver=solver, progress=progress, executor="loop", buckets=())
+    if plan.error is not None:
+        raise plan.error
+    if plan.timing is not None:
+        durations = np.asarray(plan.timing.durations)
+        if not np.all(np.isfinite(durations)) or np.any(durations <= 0) or not np.isfinite(float(plan.timing.value)):
+            raise SolverError("time re-segmentation returned invalid durations; rerun without re-segmentation")
+    return plan
 
 
 def _flags(pen_down: Any, n: int) -> np.ndarray:
@@ -337,21 +271,17 @@ def plan_waypoints(
     require_x64("plan_waypoints")
     problem, spans = make_problem(waypoints, times, weights, w_g=w_g, spans=spans)
     spec = _check_bounds(bounds)
-    solver_name = qp.resolve_solver(solver, spans, spec is not None)  # a bad solver fails before any solve
+    qp.resolve_solver(solver, spans, spec is not None)  # a bad solver fails before any solve
+    solver_name = check_solver(solver, spans, spec is not None)  # the one plan_batch uses
     flags = _flags(pen_down, problem.times.shape[0])
     board_z = float(as_float_array(board_z, "board_z"))
     stroke_arrays = _strokes(strokes)
+    plan = _plan_one(problem, spans, spec, solver, resegment, progress)
     resegment_block = None
-    if resegment is not None:
-        if spec is not None:
-            check_feasible(problem, spec, spans)  # infeasible bounds: say the shortest time first
-        problem, resegment_block = _resegment(problem, spans, resegment, spec, progress)
-    if spec is None:
-        solution = _solve_checked(problem, spans, solver)
-    else:
-        solution = _solve_bounded_checked(problem, spans, spec, solver)
-    segment = timing.segment_stats(problem, spans, bounds=spec)
-    traj = assemble_trajectory(problem, spans, solution, flags, name=name, board_z=board_z, strokes=stroke_arrays,
+    if plan.timing is not None:
+        resegment_block = resegment_stats(plan.timing, resegment, float(problem.duration))
+    segment = {"segment_cost": plan.segment_cost, "segment_cost_grad": np.asarray(plan.segment_cost_grad).tolist()}
+    traj = assemble_trajectory(plan.problem, spans, plan.solution, flags, name=name, board_z=board_z, strokes=stroke_arrays,
                                solver=solver_name, segment=segment, resegment=resegment_block, bounds=spec)
     if spec is not None:
         warn_bounded_fit(traj, name)

@@ -13,6 +13,9 @@ from jaxcalli.spans import spans_for
 from jaxcalli.status import Status
 from jaxcalli.timing.gradients import _fd_scale
 
+EQUALITY_SOLVERS = ("banded", "kkt", "elimination")
+"""The equality QP solvers that compute f (the re-timing cost) alike."""
+
 N = 8
 SPANS = 14
 
@@ -33,7 +36,7 @@ def _T(problem):
 
 def test_cost_is_the_planner_optimum(problem):
     ref = planner.min_jerk_spline(problem, SPANS)
-    for backend in timing.SOLVERS:
+    for backend in EQUALITY_SOLVERS:
         f = timing.segment_cost(problem, _T(problem), SPANS, solver=backend)
         assert abs(float(f) - float(ref.value)) <= 1e-12 * float(ref.value)
 
@@ -74,7 +77,7 @@ def test_ad_matches_central_difference_along_random_directions(problem):
 
 
 @pytest.mark.parametrize("mode", timing.MODES)
-@pytest.mark.parametrize("backend", timing.SOLVERS)
+@pytest.mark.parametrize("backend", EQUALITY_SOLVERS)
 def test_ad_matches_envelope(problem, mode, backend):
     T = _T(problem)
     ad = timing.segment_cost_grad(problem, T, SPANS, gradient="ad", mode=mode, solver=backend)
@@ -194,10 +197,10 @@ def test_iteration_cap_history_and_progress(problem):
 
     options = timing.TimingOptions(method="gradient", max_iter=2 * timing.PROGRESS_EVERY + 3, rtol=1e-30, gtol=1e-30)
     quiet = timing.resegment(problem, SPANS, options)
-    compiled = driver._continue._cache_size()
+    compiled = driver._continue_jit._cache_size()
     calls = []
     r = timing.resegment(problem, SPANS, options, progress=lambda it, F, g, s: calls.append((int(it), float(F))))
-    assert driver._continue._cache_size() == compiled  # progress on or off: the same program
+    assert driver._continue_jit._cache_size() == compiled  # progress on or off: the same program
     n = int(r.iterations)
     assert n > timing.PROGRESS_EVERY
     every = timing.PROGRESS_EVERY

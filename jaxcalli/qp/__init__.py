@@ -1,6 +1,8 @@
-"""QP solves of the minimum-jerk problem: one entry, :func:`solve`, and one solution type.
+"""QP solves of the minimum-jerk problem: one solver interface, one registry, one solution type.
 
-Solvers (``solver=``):
+:mod:`~jaxcalli.qp.solvers` defines the protocol (``solver.solve(problem, tables, bounds, rows) ->
+QPSolution``) and the registry of names; :func:`solve` is the jitted entry for one problem on its
+own spline. Solvers (``solver=``):
 
 ``"kkt"``
     the equality-constrained QP as one dense LU of the KKT matrix (:mod:`~jaxcalli.qp.kkt`), O(n^3);
@@ -18,8 +20,9 @@ Solvers (``solver=``):
 ``"auto"``
     ``"kkt"`` up to :data:`AUTO_BANDED_ABOVE` control points, ``"banded"`` above; ``"interior"`` with bounds.
 
-They agree to 1e-10 (tests/test_qp.py). :mod:`~jaxcalli.qp.feasibility` says when bounds can be
-met at all (the shortest total time).
+They agree to 1e-10 (tests/test_qp.py). The bound rows and their scaling are
+:mod:`~jaxcalli.qp.band_rows`; the Lagrangian of every solver :func:`~jaxcalli.qp.bounded_band.lagrangian`.
+:mod:`~jaxcalli.qp.feasibility` says when bounds can be met at all (the shortest total time).
 """
 
 from __future__ import annotations
@@ -27,44 +30,16 @@ from __future__ import annotations
 import functools
 
 import jax
-import jax.numpy as jnp
 
 from ..bounds import Bounds
-from ..errors import InputError
-from ..objective import MinJerkProblem, boundary_indices, qp_data
-from ..spline import DEGREE
-from .banded import banded_qp, solve_banded, spline_tables
-from .bounded import solve_bounded
-from .bounded_band import solve_band_bounded
-from .elimination import solve_elimination
-from .kkt import solve_kkt
+from ..objective import MinJerkProblem
+from ..options import SOLVERS
+from .band_rows import band_rows
+from .banded import spline_tables
 from .solution import QPSolution
+from .solvers import AUTO_BANDED_ABOVE, QPSolver, get_solver, resolve_solver
 
-__all__ = ["AUTO_BANDED_ABOVE", "QPSolution", "SOLVERS", "resolve_solver", "solve"]
-
-SOLVERS = ("auto", "kkt", "elimination", "banded", "interior", "proxsuite")
-EQUALITY_SOLVERS = ("kkt", "elimination", "banded")
-BOUNDED_SOLVERS = ("interior", "proxsuite")
-
-AUTO_BANDED_ABOVE = 100
-"""``solver="auto"`` uses the banded Cholesky above this many control points (KKT below)."""
-
-
-def resolve_solver(solver: str, spans: int, bounded: bool = False) -> str:
-    """The solver that ``solver`` names for ``spans`` spans (``"auto"`` resolved), or :class:`InputError`."""
-    if solver not in SOLVERS:
-        raise InputError(f"solver must be one of {SOLVERS}, got {solver!r}")
-    if bounded:
-        if solver == "auto":
-            return BOUNDED_SOLVERS[0]
-        if solver not in BOUNDED_SOLVERS:
-            raise InputError(f"solver {solver!r} does not take bounds: use one of {('auto',) + BOUNDED_SOLVERS}")
-        return solver
-    if solver == "auto":
-        return "kkt" if spans + DEGREE <= AUTO_BANDED_ABOVE else "banded"
-    if solver not in EQUALITY_SOLVERS:
-        raise InputError(f"solver {solver!r} needs bounds; without bounds use one of {('auto',) + EQUALITY_SOLVERS}")
-    return solver
+__all__ = ["AUTO_BANDED_ABOVE", "QPSolution", "QPSolver", "SOLVERS", "get_solver", "resolve_solver", "solve"]
 
 
 @functools.partial(jax.jit, static_argnames=("spans", "solver", "velocity", "on_failure"))
@@ -82,23 +57,16 @@ def solve(
     Args:
         problem: waypoints, times, weights, ``w_g`` (not validated here: see :func:`jaxcalli.make_problem`).
         spans: static span count ``m >= 4``.
-        solver: see the module doc.
+        solver: a name of :data:`SOLVERS` (see the module doc).
         bounds: optional per-axis boxes (:meth:`jaxcalli.BoundSpec.bounds`); ``±inf`` for none.
         velocity: static: with ``bounds``, add the velocity rows ``K s`` (else velocity bounds are ignored).
-        on_failure: with bounds, ``"raise"`` or ``"nan"`` (see :func:`jaxcalli.qp.box.solve_box_qp`).
+        on_failure: with bounds and proxsuite, ``"raise"`` or ``"nan"`` (see :func:`jaxcalli.qp.box.solve_box_qp`);
+            the interior point always reports a failure in ``status``.
 
     Returns:
         :class:`QPSolution`: ``x`` the ``(m + 3, 3)`` control points, ``multipliers`` ``(6, 3)`` of
         the fixed boundary control points, the bound rows' multipliers and active set.
     """
-    name = resolve_solver(solver, spans, bounds is not None)
-    if name == "proxsuite":
-        return solve_bounded(problem, bounds, spans, velocity, on_failure)
-    if name == "interior":
-        return solve_band_bounded(problem, bounds, spans, velocity)
-    if name == "banded":
-        sol = solve_banded(banded_qp(problem, spline_tables(spans)))
-        fixed, _ = boundary_indices(spans)
-        return sol._replace(multipliers=sol.multipliers[jnp.asarray(fixed)])
-    data = qp_data(problem, spans)
-    return solve_kkt(data) if name == "kkt" else solve_elimination(data, spans)
+    qp_solver = get_solver(solver, spans, bounds is not None, on_failure=on_failure)
+    rows = band_rows(spans, velocity) if bounds is not None else None
+    return qp_solver.solve(problem, spline_tables(spans), bounds, rows)

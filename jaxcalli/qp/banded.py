@@ -31,7 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array, lax
 
-from ..objective import MinJerkProblem
+from ..objective import MinJerkProblem, jerk_integral
 from ..spline import DEGREE, jerk_gram_band_unit, locate, span_coefficients
 from .solution import QPSolution, solved
 
@@ -43,7 +43,7 @@ __all__ = [
     "band_matvec",
     "band_solve",
     "banded_qp",
-    "jerk_integral",
+    "boundary_rows",
     "objective_at",
     "solve_banded",
     "spline_tables",
@@ -219,6 +219,12 @@ def solve_banded(data: BandedQP) -> QPSolution:
     return solved(x, value_at(data, x), multipliers)
 
 
+def boundary_rows(tables: SplineTables) -> Array:
+    """``(6,)`` int32 indices of the pinned boundary control points ``0, 1, 2, m, m + 1, m + 2`` (``m`` may be traced)."""
+    first = jnp.arange(DEGREE, dtype=tables.spans.dtype)
+    return jnp.concatenate([first, tables.spans + first])
+
+
 def waypoint_basis(problem: MinJerkProblem, tables: SplineTables) -> tuple[Array, Array, Array]:
     """Span index ``(N,)``, the four non-zero basis values ``(N, 4)`` at the waypoint times, and ``alpha``."""
     t = problem.times
@@ -238,21 +244,7 @@ def objective_at(problem: MinJerkProblem, tables: SplineTables, x: Array) -> Arr
     window = x[index[:, None] + jnp.arange(BAND + 1, dtype=index.dtype)[None, :]]  # (N, 4, 3)
     residual = jnp.einsum("ka,kad->kd", values, window) - problem.waypoints
     fit = jnp.sum(problem.weights[:, None] * residual * residual)
-    return problem.w_g * jerk_integral(tables, x, alpha) + fit
-
-
-def jerk_integral(tables: SplineTables, x: Array, alpha: Array) -> Array:
-    """``()`` ``integral |S'''(t)|^2 dt`` of control points ``x`` ``(n, 3)`` (``alpha = m / T``).
-
-    The jerk is constant on each span: the integral is ``alpha**5`` times a sum of squares of the
-    span values in ``u``, not ``x^T G x``, whose terms cancel to ``1e-16 |x|^2 |G|`` (far more than
-    the jerk itself near a smooth optimum).
-    """
-    spans = tables.coefficients.shape[0]
-    third = 6.0 * tables.coefficients[:, :, 3]  # (m_b, 4), zero on padded spans
-    windows = x[jnp.arange(spans)[:, None] + jnp.arange(BAND + 1)[None, :]]  # (m_b, 4, 3)
-    jerk_u = jnp.einsum("ja,jad->jd", third, windows)
-    return alpha**5 * jnp.sum(jerk_u * jerk_u)
+    return problem.w_g * jerk_integral(tables.coefficients, x, alpha) + fit
 
 
 def banded_qp(problem: MinJerkProblem, tables: SplineTables) -> BandedQP:

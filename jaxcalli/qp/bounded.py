@@ -18,8 +18,9 @@ times, bounds divided by ``alpha**2`` (resp. ``alpha``), and objective divided b
 ``z_SI = sigma z / alpha**2`` (``/ alpha`` for velocity rows). ``benchmarks/bench_bounded_qp.py``
 measures the condition numbers before and after.
 
-**Envelope check** (:func:`envelope_grad`): the gradient of the Lagrangian in the problem data at
-the fixed optimum ``(x*, z*)``, an independent formula for the optimal value's gradient.
+**Envelope check** (:func:`envelope_grad`): the gradient of the Lagrangian
+(:func:`jaxcalli.qp.bounded_band.lagrangian`, shared by every bounded solver) in the problem data
+at the fixed optimum ``(x*, z*)``, an independent formula for the optimal value's gradient.
 """
 
 from __future__ import annotations
@@ -34,27 +35,22 @@ from jax import Array
 
 from ..bounds import Bounds
 from ..objective import MinJerkProblem, boundary_indices, eliminate, qp_data
-from ..spline import DEGREE, derivative_maps_unit
+from ..spline import DEGREE
+from .band_rows import band_rows, dense_rows, scaled_bounds
+from .banded import spline_tables
+from .bounded_band import lagrangian
 from .box import BoxQP, fingerprint, solve_box_qp
 from .proxsuite import BIG, ProxsuiteSolver
 from .solution import QPSolution
 
-__all__ = ["ScaledQP", "bound_rows", "bounded_qp_data", "envelope_grad", "lagrangian", "solve_bounded"]
+__all__ = ["ScaledQP", "bound_rows", "bounded_qp_data", "envelope_grad", "solve_bounded"]
 
 
-@functools.lru_cache(maxsize=64)
 def bound_rows(spans: int, velocity: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Unit rows ``(r, n)`` (``L_u`` rows 1..m-1, then ``K_u`` rows 2..m-1), their ``alpha`` powers, kinds (0 acc, 1 vel)."""
-    vel, acc = derivative_maps_unit(spans)
-    blocks, powers, kinds = [acc[1:spans]], [np.full(spans - 1, 2.0)], [np.zeros(spans - 1, np.int8)]
-    if velocity:
-        blocks.append(vel[2:spans])
-        powers.append(np.full(spans - 2, 1.0))
-        kinds.append(np.ones(spans - 2, np.int8))
-    out = (np.vstack(blocks), np.concatenate(powers), np.concatenate(kinds))
-    for a in out:
-        a.setflags(write=False)
-    return out
+    """Unit rows ``(r, n)`` of :func:`~jaxcalli.qp.band_rows.band_rows` as a dense matrix, their ``alpha``
+    powers and kinds (0 acceleration, 1 velocity)."""
+    rows = band_rows(spans, velocity, numpy=True)
+    return dense_rows(rows, spans + DEGREE), np.asarray(rows.power), np.asarray(rows.kind)
 
 
 class ScaledQP(NamedTuple):
@@ -81,16 +77,14 @@ def bounded_qp_data(problem: MinJerkProblem, bounds: Bounds, spans: int, velocit
     """Eliminate the boundary control points and scale (see the module docstring). Pure JAX."""
     reduced = eliminate(qp_data(problem, spans), spans)
     fixed, free = (np.asarray(i) for i in boundary_indices(spans))
-    rows, powers, kinds = bound_rows(spans, velocity)
-    C = jnp.asarray(rows[:, free])
-    offset = jnp.asarray(rows[:, fixed]) @ reduced.x_fixed  # (r, 3)
+    rows = band_rows(spans, velocity, numpy=True)
+    dense = dense_rows(rows, spans + DEGREE)
+    C = jnp.asarray(dense[:, free])
+    offset = jnp.asarray(dense[:, fixed]) @ reduced.x_fixed  # (r, 3)
+    lower, upper, row_scale = scaled_bounds(bounds, rows, jnp.asarray(spans, jnp.int32), problem.duration)
+    lo = jnp.clip(lower, -BIG, BIG) - offset
+    hi = jnp.clip(upper, -BIG, BIG) - offset
     alpha = spans / problem.duration
-    row_scale = alpha ** jnp.asarray(powers)
-    lo_acc, hi_acc = (jnp.clip(v, -BIG, BIG) for v in (bounds.accel_lower, bounds.accel_upper))
-    lo_vel, hi_vel = (jnp.clip(v, -BIG, BIG) for v in (bounds.velocity_lower, bounds.velocity_upper))
-    kind = jnp.asarray(kinds)[:, None]
-    lo = jnp.where(kind == 0, lo_acc[None, :], lo_vel[None, :]) / row_scale[:, None] - offset
-    hi = jnp.where(kind == 0, hi_acc[None, :], hi_vel[None, :]) / row_scale[:, None] - offset
     sigma = jnp.mean(jnp.diagonal(reduced.P))
     qp = BoxQP(P=reduced.P / sigma, g=reduced.g / sigma, C=C, lower=lo, upper=hi)
     return ScaledQP(qp=qp, sigma=sigma, alpha=alpha, const=reduced.const, row_scale=row_scale, x_fixed=reduced.x_fixed)
@@ -109,8 +103,7 @@ def _assemble(problem: MinJerkProblem, spans: int, velocity: bool, scaled: Scale
     s = jnp.zeros((n, 3), x.dtype).at[free].set(x).at[fixed].set(scaled.x_fixed)
     value = scaled.sigma * sol.value + scaled.const
     z_si = scaled.sigma * sol.bound_multipliers / scaled.row_scale[:, None]
-    rows, _, _ = bound_rows(spans, velocity)
-    R = jnp.asarray(rows) * scaled.row_scale[:, None]  # (r, n) rows in SI
+    R = jnp.asarray(bound_rows(spans, velocity)[0]) * scaled.row_scale[:, None]  # (r, n) rows in SI
     data = qp_data(problem, spans)
     P = 0.5 * (data.P + data.P.T)
     y = -(P[fixed] @ s + data.q[fixed] + R[:, fixed].T @ z_si)
@@ -135,26 +128,15 @@ def solve_bounded(
     return _assemble(problem, spans, velocity, scaled, sol)
 
 
-def lagrangian(problem: MinJerkProblem, bounds: Bounds, spans: int, velocity: bool, x: Array, z: Array) -> Array:
-    """``()`` the Lagrangian of the bounded QP at fixed free control points ``x`` ``(m - 3, 3)`` and
-    scaled multipliers ``z`` ``(r, 3)``, as a function of the data; it equals the optimal value at
-    the optimum, and its gradient in the data there is the optimal value's (envelope theorem)."""
-    scaled = bounded_qp_data(problem, bounds, spans, velocity)
-    qp = scaled.qp
-    upper_term = jnp.sum(jnp.where(z > 0, z * qp.upper, 0.0))
-    lower_term = jnp.sum(jnp.where(z < 0, z * qp.lower, 0.0))
-    inner = 0.5 * jnp.sum(x * (qp.P @ x)) + jnp.sum(qp.g * x) + jnp.sum(z * (qp.C @ x)) - upper_term - lower_term
-    return scaled.sigma * inner + scaled.const
-
-
 @functools.partial(jax.jit, static_argnames=("spans", "velocity"))
 def envelope_grad(problem: MinJerkProblem, bounds: Bounds, spans: int, velocity: bool = False):
-    """The optimal value's gradient by the envelope theorem: ``dL/d(problem, bounds)`` at the optimum.
+    """The optimal value's gradient by the envelope theorem: ``dL/d(problem, bounds)`` at the optimum
+    (proxsuite's solution held fixed; :func:`~jaxcalli.qp.bounded_band.lagrangian`).
 
     Returns:
         ``(value, (d_problem, d_bounds))`` with the gradients as pytrees like the inputs.
     """
-    scaled = bounded_qp_data(problem, bounds, spans, velocity)
-    sol = solve_box_qp(scaled.qp, key=problem_key(problem, bounds))
-    x, z = jax.lax.stop_gradient(sol.x), jax.lax.stop_gradient(sol.bound_multipliers)
-    return jax.value_and_grad(lagrangian, argnums=(0, 1))(problem, bounds, spans, velocity, x, z)
+    sol = jax.lax.stop_gradient(solve_bounded(problem, bounds, spans, velocity))
+    tables, rows = spline_tables(spans), band_rows(spans, velocity)
+    return jax.value_and_grad(lambda p, b: lagrangian(p, tables, b, rows, sol.x, sol.bound_multipliers), argnums=(0, 1))(
+        problem, bounds)

@@ -4,7 +4,8 @@
 * :mod:`~jaxcalli.timing.gradients`: ``df/dT`` by AD, the envelope theorem, forward and central differences;
 * :mod:`~jaxcalli.timing.projection`: the feasible durations (``T_i >= T_min``, total time kept or not);
 * :mod:`~jaxcalli.timing.descent`: scaled projected gradient descent with Armijo backtracking;
-* :mod:`~jaxcalli.timing.driver`: :func:`resegment`, the driver (validation, progress, bounds).
+* :mod:`~jaxcalli.timing.driver`: :func:`resegment_batch`, the one driver (padded batches, progress,
+  bounds), and :func:`resegment`, a batch of one.
 
 Why a time cost: with free total time, stretching every duration by ``s`` scales the jerk term by
 ``s**-5`` and leaves the fit term unchanged when the shape is kept, so ``f`` alone decreases
@@ -16,7 +17,7 @@ import jax as _jax
 
 from ..options import GRADIENTS, MODES, TimingOptions
 from ..spans import default_spans
-from .cost import SOLVERS, Backend, backend_for, durations, segment_cost, with_durations
+from .cost import SegmentCost, durations, segment_cost, segment_cost_for, with_durations
 from .driver import PROGRESS_EVERY, resegment
 from .gradients import fd_directions, segment_cost_grad, segment_stats
 from .lbfgs import kkt_residual
@@ -26,14 +27,12 @@ from .result import ResegmentResult
 _jax.tree_util.register_dataclass(TimingOptions)  # static fields from their metadata; the numbers are traced
 
 __all__ = [
-    "Backend",
     "GRADIENTS",
     "MODES",
     "PROGRESS_EVERY",
     "ResegmentResult",
-    "SOLVERS",
     "TimingOptions",
-    "backend_for",
+    "SegmentCost",
     "default_spans",
     "durations",
     "fd_directions",
@@ -41,6 +40,7 @@ __all__ = [
     "project",
     "resegment",
     "segment_cost",
+    "segment_cost_for",
     "segment_cost_grad",
     "segment_stats",
     "with_durations",

@@ -4,16 +4,16 @@
 and waypoint ``k`` is reached at ``t_k = T_1 + ... + T_k`` (eq. 55). ``f`` nests the jerk
 minimisation: every evaluation solves the QP exactly.
 
-A :class:`Backend` says how ``f`` is computed: the band form with a banded Cholesky
-(``solver="banded"``, default, O(n)), the dense KKT system (``"kkt"``), or, with bounds, the
-bounded QP by proxsuite (:mod:`jaxcalli.qp.bounded`).
+A :class:`SegmentCost` computes ``f`` with one of the QP solvers of :mod:`jaxcalli.qp` (the band
+form with a banded Cholesky by default, O(n); any name of :data:`jaxcalli.options.SOLVERS`; with
+bounds the interior point or proxsuite).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
-from collections.abc import Callable
-from typing import Any, NamedTuple
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -22,16 +22,17 @@ from jax import Array
 
 from .._checks import require_x64
 from ..errors import InputError
-from ..objective import MinJerkProblem, min_jerk_objective, qp_data
-from ..qp import banded
-from ..qp.kkt import qp_value, solve_kkt
+from ..objective import MinJerkProblem
+from ..options import SOLVERS
+from ..qp import QPSolution, QPSolver, banded, get_solver
+from ..qp.band_rows import band_rows
+from ..qp.bounded_band import lagrangian
+from ..qp.solvers import REGISTRY
 from ..spans import spans_for
-from ..spline import Spline
+from ..status import Status
 
-__all__ = ["Backend", "SOLVERS", "backend_for", "check_durations", "banded_backend", "durations", "segment_cost", "split_bounds", "with_durations"]
-
-SOLVERS = ("banded", "kkt")
-"""Equality solvers of ``f`` (the bounded QP replaces them when bounds are given)."""
+__all__ = ["SegmentCost", "check_durations", "check_solver", "solver_pair", "durations", "segment_cost", "segment_cost_for", "split_bounds",
+           "with_durations"]
 
 
 def durations(problem: MinJerkProblem) -> Array:
@@ -45,134 +46,63 @@ def with_durations(problem: MinJerkProblem, durations: Array) -> MinJerkProblem:
     return problem._replace(times=jnp.concatenate([jnp.zeros((1,), T.dtype), jnp.cumsum(T)]))
 
 
-class Backend(NamedTuple):
-    """How ``f(T)`` is computed for one problem.
+@dataclasses.dataclass(frozen=True)
+class SegmentCost:
+    """``f(T)`` of one problem: its QP solved by one :class:`~jaxcalli.qp.QPSolver` at durations ``T``.
 
-    ``build(T) -> data`` and ``solve(data) -> solution`` (fields ``x``, ``value``) give the QP's
-    optimum; ``value_at(data, x)`` is the objective (or Lagrangian, with bounds) at a given ``x``,
-    for the envelope formula of :mod:`~jaxcalli.timing.gradients`. ``objective(T, solution)`` is
-    ``f`` at a solution evaluated as a sum of squares (accurate to rounding relative to ``f``;
-    differentiable through the solve) and ``lagrangian(T, solution)`` the Lagrangian as a function
-    of ``T`` at a fixed solution, whose gradient is ``df/dT`` (envelope theorem); the L-BFGS
-    optimiser uses these two.
+    Built inside traced code (it holds arrays); every optimiser, gradient and the batch use it.
+
+    Attributes:
+        problem: the problem (its times are replaced by ``T``'s).
+        tables: its spline tables (:func:`~jaxcalli.qp.banded.spline_tables`, possibly padded).
+        solver: the QP solver (:func:`~jaxcalli.qp.get_solver`).
+        bounds, rows: optional :class:`~jaxcalli.bounds.Bounds` and their rows
+            (:func:`~jaxcalli.qp.band_rows.band_rows`): ``f`` is then the bounded QP's optimal value.
     """
 
-    build: Callable[[Array], Any]
-    solve: Callable[[Any], Any]
-    value_at: Callable[[Any, Any], Array]
-    objective: Callable[[Array, Any], Array]
-    lagrangian: Callable[[Array, Any], Array]
+    problem: MinJerkProblem
+    tables: banded.SplineTables
+    solver: QPSolver
+    bounds: Any = None
+    rows: Any = None
+
+    def timed(self, T: Array) -> MinJerkProblem:
+        """The problem with waypoint times from durations ``T``."""
+        return with_durations(self.problem, T)
+
+    def solve(self, T: Array) -> QPSolution:
+        """The QP's solution at durations ``T``."""
+        return self.solver.solve(self.timed(T), self.tables, self.bounds, self.rows)
 
     def cost(self, T: Array) -> Array:
-        """``f(T)`` (the solver's own value)."""
-        return self.solve(self.build(T)).value
+        """``f(T)``: the solver's optimal value, NaN where the solve failed."""
+        sol = self.solve(T)
+        return jnp.where(_solved(sol), sol.value, jnp.nan)
+
+    def objective(self, T: Array, sol: QPSolution) -> Array:
+        """``f`` at ``sol`` as a sum of squares (:func:`~jaxcalli.qp.banded.objective_at`): accurate to
+        rounding relative to ``f``, differentiable through the solve; NaN where the solve failed."""
+        value = banded.objective_at(self.timed(T), self.tables, sol.x)
+        return jnp.where(_solved(sol), value, jnp.nan)
+
+    def lagrangian(self, T: Array, sol: QPSolution) -> Array:
+        """The Lagrangian in ``T`` at the fixed solution ``sol`` (its gradient is ``df/dT``: the envelope theorem)."""
+        value = lagrangian(self.timed(T), self.tables, self.bounds, self.rows, sol.x, sol.bound_multipliers)
+        return jnp.where(_solved(sol), value, jnp.nan)
 
 
-def backend_for(
-    problem: MinJerkProblem,
-    spans: int,
-    solver: str = "banded",
-    bounds: Any = None,
-    velocity: bool = False,
-    on_failure: str = "raise",
-    bounded_solver: str = "interior",
-) -> Backend:
-    """The :class:`Backend` for ``problem`` with ``spans`` spans.
-
-    With ``bounds`` (a :class:`~jaxcalli.bounds.Bounds`), the bounded QP replaces either solver
-    (``velocity`` adds the velocity rows): ``bounded_solver="interior"`` (the banded interior-point
-    method, pure JAX) or ``"proxsuite"`` (on the host); the envelope formula then uses its
-    Lagrangian (bound multipliers included). A failed bounded solve gives ``f = NaN`` with
-    ``on_failure="nan"`` (the line search rejects the trial step) and raises with ``"raise"``
-    (proxsuite; the interior-point method always returns NaN).
-    """
-    if bounds is not None:
-        if bounded_solver == "interior":
-            return _interior_backend(problem, spans, bounds, velocity)
-        return _bounded_backend(problem, spans, bounds, velocity, on_failure)
-    if solver == "banded":
-        return banded_backend(problem, banded.spline_tables(spans))
-    if solver == "kkt":
-        def objective(T, sol):
-            timed = with_durations(problem, T)
-            return min_jerk_objective(Spline(sol.x, timed.duration), timed)
-
-        return Backend(lambda T: qp_data(with_durations(problem, T), spans), solve_kkt, qp_value, objective, objective)
-    raise InputError(f"solver must be one of {SOLVERS}, got {solver!r}")
+def _solved(sol: QPSolution) -> Array:
+    return jnp.all(sol.status == int(Status.SOLVED))
 
 
-def banded_backend(problem: MinJerkProblem, tables: banded.SplineTables) -> Backend:
-    """The banded :class:`Backend` for ``problem`` and its (possibly padded) spline tables."""
-
-    def objective(T, sol):
-        return banded.objective_at(with_durations(problem, T), tables, sol.x)
-
-    return Backend(lambda T: banded.banded_qp(with_durations(problem, T), tables), banded.solve_banded, banded.value_at,
-                   objective, objective)
-
-
-class _InteriorSolution(NamedTuple):
-    x: tuple[Array, Array]  # (n, 3) control points and (r, 3) unit-row multipliers, for the Lagrangian
-    value: Array  # f as a sum of squares, NaN if the solve failed
-
-
-def _interior_backend(problem, spans, bounds, velocity) -> Backend:
-    from ..qp.bounded_band import band_bounded_qp, lagrangian_at
-    from ..qp.interior import band_rows, solve_interior
-    from ..status import Status
-
-    tables = banded.spline_tables(spans)
-    rows = band_rows(spans, velocity)
-
-    def build(T):
-        timed = with_durations(problem, T)
-        return timed, band_bounded_qp(timed, bounds, spans, velocity)
-
-    def solve(built):
-        timed, qp = built
-        sol = solve_interior(qp.data, rows, qp.lower, qp.upper)
-        ok = jnp.all(sol.status == int(Status.SOLVED))
-        value = jnp.where(ok, banded.objective_at(timed, tables, sol.x), jnp.nan)
-        return _InteriorSolution((sol.x, sol.z), value)
-
-    def lagrangian(T, sol):
-        return lagrangian_at(with_durations(problem, T), bounds, spans, velocity, *sol.x)
-
-    return Backend(
-        build,
-        solve,
-        lambda built, xz: lagrangian_at(built[0], bounds, spans, velocity, *xz),
-        lambda T, sol: banded.objective_at(with_durations(problem, T), tables, sol.x[0]) + 0.0 * sol.value,
-        lagrangian,
-    )
-
-
-class _BoundedSolution(NamedTuple):
-    x: tuple[Array, Array]  # free control points and scaled multipliers, for the Lagrangian
-    value: Array
-
-
-def _bounded_backend(problem, spans, bounds, velocity, on_failure) -> Backend:
-    from ..qp.bounded import bounded_qp_data, lagrangian, problem_key
-    from ..qp.box import solve_box_qp
-
-    key = problem_key(problem, bounds)
-
-    def solve(p):
-        scaled = bounded_qp_data(p, bounds, spans, velocity)
-        sol = solve_box_qp(scaled.qp, key=key, on_failure=on_failure)
-        return _BoundedSolution(x=(sol.x, sol.bound_multipliers), value=scaled.sigma * sol.value + scaled.const)
-
-    def value_at(p, xz):
-        return lagrangian(p, bounds, spans, velocity, xz[0], xz[1])
-
-    return Backend(
-        lambda T: with_durations(problem, T),
-        solve,
-        value_at,
-        lambda T, sol: sol.value,
-        lambda T, sol: value_at(with_durations(problem, T), sol.x),
-    )
+def segment_cost_for(problem: MinJerkProblem, spans: int, solver: str = "banded", bounds: Any = None,
+                     velocity: bool = False) -> SegmentCost:
+    """The :class:`SegmentCost` of ``problem`` on its own (unpadded) ``spans``-span spline; ``solver``
+    a name of :data:`jaxcalli.options.SOLVERS` (``"auto"``: banded, or the interior point with bounds)."""
+    equality, bounded_solver = solver_pair(solver, spans, bounds is not None)
+    qp_solver = bounded_solver or equality
+    rows = band_rows(spans, velocity) if bounds is not None else None
+    return SegmentCost(problem, banded.spline_tables(spans), qp_solver, bounds, rows)
 
 
 def split_bounds(bounds: Any) -> tuple[Any, bool]:
@@ -208,7 +138,8 @@ def segment_cost(
             ``problem.times[-1]`` (the span count of the problem's own plan).
         bounds: optional :class:`~jaxcalli.bounds.BoundSpec`: ``f`` is then the optimal value of
             the bounded QP (acceleration / thrust / velocity bounds).
-        solver: ``"banded"`` or ``"kkt"`` (ignored with bounds).
+        solver: a QP solver name (:data:`jaxcalli.options.SOLVERS`; ``"banded"`` by default; with
+            bounds one that takes them, ``"banded"`` meaning the interior point).
 
     Returns:
         ``()`` ``f(T)``, without any time cost.
@@ -216,9 +147,27 @@ def segment_cost(
     require_x64("segment_cost")
     spans = spans_for(problem, spans)
     box, velocity = split_bounds(bounds)
+    solver = check_solver(solver, spans, box is not None)
+    return _cost_jit(problem, check_durations(problem, durations), box, spans, solver, velocity)
+
+
+def solver_pair(solver: str, spans: int, bounded: bool) -> tuple[QPSolver, QPSolver | None]:
+    """The re-timing's two QP solvers for ``solver`` (an :class:`InputError` for a bad name): the
+    equality solver of ``f`` (``"banded"`` unless ``solver`` names another equality solver) and,
+    with bounds, the bounded one (``solver`` if it takes bounds, else the interior point)."""
     if solver not in SOLVERS:
         raise InputError(f"solver must be one of {SOLVERS}, got {solver!r}")
-    return _cost_jit(problem, check_durations(problem, durations), box, spans, solver, velocity)
+    takes_bounds = REGISTRY[solver].takes_bounds if solver != "auto" else False
+    equality = get_solver("banded" if solver == "auto" or takes_bounds else solver, spans)
+    if not bounded:
+        return equality, None
+    return equality, get_solver(solver if takes_bounds else "interior", spans, True)
+
+
+def check_solver(solver: str, spans: int, bounded: bool) -> str:
+    """The name of the solver of ``f`` that ``solver`` stands for (see :func:`solver_pair`)."""
+    equality, bounded_solver = solver_pair(solver, spans, bounded)
+    return (bounded_solver or equality).name
 
 
 def check_durations(problem: MinJerkProblem, durations: Any) -> Array:
@@ -243,4 +192,4 @@ def check_durations(problem: MinJerkProblem, durations: Any) -> Array:
 
 @functools.partial(jax.jit, static_argnames=("spans", "solver", "velocity"))
 def _cost_jit(problem, T, box, spans, solver, velocity):
-    return backend_for(problem, spans, solver, box, velocity).cost(T)
+    return segment_cost_for(problem, spans, solver, box, velocity).cost(T)

@@ -31,7 +31,7 @@ from jax import Array, lax
 
 from ..options import TimingOptions
 from ..status import Status
-from .cost import Backend
+from .cost import SegmentCost
 from .gradients import gradient
 from .projection import project
 from .result import ResegmentResult
@@ -98,7 +98,7 @@ class _Problem(NamedTuple):
     k_T: object
 
 
-def _problem(be: Backend, mask: Array, o: TimingOptions) -> _Problem:
+def _problem(be: SegmentCost, mask: Array, o: TimingOptions) -> _Problem:
     maskf = jnp.asarray(mask, bool).astype(jnp.float64)
     k_T = o.k_T if o.mode == "free" else 0.0
 
@@ -125,7 +125,7 @@ def _stationarity(T, g, mask, o, scale, total):
     return jnp.max(jnp.abs(x - T) / jnp.where(mask, T, 1.0) * jnp.asarray(mask, T.dtype))
 
 
-def init(be: Backend, T0: Array, mask: Array, o: TimingOptions) -> DescentState:
+def init(be: SegmentCost, T0: Array, mask: Array, o: TimingOptions) -> DescentState:
     """Start from the feasible point nearest to the given durations ``T0`` (``mask``: real segments)."""
     p = _problem(be, mask, o)
     mask = jnp.asarray(mask, bool)
@@ -209,7 +209,7 @@ def _iterate(p: _Problem, state: DescentState, mask, o: TimingOptions) -> Descen
     )
 
 
-def advance(be: Backend, state: DescentState, mask: Array, o: TimingOptions, stop: Array) -> DescentState:
+def advance(be: SegmentCost, state: DescentState, mask: Array, o: TimingOptions, stop: Array) -> DescentState:
     """Iterate until a stopping test fires, ``max_iter``, or ``stop`` iterations in all (traced)."""
     p = _problem(be, mask, o)
     mask = jnp.asarray(mask, bool)

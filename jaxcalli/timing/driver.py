@@ -1,19 +1,30 @@
-"""Re-segment the waypoint times (paper sec. 5.4): the public driver of the optimisers.
+"""Re-segment the waypoint times (paper sec. 5.4): the one driver of the optimisers.
 
-:func:`resegment` validates its arguments on the host, then runs the optimiser named by
-``options.method`` as two compiled programs, *start* (the feasible start, its value and
-gradient) and *continue* (iterations until a stopping test fires or a given iteration count).
-Without a progress callback *continue* runs to the end in one call; with one it runs in chunks of
-:data:`PROGRESS_EVERY` iterations and the callback is called between them, on the host. Both use
-the same compiled program, so turning progress on or off does not compile again, and no
+Every re-segmentation, of one problem or of a padded batch, runs through :func:`resegment_batch`
+on a :class:`Batch` (problems stacked on a leading axis, each with its spline tables, segment
+mask and, optionally, its bounds and bound rows). A single problem is a batch of one
+(:func:`resegment`); :func:`jaxcalli.plan_batch` stacks padded problems. The optimiser named by
+``options.method`` runs as two compiled, ``vmap``-ed programs, *start* (the feasible start, its
+value and gradient) and *continue* (iterations until a stopping test fires or a given iteration
+count). Without a progress callback *continue* runs to the end in one call; with one it runs in
+chunks of :data:`PROGRESS_EVERY` iterations and the callback is called between them, on the host.
+Both use the same compiled program, so turning progress on or off does not compile again, and no
 callback is ever called from inside compiled code.
+
+With bounds, first the equality QP's ``f`` is minimised (banded, fast); the bounded QP's ``f_b``
+is then checked at the start and at that minimiser ``T*``. Where no bound is active at ``T*``, that
+is the answer, exactly: ``f_b >= f`` everywhere (more constraints) and ``f_b(T*) = f(T*)``, so
+``T*`` is a local minimiser of ``f_b`` too. Elsewhere the descent continues on ``f_b`` from ``T*``
+(a trial step that makes the bounds infeasible is rejected by the line search). A problem whose
+bounded QP fails at the start or at ``T*`` gets the status ``SOLVER_FAILED``: a value per problem,
+not an exception for the batch.
 """
 
 from __future__ import annotations
 
 import functools
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -23,38 +34,112 @@ from .._checks import require_x64
 from ..errors import InputError, SolverError
 from ..objective import MinJerkProblem
 from ..options import TimingOptions
+from ..qp import QPSolver, banded, get_solver
+from ..qp.band_rows import band_rows
 from ..spans import spans_for
 from ..status import Status
 from . import descent, lbfgs
-from .cost import SOLVERS, backend_for, durations, split_bounds, with_durations
+from .cost import SegmentCost, durations, solver_pair, split_bounds, with_durations
 from .result import ResegmentResult
 
-__all__ = ["OPTIMISERS", "PROGRESS_EVERY", "Progress", "resegment", "run_chunks"]
+__all__ = ["OPTIMISERS", "PROGRESS_EVERY", "Batch", "Progress", "batch_of_one", "over_batch", "resegment",
+           "resegment_batch", "run_chunks", "unbatch"]
 
 PROGRESS_EVERY = 25
 """Iterations between two progress reports."""
 
 Progress = Callable[[int, float, float, float], None]
-"""``progress(iteration, objective, stationarity, step)``, called on the host between chunks."""
-
+"""``progress(iteration, objective, stationarity, step)``, called on the host between chunks (arrays,
+one entry per batch entry)."""
 
 OPTIMISERS = {"lbfgs": lbfgs, "gradient": descent}
 """``options.method`` -> the module with ``init(be, T0, mask, o)``, ``advance(be, state, mask, o, stop)``
 and ``finish(state, mask, o)``."""
 
-
-@functools.partial(jax.jit, static_argnames=("spans", "solver", "velocity"))
-def _start(problem, options, box, spans, solver, velocity):
-    be = backend_for(problem, spans, solver, box, velocity, on_failure="nan")
-    T0 = durations(problem)
-    return OPTIMISERS[options.method].init(be, T0, jnp.ones(T0.shape, bool), options)
+_BANDED = get_solver("banded", 4)
 
 
-@functools.partial(jax.jit, static_argnames=("spans", "solver", "velocity"))
-def _continue(problem, options, box, state, stop, spans, solver, velocity):
-    be = backend_for(problem, spans, solver, box, velocity, on_failure="nan")
-    mask = jnp.ones(durations(problem).shape, bool)
+class Batch(NamedTuple):
+    """Problems stacked on a leading batch axis ``B`` (padded to common sizes), ready for the driver.
+
+    Attributes:
+        problems: :class:`~jaxcalli.objective.MinJerkProblem` with fields ``(B, N_b, ...)``.
+        tables: :class:`~jaxcalli.qp.banded.SplineTables` with fields ``(B, ...)``.
+        masks: ``(B, N_b - 1)`` float64, 1 on each problem's real segments.
+        bounds: optional :class:`~jaxcalli.bounds.Bounds` with fields ``(B, 3)``.
+        rows: the bound rows (:func:`~jaxcalli.qp.band_rows.band_rows`) with fields ``(B, r_b, ...)``
+            when ``bounds`` is given.
+    """
+
+    problems: MinJerkProblem
+    tables: banded.SplineTables
+    masks: Any
+    bounds: Any = None
+    rows: Any = None
+
+
+def batch_of_one(problem: MinJerkProblem, spans: int, bounds: Any = None, velocity: bool = False) -> Batch:
+    """``problem`` on its own spline as a :class:`Batch` of one (no padding)."""
+    add = lambda tree: jax.tree_util.tree_map(lambda a: jnp.asarray(a)[None], tree)
+    rows = band_rows(spans, velocity) if bounds is not None else None
+    masks = jnp.ones((1, problem.times.shape[0] - 1))
+    return Batch(add(problem), add(banded.spline_tables(spans)), masks, add(bounds), add(rows))
+
+
+def _cost(problem, tables, bounds, rows, solver: QPSolver) -> SegmentCost:
+    return SegmentCost(problem, tables, solver, bounds, rows)
+
+
+def _start_one(problem, tables, mask, bounds, rows, options, solver):
+    T0 = durations(problem) * mask
+    return OPTIMISERS[options.method].init(_cost(problem, tables, bounds, rows, solver), T0, mask, options)
+
+
+def _continue_one(problem, tables, mask, bounds, rows, options, state, stop, solver):
+    be = _cost(problem, tables, bounds, rows, solver)
     return OPTIMISERS[options.method].advance(be, state, mask, options, stop)
+
+
+def over_batch(fn: Callable, in_axes: tuple) -> Callable:
+    """``jax.vmap(fn, in_axes)``, except that a batch of one runs ``fn`` itself on the entry (the batch
+    axis taken off and put back): the same arithmetic as an unbatched call, bit for bit (a ``vmap``
+    may order sums differently, and 500 non-converging iterations grow that into visible changes)."""
+
+    def mapped(*args):
+        sizes = {a.shape[0] for arg, ax in zip(args, in_axes) if ax == 0 for a in jax.tree_util.tree_leaves(arg)}
+        if sizes != {1}:
+            return jax.vmap(fn, in_axes=in_axes)(*args)
+        take = [jax.tree_util.tree_map(lambda a: a[0], arg) if ax == 0 else arg for arg, ax in zip(args, in_axes)]
+        return jax.tree_util.tree_map(lambda a: jnp.asarray(a)[None], fn(*take))
+
+    return mapped
+
+
+@functools.partial(jax.jit, static_argnames=("solver",))
+def _start_jit(batch: Batch, options, solver):
+    return over_batch(_start_one, (0, 0, 0, 0, 0, None, None))(*batch, options, solver)
+
+
+@functools.partial(jax.jit, static_argnames=("solver",))
+def _continue_jit(batch: Batch, options, state, stop, solver):
+    return over_batch(_continue_one, (0, 0, 0, 0, 0, None, 0, None, None))(*batch, options, state, stop, solver)
+
+
+@jax.jit
+def _finish_jit(state, masks, options):
+    return over_batch(OPTIMISERS[options.method].finish, (0, 0, None))(state, masks, options)
+
+
+@functools.partial(jax.jit, static_argnames=("solver",))
+def _bounded_check_jit(batch: Batch, T, solver):
+    """``(f_b, solved, active rows)`` per problem of the bounded QP at durations ``T`` ``(B, S)``."""
+
+    def one(problem, tables, bounds, rows, T):
+        sol = _cost(problem, tables, bounds, rows, solver).solve(T)
+        return sol.value, jnp.all(sol.status == int(Status.SOLVED)), jnp.sum(sol.active != 0)
+
+    b = batch
+    return over_batch(one, (0, 0, 0, 0, 0))(b.problems, b.tables, b.bounds, b.rows, T)
 
 
 def run_chunks(start: Callable, advance: Callable, max_iter: int, progress: Progress | None):
@@ -73,29 +158,70 @@ def run_chunks(start: Callable, advance: Callable, max_iter: int, progress: Prog
 
 def _last(history, it) -> np.ndarray:
     """The entry of ``history`` at iteration ``it`` of each batch entry."""
-    h = np.asarray(history)
-    return np.take_along_axis(h, it[..., None], axis=-1)[..., 0] if h.ndim > 1 else h[int(it)]
+    return np.take_along_axis(np.asarray(history), it[..., None], axis=-1)[..., 0]
 
 
-def _run(problem, spans, options, box, velocity, solver, progress) -> ResegmentResult:
-    args = (spans, solver, velocity)
+def _optimise(batch: Batch, options: TimingOptions, solver: QPSolver, progress: Progress | None) -> ResegmentResult:
+    """One run of the optimiser over the batch; the result on the host, every field with the batch axis."""
     state = run_chunks(
-        lambda: _start(problem, options, box, *args),
-        lambda s, stop: _continue(problem, options, box, s, stop, *args),
+        lambda: _start_jit(batch, options, solver),
+        lambda s, stop: _continue_jit(batch, options, s, stop, solver),
         options.max_iter,
         progress,
     )
-    return OPTIMISERS[options.method].finish(state, jnp.ones(durations(problem).shape, bool), options)
+    return jax.device_get(_finish_jit(state, batch.masks, options))
 
 
-def _bounded_check(problem, box, spans, velocity):
-    """``(f_b, number of active bound rows)`` of the bounded QP at the problem's own times (NaN if it fails);
-    the same compiled solve as the planner's final one (:func:`jaxcalli.qp.solve`)."""
-    from ..qp import solve
+def resegment_batch(batch: Batch, options: TimingOptions, solver: QPSolver | None = None,
+                    progress: Progress | None = None, equality: QPSolver = _BANDED) -> ResegmentResult:
+    """Re-segment every problem of ``batch`` (see the module doc); the result on the host, per problem.
 
-    sol = solve(problem, spans, solver="interior", bounds=box, velocity=velocity, on_failure="nan")
-    ok = bool(np.all(np.asarray(sol.status) == int(Status.SOLVED)))
-    return (sol.value if ok else jnp.nan), jnp.sum(sol.active != 0)
+    ``solver`` is the bounded QP's solver (:func:`~jaxcalli.qp.get_solver`) when ``batch.bounds`` is
+    given; ``equality`` the equality phase's (banded by default; a dense one only for unpadded tables). Histories of a bounded run hold both
+    phases (``2 (max_iter + 1)`` entries, NaN-padded).
+    """
+    first = _optimise(batch._replace(bounds=None, rows=None), options, equality, progress)
+    if batch.bounds is None:
+        return first
+    if solver is None or not solver.takes_bounds:
+        raise InputError("resegment_batch: bounds need a bounded QP solver ('interior' or 'proxsuite')")
+    f_start, ok_start, _ = jax.device_get(_bounded_check_jit(batch, durations(batch.problems) * batch.masks, solver))
+    f_end, ok_end, active = jax.device_get(_bounded_check_jit(batch, first.durations, solver))
+    retimed = batch._replace(problems=jax.vmap(with_durations)(batch.problems, jnp.asarray(first.durations)))
+    second = _optimise(retimed, options, solver, progress) if np.any(active > 0) else None
+    return _combine(first, second, f_start, f_end, ok_start & ok_end, active, options)
+
+
+def _combine(first: ResegmentResult, second: ResegmentResult | None, f_start, f_end, ok, active,
+             options: TimingOptions) -> ResegmentResult:
+    """Per problem: the equality phase's result where no bound is active at its minimiser, the
+    bounded phase's elsewhere, ``SOLVER_FAILED`` where the bounded QP failed (host arrays)."""
+    nan = np.full_like(first.history_value, np.nan)
+    k_T = options.k_T if options.mode == "free" else 0.0
+    stay = active == 0
+    out = {}
+    for field in ResegmentResult._fields:
+        a = np.asarray(getattr(first, field))
+        b = a if second is None else np.asarray(getattr(second, field))
+        if field.startswith("history_"):
+            a, b = np.concatenate([a, nan], axis=-1), np.concatenate([a, b], axis=-1)
+        elif field in ("iterations", "evaluations") and second is not None:
+            b = a + b
+        elif field == "initial_durations":
+            b = a
+        out[field] = np.where(stay.reshape(stay.shape + (1,) * (a.ndim - 1)), a, b)
+    out["value"] = np.where(stay, f_end, out["value"])
+    out["objective"] = np.where(stay, f_end + k_T * np.sum(first.durations, axis=-1), out["objective"])
+    out["initial_value"] = f_start
+    out["status"] = np.where(ok, out["status"], int(Status.SOLVER_FAILED)).astype(np.asarray(first.status).dtype)
+    return ResegmentResult(**out)
+
+
+def unbatch(result: ResegmentResult, i: int, segments: int) -> ResegmentResult:
+    """Entry ``i`` of a batched result, its durations and gradient cut to its ``segments`` real segments."""
+    r = jax.tree_util.tree_map(lambda a: np.asarray(a[i]), result)
+    return r._replace(durations=r.durations[:segments], initial_durations=r.initial_durations[:segments],
+                      grad=r.grad[:segments])
 
 
 def resegment(
@@ -109,61 +235,49 @@ def resegment(
 ) -> ResegmentResult:
     """Re-segment the waypoint times of ``problem`` by descent on ``f`` (paper sec. 5.4).
 
-    Starts from the problem's own durations. Compiled once per shape and static options.
-
-    Not for ``jax.vmap``: it is a host-side driver (it checks its inputs, runs the optimiser in
-    compiled chunks for progress reports and decides on the bounded phase between them). For
-    batches use :func:`jaxcalli.plan_batch` (``executor="vmap"`` runs one ``vmap``-ed program of
-    the same optimiser over padded problems). Over a fixed number of iterations its results equal
-    this function's to 1e-9 in the durations, control points and costs, whatever the batch size
+    Starts from the problem's own durations. A batch of one through :func:`resegment_batch`, the
+    driver :func:`jaxcalli.plan_batch` uses, so over a fixed number of iterations its results equal
+    the batched ones to 1e-9 in the durations, control points and costs, whatever the batch size
     and padding (``tests/test_batch.py::test_resegmented_batch_equals_unbatched``); run to
     convergence, rounding in the padded arithmetic can stop the two a few iterations apart, and
     they then agree to the stopping tolerance ``TimingOptions.tol``.
+
+    Not for ``jax.vmap``: it is a host-side driver (it checks its inputs, runs the optimiser in
+    compiled chunks for progress reports and decides on the bounded phase between them). For
+    batches use :func:`jaxcalli.plan_batch`.
 
     Args:
         problem: a validated problem (:func:`~jaxcalli.make_problem`).
         spans: static span count, default that of the problem's own plan.
         options: :class:`~jaxcalli.TimingOptions`.
-        bounds: optional :class:`~jaxcalli.BoundSpec`: re-segment the bounded QP's cost
-            ``f_b``. First the equality QP's ``f`` is minimised (banded, fast); if no bound is active
-            at its minimiser ``T*``, that is the answer, exactly: ``f_b >= f`` everywhere (more
-            constraints) and ``f_b(T*) = f(T*)``, so ``T*`` is a local minimiser of ``f_b`` too.
-            Otherwise the descent continues on ``f_b`` from ``T*`` (a trial step that makes the
-            bounds infeasible is rejected by the line search).
-        solver: ``"banded"`` or ``"kkt"``, the equality solver of ``f``.
+        bounds: optional :class:`~jaxcalli.BoundSpec`: re-segment the bounded QP's cost ``f_b``
+            (see the module doc).
+        solver: a QP solver name (:func:`~jaxcalli.timing.cost.solver_pair`): an equality solver
+            (``"banded"``, default, ``"kkt"``, ``"elimination"``) for ``f``, with the interior point
+            for ``f_b``; or a bounded one (``"interior"``, ``"proxsuite"``) for ``f_b``, banded for ``f``.
         progress: optional ``progress(iteration, objective, stationarity, step)`` called on the
             host every :data:`PROGRESS_EVERY` iterations (no recompilation).
 
     Returns:
         :class:`~jaxcalli.timing.ResegmentResult`; ``with_durations(problem, result.durations)``
         is the re-timed problem.
+
+    Raises:
+        SolverError: the bounded QP fails at the start or at the equality phase's minimiser.
     """
     require_x64("resegment")
     if not isinstance(options, TimingOptions):
         raise InputError(f"options must be a jaxcalli.TimingOptions, got {type(options).__name__}")
-    if solver not in SOLVERS:
-        raise InputError(f"solver must be one of {SOLVERS}, got {solver!r}")
     spans = spans_for(problem, spans)
     options.check(problem.times.shape[0] - 1, float(problem.times[-1]))
     box, velocity = split_bounds(bounds)
-    first = _run(problem, spans, options, None, False, solver, progress)
-    if box is None:
-        return first
-    f_start, _ = _bounded_check(problem, box, spans, velocity)
-    f_end, active = _bounded_check(with_durations(problem, first.durations), box, spans, velocity)
-    if not (np.isfinite(float(f_start)) and np.isfinite(float(f_end))):
+    equality, bounded = solver_pair(solver, spans, box is not None)
+    one_progress = None if progress is None else (lambda *report: progress(*(np.asarray(a)[0] for a in report)))
+    result = resegment_batch(batch_of_one(problem, spans, box, velocity), options, bounded, one_progress, equality)
+    one = unbatch(result, 0, problem.times.shape[0] - 1)
+    if int(one.status) == int(Status.SOLVER_FAILED):
         raise SolverError(
             "the bounded QP failed during time re-segmentation (no converged solve at the start or at the "
             "unbounded optimum); check that the bounds can be met, or plan without re-segmentation"
         )
-    if int(active) == 0:  # f_b = f at T*: the same answer (and stop) as without bounds
-        F_end = f_end + (options.k_T * jnp.sum(first.durations) if options.mode == "free" else 0.0)
-        return first._replace(value=f_end, initial_value=f_start, objective=F_end)
-    second = _run(with_durations(problem, first.durations), spans, options, box, velocity, solver, progress)
-    return second._replace(
-        initial_durations=first.initial_durations, initial_value=f_start,
-        iterations=first.iterations + second.iterations, evaluations=first.evaluations + second.evaluations,
-        history_value=jnp.concatenate([first.history_value, second.history_value]),
-        history_grad_norm=jnp.concatenate([first.history_grad_norm, second.history_grad_norm]),
-        history_step=jnp.concatenate([first.history_step, second.history_step]),
-    )
+    return one

@@ -37,7 +37,7 @@ from ..errors import InputError
 from ..objective import MinJerkProblem
 from ..options import GRADIENTS, MODES
 from ..spans import spans_for
-from .cost import SOLVERS, Backend, backend_for, check_durations, durations, split_bounds
+from .cost import SegmentCost, check_durations, check_solver, durations, segment_cost_for, split_bounds
 
 __all__ = ["GRADIENTS", "MODES", "fd_directions", "gradient", "segment_cost_grad", "segment_stats"]
 
@@ -75,7 +75,7 @@ def _project(g: Array, mask: Array, mode: str) -> Array:
 
 
 def gradient(
-    be: Backend,
+    be: SegmentCost,
     T: Array,
     mask: Array,
     method: str,
@@ -87,8 +87,8 @@ def gradient(
     if method == "ad":
         g = jax.grad(be.cost)(T)
     elif method == "envelope":
-        x = lax.stop_gradient(be.solve(be.build(T)).x)
-        g = jax.grad(lambda T_: be.value_at(be.build(T_), x))(T)
+        sol = lax.stop_gradient(be.solve(T))
+        g = jax.grad(lambda T_: be.lagrangian(T_, sol))(T)
     elif method in ("forward", "central"):
         directions = fd_directions(mask, mode)
         if h is None:
@@ -125,7 +125,7 @@ def segment_cost_grad(
         durations: ``(N - 1,)`` segment durations in seconds.
         spans: span count, default that of the problem's own plan.
         bounds: optional bounds, as :func:`~jaxcalli.timing.segment_cost`.
-        solver: the equality solver, as :func:`~jaxcalli.timing.segment_cost`.
+        solver: the QP solver, as :func:`~jaxcalli.timing.segment_cost`.
         gradient: ``"ad"``, ``"envelope"``, ``"forward"`` or ``"central"`` (module doc).
         mode: ``"free"``: the full gradient ``df/dT``; ``"fixed"``: its zero-sum projection
             (the gradient within fixed total time).
@@ -142,10 +142,9 @@ def segment_cost_grad(
         raise InputError(f"mode must be 'fixed' (keep the total time) or 'free' (with a time cost k_T), got {mode!r}")
     if gradient not in GRADIENTS:
         raise InputError(f"gradient must be one of {GRADIENTS}, got {gradient!r}")
-    if solver not in SOLVERS:
-        raise InputError(f"solver must be one of {SOLVERS}, got {solver!r}")
     spans = spans_for(problem, spans)
     box, velocity = split_bounds(bounds)
+    solver = check_solver(solver, spans, box is not None)
     return _gradient_jit(problem, check_durations(problem, durations), box, spans, gradient, mode, h, batched, solver,
                          velocity)
 
@@ -153,7 +152,7 @@ def segment_cost_grad(
 @functools.partial(jax.jit, static_argnames=("spans", "method", "mode", "h", "batched", "solver", "velocity"))
 def _gradient_jit(problem, T, box, spans, method, mode, h, batched, solver, velocity):
     mask = jnp.ones(T.shape, bool)
-    be = backend_for(problem, spans, solver, box, velocity)
+    be = segment_cost_for(problem, spans, solver, box, velocity)
     return gradient(be, T, mask, method, mode, h, batched)
 
 
@@ -165,11 +164,12 @@ def segment_stats(problem: MinJerkProblem, spans: int | None = None, *, bounds: 
     """
     spans = spans_for(problem, spans)
     box, velocity = split_bounds(bounds)
+    solver = check_solver(solver, spans, box is not None)
     value, grad = _value_and_grad_jit(problem, box, spans, solver, velocity)
     return {"segment_cost": float(value), "segment_cost_grad": np.asarray(grad).tolist()}
 
 
 @functools.partial(jax.jit, static_argnames=("spans", "solver", "velocity"))
 def _value_and_grad_jit(problem, box, spans, solver, velocity) -> tuple[Array, Array]:
-    be = backend_for(problem, spans, solver, box, velocity)
+    be = segment_cost_for(problem, spans, solver, box, velocity)
     return jax.value_and_grad(be.cost)(durations(problem))

@@ -33,7 +33,7 @@ from jax import Array, lax
 
 from ..options import TimingOptions
 from ..status import Status
-from .cost import Backend
+from .cost import SegmentCost
 from .result import ResegmentResult
 
 __all__ = ["LbfgsState", "advance", "finish", "init", "kkt_residual", "project_plane"]
@@ -135,16 +135,16 @@ def _project(y, st: LbfgsState, o: TimingOptions):
     return project_plane(y, st.scale, st.lower, st.mask, st.total)
 
 
-def _objective(be: Backend, o: TimingOptions):
+def _objective(be: SegmentCost, o: TimingOptions):
     """``value_and_grad(T)`` of ``F(T) = f(T) (+ k_T sum T)`` in the durations."""
     k_T = o.k_T if o.mode == "free" else 0.0
 
     def f_ad(T):
-        return be.objective(T, be.solve(be.build(T)))
+        return be.objective(T, be.solve(T))
 
     def value_and_grad(T, maskf):
         if o.gradient == "envelope":
-            sol = lax.stop_gradient(be.solve(be.build(T)))
+            sol = lax.stop_gradient(be.solve(T))
             f, g = jax.value_and_grad(lambda T_: be.lagrangian(T_, sol))(T)
         else:
             f, g = jax.value_and_grad(f_ad)(T)
@@ -214,7 +214,7 @@ def _direction(st: LbfgsState, free, r, o: TimingOptions):
     return jnp.where(ok, d, -first * r), ok & (newest >= 0)
 
 
-def init(be: Backend, T0: Array, mask: Array, o: TimingOptions) -> LbfgsState:
+def init(be: SegmentCost, T0: Array, mask: Array, o: TimingOptions) -> LbfgsState:
     """Start from the feasible point nearest to ``T0`` (``mask``: real segments).
 
     Nothing is evaluated here (``F`` is ``inf``): the first pass of :func:`advance` evaluates the
@@ -248,7 +248,7 @@ class _Search(NamedTuple):
     k: Array
 
 
-def _iterate(be: Backend, st: LbfgsState, o: TimingOptions) -> LbfgsState:
+def _iterate(be: SegmentCost, st: LbfgsState, o: TimingOptions) -> LbfgsState:
     maskf = st.mask.astype(st.u.dtype)
     value_and_grad = _objective(be, o)
     first = ~jnp.isfinite(st.F)  # the start is not evaluated yet: this pass does it (iteration 0)
@@ -300,7 +300,7 @@ def _iterate(be: Backend, st: LbfgsState, o: TimingOptions) -> LbfgsState:
     )
 
 
-def advance(be: Backend, st: LbfgsState, mask: Array, o: TimingOptions, stop: Array) -> LbfgsState:
+def advance(be: SegmentCost, st: LbfgsState, mask: Array, o: TimingOptions, stop: Array) -> LbfgsState:
     """Iterate until a stopping test fires, ``max_iter``, or ``stop`` iterations in all (traced)."""
 
     def cond(s: LbfgsState):
