@@ -71,10 +71,10 @@ def test_plain_batch_equals_planner_and_does_not_recompile():
         g = timing.segment_cost_grad(problem, timing.durations(problem), spans)
         np.testing.assert_allclose(plan.segment_cost_grad, g, rtol=0, atol=1e-9 * float(np.abs(g).max()))
     # Other characters, other sizes, same buckets: the compiled program is reused.
-    before = batch._final_jit._cache_size(), batch._cost_and_grad_jit._cache_size()
+    before = batch._final_jit._cache_size()
     others = _problems(sizes=(6, 4, 7, 5), seed=2)
     batch.plan_batch([p for p, _ in others], [m for _, m in others], resegment=False)
-    assert (batch._final_jit._cache_size(), batch._cost_and_grad_jit._cache_size()) == before
+    assert batch._final_jit._cache_size() == before
 
 
 def test_bad_input():
@@ -98,7 +98,7 @@ SHARDED = textwrap.dedent(
     final_jit = batch._final_jit
     def spy(*args, **kwargs):
         out = final_jit(*args, **kwargs)
-        seen.append(len(out["x"].sharding.device_set))
+        seen.append(len(out.solution.x.sharding.device_set))
         return out
     batch._final_jit = spy
     pairs = _problems()

@@ -138,5 +138,4 @@ def envelope_grad(problem: MinJerkProblem, bounds: Bounds, spans: int, velocity:
     """
     sol = jax.lax.stop_gradient(solve_bounded(problem, bounds, spans, velocity))
     tables, rows = spline_tables(spans), band_rows(spans, velocity)
-    return jax.value_and_grad(lambda p, b: lagrangian(p, tables, b, rows, sol.x, sol.bound_multipliers), argnums=(0, 1))(
-        problem, bounds)
+    return jax.value_and_grad(lambda p, b: lagrangian(p, tables, b, rows, sol), argnums=(0, 1))(problem, bounds)

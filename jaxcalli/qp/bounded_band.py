@@ -72,18 +72,26 @@ def solve_band_bounded(problem: MinJerkProblem, tables: banded.SplineTables, bou
 
 
 def lagrangian(problem: MinJerkProblem, tables: banded.SplineTables, bounds: Bounds | None, rows: BandRows | None,
-               x: Array, z: Array) -> Array:
-    """``()`` the Lagrangian of the minimum-jerk QP at fixed control points ``x`` ``(n, 3)`` and SI bound
-    multipliers ``z`` ``(r, 3)`` (:attr:`QPSolution.bound_multipliers`), as a function of the problem
-    (its times) and the bounds: ``J(x) + sum_i z_i (alpha**p_i C_i x - b_i)`` over the rows with a
-    non-zero multiplier, ``b_i`` the bound on the side its sign names. Equal to the optimal value at
-    the optimum, and its gradient there is the optimal value's (envelope theorem). The equality rows
-    (the six pinned control points) do not depend on the times and add nothing. Without bounds this
-    is the objective :func:`~jaxcalli.qp.banded.objective_at`.
+               solution: QPSolution) -> Array:
+    """``()`` the Lagrangian of the minimum-jerk QP at a fixed ``solution`` (its control points ``x``,
+    boundary multipliers ``y`` and SI bound multipliers ``z``), as a function of the problem and the
+    bounds:
+
+        ``J(x) + y . (x_boundary - d_boundary) + sum_i z_i (alpha**p_i C_i x - b_i)``
+
+    over the bound rows with a non-zero multiplier, ``b_i`` the bound on the side its sign names,
+    ``d_boundary`` the first waypoint three times and the last three times. Equal to the optimal
+    value at the optimum, and its gradient there is the optimal value's (envelope theorem), for
+    every solver (:mod:`jaxcalli.qp.solvers`). Without bounds, the bound term is absent.
     """
+    x = solution.x
     value = banded.objective_at(problem, tables, x)
+    d = problem.waypoints
+    pinned = jnp.concatenate([jnp.broadcast_to(d[0], (3, d.shape[1])), jnp.broadcast_to(d[-1], (3, d.shape[1]))])
+    value = value + jnp.sum(solution.multipliers * (x[banded.boundary_rows(tables)] - pinned))
     if bounds is None:
         return value
+    z = solution.bound_multipliers
     lo, hi, row_scale = scaled_bounds(bounds, rows, tables.spans, problem.duration)
     bound = jnp.where(z > 0, hi, lo)
     on = (z != 0) & jnp.isfinite(bound)  # a multiplier is non-zero only on a finite bound

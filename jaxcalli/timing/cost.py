@@ -87,7 +87,7 @@ class SegmentCost:
 
     def lagrangian(self, T: Array, sol: QPSolution) -> Array:
         """The Lagrangian in ``T`` at the fixed solution ``sol`` (its gradient is ``df/dT``: the envelope theorem)."""
-        value = lagrangian(self.timed(T), self.tables, self.bounds, self.rows, sol.x, sol.bound_multipliers)
+        value = lagrangian(self.timed(T), self.tables, self.bounds, self.rows, sol)
         return jnp.where(_solved(sol), value, jnp.nan)
 
 
