@@ -40,12 +40,15 @@ VALUE_RTOL = 1e-9
 on its active set (measured: below 1e-13)."""
 
 X_ATOL = 1e-9
-"""Control points in metres (the curves are O(1) m): the polish meets the KKT conditions to ~1e-12
-relative in the solver's units and the reduced Hessians here have condition numbers below 1e3, so
-the control points agree to ~1e-11 m (measured); 1e-9 leaves two orders of head room."""
+"""Control points in metres (the curves are O(1) m). A solve exact to rounding is off by at most
+~eps times the condition number of the (equilibrated) KKT matrix on the active set, below 1e5 in
+every case here: ~2e-11 relative. The library's own proxsuite path meets the reference to 3e-13 m
+on these cases, and the interior point's polish is documented as exact to rounding: 1e-9 m leaves
+50x head room above the rounding bound."""
 
 Z_RTOL = 1e-8
-"""Bound multipliers, relative to the largest one of the axis (measured: below 1e-10)."""
+"""Bound multipliers (SI), relative to the largest one of the axis: by the same bound as ``X_ATOL``
+(the proxsuite path meets the reference to 1.5e-12 relative)."""
 
 ROW_RTOL = 1e-10
 """Feasibility of the bound rows, relative to ``1 + |bound|`` in SI units (measured: ~1e-14)."""
@@ -111,20 +114,26 @@ def _active_set_solve(P, q, A, b, R, lo, hi, active):
     M = np.vstack([A, R[on]])
     target = np.concatenate([b, np.where(active[on] > 0, hi[on], lo[on])])
     kkt = np.block([[P, M.T], [M, np.zeros((M.shape[0], M.shape[0]))]])
-    sol = np.linalg.solve(kkt, np.concatenate([-q, target]))
+    rhs = np.concatenate([-q, target])
+    sol = np.linalg.solve(kkt, rhs)
+    # mixed-precision iterative refinement (residual in long double): the solution of the float64 data
+    # to ~eps, not eps times the KKT condition number (up to 1e8 unscaled with many active rows)
+    kkt_l, rhs_l = kkt.astype(np.longdouble), rhs.astype(np.longdouble)
+    for _ in range(3):
+        sol = sol + np.linalg.solve(kkt, (rhs_l - kkt_l @ sol.astype(np.longdouble)).astype(np.float64))
     z = np.zeros(R.shape[0])
     z[on] = sol[n + e :]
     return sol[:n], sol[n : n + e], z, np.linalg.matrix_rank(M) == M.shape[0]
 
 
 class Reference:
-    """Per-axis reference: ``feasible``, ``x`` ``(n, 3)``, ``y`` ``(6, 3)``, ``z`` ``(r, 3)``, ``active``,
+    """Per-axis reference: ``feasible`` (solved), ``infeasible`` (proven so by proxsuite), ``x`` ``(n, 3)``, ``y`` ``(6, 3)``, ``z`` ``(r, 3)``, ``active``,
     ``licq`` (independent active rows), ``value``, ``margin`` (strict complementarity, see MARGIN)."""
 
     def __init__(self, problem, spans, bounds, velocity=False):
         self.P, self.q, self.c, self.A, self.b, self.R, self.lo, self.hi = dense_qp(problem, spans, bounds, velocity)
         n, r = self.P.shape[0], self.R.shape[0]
-        self.feasible = np.zeros(3, bool)
+        self.feasible, self.infeasible = np.zeros(3, bool), np.zeros(3, bool)
         self.x, self.y, self.z = np.full((n, 3), np.nan), np.full((6, 3), np.nan), np.full((r, 3), np.nan)
         self.active, self.licq, self.margin = np.zeros((r, 3), np.int8), np.ones(3, bool), np.full(3, np.inf)
         for axis in range(3):
@@ -141,9 +150,10 @@ class Reference:
         qp.init(P, q, A, b, R, np.where(np.isfinite(lo), lo, -1e20), np.where(np.isfinite(hi), hi, 1e20))
         qp.solve()
         status = qp.results.info.status
-        if status == proxqp.QPSolverOutput.PROXQP_PRIMAL_INFEASIBLE:
+        if status != proxqp.QPSolverOutput.PROXQP_SOLVED:
+            # proven infeasible, or undecided (at the edge of feasibility): not feasible either way
+            self.infeasible[axis] = status == proxqp.QPSolverOutput.PROXQP_PRIMAL_INFEASIBLE
             return
-        assert status == proxqp.QPSolverOutput.PROXQP_SOLVED, status
         z0 = qp.results.z
         scale_z = max(1.0, float(np.abs(z0).max()))
         active = np.where(np.isfinite(hi) & (z0 > 1e-9 * scale_z), 1, np.where(np.isfinite(lo) & (z0 < -1e-9 * scale_z), -1, 0))
@@ -162,8 +172,11 @@ class Reference:
         assert np.abs(stationarity).max() <= 1e-11 * (np.abs(q).max() + np.abs(P).max() * np.abs(x).max())
         self.feasible[axis], self.licq[axis] = True, licq
         self.x[:, axis], self.y[:, axis], self.z[:, axis], self.active[:, axis] = x, y, z, active
-        with np.errstate(invalid="ignore"):  # inf / inf for a missing bound: no slack to speak of
-            slack = np.fmin((hi - Rx) / (1.0 + np.abs(hi)), (Rx - lo) / (1.0 + np.abs(lo)))
+        with np.errstate(invalid="ignore"):  # inf / inf for a missing bound: masked to an infinite slack
+            slack = np.minimum(
+                np.where(np.isfinite(hi), (hi - Rx) / (1.0 + np.abs(hi)), np.inf),
+                np.where(np.isfinite(lo), (Rx - lo) / (1.0 + np.abs(lo)), np.inf),
+            )
         on = active != 0
         z_margin = np.abs(z[on]).min() / np.abs(z[on]).max() if on.any() else np.inf
         s_margin = slack[~on].min() if (~on).any() else np.inf
@@ -208,37 +221,57 @@ def scaled_box(rows_unbounded, spans, acc_fraction, vel_fraction=None, seed=0):
     acc_peak = np.abs(rows_unbounded[: spans - 1]).max(axis=0)
     kw = {}
     if acc_fraction is not None:
-        kw.update(acc_lo=-acc_fraction * acc_peak * rng.uniform(0.8, 1.25, 3), acc_hi=acc_fraction * acc_peak * rng.uniform(0.8, 1.25, 3))
+        kw.update(
+            acc_lo=-acc_fraction * acc_peak * rng.uniform(0.8, 1.25, 3),
+            acc_hi=acc_fraction * acc_peak * rng.uniform(0.8, 1.25, 3),
+        )
     if vel_fraction is not None:
         vel_peak = np.abs(rows_unbounded[spans - 1 :]).max(axis=0)
-        kw.update(vel_lo=-vel_fraction * vel_peak * rng.uniform(0.8, 1.25, 3), vel_hi=vel_fraction * vel_peak * rng.uniform(0.8, 1.25, 3))
+        kw.update(
+            vel_lo=-vel_fraction * vel_peak * rng.uniform(0.8, 1.25, 3),
+            vel_hi=vel_fraction * vel_peak * rng.uniform(0.8, 1.25, 3),
+        )
     return box(**kw)
 
 
 # --- 1-3: random bounded QPs against the reference ---------------------------------------------------
 
-# fraction of the unbounded peak -> how many of the m - 1 = 11 acceleration rows are active (all axes together)
+
+def feasible_case(problem, spans, bounds, velocity=False):
+    """``(problem, reference)`` with the times stretched by 1.25 until the reference meets the bounds
+    on every axis (bounds that contain 0 can always be met in a long enough time)."""
+    for _ in range(12):
+        ref = Reference(problem, spans, bounds, velocity)
+        if ref.feasible.all():
+            return problem, ref
+        problem = problem._replace(times=problem.times * 1.25)
+    raise AssertionError("no feasible total time found")
+
+
+# fraction of the unbounded peak |L s| -> the share of the 3 (m - 1) acceleration rows active (all axes)
 TIGHTNESS = {"none": 2.0, "few": 0.8, "many": 0.2}
 
 
+@pytest.mark.parametrize("shape", [MAIN, LARGE], ids=["12 spans", "40 spans"])
 @pytest.mark.parametrize("seed", [0, 1, 2])
 @pytest.mark.parametrize("level", list(TIGHTNESS))
-def test_acceleration_bounds_match_the_reference(seed, level):
-    spans = MAIN[0]
-    problem = curve_problem(seed, MAIN)
+def test_acceleration_bounds_match_the_reference(shape, seed, level):
+    spans = shape[0]
+    velocity = shape == LARGE  # velocity rows present but unbounded: the same QP, and the compiled shape of the velocity tests
+    problem = curve_problem(seed, shape)
     bounds = scaled_box(unbounded_rows(problem, spans), spans, TIGHTNESS[level], seed=seed)
-    ref = Reference(problem, spans, bounds)
-    sol = interior(problem, spans, bounds)
-    count = int(np.count_nonzero(ref.active))
+    problem, ref = feasible_case(problem, spans, bounds, velocity)
+    sol = interior(problem, spans, bounds, velocity)
+    share = np.count_nonzero(ref.active) / (3 * (spans - 1))
     if level == "none":
-        assert count == 0
+        assert share == 0
         # the unbounded optimum meets every bound: returned at once, every multiplier exactly 0
         assert np.asarray(sol.iterations).tolist() == [0, 0, 0]
         assert np.all(np.asarray(sol.bound_multipliers) == 0.0) and np.all(np.asarray(sol.active) == 0)
     elif level == "few":
-        assert 1 <= count <= 3 * (spans - 1) // 3
+        assert 0 < share <= 0.25, share
     else:
-        assert count >= 3 * (spans - 1) // 2
+        assert share >= 0.5, share
     assert_matches_reference(sol, ref)
 
 
@@ -247,21 +280,25 @@ def test_acceleration_bounds_match_the_reference(seed, level):
     [
         (LARGE, 3, None, 0.5),  # velocity rows only
         (LARGE, 4, 0.6, 0.6),  # both kinds of rows
-        (LARGE, 5, 0.15, None),  # many acceleration rows, velocity rows present but unbounded
-        (SMALL, 6, None, 0.7),
-        (SMALL, 7, 0.7, 0.8),
+        (LARGE, 6, 0.3, 0.5),
+        (SMALL, 6, None, 0.4),  # 4 spans: one free control point, at most one active row per axis
+        (SMALL, 6, 0.6, 0.6),
+        (SMALL, 8, 0.2, 0.8),
     ],
 )
 def test_velocity_rows_match_the_reference(shape, seed, acc_fraction, vel_fraction):
     spans = shape[0]
     problem = curve_problem(seed, shape)
     bounds = scaled_box(unbounded_rows(problem, spans, velocity=True), spans, acc_fraction, vel_fraction, seed=seed)
-    ref = Reference(problem, spans, bounds, velocity=True)
+    problem, ref = feasible_case(problem, spans, bounds, velocity=True)
     sol = interior(problem, spans, bounds, velocity=True)
-    if vel_fraction is not None:
-        assert np.count_nonzero(ref.active[spans - 1 :]) >= 1, "some velocity row must be active"
-    if acc_fraction is not None:
-        assert np.count_nonzero(ref.active[: spans - 1]) >= 1, "some acceleration row must be active"
+    if spans > SMALL[0]:
+        if vel_fraction is not None:
+            assert np.count_nonzero(ref.active[spans - 1 :]) >= 1, "some velocity row must be active"
+        if acc_fraction is not None:
+            assert np.count_nonzero(ref.active[: spans - 1]) >= 1, "some acceleration row must be active"
+    else:
+        assert np.all(np.count_nonzero(ref.active, axis=0) == 1)
     assert_matches_reference(sol, ref)
 
 
@@ -271,7 +308,7 @@ def test_velocity_rows_match_the_reference(shape, seed, acc_fraction, vel_fracti
 def assert_flags_infeasible_axes(sol, ref):
     """Axes the reference finds infeasible are not reported solved; the others are solved and right."""
     status = np.asarray(sol.status)
-    assert not ref.feasible.all(), "the case must be infeasible on some axis"
+    assert ref.infeasible.any() and np.all(ref.feasible | ref.infeasible), "the case must be infeasible on some axis"
     for axis in range(3):
         if ref.feasible[axis]:
             assert status[axis] == SOLVED
@@ -313,7 +350,9 @@ def test_infeasible_at_just_below_the_shortest_time_and_solved_just_above():
         return base._replace(times=base.times * c)
 
     lo_c, hi_c = 0.5, 2.0
-    assert not Reference(stretched(lo_c), spans, bounds).feasible.all() and Reference(stretched(hi_c), spans, bounds).feasible.all()
+    assert (
+        not Reference(stretched(lo_c), spans, bounds).feasible.all() and Reference(stretched(hi_c), spans, bounds).feasible.all()
+    )
     while hi_c - lo_c > 1e-6 * hi_c:
         mid = 0.5 * (lo_c + hi_c)
         lo_c, hi_c = (lo_c, mid) if Reference(stretched(mid), spans, bounds).feasible.all() else (mid, hi_c)
@@ -333,7 +372,7 @@ def test_infeasible_velocity_bound_is_not_reported_solved():
     problem = curve_problem(6, SMALL)
     bounds = box(vel_lo=-0.01, vel_hi=0.01)
     ref = Reference(problem, spans, bounds, velocity=True)
-    assert not ref.feasible.any()
+    assert ref.infeasible.all()
     assert_flags_infeasible_axes(interior(problem, spans, bounds, velocity=True), ref)
 
 
@@ -369,9 +408,9 @@ def test_gradient_of_the_value_matches_finite_differences_and_the_envelope_theor
     direction /= np.linalg.norm(direction)
     h = np.finfo(np.float64).eps ** (1 / 3) * float(problem.duration)  # balances truncation h^2 and rounding eps / h
     t0 = np.asarray(problem.times)
-    fd = (float(value(jnp.asarray(t0 + h * direction), problem.w_g)) - float(value(jnp.asarray(t0 - h * direction), problem.w_g))) / (
-        2 * h
-    )
+    fd = (
+        float(value(jnp.asarray(t0 + h * direction), problem.w_g)) - float(value(jnp.asarray(t0 - h * direction), problem.w_g))
+    ) / (2 * h)
     # truncation ~ h^2 |J'''| and rounding ~ eps |J| / h are both ~1e-10 relative here
     assert abs(g_t @ direction - fd) <= 1e-7 * max(abs(fd), np.abs(g_t).max()), (g_t @ direction, fd)
 
@@ -387,6 +426,6 @@ def test_gradient_of_the_value_matches_finite_differences_and_the_envelope_theor
         objective = 0.5 * jnp.sum(x * (data.P @ x)) + jnp.sum(data.q * x) + data.c
         return objective + jnp.sum(y * (data.A @ x - data.b)) + jnp.sum(z * (R @ x - bound))
 
-    e_t, e_w = jax.grad(lagrangian, argnums=(0, 1))(problem.times, problem.w_g)
+    e_t, e_w = jax.jit(jax.grad(lagrangian, argnums=(0, 1)))(problem.times, problem.w_g)
     np.testing.assert_allclose(g_t, np.asarray(e_t), rtol=0, atol=1e-8 * float(np.abs(e_t).max()))
     np.testing.assert_allclose(g_w, float(e_w), rtol=1e-8)
