@@ -6,8 +6,9 @@ pieces: ``qp_data`` (P, q, c, A, b) and the unit derivative maps (bound rows: ac
 points ``1 .. m - 1`` times ``alpha**2``, velocity control points ``2 .. m - 1`` times ``alpha``,
 ``alpha = m / T``). Each axis is solved by plain proxsuite (dense) and then polished in numpy: the
 equality QP on proxsuite's active set by one dense KKT solve, the set corrected until the point is
-primal and dual feasible (a primal-dual active-set method), so the reference is exact to rounding
-and carries no solver tolerance. Its KKT conditions are checked before it is used.
+primal and dual feasible (a primal-dual active-set method), with iterative refinement in long
+double, so the reference is exact to rounding and carries no solver tolerance. Its stationarity is
+checked before it is used.
 
 Compiled shapes (each new one costs a compilation): 12 spans / 8 waypoints without velocity rows
 (most cases and the gradient), 40 spans / 12 waypoints and 4 spans / 5 waypoints with velocity rows.
@@ -42,9 +43,9 @@ on its active set (measured: below 1e-13)."""
 X_ATOL = 1e-9
 """Control points in metres (the curves are O(1) m). A solve exact to rounding is off by at most
 ~eps times the condition number of the (equilibrated) KKT matrix on the active set, below 1e5 in
-every case here: ~2e-11 relative. The library's own proxsuite path meets the reference to 3e-13 m
-on these cases, and the interior point's polish is documented as exact to rounding: 1e-9 m leaves
-50x head room above the rounding bound."""
+the cases here: ~2e-11 relative. The library's own ``solver="proxsuite"`` meets the reference to
+3e-13 m on the 40-span cases (measured, not asserted here), and the interior point's polish is
+documented as exact to rounding: 1e-9 m leaves 50x head room above the rounding bound."""
 
 Z_RTOL = 1e-8
 """Bound multipliers (SI), relative to the largest one of the axis: by the same bound as ``X_ATOL``
@@ -127,8 +128,9 @@ def _active_set_solve(P, q, A, b, R, lo, hi, active):
 
 
 class Reference:
-    """Per-axis reference: ``feasible`` (solved), ``infeasible`` (proven so by proxsuite), ``x`` ``(n, 3)``, ``y`` ``(6, 3)``, ``z`` ``(r, 3)``, ``active``,
-    ``licq`` (independent active rows), ``value``, ``margin`` (strict complementarity, see MARGIN)."""
+    """Per-axis reference: ``feasible`` (solved), ``infeasible`` (proven so by proxsuite), ``x`` ``(n, 3)``,
+    ``y`` ``(6, 3)``, ``z`` ``(r, 3)``, ``active``, ``licq`` (independent active rows), ``value``,
+    ``margin`` (strict complementarity, see MARGIN)."""
 
     def __init__(self, problem, spans, bounds, velocity=False):
         self.P, self.q, self.c, self.A, self.b, self.R, self.lo, self.hi = dense_qp(problem, spans, bounds, velocity)
@@ -196,23 +198,37 @@ def row_violation(ref, x):
     return np.max(np.maximum(over, under), axis=0)
 
 
+def errors(sol, ref):
+    """The measured differences from the reference (printed by a failing assertion)."""
+    z, y = np.asarray(sol.bound_multipliers), np.asarray(sol.multipliers)
+    z_scale = np.abs(ref.z).max(axis=0)
+    z_scale = np.where(z_scale > 0, z_scale, max(1.0, float(np.abs(ref.z).max())))  # an axis without active rows
+    return {
+        "value (relative)": abs(float(sol.value) - ref.value) / abs(ref.value),
+        "x (m)": float(np.abs(np.asarray(sol.x) - ref.x).max()),
+        "row violation (relative)": float(row_violation(ref, sol.x).max()),
+        "boundary multipliers (relative)": float(np.abs(y - ref.y).max()) / max(1.0, float(np.abs(ref.y).max())),
+        "bound multipliers (relative, per axis)": (np.abs(z - ref.z).max(axis=0) / z_scale).tolist(),
+        "active set equal": bool(np.array_equal(np.asarray(sol.active), ref.active)),
+        "active rows per axis": np.count_nonzero(ref.active, axis=0).tolist(),
+    }
+
+
 def assert_matches_reference(sol, ref):
     """Every solved-case assertion: status, value, control points, feasibility, active set, multipliers."""
     assert ref.feasible.all(), "the case must be feasible (the reference solves every axis)"
-    assert np.asarray(sol.status).tolist() == [SOLVED] * 3
-    value = float(sol.value)
-    assert abs(value - ref.value) <= VALUE_RTOL * abs(ref.value), (value, ref.value)
-    np.testing.assert_allclose(np.asarray(sol.x), ref.x, rtol=0, atol=X_ATOL)
-    assert np.all(row_violation(ref, sol.x) <= ROW_RTOL), row_violation(ref, sol.x)
-    # the fixed boundary control points' multipliers (the same sign convention: P x + q + A^T y + R^T z = 0)
-    np.testing.assert_allclose(np.asarray(sol.multipliers), ref.y, rtol=0, atol=Z_RTOL * max(1.0, float(np.abs(ref.y).max())))
     assert ref.licq.all() and np.all(ref.margin >= MARGIN), ("the case must be non-degenerate", ref.licq, ref.margin)
-    np.testing.assert_array_equal(np.asarray(sol.active), ref.active)
+    assert np.asarray(sol.status).tolist() == [SOLVED] * 3, np.asarray(sol.status)
+    err = errors(sol, ref)
+    assert err["value (relative)"] <= VALUE_RTOL, err
+    assert err["x (m)"] <= X_ATOL, err
+    assert err["row violation (relative)"] <= ROW_RTOL, err
+    # the fixed boundary control points' multipliers (the same sign convention: P x + q + A^T y + R^T z = 0)
+    assert err["boundary multipliers (relative)"] <= Z_RTOL, err
+    assert err["active set equal"], (np.asarray(sol.active), ref.active)
     z = np.asarray(sol.bound_multipliers)
     assert np.all(z[ref.active > 0] > 0) and np.all(z[ref.active < 0] < 0)  # SI multipliers: > 0 upper, < 0 lower
-    for axis in range(3):  # relative to the axis' largest multiplier, or the case's if the axis has none
-        scale = float(np.abs(ref.z[:, axis]).max()) or max(1.0, float(np.abs(ref.z).max()))
-        np.testing.assert_allclose(z[:, axis], ref.z[:, axis], rtol=0, atol=Z_RTOL * scale)
+    assert max(err["bound multipliers (relative, per axis)"]) <= Z_RTOL, err
 
 
 def scaled_box(rows_unbounded, spans, acc_fraction, vel_fraction=None, seed=0):
