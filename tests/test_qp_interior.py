@@ -204,14 +204,18 @@ def errors(sol, ref):
     z_scale = np.abs(ref.z).max(axis=0)
     z_scale = np.where(z_scale > 0, z_scale, max(1.0, float(np.abs(ref.z).max())))  # an axis without active rows
     return {
-        "value (relative)": abs(float(sol.value) - ref.value) / abs(ref.value),
+        "value (relative)": abs(float(sol.value) - ref.value) / abs(float(ref.value)),
         "x (m)": float(np.abs(np.asarray(sol.x) - ref.x).max()),
         "row violation (relative)": float(row_violation(ref, sol.x).max()),
         "boundary multipliers (relative)": float(np.abs(y - ref.y).max()) / max(1.0, float(np.abs(ref.y).max())),
-        "bound multipliers (relative, per axis)": (np.abs(z - ref.z).max(axis=0) / z_scale).tolist(),
+        "bound multipliers (relative, per axis)": [float(f"{e:.2e}") for e in np.abs(z - ref.z).max(axis=0) / z_scale],
         "active set equal": bool(np.array_equal(np.asarray(sol.active), ref.active)),
         "active rows per axis": np.count_nonzero(ref.active, axis=0).tolist(),
     }
+
+
+def describe(err):
+    return "; ".join(f"{k}: {v:.2e}" if isinstance(v, float) else f"{k}: {v}" for k, v in err.items())
 
 
 def assert_matches_reference(sol, ref):
@@ -220,15 +224,15 @@ def assert_matches_reference(sol, ref):
     assert ref.licq.all() and np.all(ref.margin >= MARGIN), ("the case must be non-degenerate", ref.licq, ref.margin)
     assert np.asarray(sol.status).tolist() == [SOLVED] * 3, np.asarray(sol.status)
     err = errors(sol, ref)
-    assert err["value (relative)"] <= VALUE_RTOL, err
-    assert err["x (m)"] <= X_ATOL, err
-    assert err["row violation (relative)"] <= ROW_RTOL, err
+    assert err["value (relative)"] <= VALUE_RTOL, describe(err)
+    assert err["x (m)"] <= X_ATOL, describe(err)
+    assert err["row violation (relative)"] <= ROW_RTOL, describe(err)
     # the fixed boundary control points' multipliers (the same sign convention: P x + q + A^T y + R^T z = 0)
-    assert err["boundary multipliers (relative)"] <= Z_RTOL, err
-    assert err["active set equal"], (np.asarray(sol.active), ref.active)
+    assert err["boundary multipliers (relative)"] <= Z_RTOL, describe(err)
+    assert err["active set equal"], describe(err)
     z = np.asarray(sol.bound_multipliers)
     assert np.all(z[ref.active > 0] > 0) and np.all(z[ref.active < 0] < 0)  # SI multipliers: > 0 upper, < 0 lower
-    assert max(err["bound multipliers (relative, per axis)"]) <= Z_RTOL, err
+    assert max(err["bound multipliers (relative, per axis)"]) <= Z_RTOL, describe(err)
 
 
 def scaled_box(rows_unbounded, spans, acc_fraction, vel_fraction=None, seed=0):
@@ -427,8 +431,8 @@ def test_gradient_of_the_value_matches_finite_differences_and_the_envelope_theor
     fd = (
         float(value(jnp.asarray(t0 + h * direction), problem.w_g)) - float(value(jnp.asarray(t0 - h * direction), problem.w_g))
     ) / (2 * h)
-    # truncation ~ h^2 |J'''| and rounding ~ eps |J| / h are both ~1e-10 relative here
-    assert abs(g_t @ direction - fd) <= 1e-7 * max(abs(fd), np.abs(g_t).max()), (g_t @ direction, fd)
+    # truncation ~ h^2 |J'''| and rounding ~ eps |J| / h are both ~1e-10 relative here (measured: 8e-10)
+    assert abs(g_t @ direction - fd) <= 1e-8 * max(abs(fd), np.abs(g_t).max()), (g_t @ direction, fd)
 
     # envelope theorem on the dense Lagrangian at the reference optimum (x, y, z held fixed): dJ*/dt and dJ*/dw_g
     x, y, z = (jnp.asarray(v) for v in (ref.x, ref.y, ref.z))
@@ -443,5 +447,7 @@ def test_gradient_of_the_value_matches_finite_differences_and_the_envelope_theor
         return objective + jnp.sum(y * (data.A @ x - data.b)) + jnp.sum(z * (R @ x - bound))
 
     e_t, e_w = jax.jit(jax.grad(lagrangian, argnums=(0, 1)))(problem.times, problem.w_g)
-    np.testing.assert_allclose(g_t, np.asarray(e_t), rtol=0, atol=1e-8 * float(np.abs(e_t).max()))
-    np.testing.assert_allclose(g_w, float(e_w), rtol=1e-8)
+    # exact at the exact optimum; the interior point's control points and multipliers are within 1e-11 of the
+    # reference on this shape, which bounds the difference (measured: 1.5e-15 and 8e-15)
+    np.testing.assert_allclose(g_t, np.asarray(e_t), rtol=0, atol=1e-10 * float(np.abs(e_t).max()))
+    np.testing.assert_allclose(g_w, float(e_w), rtol=1e-10)
