@@ -305,6 +305,7 @@ def test_acceleration_bounds_match_the_reference(shape, seed, level):
         (SMALL, 6, 0.6, 0.6),
         (SMALL, 8, 0.2, 0.8),
     ],
+    ids=lambda v: f"{v[0]} spans" if isinstance(v, tuple) else str(v),
 )
 def test_velocity_rows_match_the_reference(shape, seed, acc_fraction, vel_fraction):
     spans = shape[0]
