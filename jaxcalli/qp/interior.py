@@ -238,10 +238,10 @@ class InteriorSolution(NamedTuple):
     polished: Array
 
 
-_RHO = 1e4
+_RHO = 1e2
 """Penalty of the active rows in the polish (scaled units: unit rows, unit mean diagonal)."""
 
-_POLISH_STEPS = 6
+_POLISH_STEPS = 30
 """Augmented-Lagrangian steps of the polish and of its tangent (each a pair of band sweeps)."""
 
 _POLISH_ROUNDS = 4
@@ -251,14 +251,19 @@ _POLISH_ROUNDS = 4
 def _augmented_lagrangian(p: _Problem, weights: Array, target: Array, rhs: Array, z: Array, steps: int):
     """Solve ``min 1/2 x^T P x + (-rhs)^T x`` s.t. ``C_A x = target`` on the rows where ``weights > 0``, by the
     method of multipliers with penalty ``weights``: ``(P + C^T W C) x = rhs - C^T z + C^T W target``,
-    ``z <- z + W (C x - target)``, ``steps`` times (``lax.fori_loop``). Returns ``(x, z)``."""
+    ``z <- z + W (C x - target)``, ``steps`` times (``lax.fori_loop``). Each ``x`` is a correction of the
+    last one by the residual of that system (iterative refinement), so the answer is exact to the
+    rounding of the products, not of the factor: ``P + rho C^T C`` is far worse conditioned than ``P``.
+    Returns ``(x, z)``."""
     n = p.band.shape[0]
-    factors = jax.vmap(band_cholesky)(p.band[None] + rows_gram_band(p.rows, weights, n))
+    bands = p.band[None] + rows_gram_band(p.rows, weights, n)
+    factors = jax.vmap(band_cholesky)(bands)
     shift = rhs + rows_rmatvec(p.rows, weights * target, n)
 
     def step(_, carry):
-        _, z = carry
-        x = _solve_axes(factors, shift - rows_rmatvec(p.rows, z, n))
+        x, z = carry
+        residual = shift - rows_rmatvec(p.rows, z, n) - _bands_matvec(bands, x)
+        x = x + _solve_axes(factors, residual)
         return x, z + weights * (rows_matvec(p.rows, x) - target)
 
     return lax.fori_loop(0, steps, step, (jnp.zeros_like(rhs), z))
