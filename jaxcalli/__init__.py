@@ -39,8 +39,10 @@ _EXPORTS = {
     "qp_data": "objective",
     # the planner (sec. 5)
     "DEFAULT_W_G": "options",
-    "MinJerkSolution": "planner",
+    "MinJerkSolution": "assemble",
     "QPSolution": "qp",
+    "QPSolver": "qp",
+    "get_solver": "qp",
     "default_spans": "spans",
     "make_problem": "planner",
     "min_jerk_spline": "planner",
@@ -119,6 +121,7 @@ def __dir__() -> list:
 
 
 if _typing.TYPE_CHECKING:  # for type checkers and IDEs: the same names (tests/test_api.py keeps them in step)
+    from .assemble import MinJerkSolution as MinJerkSolution
     from .batched import BatchPlan as BatchPlan
     from .batched import plan_batch as plan_batch
     from .bounds import Bounds as Bounds
@@ -143,12 +146,13 @@ if _typing.TYPE_CHECKING:  # for type checkers and IDEs: the same names (tests/t
     from .pipeline import ProgressEvent as ProgressEvent
     from .pipeline import plan_character as plan_character
     from .pipeline import plan_characters as plan_characters
-    from .planner import MinJerkSolution as MinJerkSolution
     from .planner import make_problem as make_problem
     from .planner import min_jerk_spline as min_jerk_spline
     from .planner import plan_waypoints as plan_waypoints
     from .planner import solve_min_jerk as solve_min_jerk
     from .qp import QPSolution as QPSolution
+    from .qp import QPSolver as QPSolver
+    from .qp import get_solver as get_solver
     from .qp.bounded import envelope_grad as envelope_grad
     from .qp.feasibility import shortest_feasible_duration as shortest_feasible_duration
     from .sim import FlightOptions as FlightOptions
