@@ -44,9 +44,6 @@ TOL = 1e-11
 MAX_ITER = 80
 """Interior-point iterations per solve (each one banded factor per axis)."""
 
-LOOSE_TOL = 1e-7
-"""Relative tolerance accepted for an unpolished last iterate (see :func:`solve_interior`)."""
-
 _STEP_TO_BOUNDARY = 0.995
 
 
@@ -319,10 +316,9 @@ def _solve(data: BandedQP, rows: BandRows, lower: Array, upper: Array, tol: floa
     active = jnp.where(pol, active_pol, active)
     x = jnp.where(pol, x_pol, st.x)
     z = jnp.where(pol, z_pol, z_hi - z_lo)
-    # The last iterate, if the polish is refused: solved at the tolerance, or at LOOSE_TOL when the
-    # factor broke down on the way (slacks near the floating-point floor): the objective is then
-    # within 1e-10 of the optimum on the hard cases measured (tests/test_qp_interior.py).
-    converged = polished | _converged(p, st, tol) | _converged(p, st, LOOSE_TOL)
+    # The last iterate when the polish is refused: solved only if it meets the tolerance itself (no
+    # looser second tolerance: the caller sees the status and decides).
+    converged = polished | _converged(p, st, tol)
     status = jnp.where(converged, int(Status.SOLVED), jnp.where(st.done, int(Status.SOLVER_FAILED), int(Status.SOLVER_MAX_ITER)))
     w_lo = jnp.where(pol, jnp.where(active < 0, _RHO, 0.0), jnp.where(p.has_lo, z_lo / st.s_lo, 0.0))
     w_hi = jnp.where(pol, jnp.where(active > 0, _RHO, 0.0), jnp.where(p.has_hi, z_hi / st.s_hi, 0.0))
