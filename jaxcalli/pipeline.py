@@ -1,23 +1,31 @@
 """The character pipeline as one library call: handwriting in, a checked, flyable plan out.
 
 :func:`plan_character` does what ``jaxcalli write`` and ``jaxcalli plan`` do for one character:
-load the source, lay it out on the board, find the turning points, build the brush path, solve
-the minimum-jerk QP (with bounds if asked), re-segment the waypoint times, check the plan, and
-retry more slowly when the check fails. :func:`plan_characters` does it for several at once,
-re-segmenting them in one batched call (:func:`jaxcalli.plan_batch`) when that applies.
+load the source, lay it out on the board, find the turning points, build the brush path
+(:func:`prepare`), then one planning loop (:func:`plan_prepared`) over a schedule of steps
+(re-segmented times, the path's own times, then slower): each step solves the minimum-jerk QP of
+every character still pending (re-segmenting its times inside the solve when the step says so),
+checks each plan, and leaves the characters that fail their check for the next step.
+:func:`plan_characters` does it for several at once, in one batched call
+(:func:`jaxcalli.plan_batch`) per step when that applies.
+
+Failures are values: :func:`plan_prepared` returns one :class:`Plan` or :class:`PlanFailure` per
+character, so one character that cannot be planned does not stop the others;
+:func:`plan_characters` raises the first failure.
 
 A source is a :class:`~jaxcalli.strokes.Character` (in source units; laid out with
 ``options.layout``, or already in board metres when ``options.layout`` is None), a path to a
 handwriting file (SVG, jaxcalli JSON, InkML, Make Me a Hanzi), or a one-character string naming
 a built-in character (KanjiVG, or the bundled Make Me a Hanzi files).
+
+Messages name the quantity and its option field (``PathOptions.writing_speed = 0.05 m/s``), not
+a command-line flag; the ``jaxcalli`` command adds its flags (:func:`jaxcalli.cli.arguments.with_flags`).
 """
 
 from __future__ import annotations
 
 import os
-import time
-import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import NamedTuple
 
@@ -25,14 +33,16 @@ import numpy as np
 
 from ._checks import require_x64
 from ._files import safe_name, unique_names
-from .errors import BoundsFitWarning, InfeasibleError, InputError, PlanCheckError, SolverError
+from .errors import InfeasibleError, InputError, JaxcalliError, PlanCheckError, SolverError
 from .layout import layout_character
-from .options import PlanOptions, TimingOptions
+from .options import PlanOptions
 from .path import PlanCheck, Waypoints, build_waypoints, check_plan
+from .plan_step import ProgressCallback, ProgressEvent, Step, is_batched, schedule, solve_step
 from .strokes import Character
 from .trajectory import Trajectory
 
-__all__ = ["Plan", "ProgressEvent", "Source", "load_sources", "plan_character", "plan_characters"]
+__all__ = ["Plan", "PlanFailure", "Prepared", "ProgressEvent", "Source", "check_options", "is_batched", "load_sources",
+           "plan_character", "plan_characters", "plan_prepared", "prepare"]
 
 Source = Character | str | os.PathLike
 """What :func:`plan_character` plans: a character, a handwriting file, or a built-in character."""
@@ -60,29 +70,45 @@ class Plan(NamedTuple):
     check: PlanCheck
 
 
-class ProgressEvent(NamedTuple):
-    """A progress report of :func:`plan_characters` (``message`` is for people).
+class PlanFailure(NamedTuple):
+    """A character that could not be planned: its ``name``, ``label`` and the ``error`` (a
+    :class:`~jaxcalli.errors.JaxcalliError` whose message starts with the label)."""
 
-    ``stage`` is one of ``"prepared"`` (waypoints built), ``"resegment"`` (an iteration report:
-    ``iteration`` and ``value``, the objective; ``name`` is ``"batch"`` for a batched call),
-    ``"batch"`` (a batched re-segmentation starts or ends), ``"retry"`` (a check failed and the
-    plan is made again) and ``"planned"``.
+    name: str
+    label: str
+    error: BaseException
+
+    @property
+    def reason(self) -> str:
+        """The error's class name (``"PlanCheckError"``, ``"InfeasibleError"``, ...)."""
+        return type(self.error).__name__
+
+    @property
+    def message(self) -> str:
+        """The error's message on one line."""
+        return " ".join(str(self.error).split()) or self.reason
+
+
+def _ignore(event: ProgressEvent) -> None:
+    pass
+
+
+class Prepared(NamedTuple):
+    """A character ready to plan (:func:`prepare`).
+
+    Attributes:
+        name: the output name; label: where it came from, for messages.
+        board: the character on the board, in metres.
+        waypoints: the brush path at the path's own times (s).
+        spans: the spline's span count (:func:`~jaxcalli.default_spans`, checked against
+            :data:`~jaxcalli.limits.MAX_SPANS`).
     """
 
     name: str
-    stage: str
-    message: str
-    iteration: int | None = None
-    value: float | None = None
-
-
-ProgressCallback = Callable[[ProgressEvent], None]
-
-
-class _Job(NamedTuple):
-    name: str
     label: str
-    character: Character
+    board: Character
+    waypoints: Waypoints
+    spans: int
 
 
 def load_sources(sources: Sequence[Source], options: PlanOptions = PlanOptions()) -> list[tuple[str, str, Character]]:
@@ -109,6 +135,20 @@ def load_sources(sources: Sequence[Source], options: PlanOptions = PlanOptions()
             )
     names = unique_names([safe_name(n) for n, _, _ in out])
     return [(n, label, ch) for n, (_, label, ch) in zip(names, out)]
+
+
+def check_options(options: PlanOptions) -> PlanOptions:
+    """``options``, or an :class:`InputError`: not a :class:`~jaxcalli.PlanOptions`, or an executor
+    that would be ignored (``executor`` is how :func:`jaxcalli.plan_batch` runs; plans with bounds
+    or an explicit solver do not go through it yet)."""
+    if not isinstance(options, PlanOptions):
+        raise InputError(f"options must be a jaxcalli.PlanOptions, got {type(options).__name__}")
+    if options.executor != "auto" and not is_batched(options):
+        raise InputError(
+            f"executor {options.executor!r} (PlanOptions.executor) applies to unbounded plans with solver 'auto', "
+            "which are planned together in one jaxcalli.plan_batch call; with bounds (PlanOptions.bounds) or an "
+            "explicit solver each character is planned on its own: leave the executor at 'auto'")
+    return options
 
 
 def plan_character(source: Source, options: PlanOptions = PlanOptions(), *, name: str | None = None,
@@ -139,184 +179,138 @@ def plan_characters(sources: Sequence[Source], options: PlanOptions = PlanOption
                     progress: ProgressCallback | None = None) -> list[Plan]:
     """Plan several characters (see :func:`plan_character`); one :class:`Plan` per character, in order.
 
-    Without bounds and with re-segmentation, several characters are re-segmented in one batched,
-    ``vmap``-ed call (:func:`jaxcalli.plan_batch`). ``names`` and ``labels`` (for messages)
-    override the defaults, one per character.
+    Every source is read and prepared before any planning. Without bounds, each step of the
+    planning loop is one batched call (:func:`jaxcalli.plan_batch`) for the characters still
+    pending. ``names`` and ``labels`` (for messages) override the defaults, one per character.
+
+    Raises:
+        the first failure's error, in the order of the characters, after all were planned
+        (:func:`plan_prepared` returns them as values instead).
     """
     require_x64("plan_characters")
-    if not isinstance(options, PlanOptions):
-        raise InputError(f"options must be a jaxcalli.PlanOptions, got {type(options).__name__}")
-    report = progress or (lambda event: None)
+    check_options(options)
+    report = progress or _ignore
     loaded = load_sources(list(sources), options)
     for what, given, k in (("names", names, 0), ("labels", labels, 1)):
         if given is not None:
             if len(given) != len(loaded):
                 raise InputError(f"{what} has {len(given)} entries for {len(loaded)} characters")
             loaded = [tuple(str(g) if i == k else v for i, v in enumerate(row)) for g, row in zip(given, loaded)]
-    jobs = [_Job(n, label, ch) for n, label, ch in loaded]
-    prepared = [_prepare(job, options, report) for job in jobs]
-    if options.bounds is None and options.solver == "auto":
-        return _plan_padded(jobs, prepared, options, report)
-    return [_plan(job, board, wp, options, report) for job, (board, wp) in zip(jobs, prepared)]
+    prepared = [prepare(ch, options, name=n, label=label, progress=report) for n, label, ch in loaded]
+    outcomes = plan_prepared(prepared, options, progress=report)
+    for outcome in outcomes:
+        if isinstance(outcome, PlanFailure):
+            raise outcome.error
+    return outcomes
 
 
-def _prepare(job: _Job, options: PlanOptions, report: ProgressCallback) -> tuple[Character, Waypoints]:
+def prepare(source: Source, options: PlanOptions = PlanOptions(), *, name: str | None = None, label: str | None = None,
+            progress: ProgressCallback | None = None) -> Prepared:
+    """Load one character (unless ``source`` is a :class:`~jaxcalli.strokes.Character`), lay it out
+    on the board, build its brush path and count its spline spans; reports ``"prepared"``.
+
+    Raises:
+        InputError (or its subclass, e.g. SourceError), its message starting with the label:
+        the source cannot be read or holds several characters, the plan would need more than
+        :data:`~jaxcalli.limits.MAX_SPANS` spans, or the re-segmentation cannot hold the
+        path's segments (:meth:`~jaxcalli.TimingOptions.check`).
+    """
     from .spans import default_spans
 
+    if isinstance(source, Character):
+        character, label = source, label or (f"'{source.name}'" if source.name else "character")
+        name = name or source.name or "character"
+    else:
+        loaded = load_sources([source], options)
+        if len(loaded) != 1:
+            raise InputError(f"{source}: holds {len(loaded)} characters; prepare takes one (see load_sources)")
+        [(default_name, default_label, character)] = loaded
+        name, label = name or default_name, label or default_label
     try:
-        board = job.character if options.layout is None else layout_character(job.character, options.layout)
+        board = character if options.layout is None else layout_character(character, options.layout)
         wp = build_waypoints(board, options.path)
-        default_spans(len(wp.times), wp.times[-1])  # refuses a plan over MAX_SPANS before anything is built
+        spans = default_spans(len(wp.times), wp.times[-1])  # refuses a plan over MAX_SPANS before anything is built
+        if options.timing is not None:
+            options.timing.check(len(wp.times) - 1, float(wp.times[-1]))
     except InputError as e:  # name the file or character the error is about
-        if str(e).startswith(job.label):
-            raise
-        raise InputError(f"{job.label}: {e}") from None
+        raise _labelled(e, label) from None
     n_turn = sum(len(q) for q in wp.turning)
-    report(ProgressEvent(job.name, "prepared",
-                         f"{job.name}: {len(board.strokes)} strokes, {n_turn} turning points, {len(wp.times)} waypoints; planning ..."))
-    return board, wp
+    (progress or _ignore)(ProgressEvent(
+        name, "prepared", f"{name}: {len(board.strokes)} strokes, {n_turn} turning points, {len(wp.times)} waypoints; planning ..."))
+    return Prepared(name, label, board, wp, spans)
 
 
-class _Step(NamedTuple):
-    label: str  # "re-segmented" or "path times"
-    slow: float  # time scale against the path's times
-    resegment: bool
+def _labelled(error: BaseException, label: str) -> BaseException:
+    """``error`` with its message starting with ``label`` (the same object, its class kept)."""
+    if not str(error).startswith(label):
+        error.args = (f"{label}: {error}",)
+    return error
 
 
-def _schedule(options: PlanOptions) -> list[_Step]:
-    """Re-segmented times first, then the path's own times, then ``retries`` times 1.5 times slower."""
-    steps = [_Step("re-segmented", 1.0, True)] if options.timing is not None else []
-    return steps + [_Step("path times", 1.5**k, False) for k in range(options.retries + 1)]
+def plan_prepared(prepared: Sequence[Prepared], options: PlanOptions = PlanOptions(), *,
+                  progress: ProgressCallback | None = None) -> list[Plan | PlanFailure]:
+    """The planning loop: one :class:`Plan` or :class:`PlanFailure` per prepared character, in order.
+
+    Each step of the schedule (re-segmented times, the path's times, then ``options.retries``
+    times 1.5 times slower) solves every pending character (:func:`~jaxcalli.plan_step.solve_step`), checks each plan
+    (:func:`~jaxcalli.path.check_plan`) and keeps the characters that fail for the next step. A
+    failed check or a :class:`SolverError` is retried at the next step; any other
+    :class:`JaxcalliError` (e.g. :class:`InfeasibleError`, with how much slower to write) ends
+    that character's planning. A character's failure never stops the others.
+    """
+    require_x64("plan_prepared")
+    check_options(options)
+    report = progress or _ignore
+    outcomes: list[Plan | PlanFailure | None] = [None] * len(prepared)
+    pending = list(range(len(prepared)))
+    steps = schedule(options)
+    for k, step in enumerate(steps):
+        nxt = steps[k + 1] if k + 1 < len(steps) else None
+        solved = solve_step([prepared[i] for i in pending], step, options, report) if pending else []
+        for i, (result, seconds) in zip(pending, solved):
+            outcomes[i] = _outcome(prepared[i], result, seconds, step, nxt, options, report)
+        pending = [i for i in pending if outcomes[i] is None]
+    return outcomes
 
 
-def _plan_padded(jobs, prepared, options: PlanOptions, report: ProgressCallback) -> list[Plan]:
-    """Unbounded plans through :func:`jaxcalli.plan_batch`: padded to size buckets, so one compiled
-    program serves every character of a bucket; each step of :func:`_schedule` is one call for the
-    characters whose plan has not passed its checks yet."""
-    from .batched import plan_batch
-    from .planner import make_problem
-    from .spans import default_spans
-
-    spans = [default_spans(len(wp.times), wp.times[-1]) for _, wp in prepared]
-    plans: list[Plan | None] = [None] * len(jobs)
-    pending, checks = list(range(len(jobs))), {}
-    schedule = _schedule(options)
-    for k, step in enumerate(schedule):
-        if not pending:
-            break
-        problems = [make_problem(prepared[i][1].points, prepared[i][1].times * step.slow, prepared[i][1].weights,
-                                 w_g=options.w_g, spans=spans[i])[0] for i in pending]
-        if step.resegment and len(pending) > 1:
-            report(ProgressEvent("batch", "batch", f"re-segmenting {len(pending)} characters in one batched call ..."))
-        t0 = time.perf_counter()
-        results = plan_batch(problems, [spans[i] for i in pending], resegment=step.resegment,
-                             options=options.timing or TimingOptions(), executor=options.executor,
-                             progress=_iteration_reporter("batch" if len(pending) > 1 else jobs[pending[0]].name, report))
-        seconds = time.perf_counter() - t0
-        if step.resegment and len(pending) > 1:
-            report(ProgressEvent("batch", "batch", f"re-segmented {len(pending)} characters ({seconds:.1f} s)"))
-        still = []
-        for i, problem, result in zip(pending, problems, results):
-            plan, chk = _checked(jobs[i], *prepared[i], result, problem, step, options, len(pending) > 1, seconds)
-            if plan is not None:
-                plans[i] = plan
-                report(ProgressEvent(jobs[i].name, "planned", _planned_message(jobs[i].name, plan.trajectory, chk, step.label, seconds)))
-                continue
-            still.append(i)
-            checks[i] = chk
-            if k + 1 < len(schedule):
-                nxt = schedule[k + 1]
-                again = "at the path's own times" if nxt.slow == 1.0 else f"{nxt.slow:g}x slower"
-                report(ProgressEvent(jobs[i].name, "retry", f"{jobs[i].name}: check failed ({chk.messages[0]}); planning again {again}"))
-        pending = still
-    if pending:
-        raise _check_failure(jobs[pending[0]], checks[pending[0]], options)
-    return plans
+def _outcome(prep: Prepared, result: Trajectory | JaxcalliError, seconds: float, step: Step, nxt: Step | None,
+             options: PlanOptions, report: ProgressCallback) -> Plan | PlanFailure | None:
+    """What one step made of one character: its :class:`Plan`, its final :class:`PlanFailure`, or
+    None when it is to be planned again at step ``nxt``."""
+    if isinstance(result, JaxcalliError):
+        if isinstance(result, SolverError) and nxt is not None:  # near the feasibility threshold: slower has room
+            report(ProgressEvent(prep.name, "retry", _retry_message(prep.name, str(result), nxt)))
+            return None
+        if isinstance(result, InfeasibleError):
+            result = _infeasible(result, float(prep.waypoints.times[-1]) * step.slow, options)
+        return PlanFailure(prep.name, prep.label, _labelled(result, prep.label))
+    plan, chk = _check(prep, result, step, options)
+    if plan is not None:
+        report(ProgressEvent(prep.name, "planned", _planned_message(prep.name, plan.trajectory, chk, step.label, seconds)))
+        return plan
+    if nxt is not None:
+        report(ProgressEvent(prep.name, "retry", _retry_message(prep.name, f"check failed ({chk.messages[0]})", nxt)))
+        return None
+    return PlanFailure(prep.name, prep.label, _check_failure(prep, chk, options))
 
 
-def _checked(job: _Job, board: Character, wp: Waypoints, result, problem, step: _Step, options: PlanOptions,
-             batched: bool, seconds: float):
-    """The trajectory of one batched result and its check: ``(Plan or None, PlanCheck)``."""
-    from .assemble import assemble_trajectory
-    from .stats import resegment_stats
+def _retry_message(name: str, why: str, nxt: Step) -> str:
+    again = "at the path's own times" if nxt.slow == 1.0 else f"{nxt.slow:g}x slower"
+    return f"{name}: {why}; planning again {again}"
 
-    resegment = None
-    if step.resegment:
-        resegment = resegment_stats(result.timing, options.timing, float(problem.duration))
-        if batched:
-            resegment["batched"] = True
-    segment = {"segment_cost": float(result.segment_cost), "segment_cost_grad": np.asarray(result.segment_cost_grad).tolist()}
-    traj = assemble_trajectory(result.problem, result.spans, result.solution, np.asarray(wp.pen_down), name=job.name,
-                               board_z=options.path.board_z, strokes=tuple(s.points for s in board.strokes),
-                               solver="banded", segment=segment, resegment=resegment)
-    used = wp.retimed(np.asarray(traj.problem["waypoints"]["t"]))
-    chk = check_plan(traj, board, used, options.path)
+
+def _check(prep: Prepared, traj: Trajectory, step: Step, options: PlanOptions) -> tuple[Plan | None, PlanCheck]:
+    """:func:`~jaxcalli.path.check_plan` of one trajectory: ``(Plan or None when it fails, PlanCheck)``;
+    the plan's stats get the check's figures and the step's time scale."""
+    used = prep.waypoints.retimed(np.asarray(traj.problem["waypoints"]["t"]))
+    chk = check_plan(traj, prep.board, used, options.path)
     if not chk.ok:
         return None, chk
     stats = {**traj.stats, "ink_error_m": chk.ink_error, "min_transit_height_m": chk.min_transit_height,
              "time_scale": step.slow, "times": step.label}
-    if resegment is not None:  # the block last, as the files have always had it
+    if "resegment" in stats:  # the block last, as the files have always had it
         stats["resegment"] = stats.pop("resegment")
-    return Plan(job.name, job.label, traj.replace(stats=stats), board, used, chk), chk
-
-
-def _check_failure(job: _Job, chk: PlanCheck, options: PlanOptions) -> PlanCheckError:
-    advice = "a smaller --w-g, lower speeds" + (" or looser bounds" if options.bounds is not None else "")
-    return PlanCheckError(f"{job.label}: the plan fails its checks: {'; '.join(chk.messages)} (try {advice})")
-
-
-def _iteration_reporter(name: str, report: ProgressCallback):
-    def progress(iteration, objective, stationarity, step):
-        it, value = int(np.max(iteration)), float(np.max(objective))
-        report(ProgressEvent(name, "resegment", f"{name}: re-segmenting, iteration {it}, cost {value:.4g}", it, value))
-
-    return progress
-
-
-def _plan(job: _Job, board: Character, wp: Waypoints, options: PlanOptions, report: ProgressCallback) -> Plan:
-    """Plan and check one job with :func:`jaxcalli.plan_waypoints` (bounds, or an explicit solver); the
-    first step of :func:`_schedule` whose plan passes :func:`check_plan` wins."""
-    from .planner import plan_waypoints
-    from .spans import default_spans
-
-    spans = default_spans(len(wp.times), wp.times[-1])
-    strokes = [s.points for s in board.strokes]
-    schedule = _schedule(options)
-    for i, step in enumerate(schedule):
-        t0 = time.perf_counter()
-        times = wp.times * step.slow
-        try:
-            with warnings.catch_warnings():  # the check below refuses (and retries) what the warning is about
-                warnings.simplefilter("ignore", BoundsFitWarning)
-                traj = plan_waypoints(wp.points, times, wp.weights, wp.pen_down, w_g=options.w_g, name=job.name,
-                                      board_z=options.path.board_z, strokes=strokes, bounds=options.bounds,
-                                      resegment=options.timing if step.resegment else None, spans=spans,
-                                      solver=options.solver,
-                                      progress=_iteration_reporter(job.name, report) if step.resegment else None)
-        except InfeasibleError as e:
-            raise _infeasible(job, e, times, options) from None
-        except SolverError as e:  # near the feasibility threshold: the slower steps have room to spare
-            if i + 1 == len(schedule):
-                raise SolverError(f"{job.label}: {e}") from None
-            nxt = schedule[i + 1]
-            again = "at the path's own times" if nxt.slow == 1.0 else f"{nxt.slow:g}x slower"
-            report(ProgressEvent(job.name, "retry", f"{job.name}: {e}; planning again {again}"))
-            continue
-        used = wp.retimed(np.asarray(traj.problem["waypoints"]["t"]))
-        chk = check_plan(traj, board, used, options.path)
-        if chk.ok:
-            stats = {**traj.stats, "ink_error_m": chk.ink_error, "min_transit_height_m": chk.min_transit_height,
-                     "time_scale": step.slow, "times": step.label}
-            if "resegment" in stats:
-                stats["resegment"] = stats.pop("resegment")
-            traj = traj.replace(stats=stats)
-            report(ProgressEvent(job.name, "planned", _planned_message(job.name, traj, chk, step.label, time.perf_counter() - t0)))
-            return Plan(job.name, job.label, traj, board, used, chk)
-        if i + 1 < len(schedule):
-            nxt = schedule[i + 1]
-            again = "at the path's own times" if nxt.slow == 1.0 else f"{nxt.slow:g}x slower"
-            report(ProgressEvent(job.name, "retry", f"{job.name}: check failed ({chk.messages[0]}); planning again {again}"))
-    raise _check_failure(job, chk, options)
+    return Plan(prep.name, prep.label, traj.replace(stats=stats), prep.board, used, chk), chk
 
 
 def _planned_message(name: str, traj: Trajectory, chk: PlanCheck, label: str, seconds: float) -> str:
@@ -326,12 +320,19 @@ def _planned_message(name: str, traj: Trajectory, chk: PlanCheck, label: str, se
             f"of the strokes, {transit}, peak |a| {traj.stats['peak_acceleration_norm_m_per_s2']:.2f} m/s² ({seconds:.1f} s)")
 
 
-def _infeasible(job: _Job, e: InfeasibleError, times: np.ndarray, options: PlanOptions) -> InfeasibleError:
-    hint = ""
-    if e.min_duration is not None:
-        factor = e.min_duration / float(times[-1])
-        p = options.path
-        hint = (f"; write {factor:.3g}x slower (e.g. --writing-speed {p.writing_speed / factor:.3g} "
-                f"--transit-speed {p.transit_speed / factor:.3g} --vertical-speed "
-                f"{p.vertical_speed / factor:.3g}) or loosen the bounds")
-    return InfeasibleError(f"{job.label}: {e}{hint}", e.min_duration)
+def _check_failure(prep: Prepared, chk: PlanCheck, options: PlanOptions) -> PlanCheckError:
+    advice = ("a smaller jerk weight (PlanOptions.w_g), lower speeds (PathOptions.writing_speed, PathOptions.transit_speed, "
+              "PathOptions.vertical_speed)" + (" or looser bounds (PlanOptions.bounds)" if options.bounds is not None else ""))
+    return PlanCheckError(f"{prep.label}: the plan fails its checks: {'; '.join(chk.messages)} (try {advice})")
+
+
+def _infeasible(e: InfeasibleError, duration: float, options: PlanOptions) -> InfeasibleError:
+    """``e`` with how much slower to write: the path's speeds that reach the shortest feasible time (m/s)."""
+    if e.min_duration is None:
+        return e
+    factor = e.min_duration / duration
+    p = options.path
+    e.args = (f"{e}; write {factor:.3g}x slower (PathOptions.writing_speed = {p.writing_speed / factor:.3g} m/s, "
+              f"PathOptions.transit_speed = {p.transit_speed / factor:.3g} m/s, PathOptions.vertical_speed = "
+              f"{p.vertical_speed / factor:.3g} m/s) or loosen the bounds (PlanOptions.bounds)",)
+    return e

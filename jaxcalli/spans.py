@@ -28,8 +28,8 @@ def check_spans(spans: int, detail: str = "") -> int:
     if spans > MAX_SPANS:
         raise InputError(
             f"the plan would need {spans} spline spans{f' ({detail})' if detail else ''}, "
-            f"more than the limit of {MAX_SPANS}: raise --threshold (fewer turning points) or split the input "
-            "into several characters"
+            f"more than the limit of {MAX_SPANS}: raise the turning-point threshold (PathOptions.threshold: fewer "
+            "turning points) or split the input into several characters"
         )
     return spans
 

@@ -56,8 +56,9 @@ def add_batch_command(sub, planning: argparse.ArgumentParser) -> argparse.Argume
 
 def run_batch(args) -> int:
     """Run ``jaxcalli batch``; exit code 0 also when some characters failed (they are in the manifest)."""
-    from ..cli.arguments import plan_options
+    from ..cli.arguments import plan_options, with_flags
     from ..errors import InputError
+    from ..pipeline import check_options
     from .run import run
     from .spec import KANJIVG_ALL
 
@@ -69,6 +70,11 @@ def run_batch(args) -> int:
         raise InputError("--workers is for local runs; a Dask cluster's size is set where its workers start")
     spec = KANJIVG_ALL if args.kanjivg == "all" else args.spec
     options = plan_options(args)
+    try:
+        check_options(options)  # before a cluster starts; the library's message names fields, this the flags
+    except InputError as e:
+        with_flags(e)
+        raise
     common = dict(png=args.png, batch_size=args.batch_size, retry_failed=args.retry_failed, quiet=args.quiet)
     if args.dask is None and args.scheduler is None:
         run(spec, args.out, options, workers=args.workers, **common)

@@ -25,7 +25,7 @@ from .progress import BatchSummary, Reporter, summary_lines
 from .spec import Item, parse_spec
 from .tasks import CharResult, Entry, SizeResult, TaskResult, plan_task, size_task
 
-__all__ = ["run"]
+__all__ = ["run", "task_options"]
 
 SIZE_CHUNK = 64
 """Characters per sizing task."""
@@ -41,7 +41,10 @@ def run(spec: str | os.PathLike | Sequence, out: str | os.PathLike, options: Pla
             or :data:`~jaxcalli.batch.KANJIVG_ALL` (see :func:`~jaxcalli.batch.parse_spec`).
         out: the output folder: ``KEY.trajectory.json`` (and ``KEY.png``) per character, and
             ``manifest.jsonl``.
-        options: the :class:`~jaxcalli.PlanOptions` of every character.
+        options: the :class:`~jaxcalli.PlanOptions` of every character. Its ``executor`` is
+            honoured; ``"auto"`` means ``"vmap"`` here (:func:`task_options`), where a single
+            :func:`jaxcalli.plan_characters` call on a CPU would pick threads: a run pads each
+            batch to its size bucket so that one compiled program serves the whole bucket.
         client: a ``dask.distributed.Client``: run the tasks on its cluster.
         workers: without ``client``, plan in this many local processes (default: this process).
         png: also write each character's picture (:func:`jaxcalli.plots.plot_plan`).
@@ -57,8 +60,9 @@ def run(spec: str | os.PathLike | Sequence, out: str | os.PathLike, options: Pla
         InputError: bad spec, options or folder; PrecisionError: planning in this process
         without float64. KeyboardInterrupt after a clean stop (the summary is printed first).
     """
-    if not isinstance(options, PlanOptions):
-        raise InputError(f"options must be a jaxcalli.PlanOptions, got {type(options).__name__}")
+    from ..pipeline import check_options
+
+    check_options(options)  # an executor that would be ignored is refused before the run starts
     if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
         raise InputError(f"batch_size must be an integer >= 1, got {batch_size!r}")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
@@ -215,7 +219,18 @@ def _size(executor, todo: list[Entry], options: PlanOptions, state: _RunState) -
     return sized
 
 
+def task_options(options: PlanOptions) -> PlanOptions:
+    """The options the tasks plan with: ``executor="auto"`` becomes ``"vmap"`` where the plans go
+    through :func:`jaxcalli.plan_batch` (one padded program per bucket and batch size, compiled
+    once per process; see :mod:`~jaxcalli.batch.groups`); any other executor is kept as given.
+    The manifest's options hash is that of the options asked for."""
+    from ..pipeline import is_batched
+
+    return options.replace(executor="vmap") if options.executor == "auto" and is_batched(options) else options
+
+
 def _plan(executor, batches, options: PlanOptions, png: bool, state: _RunState) -> None:
+    options = task_options(options)
     calls = [(b.entries, options, png, b.padding) for b in batches]
     with state.report.bar(sum(len(b.entries) for b in batches), "planning") as bar:
         for i, result, error in executor.run(plan_task, calls):

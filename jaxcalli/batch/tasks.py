@@ -121,41 +121,34 @@ def describe_error(e: BaseException) -> tuple[str, str]:
 
 
 def size_task(entries: Sequence[Entry], options) -> list[SizeResult]:
-    """Waypoint and span counts of each entry (load, lay out, build the path), or its error."""
+    """Waypoint and span counts of each entry (:func:`jaxcalli.pipeline.prepare`: load, lay out,
+    build the path), or its error."""
     configure_worker()
-    from ..layout import layout_character
-    from ..path import build_waypoints
-    from ..pipeline import load_sources
-    from ..spans import default_spans
+    from ..pipeline import prepare
 
     out = []
     for e in entries:
         try:
-            [(_, _, ch)] = load_sources([e.source], options)
-            board = ch if options.layout is None else layout_character(ch, options.layout)
-            wp = build_waypoints(board, options.path)
-            n, total = len(wp.times), float(wp.times[-1])
-            if options.timing is not None:
-                options.timing.check(n - 1, total)  # else it would fail the whole batch
-            out.append(SizeResult(e.key, n, default_spans(n, total)))
+            prep = prepare(e.source, options, name=e.key, label=e.label)
+            out.append(SizeResult(e.key, len(prep.waypoints.times), prep.spans))
         except Exception as err:  # recorded, the run goes on
             out.append(SizeResult(e.key, reason=describe_error(err)[0], error=describe_error(err)[1]))
     return out
 
 
 def plan_task(entries: Sequence[Entry], options, png: bool = False, padding: int = 0) -> TaskResult:
-    """Plan one batch (characters of one size bucket) with :func:`jaxcalli.plan_characters`.
+    """Plan one batch (characters of one size bucket) with :func:`jaxcalli.pipeline.plan_prepared`.
 
     ``padding`` extra copies of the first entry are planned with it and dropped, so that every
     batch of a bucket has the same padded size (one compiled program per bucket). A character
-    that fails is recorded with its reason; the others are planned again without it.
+    that fails is recorded with its reason; the others are planned all the same (failures are
+    values, one per character).
     """
     configure_worker()
     t0 = time.perf_counter()
     _local.log, _local.phase = [], "per-character"
     try:
-        jobs = list(entries) + [entries[0]._replace(key=f"{entries[0].key}~pad{i}") for i in range(padding)]
-        outcome = _plan_isolating(jobs, options)
+        outcome = _plan_entries(list(entries), options, padding)
         results = [_result(e, outcome[e.key], png) for e in entries]
         log = _local.log
     finally:
@@ -169,73 +162,40 @@ def _total(log: list, phase: str) -> tuple[int, float]:
     return len(secs), float(sum(secs))
 
 
-class _Events:
-    """What :func:`plan_characters` reported, to find which character stopped it."""
-
-    def __init__(self):
-        self.prepared = self.planned = self.batch = 0
-
-    def __call__(self, event) -> None:
-        if event.stage == "prepared":
-            self.prepared += 1
-        elif event.stage == "planned":
-            self.planned += 1
-        elif event.stage == "batch":
-            self.batch += 1
-            _local.phase = "batched" if self.batch % 2 == 1 else "per-character"
+def _track_phase(event) -> None:
+    """Compilations between the two ``"batch"`` events of a batched call are the batched program's."""
+    if event.stage == "batch":
+        _local.phase = "batched" if _local.phase != "batched" else "per-character"
 
 
-def _plan_isolating(jobs: list[Entry], options) -> dict[str, Any]:
-    """``key -> Plan or exception`` for every job: plan them together; when that raises, record
-    the character that raised and plan the rest together again.
+def _plan_entries(entries: list[Entry], options, padding: int) -> dict[str, Any]:
+    """``key -> Plan or exception`` for every entry: each prepared on its own (a failure is its
+    own), then all planned together, with ``padding`` copies of the first prepared one."""
+    from ..pipeline import PlanFailure, plan_prepared, prepare
 
-    :func:`plan_characters` prepares the characters in order, then re-segments them in one
-    batched call, then plans them in order, so its progress events name the one that raised.
-    When they cannot (it raised before preparing any, or inside the batched call), the
-    characters are planned one at a time instead.
-    """
-    from ..pipeline import plan_characters
-
-    if options.executor == "auto":  # a batch is one padded program per bucket, compiled once for the run
-        options = options.replace(executor="vmap")
     outcome: dict[str, Any] = {}
-    remaining = list(jobs)
-    while remaining:
-        events = _Events()
+    prepared = []
+    for e in entries:
         try:
-            plans = plan_characters([j.source for j in remaining], options, names=[j.key for j in remaining],
-                                    labels=[j.label for j in remaining], progress=events)
-        except Exception as e:
-            _local.phase = "per-character"
-            culprit = _culprit(remaining, events)
-            if culprit is None or len(remaining) == 1:
-                if len(remaining) == 1:
-                    outcome[remaining[0].key] = e
-                    break
-                return outcome | {j.key: _plan_alone(j, options) for j in remaining}
-            outcome[culprit.key] = e
-            remaining = [j for j in remaining if j is not culprit]
-            continue
-        outcome.update((j.key, p) for j, p in zip(remaining, plans))
-        break
-    return outcome
-
-
-def _culprit(jobs: list[Entry], events: _Events) -> Entry | None:
-    if events.prepared == 0 or events.batch == 1:  # loading, or inside the batched call
-        return None
-    if events.prepared < len(jobs):
-        return jobs[events.prepared]
-    return jobs[events.planned] if events.planned < len(jobs) else None
-
-
-def _plan_alone(job: Entry, options):
-    from ..pipeline import plan_characters
-
+            prepared.append(prepare(e.source, options, name=e.key, label=e.label))
+        except Exception as err:
+            outcome[e.key] = err
+    if not prepared:
+        return outcome
+    prepared += [prepared[0]._replace(name=f"{prepared[0].name}~pad{i}") for i in range(padding)]
     try:
-        return plan_characters([job.source], options, names=[job.key], labels=[job.label])[0]
-    except Exception as e:
-        return e
+        plans = plan_prepared(prepared, options, progress=_track_phase)
+    except Exception as err:  # not a JaxcalliError (those are values): a bug; whose is found one at a time
+        _local.phase = "per-character"
+        if len(prepared) == 1:
+            return outcome | {prepared[0].name: err}
+        for e in entries:
+            if e.key not in outcome:
+                outcome |= _plan_entries([e], options, 0)
+        return outcome
+    for prep, plan in zip(prepared, plans):
+        outcome[prep.name] = plan.error if isinstance(plan, PlanFailure) else plan
+    return outcome
 
 
 def _result(entry: Entry, outcome: Any, png: bool) -> CharResult:

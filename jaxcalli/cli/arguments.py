@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 
 from ..options import DEFAULT_K_T, DEFAULT_W_G, EXECUTORS, METHODS, PathOptions
 
-__all__ = ["DEFAULT_OUT", "checked_number", "common_parent", "count", "flight_options", "flight_parent", "nonnegative", "plan_options",
-           "planning_parent", "port", "positive"]
+__all__ = ["DEFAULT_OUT", "FLAGS", "checked_number", "common_parent", "count", "flight_options", "flight_parent", "nonnegative",
+           "plan_options", "planning_parent", "port", "positive", "with_flags"]
 
 DEFAULT_OUT = "out"
 
@@ -160,3 +161,43 @@ def plan_options(args):
                        executor=args.executor)
 
 
+
+
+#: The command-line flag of each option field that library messages name (``PathOptions.threshold``),
+#: with the factor from the field's unit to the flag's (the threshold is in millimetres on the command line).
+FLAGS = {
+    "PlanOptions.w_g": ("--w-g", 1.0),
+    "PlanOptions.executor": ("--executor", 1.0),
+    "PlanOptions.bounds": ("--max-accel / --max-accel-z / --max-thrust / --min-thrust", 1.0),
+    "PathOptions.writing_speed": ("--writing-speed", 1.0),
+    "PathOptions.transit_speed": ("--transit-speed", 1.0),
+    "PathOptions.vertical_speed": ("--vertical-speed", 1.0),
+    "PathOptions.lift_height": ("--lift-height", 1.0),
+    "PathOptions.threshold": ("--threshold", 1e3),
+    "LayoutOptions.box": ("--box", 1.0),
+    "LayoutOptions.margin": ("--margin", 1.0),
+}
+
+_FIELD = re.compile(r"\b(\w+Options\.\w+)(?: = ([-+0-9.eE]+))?")
+
+
+def flag_hint(message: str) -> str:
+    """``(command line: --writing-speed 0.031 ...)`` for the option fields that ``message`` names
+    (``PathOptions.writing_speed = 0.031``; with the value converted to the flag's unit), or ``""``."""
+    flags = []
+    for field, value in _FIELD.findall(message):
+        if field in FLAGS:
+            flag, scale = FLAGS[field]
+            text = flag if not value else f"{flag} {float(value) * scale:.3g}"
+            if text not in flags:
+                flags.append(text)
+    return f" (command line: {' '.join(flags)})" if flags else ""
+
+
+def with_flags(error: BaseException) -> BaseException:
+    """``error`` (the same object) with :func:`flag_hint` of its message appended, so that a
+    library message about ``PlanOptions.w_g`` also names ``--w-g``."""
+    hint = flag_hint(str(error))
+    if hint:
+        error.args = (f"{error}{hint}",)
+    return error

@@ -6,7 +6,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from .arguments import flight_options, plan_options
+from .arguments import flight_options, plan_options, with_flags
 
 __all__ = ["run_fly", "run_plan", "run_write"]
 
@@ -76,13 +76,18 @@ def _write_plans(plans, args, log, exports=None) -> int:
 
 
 def _plan_and_write(sources, args, *, names=None, labels=None, options=None) -> int:
+    from ..errors import JaxcalliError
     from ..export.cli import export_options
     from ..pipeline import plan_characters
 
     log = _logger(args)
     exports = export_options(args)  # checked before any planning
-    plans = plan_characters(sources, options or plan_options(args), names=names, labels=labels,
-                            progress=_progress_printer(log))
+    try:
+        plans = plan_characters(sources, options or plan_options(args), names=names, labels=labels,
+                                progress=_progress_printer(log))
+    except JaxcalliError as e:  # the library names option fields; say the flags too
+        with_flags(e)
+        raise
     return _write_plans(plans, args, log, exports)
 
 
