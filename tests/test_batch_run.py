@@ -158,47 +158,46 @@ def test_a_failing_character_is_recorded_retried_once_and_the_run_goes_on(tmp_pa
 
 
 def _fake_planner(fail: str, *, when: str = "planning"):
-    """plan_characters as the pipeline documents it (load all, prepare in order, plan in order,
-    events), raising at ``fail`` when ``loading`` or ``planning``; records the batches it was given."""
-    import jaxcalli.pipeline
+    """plan_prepared as the pipeline documents it (one Plan or PlanFailure per character), with a
+    failure for ``fail`` when ``planning``, or prepare raising for it when ``loading`` (after the
+    sizing: inside the batch); records the batches plan_prepared was given."""
+    import jaxcalli.pipeline as pipeline
 
-    real, calls = jaxcalli.pipeline.plan_characters, []
+    real_plan, real_prepare, calls, seen = pipeline.plan_prepared, pipeline.prepare, [], []
 
-    def plan_characters(sources, options, *, names, labels, progress=None):
-        calls.append(list(names))
-        report = progress or (lambda e: None)
-        if when == "loading" and fail in names:
+    def prepare(source, options, *, name, label, progress=None):
+        seen.append(name)
+        if when == "loading" and name == fail and seen.count(fail) > 1:
             raise jc.SourceError(f"{fail}: unreadable")
-        for n in names:
-            report(jc.ProgressEvent(n, "prepared", n))
-        plans = []
-        for n, src in zip(names, sources):
-            if n == fail:
-                raise PlanCheckError(f"{n}: the plan fails its checks: made up")
-            plans.append(real([src], FAST, names=[n])[0])
-            report(jc.ProgressEvent(n, "planned", n))
-        return plans
+        return real_prepare(source, options, name=name, label=label, progress=progress)
 
-    return plan_characters, calls
+    def plan_prepared(prepared, options, *, progress=None):
+        calls.append([p.name for p in prepared])
+        return [pipeline.PlanFailure(p.name, p.label, PlanCheckError(f"{p.name}: the plan fails its checks: made up"))
+                if p.name == fail else real_plan([p], FAST)[0] for p in prepared]
+
+    return prepare, plan_prepared, calls
 
 
 def test_a_character_failing_inside_a_batch_costs_only_itself(tmp_path, monkeypatch):
     listing = stroke_files(tmp_path / "in", ["a", "b", "c", "d"])
-    fake, calls = _fake_planner("c")
-    monkeypatch.setattr("jaxcalli.pipeline.plan_characters", fake)
+    prepare, fake, calls = _fake_planner("c")
+    monkeypatch.setattr("jaxcalli.pipeline.plan_prepared", fake)
     s = _run(listing, tmp_path / "out", batch_size=4)
     assert s.planned == 3 and s.failed == {"PlanCheckError": 1}
-    assert calls == [["a", "b", "c", "d"], ["a", "b", "d"]]  # the rest planned together again
+    assert calls == [["a", "b", "c", "d"]]  # failures are values: nobody is planned again
     assert latest(tmp_path / "out")["c"]["error"] == "c: the plan fails its checks: made up"
 
 
-def test_when_the_events_cannot_tell_which_failed_each_is_planned_alone(tmp_path, monkeypatch):
+def test_a_character_failing_to_load_in_a_batch_costs_only_itself(tmp_path, monkeypatch):
     listing = stroke_files(tmp_path / "in", ["a", "b", "c"])
-    fake, calls = _fake_planner("b", when="loading")
-    monkeypatch.setattr("jaxcalli.pipeline.plan_characters", fake)
+    prepare, fake, calls = _fake_planner("b", when="loading")
+    monkeypatch.setattr("jaxcalli.pipeline.plan_prepared", fake)
+    monkeypatch.setattr("jaxcalli.pipeline.prepare", prepare)
     s = _run(listing, tmp_path / "out", batch_size=4)
     assert s.planned == 2 and s.failed == {"SourceError": 1}
-    assert calls == [["a", "b", "c"], ["a"], ["b"], ["c"]]
+    assert calls == [["a", "c"]]  # the others of its batch are planned together, once
+    assert latest(tmp_path / "out")["b"]["error"] == "b: unreadable"
 
 
 def test_the_batched_program_compiles_once_per_bucket(tmp_path):

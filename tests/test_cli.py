@@ -95,7 +95,7 @@ def test_malformed_file_exit_2_one_line(tmp_path, capsys, monkeypatch, name):
     f = tmp_path / name
     f.write_text(BAD[name], encoding="utf-8")
     out = tmp_path / "o"
-    monkeypatch.setattr("jaxcalli.pipeline._prepare", lambda *a: pytest.fail("planning started"))
+    monkeypatch.setattr("jaxcalli.pipeline.prepare", lambda *a, **k: pytest.fail("planning started"))
     assert cli.main(["plan", str(DATA / "tablet.json"), str(f), "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and name in err and err.startswith("jaxcalli: error:")
