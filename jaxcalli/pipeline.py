@@ -184,8 +184,8 @@ def plan_characters(sources: Sequence[Source], options: PlanOptions = PlanOption
     pending. ``names`` and ``labels`` (for messages) override the defaults, one per character.
 
     Raises:
-        the first failure's error, in the order of the characters, after all were planned
-        (:func:`plan_prepared` returns them as values instead).
+        JaxcalliError: the first failure's error (see :func:`plan_character`), in the order of
+            the characters, after all were planned; :func:`plan_prepared` returns them as values.
     """
     require_x64("plan_characters")
     check_options(options)
@@ -210,10 +210,10 @@ def prepare(source: Source, options: PlanOptions = PlanOptions(), *, name: str |
     on the board, build its brush path and count its spline spans; reports ``"prepared"``.
 
     Raises:
-        InputError (or its subclass, e.g. SourceError), its message starting with the label:
-        the source cannot be read or holds several characters, the plan would need more than
-        :data:`~jaxcalli.limits.MAX_SPANS` spans, or the re-segmentation cannot hold the
-        path's segments (:meth:`~jaxcalli.TimingOptions.check`).
+        InputError: (or a subclass such as SourceError; the message starts with the label) the
+            source cannot be read or holds several characters, the plan would need more than
+            :data:`~jaxcalli.limits.MAX_SPANS` spans, or the re-segmentation cannot hold the
+            path's segments (:meth:`~jaxcalli.TimingOptions.check`).
     """
     from .spans import default_spans
 
@@ -252,8 +252,8 @@ def plan_prepared(prepared: Sequence[Prepared], options: PlanOptions = PlanOptio
     """The planning loop: one :class:`Plan` or :class:`PlanFailure` per prepared character, in order.
 
     Each step of the schedule (re-segmented times, the path's times, then ``options.retries``
-    times 1.5 times slower) solves every pending character (:func:`~jaxcalli.plan_step.solve_step`), checks each plan
-    (:func:`~jaxcalli.path.check_plan`) and keeps the characters that fail for the next step. A
+    times 1.5 times slower) solves every pending character (:func:`~jaxcalli.plan_step.solve_step`),
+    checks each plan (:func:`~jaxcalli.path.check_plan`) and keeps those that fail for the next step. A
     failed check or a :class:`SolverError` is retried at the next step; any other
     :class:`JaxcalliError` (e.g. :class:`InfeasibleError`, with how much slower to write) ends
     that character's planning. A character's failure never stops the others.
