@@ -182,6 +182,7 @@ def test_infeasible_bound_is_one_line_and_exit_2(tmp_path, capsys):
     assert cli.main(["write", "一", "--max-accel", "0.00001", "--out", str(out), "--no-plot", "-q"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "shortest total time" in err and "slower" in err
+    assert "PathOptions.writing_speed = " in err and "(command line: --writing-speed " in err  # the library's field, the CLI's flag
     assert _files(out) == []
 
 

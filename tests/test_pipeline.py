@@ -157,3 +157,14 @@ def test_the_command_refuses_an_executor_with_bounds_naming_the_flag(capsys):
     assert main(["write", "一", "--executor", "loop", "--max-accel", "1", "--no-plot", "-q", "--out", "/nonexistent/o"]) == 2
     err = capsys.readouterr().err
     assert "PlanOptions.executor" in err and "(command line: --executor --max-accel" in err and err.count("\n") == 1
+
+
+def test_too_many_spans_names_the_threshold_field_and_the_command_its_flag():
+    """1,000 zigzag points ask for about 24,000 spans: refused by prepare, before anything is built."""
+    from jaxcalli.strokes import Character, Frame, make_stroke
+
+    zigzag = Character("zigzag", (make_stroke([[(i % 2) * 100, i * 0.5] for i in range(1000)]),), Frame(100.0, 500.0))
+    with pytest.raises(InputError, match=r"^'zigzag': the plan would need \d+ spline spans") as info:
+        prepare(zigzag, PATH_TIMES)
+    assert "PathOptions.threshold" in str(info.value) and "--" not in str(info.value)
+    assert str(with_flags(info.value)).endswith("(command line: --threshold)")
