@@ -27,7 +27,7 @@ __all__ = ["ProgressCallback", "ProgressEvent", "Step", "is_batched", "schedule"
 
 
 class ProgressEvent(NamedTuple):
-    """A progress report of :func:`plan_characters` (``message`` is for people).
+    """A progress report of :func:`jaxcalli.plan_characters` (``message`` is for people).
 
     ``stage`` is one of ``"prepared"`` (waypoints built), ``"resegment"`` (an iteration report:
     ``iteration`` and ``value``, the objective; ``name`` is ``"batch"`` for a batched call),
@@ -47,7 +47,7 @@ ProgressCallback = Callable[[ProgressEvent], None]
 
 
 def is_batched(options: PlanOptions) -> bool:
-    """Whether :func:`plan_prepared` plans a step's characters in one :func:`jaxcalli.plan_batch`
+    """Whether :func:`jaxcalli.pipeline.plan_prepared` plans a step's characters in one :func:`jaxcalli.plan_batch`
     call (no bounds and solver ``"auto"``), so that ``options.executor`` applies."""
     return options.bounds is None and options.solver == "auto"
 
@@ -55,7 +55,6 @@ def is_batched(options: PlanOptions) -> bool:
 class Step(NamedTuple):
     """One step of the planning loop: ``label`` (``"re-segmented"`` or ``"path times"``), ``slow``
     (the time scale against the path's times) and whether the times are re-segmented first."""
-
 
     label: str
     slow: float
@@ -69,7 +68,7 @@ def schedule(options: PlanOptions) -> list[Step]:
 
 
 def solve_step(batch: list[Prepared], step: Step, options: PlanOptions,
-           report: ProgressCallback) -> list[tuple[Trajectory | JaxcalliError, float]]:
+               report: ProgressCallback) -> list[tuple[Trajectory | JaxcalliError, float]]:
     """The plans of one step, ``(Trajectory or the JaxcalliError it raised, seconds)`` per
     character, re-segmented first when ``step.resegment``: every plan of the pipeline is made here.
 
