@@ -135,16 +135,17 @@ def _plan_batch(problems: list, batch: list[Prepared], step: Step, options: Plan
     many = step.resegment and len(batch) > 1
     if many:
         report(ProgressEvent("batch", "batch", f"re-segmenting {len(batch)} characters in one batched call ..."))
-    t0, done = time.perf_counter(), "failed"
+    t0, done = time.perf_counter(), f"re-segmenting {len(batch)} characters failed"
     try:
         results = plan_batch(problems, [p.spans for p in batch], resegment=step.resegment,
                              options=options.timing or TimingOptions(), executor=options.executor,
                              progress=_iteration_reporter("batch" if len(batch) > 1 else batch[0].name, report))
-        done = f"re-segmented {len(batch)} characters ({time.perf_counter() - t0:.1f} s)"
+        seconds = time.perf_counter() - t0
+        done = f"re-segmented {len(batch)} characters ({seconds:.1f} s)"
     finally:
         if many:
-            report(ProgressEvent("batch", "batch", done if done != "failed" else f"re-segmenting {len(batch)} characters failed"))
-    return results, time.perf_counter() - t0
+            report(ProgressEvent("batch", "batch", done))
+    return results, seconds
 
 
 def _assembled(prep: Prepared, problem, result, step: Step, options: PlanOptions, batched: bool) -> Trajectory | JaxcalliError:
