@@ -138,16 +138,17 @@ def load_sources(sources: Sequence[Source], options: PlanOptions = PlanOptions()
 
 
 def check_options(options: PlanOptions) -> PlanOptions:
-    """``options``, or an :class:`InputError`: not a :class:`~jaxcalli.PlanOptions`, or an executor
-    that would be ignored (``executor`` is how :func:`jaxcalli.plan_batch` runs; plans with bounds
-    or an explicit solver do not go through it yet)."""
+    """``options``, or an :class:`InputError`: not a :class:`~jaxcalli.PlanOptions`, or the executor
+    ``"vmap"`` with an explicit solver (``executor`` is how :func:`jaxcalli.plan_batch` runs a step;
+    with an explicit solver each character is planned on its own spline, so there is no common
+    padded program to ``vmap``)."""
     if not isinstance(options, PlanOptions):
         raise InputError(f"options must be a jaxcalli.PlanOptions, got {type(options).__name__}")
-    if options.executor != "auto" and not is_batched(options):
+    if options.executor == "vmap" and not is_batched(options):
         raise InputError(
-            f"executor {options.executor!r} (PlanOptions.executor) applies to unbounded plans with solver 'auto', "
-            "which are planned together in one jaxcalli.plan_batch call; with bounds (PlanOptions.bounds) or an "
-            "explicit solver each character is planned on its own: leave the executor at 'auto'")
+            f"executor 'vmap' (PlanOptions.executor) runs characters padded to common sizes, which solver 'auto' "
+            f"does; with solver {options.solver!r} (PlanOptions.solver) each character is planned on its own spline: "
+            "use executor 'loop', 'threads' or 'auto'")
     return options
 
 

@@ -2,21 +2,23 @@
 solve of one step for every character still pending (:func:`solve_step`), the one place where
 the pipeline's plans are made (re-segmenting their times first when the step says so).
 
-Without bounds and with solver ``"auto"`` a step is one :func:`jaxcalli.plan_batch` call for all
-its characters; else :func:`jaxcalli.plan_waypoints` per character. Errors of one character
-(:class:`~jaxcalli.errors.JaxcalliError`) are returned as values in its place.
+A step is one :func:`jaxcalli.plan_batch` call for all its characters, with the options' bounds,
+solver and executor: with solver ``"auto"`` the characters are padded to size buckets (one
+compiled program serves a bucket); an explicit solver plans each character on its own spline
+(as :func:`jaxcalli.plan_waypoints` does). Errors of one character
+(:class:`~jaxcalli.errors.JaxcalliError`: its problem cannot be made, its bounds cannot be met,
+its solve failed) are returned as values in its place.
 """
 
 from __future__ import annotations
 
 import time
-import warnings
 from collections.abc import Callable
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from .errors import BoundsFitWarning, JaxcalliError
+from .errors import JaxcalliError
 from .options import PlanOptions, TimingOptions
 from .trajectory import Trajectory
 
@@ -47,9 +49,10 @@ ProgressCallback = Callable[[ProgressEvent], None]
 
 
 def is_batched(options: PlanOptions) -> bool:
-    """Whether :func:`jaxcalli.pipeline.plan_prepared` plans a step's characters in one :func:`jaxcalli.plan_batch`
-    call (no bounds and solver ``"auto"``), so that ``options.executor`` applies."""
-    return options.bounds is None and options.solver == "auto"
+    """Whether a step's characters are padded to common size buckets (solver ``"auto"``), so that
+    ``executor="vmap"`` can run them as one program; with an explicit solver each character is
+    planned on its own spline (executors ``"loop"`` and ``"threads"``)."""
+    return options.solver == "auto"
 
 
 class Step(NamedTuple):
@@ -70,67 +73,36 @@ def schedule(options: PlanOptions) -> list[Step]:
 def solve_step(batch: list[Prepared], step: Step, options: PlanOptions,
                report: ProgressCallback) -> list[tuple[Trajectory | JaxcalliError, float]]:
     """The plans of one step, ``(Trajectory or the JaxcalliError it raised, seconds)`` per
-    character, re-segmented first when ``step.resegment``: every plan of the pipeline is made here.
-
-    Without bounds and with solver ``"auto"``, one :func:`jaxcalli.plan_batch` call for all
-    (:func:`_solve_batched`); else :func:`jaxcalli.plan_waypoints` per character.
-    """
-    if is_batched(options):
-        return _solve_batched(batch, step, options, report)
-    return [_solve_one(prep, step, options, report) for prep in batch]
-
-
-def _solve_one(prep: Prepared, step: Step, options: PlanOptions, report: ProgressCallback) -> tuple[Trajectory | JaxcalliError, float]:
-    from .planner import plan_waypoints
-
-    wp, t0 = prep.waypoints, time.perf_counter()
-    try:
-        with warnings.catch_warnings():  # the check refuses (and retries) what the warning is about
-            warnings.simplefilter("ignore", BoundsFitWarning)
-            traj = plan_waypoints(wp.points, wp.times * step.slow, wp.weights, wp.pen_down, w_g=options.w_g, name=prep.name,
-                                  board_z=options.path.board_z, strokes=[s.points for s in prep.board.strokes],
-                                  bounds=options.bounds, resegment=options.timing if step.resegment else None,
-                                  spans=prep.spans, solver=options.solver,
-                                  progress=_iteration_reporter(prep.name, report) if step.resegment else None)
-    except JaxcalliError as e:
-        return e, time.perf_counter() - t0
-    return traj, time.perf_counter() - t0
-
-
-def _solve_batched(batch: list[Prepared], step: Step, options: PlanOptions,
-                   report: ProgressCallback) -> list[tuple[Trajectory | JaxcalliError, float]]:
-    """One :func:`jaxcalli.plan_batch` call for the characters whose problem can be made (the
-    others get their error, e.g. times that do not increase); when the call itself raises for
-    several, each is planned alone, so that the error is its own character's."""
+    character, re-segmented first when ``step.resegment``: every plan of the pipeline is made here,
+    by one :func:`jaxcalli.plan_batch` call for the characters whose problem can be made (the
+    others get their error, e.g. times that do not increase, or bounds that cannot be met)."""
     from .planner import make_problem
+    from .qp.feasibility import check_feasible
 
     out: list = [None] * len(batch)
     problems = {}
     for i, prep in enumerate(batch):
         wp = prep.waypoints
         try:
-            problems[i] = make_problem(wp.points, wp.times * step.slow, wp.weights, w_g=options.w_g, spans=prep.spans)[0]
+            problem = make_problem(wp.points, wp.times * step.slow, wp.weights, w_g=options.w_g, spans=prep.spans)[0]
+            if options.bounds is not None and not options.bounds.is_empty:
+                check_feasible(problem, options.bounds, prep.spans)  # infeasible bounds: say the shortest time first
+            problems[i] = problem
         except JaxcalliError as e:
             out[i] = (e, 0.0)
     ok = list(problems)
     if not ok:
         return out
-    try:
-        results, seconds = _plan_batch([problems[i] for i in ok], [batch[i] for i in ok], step, options, report)
-    except JaxcalliError as e:
-        if len(ok) > 1:
-            return [r if r is not None else _solve_batched([batch[i]], step, options, report)[0] for i, r in enumerate(out)]
-        out[ok[0]] = (e, 0.0)
-        return out
+    results, seconds = _plan_batch([problems[i] for i in ok], [batch[i] for i in ok], step, options, report)
     for i, result in zip(ok, results):
-        out[i] = (_assembled(batch[i], problems[i], result, step, options, len(ok) > 1), seconds)
+        out[i] = (result.error or _assembled(batch[i], problems[i], result, step, options, len(ok) > 1), seconds)
     return out
 
 
 def _plan_batch(problems: list, batch: list[Prepared], step: Step, options: PlanOptions, report: ProgressCallback):
     """``(plan_batch's results, seconds)``; a re-segmentation of several characters is reported
     as it starts and as it ends (also when it raises)."""
-    from .batched import plan_batch
+    from .batched import BUCKETS, plan_batch
 
     many = step.resegment and len(batch) > 1
     if many:
@@ -138,7 +110,8 @@ def _plan_batch(problems: list, batch: list[Prepared], step: Step, options: Plan
     t0, done = time.perf_counter(), f"re-segmenting {len(batch)} characters failed"
     try:
         results = plan_batch(problems, [p.spans for p in batch], resegment=step.resegment,
-                             options=options.timing or TimingOptions(), executor=options.executor,
+                             options=options.timing or TimingOptions(), bounds=options.bounds, solver=options.solver,
+                             buckets=BUCKETS if is_batched(options) else (), executor=options.executor,
                              progress=_iteration_reporter("batch" if len(batch) > 1 else batch[0].name, report))
         seconds = time.perf_counter() - t0
         done = f"re-segmented {len(batch)} characters ({seconds:.1f} s)"
@@ -152,16 +125,19 @@ def _assembled(prep: Prepared, problem, result, step: Step, options: PlanOptions
     """The trajectory of one :class:`~jaxcalli.batched.BatchPlan` (or the JaxcalliError assembling it raised)."""
     from .assemble import assemble_trajectory
     from .stats import resegment_stats
+    from .timing.cost import check_solver
 
     resegment = None
     if step.resegment:
         resegment = resegment_stats(result.timing, options.timing, float(problem.duration)) | ({"batched": True} if batched else {})
     segment = {"segment_cost": float(result.segment_cost), "segment_cost_grad": np.asarray(result.segment_cost_grad).tolist()}
+    bounds = None if options.bounds is None or options.bounds.is_empty else options.bounds
     try:
         return assemble_trajectory(result.problem, result.spans, result.solution, np.asarray(prep.waypoints.pen_down),
                                    name=prep.name, board_z=options.path.board_z,
-                                   strokes=tuple(s.points for s in prep.board.strokes), solver="banded", segment=segment,
-                                   resegment=resegment)
+                                   strokes=tuple(s.points for s in prep.board.strokes),
+                                   solver=check_solver(options.solver, result.spans, bounds is not None), segment=segment,
+                                   resegment=resegment, bounds=bounds)
     except JaxcalliError as e:
         return e
 

@@ -125,20 +125,23 @@ def test_plan_characters_is_prepare_then_the_loop(one):
 # --------------------------------------------------------------------------- executor, messages
 
 
-def test_an_executor_that_would_be_ignored_is_refused():
+def test_the_executor_is_honoured_with_bounds_and_vmap_refused_without_padding():
     bounded = jc.PlanOptions(bounds=jc.BoundSpec(max_accel=1.0), executor="loop")
-    with pytest.raises(InputError, match=r"executor 'loop' \(PlanOptions.executor\) applies to unbounded plans"):
-        pipeline.check_options(bounded)
+    assert pipeline.check_options(bounded) is bounded  # bounded plans go through plan_batch too
+    assert pipeline.check_options(bounded.replace(executor="vmap")).executor == "vmap"  # the interior point pads
+    with pytest.raises(InputError, match=r"executor 'vmap' \(PlanOptions.executor\).*solver 'kkt'"):
+        pipeline.check_options(jc.PlanOptions(solver="kkt", executor="vmap"))
     with pytest.raises(InputError, match="executor"):
         pipeline.plan_characters(["一"], jc.PlanOptions(solver="kkt", executor="vmap"))
-    pipeline.check_options(bounded.replace(executor="auto"))
 
 
 def test_a_batch_run_plans_auto_as_vmap_and_keeps_what_was_asked():
     assert task_options(jc.PlanOptions()).executor == "vmap"
     assert task_options(jc.PlanOptions(executor="threads")).executor == "threads"
     bounded = jc.PlanOptions(bounds=jc.BoundSpec(max_accel=1.0))
-    assert task_options(bounded) == bounded
+    assert task_options(bounded).executor == "vmap"  # the interior point pads: one program per bucket
+    explicit = jc.PlanOptions(solver="banded")
+    assert task_options(explicit) == explicit  # each character on its own spline
 
 
 def test_the_command_line_names_the_flags_of_the_fields_a_message_names():
@@ -149,14 +152,6 @@ def test_the_command_line_names_the_flags_of_the_fields_a_message_names():
                            "--max-accel / --max-accel-z / --max-thrust / --min-thrust)")
     assert flag_hint("raise the turning-point threshold (PathOptions.threshold = 0.004)") == " (command line: --threshold 4)"
     assert flag_hint("nothing about options") == "" and flag_hint("PathOptions.ink_tolerance") == ""
-
-
-def test_the_command_refuses_an_executor_with_bounds_naming_the_flag(capsys):
-    from jaxcalli.cli import main
-
-    assert main(["write", "一", "--executor", "loop", "--max-accel", "1", "--no-plot", "-q", "--out", "/nonexistent/o"]) == 2
-    err = capsys.readouterr().err
-    assert "PlanOptions.executor" in err and "(command line: --executor --max-accel" in err and err.count("\n") == 1
 
 
 def test_too_many_spans_names_the_threshold_field_and_the_command_its_flag():
