@@ -143,7 +143,7 @@ def _final_one(problem, tables, mask, bounds, rows, T, solver, with_grad: bool) 
 @functools.partial(jax.jit, static_argnames=("solver", "with_grad"))
 def _final_jit(batch: Batch, T, solver, with_grad):
     one = functools.partial(_final_one, solver=solver, with_grad=with_grad)
-    return over_batch(one, (0, 0, 0, 0, 0, 0))(*batch, T)
+    return over_batch(one, (0, 0, 0, 0, 0, 0), batch.padded)(*batch.fields(), T)
 
 
 EXECUTORS = OPTION_EXECUTORS
@@ -338,12 +338,13 @@ def _stack(problems, spans, setup: _Setup, devices: int) -> Batch:
         gram=np.stack([g for _, g in tabs]),
     )
     masks = np.stack([np.arange(n_pad - 1) < n - 1 for n in sizes]).astype(np.float64)
+    padded = bool(setup.buckets)
     if setup.bounds is None:
-        return Batch(stacked, tables, masks)
+        return Batch(stacked, tables, masks, padded=padded)
     bounds = jax.tree_util.tree_map(lambda a: np.broadcast_to(np.asarray(a), (b_pad,) + np.shape(a)), setup.bounds)
     rows = [band_rows(m, setup.velocity, m_pad, numpy=True) for m in spans_all]
     rows = jax.tree_util.tree_map(lambda *a: np.stack(a), *rows)
-    return Batch(stacked, tables, masks, bounds, rows)
+    return Batch(stacked, tables, masks, bounds, rows, padded=padded)
 
 
 def _unpad(final: _Final, grad, result, rows_kind, i: int, problem: MinJerkProblem, m: int) -> BatchPlan:

@@ -210,7 +210,7 @@ def _run(p: _Problem, x0: Array, tol, max_iter: int) -> IPMState:
     return lax.while_loop(lambda s: (~jnp.all(s.done)) & (jnp.max(s.it) < max_iter), lambda s: _iterate(p, s, tol), st)
 
 
-class InteriorSolution(NamedTuple):
+class _Result(NamedTuple):
     """Result of :func:`solve_interior`.
 
     Attributes:
@@ -304,7 +304,7 @@ def _polish(p: _Problem, st: IPMState, active: Array, z: Array):
     return x, z, ok, active
 
 
-def _solve(data: BandedQP, rows: BandRows, lower: Array, upper: Array, tol: float, max_iter: int) -> InteriorSolution:
+def _solve(data: BandedQP, rows: BandRows, lower: Array, upper: Array, tol: float, max_iter: int) -> _Result:
     p, sigma = _prepare(data, rows, lower, upper)
     x_unbounded = band_solve(band_cholesky(p.band), -p.q)  # the start: the unbounded optimum
     st = _run(p, x_unbounded, tol, max_iter)
@@ -322,12 +322,12 @@ def _solve(data: BandedQP, rows: BandRows, lower: Array, upper: Array, tol: floa
     status = jnp.where(converged, int(Status.SOLVED), jnp.where(st.done, int(Status.SOLVER_FAILED), int(Status.SOLVER_MAX_ITER)))
     w_lo = jnp.where(pol, jnp.where(active < 0, _RHO, 0.0), jnp.where(p.has_lo, z_lo / st.s_lo, 0.0))
     w_hi = jnp.where(pol, jnp.where(active > 0, _RHO, 0.0), jnp.where(p.has_hi, z_hi / st.s_hi, 0.0))
-    return InteriorSolution(x, sigma * z, active, st.it, status.astype(jnp.int32), w_lo, w_hi, polished)
+    return _Result(x, sigma * z, active, st.it, status.astype(jnp.int32), w_lo, w_hi, polished)
 
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(4, 5))
 def solve_interior(data: BandedQP, rows: BandRows, lower: Array, upper: Array, tol: float = TOL,
-                   max_iter: int = MAX_ITER) -> InteriorSolution:
+                   max_iter: int = MAX_ITER) -> _Result:
     """Solve ``min 1/2 x^T P x + q^T x`` (pinned entries fixed) s.t. ``lower <= C x <= upper`` per axis.
 
     Mehrotra's predictor-corrector from the unbounded optimum, then a polish: the equality QP on the
@@ -373,7 +373,7 @@ def _solve_interior_jvp(tol, max_iter, primals, tangents):
     dx, dz = lax.fori_loop(0, _POLISH_STEPS, step, (jnp.zeros_like(x), jnp.zeros_like(sol.z)))
     dz = jnp.where(sol.polished[None, :], dz, weights * rows_matvec(p.rows, dx) - sol.w_hi * dp.hi - sol.w_lo * dp.lo)
     zeros_int = lambda a: np.zeros(a.shape, dtype=jax.dtypes.float0)
-    return sol, InteriorSolution(dx, sigma * dz, zeros_int(sol.active), zeros_int(sol.iterations), zeros_int(sol.status),
+    return sol, _Result(dx, sigma * dz, zeros_int(sol.active), zeros_int(sol.iterations), zeros_int(sol.status),
                                  jnp.zeros_like(sol.w_lo), jnp.zeros_like(sol.w_hi), zeros_int(sol.polished))
 
 

@@ -22,9 +22,10 @@ not an exception for the batch.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from collections.abc import Callable
-from typing import Any, NamedTuple
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -59,8 +60,12 @@ and ``finish(state, mask, o)``."""
 _BANDED = get_solver("banded", 4)
 
 
-class Batch(NamedTuple):
-    """Problems stacked on a leading batch axis ``B`` (padded to common sizes), ready for the driver.
+@functools.partial(jax.tree_util.register_dataclass, data_fields=["problems", "tables", "masks", "bounds", "rows"],
+                   meta_fields=["padded"])
+@dataclasses.dataclass(frozen=True)
+class Batch:
+    """Problems stacked on a leading batch axis ``B`` (padded to common sizes), ready for the driver
+    (a pytree; ``padded`` is static).
 
     Attributes:
         problems: :class:`~jaxcalli.objective.MinJerkProblem` with fields ``(B, N_b, ...)``.
@@ -69,6 +74,9 @@ class Batch(NamedTuple):
         bounds: optional :class:`~jaxcalli.bounds.Bounds` with fields ``(B, 3)``.
         rows: the bound rows (:func:`~jaxcalli.qp.band_rows.band_rows`) with fields ``(B, r_b, ...)``
             when ``bounds`` is given.
+        padded: whether the problems are padded to size buckets (then every batch, of one too, runs
+            ``vmap``-ed, as one program per bucket); an unpadded batch of one runs unbatched
+            (:func:`over_batch`).
     """
 
     problems: MinJerkProblem
@@ -76,6 +84,14 @@ class Batch(NamedTuple):
     masks: Any
     bounds: Any = None
     rows: Any = None
+    padded: bool = True
+
+    def fields(self) -> tuple:
+        """``(problems, tables, masks, bounds, rows)``: the per-problem arguments, in order."""
+        return self.problems, self.tables, self.masks, self.bounds, self.rows
+
+    def replace(self, **changes) -> Batch:
+        return dataclasses.replace(self, **changes)
 
 
 def batch_of_one(problem: MinJerkProblem, spans: int, bounds: Any = None, velocity: bool = False) -> Batch:
@@ -83,7 +99,7 @@ def batch_of_one(problem: MinJerkProblem, spans: int, bounds: Any = None, veloci
     add = lambda tree: jax.tree_util.tree_map(lambda a: jnp.asarray(a)[None], tree)
     rows = band_rows(spans, velocity) if bounds is not None else None
     masks = jnp.ones((1, problem.times.shape[0] - 1))
-    return Batch(add(problem), add(banded.spline_tables(spans)), masks, add(bounds), add(rows))
+    return Batch(add(problem), add(banded.spline_tables(spans)), masks, add(bounds), add(rows), padded=False)
 
 
 def _cost(problem, tables, bounds, rows, solver: QPSolver) -> SegmentCost:
@@ -100,14 +116,15 @@ def _continue_one(problem, tables, mask, bounds, rows, options, state, stop, sol
     return OPTIMISERS[options.method].advance(be, state, mask, options, stop)
 
 
-def over_batch(fn: Callable, in_axes: tuple) -> Callable:
-    """``jax.vmap(fn, in_axes)``, except that a batch of one runs ``fn`` itself on the entry (the batch
-    axis taken off and put back): the same arithmetic as an unbatched call, bit for bit (a ``vmap``
-    may order sums differently, and 500 non-converging iterations grow that into visible changes)."""
+def over_batch(fn: Callable, in_axes: tuple, vectorise: bool = True) -> Callable:
+    """``jax.vmap(fn, in_axes)``; with ``vectorise`` False a batch of one runs ``fn`` itself on the
+    entry (the batch axis taken off and put back): the same arithmetic as an unbatched call, bit for
+    bit (a ``vmap`` may order sums differently, and many non-converging iterations grow that into
+    visible changes)."""
 
     def mapped(*args):
         sizes = {a.shape[0] for arg, ax in zip(args, in_axes) if ax == 0 for a in jax.tree_util.tree_leaves(arg)}
-        if sizes != {1}:
+        if vectorise or sizes != {1}:
             return jax.vmap(fn, in_axes=in_axes)(*args)
         take = [jax.tree_util.tree_map(lambda a: a[0], arg) if ax == 0 else arg for arg, ax in zip(args, in_axes)]
         return jax.tree_util.tree_map(lambda a: jnp.asarray(a)[None], fn(*take))
@@ -117,17 +134,18 @@ def over_batch(fn: Callable, in_axes: tuple) -> Callable:
 
 @functools.partial(jax.jit, static_argnames=("solver",))
 def _start_jit(batch: Batch, options, solver):
-    return over_batch(_start_one, (0, 0, 0, 0, 0, None, None))(*batch, options, solver)
+    return over_batch(_start_one, (0, 0, 0, 0, 0, None, None), batch.padded)(*batch.fields(), options, solver)
 
 
 @functools.partial(jax.jit, static_argnames=("solver",))
 def _continue_jit(batch: Batch, options, state, stop, solver):
-    return over_batch(_continue_one, (0, 0, 0, 0, 0, None, 0, None, None))(*batch, options, state, stop, solver)
+    run = over_batch(_continue_one, (0, 0, 0, 0, 0, None, 0, None, None), batch.padded)
+    return run(*batch.fields(), options, state, stop, solver)
 
 
-@jax.jit
-def _finish_jit(state, masks, options):
-    return over_batch(OPTIMISERS[options.method].finish, (0, 0, None))(state, masks, options)
+@functools.partial(jax.jit, static_argnames=("padded",))
+def _finish_jit(state, masks, options, padded):
+    return over_batch(OPTIMISERS[options.method].finish, (0, 0, None), padded)(state, masks, options)
 
 
 @functools.partial(jax.jit, static_argnames=("solver",))
@@ -139,7 +157,7 @@ def _bounded_check_jit(batch: Batch, T, solver):
         return sol.value, jnp.all(sol.status == int(Status.SOLVED)), jnp.sum(sol.active != 0)
 
     b = batch
-    return over_batch(one, (0, 0, 0, 0, 0))(b.problems, b.tables, b.bounds, b.rows, T)
+    return over_batch(one, (0, 0, 0, 0, 0), b.padded)(b.problems, b.tables, b.bounds, b.rows, T)
 
 
 def run_chunks(start: Callable, advance: Callable, max_iter: int, progress: Progress | None):
@@ -169,7 +187,7 @@ def _optimise(batch: Batch, options: TimingOptions, solver: QPSolver, progress: 
         options.max_iter,
         progress,
     )
-    return jax.device_get(_finish_jit(state, batch.masks, options))
+    return jax.device_get(_finish_jit(state, batch.masks, options, batch.padded))
 
 
 def resegment_batch(batch: Batch, options: TimingOptions, solver: QPSolver | None = None,
@@ -180,14 +198,14 @@ def resegment_batch(batch: Batch, options: TimingOptions, solver: QPSolver | Non
     given; ``equality`` the equality phase's (banded by default; a dense one only for unpadded tables). Histories of a bounded run hold both
     phases (``2 (max_iter + 1)`` entries, NaN-padded).
     """
-    first = _optimise(batch._replace(bounds=None, rows=None), options, equality, progress)
+    first = _optimise(batch.replace(bounds=None, rows=None), options, equality, progress)
     if batch.bounds is None:
         return first
     if solver is None or not solver.takes_bounds:
         raise InputError("resegment_batch: bounds need a bounded QP solver ('interior' or 'proxsuite')")
     f_start, ok_start, _ = jax.device_get(_bounded_check_jit(batch, durations(batch.problems) * batch.masks, solver))
     f_end, ok_end, active = jax.device_get(_bounded_check_jit(batch, first.durations, solver))
-    retimed = batch._replace(problems=jax.vmap(with_durations)(batch.problems, jnp.asarray(first.durations)))
+    retimed = batch.replace(problems=jax.vmap(with_durations)(batch.problems, jnp.asarray(first.durations)))
     second = _optimise(retimed, options, solver, progress) if np.any(active > 0) else None
     return _combine(first, second, f_start, f_end, ok_start & ok_end, active, options)
 
