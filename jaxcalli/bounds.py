@@ -24,7 +24,7 @@ velocity, ``velocity_lower <= p'(t) <= velocity_upper``:
   Since the per-axis boxes are inside the ball of eq. 12, the thrust magnitude never exceeds ``F``.
 
 All bounds must contain 0 strictly inside (the vehicle hovers at rest at both ends); that also makes
-every bound feasible for a long enough total time (see :func:`jaxcalli.qp_bounded.shortest_feasible_duration`).
+every bound feasible for a long enough total time (see :func:`jaxcalli.qp.feasibility.shortest_feasible_duration`).
 
 :func:`verify_bounds` samples the final spline densely and reports the peak acceleration per axis,
 speed, thrust magnitude, tilt (angle of the thrust vector from vertical), and the body-rate bound of

@@ -37,7 +37,7 @@ from .errors import InfeasibleError, InputError, JaxcalliError, PlanCheckError, 
 from .layout import layout_character
 from .options import PlanOptions
 from .path import PlanCheck, Waypoints, build_waypoints, check_plan
-from .plan_step import ProgressCallback, ProgressEvent, Step, is_batched, schedule, solve_step
+from .plan_step import Prepared, ProgressCallback, ProgressEvent, Step, is_batched, schedule, solve_step
 from .strokes import Character
 from .trajectory import Trajectory
 
@@ -91,24 +91,6 @@ class PlanFailure(NamedTuple):
 
 def _ignore(event: ProgressEvent) -> None:
     pass
-
-
-class Prepared(NamedTuple):
-    """A character ready to plan (:func:`prepare`).
-
-    Attributes:
-        name: the output name; label: where it came from, for messages.
-        board: the character on the board, in metres.
-        waypoints: the brush path at the path's own times (s).
-        spans: the spline's span count (:func:`~jaxcalli.default_spans`, checked against
-            :data:`~jaxcalli.limits.MAX_SPANS`).
-    """
-
-    name: str
-    label: str
-    board: Character
-    waypoints: Waypoints
-    spans: int
 
 
 def load_sources(sources: Sequence[Source], options: PlanOptions = PlanOptions()) -> list[tuple[str, str, Character]]:

@@ -14,18 +14,35 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
 from .errors import JaxcalliError
 from .options import PlanOptions, TimingOptions
+from .path import Waypoints
+from .strokes import Character
 from .trajectory import Trajectory
 
-if TYPE_CHECKING:
-    from .pipeline import Prepared
+__all__ = ["Prepared", "ProgressCallback", "ProgressEvent", "Step", "is_batched", "schedule", "solve_step"]
 
-__all__ = ["ProgressCallback", "ProgressEvent", "Step", "is_batched", "schedule", "solve_step"]
+
+class Prepared(NamedTuple):
+    """A character ready to plan (:func:`jaxcalli.pipeline.prepare`).
+
+    Attributes:
+        name: the output name; label: where it came from, for messages.
+        board: the character on the board, in metres.
+        waypoints: the brush path at the path's own times (s).
+        spans: the spline's span count (:func:`~jaxcalli.default_spans`, checked against
+            :data:`~jaxcalli.limits.MAX_SPANS`).
+    """
+
+    name: str
+    label: str
+    board: Character
+    waypoints: Waypoints
+    spans: int
 
 
 class ProgressEvent(NamedTuple):

@@ -45,8 +45,7 @@ HEADER = "duration," + ",".join(f"{axis}^{k}" for axis in ("x", "y", "z", "yaw")
 MEMORY_BYTES = 4096
 RAW_PIECE_BYTES = 132
 PIECES_PER_UPLOAD = MEMORY_BYTES // RAW_PIECE_BYTES  # 31
-_CONTROL_POINTS = {0: 0, 1: 1, 2: 3, 3: 7}  # storage type -> stored control points (pptraj_compressed.c)
-_DEGREE_OF_TYPE = {0: 0, 1: 1, 2: 3, 3: 7}
+_DEGREE_OF_TYPE = {0: 0, 1: 1, 2: 3, 3: 7}  # storage type -> polynomial degree of its stored control points (pptraj_compressed.c)
 
 
 class CrazyflieStats(NamedTuple):
