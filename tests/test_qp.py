@@ -10,6 +10,8 @@ from scipy.interpolate import BSpline
 import jaxcalli as jc
 from jaxcalli.objective import boundary_indices, min_jerk_objective, qp_data
 from jaxcalli.qp import elimination, kkt
+from jaxcalli.qp.banded import spline_tables
+from jaxcalli.qp.bounded_band import kkt_residual
 from jaxcalli.spline import Spline, knot_vector
 
 
@@ -56,9 +58,9 @@ def test_kkt_and_elimination_agree(n_waypoints, spans):
     np.testing.assert_allclose(a.multipliers, b.multipliers, atol=1e-10 * np.abs(a.multipliers).max())
     np.testing.assert_allclose(a.value, b.value, rtol=1e-10)
     for sol in (a, b):
-        stationarity, feasibility = kkt.kkt_residual(data, sol.x, sol.multipliers)
-        assert np.abs(stationarity).max() < 1e-9 * np.abs(data.P).max()
-        assert np.abs(feasibility).max() < 1e-12
+        residual = kkt_residual(problem, spline_tables(spans), None, None, sol)
+        assert np.abs(residual.stationarity).max() < 1e-9 * np.abs(data.P).max()
+        assert np.abs(residual.feasibility).max() < 1e-12
 
 
 def test_solution_matches_proxsuite_through_qpsolvers():
@@ -159,3 +161,32 @@ def test_vmap_over_a_batch_equals_a_loop():
         one = jc.min_jerk_spline(p, 12)
         np.testing.assert_allclose(batched.spline.control_points[i], one.spline.control_points, atol=1e-12)
         np.testing.assert_allclose(batched.value[i], one.value, rtol=1e-12)
+
+
+@pytest.mark.parametrize("solver", ["kkt", "elimination", "banded", "interior", "proxsuite"])
+def test_every_registered_solver_meets_the_optimality_conditions(solver):
+    """One protocol: each solver of the registry, through qp.solve, with bounds where it takes them;
+    the one KKT residual (qp.bounded_band.kkt_residual) is zero to rounding for all of them."""
+    from jaxcalli.bounds import BoundSpec
+    from jaxcalli.qp import REGISTRY, band_rows, solve
+
+    problem, spans = random_problem(12, seed=5, spans=10)
+    bounded = REGISTRY[solver].takes_bounds
+    box = BoundSpec(max_accel=0.6 * _peak_accel(problem, spans)).bounds() if bounded else None
+    sol = solve(problem, spans, solver=solver, bounds=box)
+    residual = kkt_residual(problem, spline_tables(spans), box, band_rows(spans) if bounded else None, sol)
+    scale = float(np.abs(np.asarray(qp_data(problem, spans).q)).max())
+    assert np.all(np.asarray(sol.status) == int(jc.Status.SOLVED))
+    assert float(np.max(residual.stationarity)) <= 1e-9 * scale
+    assert float(np.max(residual.feasibility)) <= 1e-9
+    assert float(np.max(residual.complementarity)) <= 1e-9 * scale
+    if bounded:
+        assert int(np.count_nonzero(np.asarray(sol.active))) > 0  # the bound is active: a real bounded test
+
+
+def _peak_accel(problem, spans):
+    from jaxcalli.spline import Spline, evaluate
+
+    x = jc.qp.solve(problem, spans, solver="banded").x
+    t = np.linspace(0.0, float(problem.duration), 400)
+    return float(np.abs(np.asarray(evaluate(Spline(x, problem.duration), t, order=2))).max())

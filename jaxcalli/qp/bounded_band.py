@@ -24,7 +24,7 @@ from .band_rows import BandRows, rows_matvec, rows_rmatvec, scaled_bounds
 from .interior import solve_interior
 from .solution import QPSolution
 
-__all__ = ["BandBoundedQP", "band_bounded_qp", "lagrangian", "solve_band_bounded"]
+__all__ = ["BandBoundedQP", "KKTResidual", "band_bounded_qp", "kkt_residual", "lagrangian", "solve_band_bounded"]
 
 
 class BandBoundedQP(NamedTuple):
@@ -98,3 +98,45 @@ def lagrangian(problem: MinJerkProblem, tables: banded.SplineTables, bounds: Bou
     z_unit = z * row_scale[:, None]
     terms = jnp.where(on, z_unit * (rows_matvec(rows, x) - jnp.where(on, bound, 0.0)), 0.0)
     return value + jnp.sum(terms)
+
+
+class KKTResidual(NamedTuple):
+    """The optimality residual of a :class:`~jaxcalli.qp.solution.QPSolution` in SI units, per axis ``(3,)``.
+
+    Attributes:
+        stationarity: ``max |P x + q + A^T y + R^T z|`` over the control points (m).
+        feasibility: the largest violation of the equality rows (the pinned boundary control
+            points, m) and of the bound rows (m/s^2 or m/s).
+        complementarity: ``max |z_i| * distance of row i from the bound its sign names``.
+    """
+
+    stationarity: Array
+    feasibility: Array
+    complementarity: Array
+
+
+def kkt_residual(problem: MinJerkProblem, tables: banded.SplineTables, bounds: Bounds | None, rows: BandRows | None,
+                 solution: QPSolution) -> KKTResidual:
+    """The optimality residual of ``solution`` for the minimum-jerk QP of ``problem`` (any solver; the
+    one copy, for tests and diagnostics): zero, to rounding, exactly at the optimum."""
+    data = banded.banded_qp(problem, tables)
+    x, n = solution.x, solution.x.shape[0]
+    fixed = banded.boundary_rows(tables)
+    grad = banded.band_matvec(data.band, x) + data.q
+    grad = grad.at[fixed].add(solution.multipliers)
+    equality = jnp.max(jnp.abs(jnp.where(data.pinned[:, None], x - data.x_pinned, 0.0)), axis=0)
+    if bounds is None:
+        return KKTResidual(jnp.max(jnp.abs(grad), axis=0), equality, jnp.zeros_like(equality))
+    lo, hi, row_scale = scaled_bounds(bounds, rows, tables.spans, problem.duration)
+    z_unit = solution.bound_multipliers * row_scale[:, None]
+    grad = grad + rows_rmatvec(rows, z_unit, n)
+    Cx = rows_matvec(rows, x)
+    scale = row_scale[:, None]
+    over = jnp.maximum(jnp.where(jnp.isfinite(hi), Cx - hi, 0.0), jnp.where(jnp.isfinite(lo), lo - Cx, 0.0))
+    gap = jnp.where(solution.bound_multipliers > 0, jnp.where(jnp.isfinite(hi), hi - Cx, jnp.inf),
+                    jnp.where(solution.bound_multipliers < 0, jnp.where(jnp.isfinite(lo), Cx - lo, jnp.inf), 0.0))
+    return KKTResidual(
+        stationarity=jnp.max(jnp.abs(grad), axis=0),
+        feasibility=jnp.maximum(equality, jnp.max(jnp.maximum(over, 0.0) * scale, axis=0, initial=0.0)),
+        complementarity=jnp.max(jnp.abs(solution.bound_multipliers * gap * scale), axis=0, initial=0.0),
+    )

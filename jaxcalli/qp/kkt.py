@@ -1,4 +1,4 @@
-"""The equality-constrained QP as one KKT solve (dense LU), and its optimality residual.
+"""The equality-constrained QP as one KKT solve (dense LU) (its optimality residual: :func:`jaxcalli.qp.kkt_residual`).
 
 ``minimise 1/2 x^T P x + q^T x + c  s.t.  A x = b`` for a :class:`~jaxcalli.objective.QPData`
 with one shared Hessian and ``d`` right-hand sides. Plain JAX linear algebra: ``jax.grad``,
@@ -13,17 +13,12 @@ from jax import Array
 from ..objective import QPData
 from .solution import QPSolution, quadratic_value, solved
 
-__all__ = ["kkt_residual", "qp_value", "solve_kkt"]
+__all__ = ["qp_value", "solve_kkt"]
 
 
 def qp_value(data: QPData, x: Array) -> Array:
     """``()`` objective ``sum_axes (1/2 x^T P x + q^T x) + c`` at ``x`` ``(n, d)``."""
     return quadratic_value(data.P, data.q, data.c, x)
-
-
-def kkt_residual(data: QPData, x: Array, multipliers: Array) -> tuple[Array, Array]:
-    """Stationarity ``P x + q + A^T y`` ``(n, d)`` and feasibility ``A x - b`` ``(r, d)``."""
-    return data.P @ x + data.q + data.A.T @ multipliers, data.A @ x - data.b
 
 
 def solve_kkt(data: QPData) -> QPSolution:
