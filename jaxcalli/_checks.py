@@ -18,7 +18,7 @@ def require_x64(what: str = "jaxcalli") -> None:
     """Raise :class:`PrecisionError` unless JAX runs in float64 (cheap; call outside ``jit``)."""
     import jax
 
-    if not jax.config.jax_enable_x64:
+    if not jax.config.read("jax_enable_x64"):
         raise PrecisionError(
             f"{what} plans in float64: call {X64_HINT} once at start-up, before any JAX "
             "computation (the jaxcalli CLI does this itself)"

@@ -79,9 +79,8 @@ class OutputSet:
     def __enter__(self) -> OutputSet:
         return self
 
-    def __exit__(self, *exc) -> bool:
+    def __exit__(self, *exc) -> None:
         shutil.rmtree(self.tmp, ignore_errors=True)
-        return False
 
     def staged(self) -> list[str]:
         """Names of the files written so far."""

@@ -269,7 +269,7 @@ class BoundSpec:
 
 def _dense_derivatives(spline: Spline, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     c, T = np.asarray(spline.control_points), float(spline.duration)
-    return tuple(evaluate_numpy(c, T, t, k) for k in (1, 2, 3))
+    return evaluate_numpy(c, T, t, 1), evaluate_numpy(c, T, t, 2), evaluate_numpy(c, T, t, 3)
 
 
 def verify_bounds(spline: Spline, spec: BoundSpec | None = None, samples_per_span: int = 32) -> dict:

@@ -264,6 +264,6 @@ class PlanOptions:
 def _as_dict(value: Any) -> Any:
     if value is None or isinstance(value, (int, float, str, bool)):
         return value
-    if dataclasses.is_dataclass(value):
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return dataclasses.asdict(value)
     return value._asdict()

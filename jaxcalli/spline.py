@@ -161,6 +161,7 @@ def locate(t: Array, spans, duration: Array) -> tuple[Array, Array, Array]:
     """
     alpha = spans / duration
     u = t * alpha
+    nudge: np.floating | Array
     if isinstance(spans, (int, np.integer)):
         nudge = 16 * jnp.finfo(u.dtype).eps * max(1, spans)
     else:

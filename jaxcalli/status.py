@@ -42,4 +42,4 @@ class Status(enum.IntEnum):
     @classmethod
     def describe(cls, code) -> str:
         """The message of ``code`` (an int or a 0-d array)."""
-        return cls(int(code)).message
+        return cls(int(code)).message  # type: ignore[call-arg]  # by value: mypy sees __new__'s two arguments

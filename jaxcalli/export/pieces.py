@@ -39,7 +39,7 @@ class Pieces(NamedTuple):
     coefficients: np.ndarray
 
     @property
-    def count(self) -> int:
+    def count(self) -> int:  # type: ignore[override]  # shadows tuple.count (public name, kept)
         """Number of pieces ``P``."""
         return int(self.durations.shape[0])
 

@@ -69,7 +69,7 @@ def parse_origin(text: str) -> tuple[float, float, float]:
         values = ()
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
         raise InputError(f"--origin {text!r}: expected three finite numbers X,Y,Z in metres, e.g. --origin 0,0,1.5")
-    return values  # type: ignore[return-value]
+    return values
 
 
 def footprint(world_path: np.ndarray) -> np.ndarray:
@@ -98,7 +98,7 @@ def place_side_by_side(board_paths: Sequence[np.ndarray], origins: Sequence[tupl
         raise InputError(f"--origin given {len(origins)} times for {count} trajectories: give it once "
                          f"(boards side by side from there) or once per trajectory")
     if len(origins) == count:
-        return [Pose(tuple(map(float, o)), yaw) for o in origins]
+        return [Pose(_xyz(o), yaw) for o in origins]
     if spacing is None:
         if box is not None:
             width = box
@@ -108,7 +108,12 @@ def place_side_by_side(board_paths: Sequence[np.ndarray], origins: Sequence[tupl
         spacing = width + GAP
     start = np.asarray(origins[0] if origins else (0.0, 0.0, 0.0), dtype=np.float64)
     step = Pose((0.0, 0.0, 0.0), yaw).vectors(np.array([spacing, 0.0, 0.0]))
-    return [Pose(tuple(float(v) for v in start + i * step), yaw) for i in range(count)]
+    return [Pose(_xyz(start + i * step), yaw) for i in range(count)]
+
+
+def _xyz(v) -> tuple[float, float, float]:
+    x, y, z = map(float, v)
+    return x, y, z
 
 
 def check_separation(names: Sequence[str], world_paths: Sequence[np.ndarray], min_gap: float) -> float:

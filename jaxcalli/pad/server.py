@@ -26,6 +26,7 @@ from __future__ import annotations
 import hmac
 import importlib.resources
 import sys
+import threading
 from collections.abc import Awaitable, Callable
 
 from starlette.applications import Starlette
@@ -174,7 +175,8 @@ def create_app(service: PadService, token: str, hosts: frozenset[str], *, debug:
     async def http_error(request: Request, exc: HTTPException) -> Response:
         return _error(exc.detail or "request refused", exc.status_code)
 
-    app = Starlette(routes=routes, exception_handlers={HTTPException: http_error})
+    # Starlette types a handler as taking any Exception; this one is only registered for HTTPException
+    app = Starlette(routes=routes, exception_handlers={HTTPException: http_error})  # type: ignore[dict-item]
     return _Guard(app, hosts, token)
 
 
@@ -210,7 +212,7 @@ def _host_names(host: str) -> set[str]:
         return {host}
     names = {socket.gethostname(), socket.getfqdn()}
     try:
-        names |= {info[4][0] for info in socket.getaddrinfo(socket.gethostname(), None)}
+        names |= {str(info[4][0]) for info in socket.getaddrinfo(socket.gethostname(), None)}
     except OSError:
         pass
     return names
@@ -240,7 +242,7 @@ class PadServer:
         config = uvicorn.Config(self.app, log_level="warning", access_log=False, ws="none", lifespan="off",
                                 http="h11", timeout_graceful_shutdown=2)
         self.server = uvicorn.Server(config)
-        self._thread = None
+        self._thread: threading.Thread | None = None
 
     @property
     def base_url(self) -> str:
@@ -262,12 +264,11 @@ class PadServer:
 
     def start(self) -> PadServer:
         """Serve in a background thread; returns once the server accepts requests."""
-        import threading
         import time
 
-        self._thread = threading.Thread(target=self.serve, name="jaxcalli-pad", daemon=True)
-        self._thread.start()
-        while not self.server.started and self._thread.is_alive():
+        thread = self._thread = threading.Thread(target=self.serve, name="jaxcalli-pad", daemon=True)
+        thread.start()
+        while not self.server.started and thread.is_alive():
             time.sleep(0.01)
         return self
 

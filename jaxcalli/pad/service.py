@@ -127,11 +127,14 @@ class PadService:
         options = self.options_for(request.options)
         planner = self._planner
         if planner is None:
-            from ..pipeline import plan_characters as planner
+            from ..pipeline import plan_characters
+
+            planner = plan_characters
         t0 = time.perf_counter()
         plans = planner(list(request.characters), options, names=[c.name for c in request.characters])
         t1 = time.perf_counter()
-        answers = [plan_answer(p, c, options.layout) for p, c in zip(plans, request.characters)]
+        layout = options.layout or LayoutOptions()  # options_for always sets it
+        answers = [plan_answer(p, c, layout) for p, c in zip(plans, request.characters)]
         answer = {"id": request.key, "plans": answers, "options": options.to_dict(),
                   "seconds": {"plan": t1 - t0, "answer": time.perf_counter() - t1}}
         entry = _Entry(request.characters, options, plans, answer)
@@ -155,10 +158,11 @@ class PadService:
             entry = self._cache.get(plan_id)
             if entry is None:
                 raise PadRequestError("no plan with this id (it was not made, or is no longer kept): plan again", 404)
-            if entry.ink is None:
-                entry = entry._replace(ink=self._fly(entry))
-                self._cache[plan_id] = entry
-            return entry.ink
+            ink = entry.ink
+            if ink is None:
+                ink = self._fly(entry)
+                self._cache[plan_id] = entry._replace(ink=ink)
+            return ink
 
     def _fly(self, entry: _Entry) -> dict:
         from ..sim import FlightOptions, fly_trajectories_full
@@ -172,7 +176,8 @@ class PadService:
         t0 = time.perf_counter()
         results = fly_trajectories_full(trajs, None, flight, names=[p.name for p in entry.plans])
         seconds = time.perf_counter() - t0
-        ink = [ink_answer(r, c, entry.options.layout) for r, c in zip(results, entry.characters)]
+        layout = entry.options.layout or LayoutOptions()  # options_for always sets it
+        ink = [ink_answer(r, c, layout) for r, c in zip(results, entry.characters)]
         return {"id": entry.answer["id"], "ink": ink, "seconds": {"fly": seconds}}
 
     def save(self, request: PadRequest) -> dict:

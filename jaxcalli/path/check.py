@@ -60,8 +60,8 @@ def check_plan(trajectory: Any, board: Character, wp: Waypoints, options: PathOp
     down = h <= 0.0
     # Contact intervals on the samples.
     edges = np.diff(down.astype(np.int8))
-    starts = list(np.flatnonzero(edges == 1) + 1)
-    ends = list(np.flatnonzero(edges == -1))
+    starts = [int(i) for i in np.flatnonzero(edges == 1) + 1]
+    ends = [int(i) for i in np.flatnonzero(edges == -1)]
     if down[0]:
         starts.insert(0, 0)
     if down[-1]:

@@ -102,7 +102,11 @@ class _Builder:
         self.o = options
         self.time_scale = time_scale
         self.now = 0.0
-        self.pts, self.times, self.wts, self.down, self.which = [], [], [], [], []
+        self.pts: list[tuple[float, float, float]] = []
+        self.times: list[float] = []
+        self.wts: list[float] = []
+        self.down: list[bool] = []
+        self.which: list[int] = []
 
     def add(self, xy, z, dt, w, pen, k) -> None:
         self.now += dt
@@ -153,14 +157,14 @@ class _Builder:
                 z = z0 + (z1 - z0) * q / n
                 self.add(xy, z, dt, o.contact_weight, bool(z <= o.board_z), k)
             return
-        zs = [z0]
+        z_list = [z0]
         slow = z1 < z0 and o.touchdown_speed < o.vertical_speed and z0 > o.board_z + o.touchdown_height
         z_slow = o.board_z + o.touchdown_height if slow else z1
         for a_, b_ in ((z0, z_slow), (z_slow, z1)):
             if a_ != b_:
                 n = max(1, int(np.ceil(abs(b_ - a_) / o.stroke_spacing)))
-                zs += [a_ + (b_ - a_) * q / n for q in range(1, n + 1)]
-        zs = np.asarray(zs)
+                z_list += [a_ + (b_ - a_) * q / n for q in range(1, n + 1)]
+        zs = np.asarray(z_list)
         s = np.abs(zs - z0)
 
         def speeds(zs):

@@ -18,6 +18,7 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import InputError
 from ..limits import (
@@ -154,7 +155,7 @@ def planned_ink_grid(planned: Sequence[np.ndarray], px_per_mm: float, label: str
     return grid
 
 
-def ink_grid(planned: Sequence[np.ndarray], flown: np.ndarray, px_per_mm: float, label: str,
+def ink_grid(planned: Sequence[np.ndarray], flown: ArrayLike, px_per_mm: float, label: str,
              fallback: np.ndarray) -> tuple[BoardGrid, int]:
     """The ink raster: the planned ink and the flown contact ``(n, 2)`` that lies within
     :data:`BOARD_CROP_MARGIN_M` of it, plus a margin; and how many flown contact samples lie

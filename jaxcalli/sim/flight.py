@@ -22,6 +22,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.typing import ArrayLike
 
 from .._atomic import atomic_write_bytes
 from ..errors import InputError, PrecisionError
@@ -215,7 +216,7 @@ def _ink_png(ink: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
-def _shift_z(x: np.ndarray, dz: float) -> np.ndarray:
+def _shift_z(x: ArrayLike, dz: float) -> np.ndarray:
     y = np.array(x, dtype=float, copy=True)
     y[..., 2] += dz
     return y
@@ -280,7 +281,8 @@ def fly_trajectories_full(
         m["warnings"] = list(q.warnings)
         m["duration_s"] = float(traj.duration)
         m["options"] = {k: (v if not isinstance(v, (np.generic,)) else v.item()) for k, v in options._asdict().items()}
-        flight_w = flight._replace(p=_shift_z(flight.p, bz), p_ref=_shift_z(flight.p_ref, bz), tip=_shift_z(flight.tip, bz), p_est=_shift_z(flight.p_est, bz))
+        # a host copy: numpy arrays in Flight's jax.Array fields (fly_references)
+        flight_w = flight._replace(p=_shift_z(flight.p, bz), p_ref=_shift_z(flight.p_ref, bz), tip=_shift_z(flight.tip, bz), p_est=_shift_z(flight.p_est, bz))  # type: ignore[arg-type]
         results.append(FlightResult(stem, m, t, flight_w, _shift_z(p, bz), ink, ink_ref, grid, strokes))
 
     if out_dir is not None:
@@ -374,9 +376,9 @@ def fly_files(
     """
     from ..trajectory import read_trajectory
 
-    paths = [Path(p) for p in paths]
-    if not paths:
+    files = [Path(p) for p in paths]
+    if not files:
         raise InputError("fly_files needs at least one trajectory file")
-    trajs = [read_trajectory(p) for p in paths]
-    names = [t.name or p.name.removesuffix(".json").removesuffix(".trajectory") for t, p in zip(trajs, paths)]
-    return fly_trajectories(trajs, out_dir, options, names=names, sources=[str(p) for p in paths])
+    trajs = [read_trajectory(p) for p in files]
+    names = [t.name or p.name.removesuffix(".json").removesuffix(".trajectory") for t, p in zip(trajs, files)]
+    return fly_trajectories(trajs, out_dir, options, names=names, sources=[str(p) for p in files])

@@ -48,7 +48,7 @@ RPT_Z = AxisRPT(epsilon=1.0, omega=2.089, zeta=0.66, ki=0.23)  # paper, sec. 3, 
 
 def rpt_params(xy: AxisRPT = RPT_XY, z: AxisRPT = RPT_Z) -> AxisRPT:
     """The three axes' RPT parameters stacked into one :class:`AxisRPT` of (3,) arrays (x, y, z)."""
-    return AxisRPT(*(jnp.asarray([a, a, b], dtype=float) for a, b in zip(xy, z)))
+    return AxisRPT(*(jnp.asarray([a, a, b], dtype=float) for a, b in zip(xy, z)))  # type: ignore[arg-type]  # arrays in the float fields
 
 
 class VehicleParams(NamedTuple):

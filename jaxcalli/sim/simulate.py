@@ -97,7 +97,7 @@ def uav_reference(ref: Reference, params: SimParams) -> Reference:
     f = ref.a + GRAVITY * up[None, :]
     axis = f / jnp.linalg.norm(f, axis=1, keepdims=True)
     offset = length * (params.tilt_compensation * axis + (1.0 - params.tilt_compensation) * up[None, :])
-    d_off = jnp.gradient(offset, params.dt, axis=0)
+    d_off: jax.Array = jnp.gradient(offset, params.dt, axis=0)  # type: ignore[assignment]  # one axis: one array
     return Reference(p=ref.p + offset, v=ref.v + d_off, a=ref.a)
 
 

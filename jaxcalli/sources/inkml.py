@@ -101,11 +101,11 @@ def load_inkml(source: bytes | str | os.PathLike, *, name: str = "", label: str 
         pr = None
         if iF is not None and not np.isnan(v[:, iF]).any():
             f = v[:, iF]
-            fmax = maxima.get("F")
+            fmax_text = maxima.get("F")
             try:
-                fmax = float(fmax) if fmax is not None else None
+                fmax = float(fmax_text) if fmax_text is not None else None
             except ValueError:
-                raise SourceError(f"{label}: channel F has max={fmax!r}, not a number") from None
+                raise SourceError(f"{label}: channel F has max={fmax_text!r}, not a number") from None
             if fmax is None or not fmax > 0:
                 fmax = max(1.0, float(np.nanmax(f))) if np.isfinite(f).all() else 1.0
             with np.errstate(all="ignore"):  # a tiny max overflows: make_stroke refuses the pressure

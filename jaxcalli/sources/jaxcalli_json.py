@@ -40,7 +40,8 @@ def _stroke(s, where: str, label: str, total: int) -> tuple[Stroke, int]:
             if not isinstance(v, list):
                 raise SourceError(f"{where}: \"{key}\" must be a list of numbers")
             extras[key] = [number(x, f"{where}, point {j}: {key}") for j, x in enumerate(v)]
-    return Stroke(pts, extras.get("t"), extras.get("pressure"), extras.get("width")), total
+    # lists for now: make_character checks them and makes the arrays
+    return Stroke(pts, extras.get("t"), extras.get("pressure"), extras.get("width")), total  # type: ignore[arg-type]
 
 
 @reraise

@@ -31,7 +31,7 @@ def kanjivg_files() -> dict[str, Path]:
     for f in dist.files or ():
         parts = f.parts
         if len(parts) >= 2 and parts[-2] == "kanji" and re.fullmatch(r"[0-9a-f]{5}\.svg", parts[-1]):
-            out[parts[-1][:5]] = Path(dist.locate_file(f))
+            out[parts[-1][:5]] = Path(str(dist.locate_file(f)))
     return out
 
 

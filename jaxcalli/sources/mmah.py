@@ -84,7 +84,8 @@ def _widths(doc: dict, medians: list, where: str, work: list[int]) -> list[np.nd
         raise SourceError(f"{where}: \"strokes\" has {n} outlines for {len(medians)} medians; give one outline per median")
     from .svg import SampleBudget
 
-    out, budget = [], SampleBudget()
+    out: list[np.ndarray | None] = []
+    budget = SampleBudget()
     for i, (outline, m) in enumerate(zip(outlines, medians)):
         rings = _rings(outline, f"{where}: stroke {i}", OUTLINE_TOLERANCE, budget)
         work[0] += len(m) * sum(r.shape[0] - 1 for r in rings)

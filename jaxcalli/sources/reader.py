@@ -18,11 +18,15 @@ import re
 import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
 from ..errors import InputError, SourceError
 from ..limits import MAX_FILE_BYTES, MAX_JSON_DEPTH, MAX_POINTS, MAX_SVG_BYTES, MAX_XML_DEPTH
+
+if TYPE_CHECKING:
+    from collections.abc import Iterator
 
 __all__ = [
     "MAX_FILE_BYTES",
@@ -197,12 +201,13 @@ def parse_xml(data: bytes, label: str, what: str = "XML") -> ET.Element:
     bounded by expat's amplification limit; both, like a syntax error, raise :class:`SourceError`
     naming ``label``: "``label``: not a readable ``what`` (...)".
     """
-    parser = ET.XMLPullParser(events=("start", "end"))
+    parser: ET.XMLPullParser[ET.Element] = ET.XMLPullParser(events=("start", "end"))
     depth, root = 0, None
     try:
         for k in range(0, len(data) or 1, 2**16):
             parser.feed(data[k : k + 2**16])
-            for event, el in parser.read_events():
+            # (event, element) pairs: no namespace events were asked for
+            for event, el in cast("Iterator[tuple[str, ET.Element]]", parser.read_events()):
                 root = el if root is None else root
                 depth += 1 if event == "start" else -1
                 if depth > MAX_XML_DEPTH:

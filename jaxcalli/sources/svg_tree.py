@@ -89,7 +89,7 @@ def check_references(root: ET.Element, label: str) -> Expanded:
     (a use whose target contains it), and for an expansion beyond :data:`MAX_USE_DEPTH` uses on a
     chain, :data:`MAX_XML_DEPTH` levels or :data:`MAX_SVG_ELEMENTS` elements.
     """
-    ids = {el.get("id"): el for el in root.iter() if el.get("id") is not None}
+    ids = {i: el for el in root.iter() if (i := el.get("id")) is not None}
     done: dict[int, Expanded] = {}
     path: list[ET.Element] = []  # the elements being expanded, outermost first
     on_path: set[int] = set()
