@@ -11,6 +11,7 @@ jaxcalli plans in float64: call ``jax.config.update("jax_enable_x64", True)`` on
 import importlib as _importlib
 import typing as _typing
 
+from ._version import __version__ as __version__
 from .errors import BoundsFitWarning as BoundsFitWarning
 from .errors import InfeasibleError as InfeasibleError
 from .errors import InputError as InputError
@@ -21,8 +22,6 @@ from .errors import SolverError as SolverError
 from .errors import SourceError as SourceError
 from .errors import TrajectoryFileError as TrajectoryFileError
 from .status import Status as Status
-
-__version__ = "0.1.0"
 
 #: public name -> module (relative to the package) that defines it
 _EXPORTS = {

@@ -26,6 +26,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from .._version import __version__
 from . import commands
 from .arguments import common_parent, flight_parent, plan_options, planning_parent
 
@@ -129,6 +130,7 @@ def build_parser() -> argparse.ArgumentParser:
                "2 on bad input (one line naming the file and the problem).",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     from ..export.cli import export_parent
 
     parents = [common_parent(), planning_parent(), flight_parent(), export_parent(planning=True)]
