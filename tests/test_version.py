@@ -50,3 +50,9 @@ def test_installed_metadata_has_the_version():
     assert installed == __version__  # reinstall (pip install -e .) after changing _version.py
     (script,) = importlib.metadata.entry_points(group="console_scripts", name="jaxcalli")
     assert script.value == "jaxcalli.cli:main"
+
+
+def test_the_changelog_has_the_version():
+    headings = [line for line in (ROOT / "CHANGELOG.md").read_text(encoding="utf-8").splitlines() if line.startswith("## ")]
+    assert headings[0] == "## Unreleased"
+    assert any(h.startswith(f"## {__version__} - ") for h in headings), f"CHANGELOG.md: no section for {__version__}"
