@@ -1,9 +1,22 @@
-"""Test configuration: float64 and strict promotion, set once for the whole test session."""
+"""Test configuration: float64 and strict promotion, and one persistent compilation cache, set once
+for the whole test session.
+
+The cache: JAX stores every program it compiles in one folder, which both pytest-xdist workers and
+every process a test starts (the CLI, the scripts) read and write, so a program that several test
+files (or a test and the subprocess it runs) need is compiled once. The folder is pytest's cache
+folder (``.pytest_cache/d/jax-compilation-cache``, emptied past :data:`CACHE_LIMIT`), so a second
+run of the suite compiles little; a fresh clone (CI) starts empty. With ``-p no:cacheprovider`` it
+is a temporary folder for the session; a ``JAX_COMPILATION_CACHE_DIR`` already set is used as it is.
+It is set through JAX's own environment variables, so subprocesses inherit it; the CLI's per-user
+cache (jaxcalli.compile_cache) stays off, and tests never write to $HOME.
+"""
 
 import os
+import shutil
+import tempfile
+from pathlib import Path
 
 os.environ.setdefault("MPLBACKEND", "Agg")
-# The CLI turns on a per-user compilation cache (jaxcalli.compile_cache); tests never write to $HOME.
 os.environ.setdefault("JAXCALLI_NO_COMPILATION_CACHE", "1")
 
 import jax
@@ -11,3 +24,36 @@ import jax
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_rank_promotion", "raise")
 jax.config.update("jax_numpy_dtype_promotion", "strict")
+
+CACHE_DIR = "JAX_COMPILATION_CACHE_DIR"
+CACHE_LIMIT = 512 * 2**20
+"""The cache folder is emptied at the start of a session past this many bytes (stale entries pile up)."""
+
+
+def _cache_folder(config) -> str:
+    folder = os.environ.get(CACHE_DIR)
+    if folder:  # a worker (set by the controller, below), a subprocess, or the user's own choice
+        return folder
+    cache = getattr(config, "cache", None)  # None with -p no:cacheprovider
+    if cache is None:
+        return tempfile.mkdtemp(prefix="jaxcalli-tests-jax-cache-")
+    path = Path(cache.mkdir("jax-compilation-cache"))
+    if sum(f.stat().st_size for f in path.iterdir() if f.is_file()) > CACHE_LIMIT:
+        shutil.rmtree(path, ignore_errors=True)
+        path = Path(cache.mkdir("jax-compilation-cache"))
+    return str(path)
+
+
+def pytest_configure(config):
+    # Runs in the controller before the xdist workers start: they, and every subprocess, inherit these.
+    folder = _cache_folder(config)
+    os.environ[CACHE_DIR] = folder
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")  # every program, also the small ones
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
+    jax.config.update("jax_compilation_cache_dir", folder)  # this process imported JAX before the variables were set
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", float(os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"]))
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", int(os.environ["JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES"]))
+    # JAX writes an entry without a lock: a process that reads it half-written gets a warning and
+    # compiles the program itself. That is not a failure of the test that was running.
+    config.addinivalue_line("filterwarnings", "ignore:Error reading persistent compilation cache entry:UserWarning")
+    config.addinivalue_line("filterwarnings", "ignore:Error writing persistent compilation cache entry:UserWarning")

@@ -2,9 +2,9 @@
 
 Each script runs in its own process, as a user runs it (``python experiments/x.py``), with
 ``MPLBACKEND=Agg``, and writes under this test's temporary folder (``--out``). The processes share
-a persistent JAX compilation cache in pytest's cache folder, so programs that several scripts
-compile (the re-segmentation of the quick character, for one) are compiled once, and a second run
-of the suite compiles almost nothing. No timing is asserted.
+the session's persistent JAX compilation cache (tests/conftest.py), so programs that several
+scripts or other tests compile (the re-segmentation of the quick character, for one) are compiled
+once, and a second run of the suite compiles almost nothing. No timing is asserted.
 """
 
 from __future__ import annotations
@@ -37,20 +37,10 @@ SCRIPTS = [
 ]
 
 
-CACHE_LIMIT = 256 * 2**20
-"""The compilation cache is emptied when it grows past this many bytes (stale entries pile up)."""
-
-
 @pytest.fixture(scope="session")
-def compilation_cache(request, tmp_path_factory) -> Path:
-    cache = getattr(request.config, "cache", None)  # None with -p no:cacheprovider
-    if cache is None:
-        return tmp_path_factory.mktemp("jax-cache")
-    folder = cache.mkdir("jax-compilation-cache")
-    if sum(f.stat().st_size for f in folder.iterdir() if f.is_file()) > CACHE_LIMIT:
-        shutil.rmtree(folder)
-        folder = cache.mkdir("jax-compilation-cache")
-    return folder
+def compilation_cache() -> Path:
+    """The session's persistent compilation cache (tests/conftest.py), shared with the other tests."""
+    return Path(os.environ["JAX_COMPILATION_CACHE_DIR"])
 
 
 def test_every_script_is_run_here():
