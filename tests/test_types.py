@@ -1,4 +1,4 @@
-"""mypy passes on the package at the level pyproject.toml's [tool.mypy] sets."""
+"""mypy passes on the package at the level pyproject.toml's [tool.mypy] sets (defaults plus check_untyped_defs)."""
 
 import subprocess
 import sys
