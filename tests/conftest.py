@@ -20,6 +20,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("JAXCALLI_NO_COMPILATION_CACHE", "1")
 
 import jax
+import pytest
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_rank_promotion", "raise")
@@ -28,6 +29,7 @@ jax.config.update("jax_numpy_dtype_promotion", "strict")
 CACHE_DIR = "JAX_COMPILATION_CACHE_DIR"
 CACHE_LIMIT = 512 * 2**20
 """The cache folder is emptied at the start of a session past this many bytes (stale entries pile up)."""
+_TEMPORARY = pytest.StashKey[str]()  # the session's temporary cache folder, removed at its end
 
 
 def _cache_folder(config) -> str:
@@ -36,7 +38,8 @@ def _cache_folder(config) -> str:
         return folder
     cache = getattr(config, "cache", None)  # None with -p no:cacheprovider
     if cache is None:
-        return tempfile.mkdtemp(prefix="jaxcalli-tests-jax-cache-")
+        config.stash[_TEMPORARY] = tempfile.mkdtemp(prefix="jaxcalli-tests-jax-cache-")
+        return config.stash[_TEMPORARY]
     path = Path(cache.mkdir("jax-compilation-cache"))
     if sum(f.stat().st_size for f in path.iterdir() if f.is_file()) > CACHE_LIMIT:
         shutil.rmtree(path, ignore_errors=True)
@@ -51,9 +54,17 @@ def pytest_configure(config):
     os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")  # every program, also the small ones
     os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
     jax.config.update("jax_compilation_cache_dir", folder)  # this process imported JAX before the variables were set
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", float(os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"]))
+    jax.config.update(
+        "jax_persistent_cache_min_compile_time_secs", float(os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"])
+    )
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", int(os.environ["JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES"]))
     # JAX writes an entry without a lock: a process that reads it half-written gets a warning and
     # compiles the program itself. That is not a failure of the test that was running.
     config.addinivalue_line("filterwarnings", "ignore:Error reading persistent compilation cache entry:UserWarning")
     config.addinivalue_line("filterwarnings", "ignore:Error writing persistent compilation cache entry:UserWarning")
+
+
+def pytest_unconfigure(config):
+    folder = config.stash.get(_TEMPORARY, None)  # only in the process that made it, after the workers ended
+    if folder is not None:
+        shutil.rmtree(folder, ignore_errors=True)
