@@ -338,13 +338,12 @@ def _stack(problems, spans, setup: _Setup, devices: int) -> Batch:
         gram=np.stack([g for _, g in tabs]),
     )
     masks = np.stack([np.arange(n_pad - 1) < n - 1 for n in sizes]).astype(np.float64)
-    padded = bool(setup.buckets)
     if setup.bounds is None:
-        return Batch(stacked, tables, masks, padded=padded)
+        return Batch(stacked, tables, masks, padded=bool(setup.buckets))
     bounds = jax.tree_util.tree_map(lambda a: np.broadcast_to(np.asarray(a), (b_pad,) + np.shape(a)), setup.bounds)
     rows = [band_rows(m, setup.velocity, m_pad, numpy=True) for m in spans_all]
     rows = jax.tree_util.tree_map(lambda *a: np.stack(a), *rows)
-    return Batch(stacked, tables, masks, bounds, rows, padded=padded)
+    return Batch(stacked, tables, masks, bounds, rows, padded=bool(setup.buckets))
 
 
 def _unpad(final: _Final, grad, result, rows_kind, i: int, problem: MinJerkProblem, m: int) -> BatchPlan:

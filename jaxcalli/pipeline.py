@@ -178,13 +178,14 @@ def plan_characters(sources: Sequence[Source], options: PlanOptions = PlanOption
         if given is not None:
             if len(given) != len(loaded):
                 raise InputError(f"{what} has {len(given)} entries for {len(loaded)} characters")
-            loaded = [tuple(str(g) if i == k else v for i, v in enumerate(row)) for g, row in zip(given, loaded)]
+            loaded = [(str(g), row[1], row[2]) if k == 0 else (row[0], str(g), row[2]) for g, row in zip(given, loaded)]
     prepared = [prepare(ch, options, name=n, label=label, progress=report) for n, label, ch in loaded]
-    outcomes = plan_prepared(prepared, options, progress=report)
-    for outcome in outcomes:
+    plans = []
+    for outcome in plan_prepared(prepared, options, progress=report):
         if isinstance(outcome, PlanFailure):
             raise outcome.error
-    return outcomes
+        plans.append(outcome)
+    return plans
 
 
 def prepare(source: Source, options: PlanOptions = PlanOptions(), *, name: str | None = None, label: str | None = None,
@@ -253,7 +254,7 @@ def plan_prepared(prepared: Sequence[Prepared], options: PlanOptions = PlanOptio
         for i, (result, seconds) in zip(pending, solved):
             outcomes[i] = _outcome(prepared[i], result, seconds, step, nxt, options, report)
         pending = [i for i in pending if outcomes[i] is None]
-    return outcomes
+    return [o for o in outcomes if o is not None]  # every character has its outcome by the last step
 
 
 def _outcome(prep: Prepared, result: Trajectory | JaxcalliError, seconds: float, step: Step, nxt: Step | None,
@@ -285,6 +286,7 @@ def _retry_message(name: str, why: str, nxt: Step) -> str:
 def _check(prep: Prepared, traj: Trajectory, step: Step, options: PlanOptions) -> tuple[Plan | None, PlanCheck]:
     """:func:`~jaxcalli.path.check_plan` of one trajectory: ``(Plan or None when it fails, PlanCheck)``;
     the plan's stats get the check's figures and the step's time scale."""
+    assert traj.problem is not None  # the planner always writes the problem block
     used = prep.waypoints.retimed(np.asarray(traj.problem["waypoints"]["t"]))
     chk = check_plan(traj, prep.board, used, options.path)
     if not chk.ok:

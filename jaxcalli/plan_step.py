@@ -145,7 +145,7 @@ def _assembled(prep: Prepared, problem, result, step: Step, options: PlanOptions
     from .timing.cost import check_solver
 
     resegment = None
-    if step.resegment:
+    if step.resegment and options.timing is not None:
         resegment = resegment_stats(result.timing, options.timing, float(problem.duration)) | ({"batched": True} if batched else {})
     segment = {"segment_cost": float(result.segment_cost), "segment_cost_grad": np.asarray(result.segment_cost_grad).tolist()}
     bounds = None if options.bounds is None or options.bounds.is_empty else options.bounds

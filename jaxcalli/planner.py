@@ -278,7 +278,7 @@ def plan_waypoints(
     stroke_arrays = _strokes(strokes)
     plan = _plan_one(problem, spans, spec, solver, resegment, progress)
     resegment_block = None
-    if plan.timing is not None:
+    if plan.timing is not None and resegment is not None:
         resegment_block = resegment_stats(plan.timing, resegment, float(problem.duration))
     segment = {"segment_cost": plan.segment_cost, "segment_cost_grad": np.asarray(plan.segment_cost_grad).tolist()}
     traj = assemble_trajectory(plan.problem, spans, plan.solution, flags, name=name, board_z=board_z, strokes=stroke_arrays,

@@ -83,8 +83,10 @@ def band_rows(spans: int, velocity: bool = False, padded: int | None = None, *, 
     padded = spans if padded is None else padded
     if padded < spans:
         raise ValueError(f"padded span count {padded} is below the real one {spans}")
-    rows = BandRows(*_rows_numpy(int(spans), bool(velocity), int(padded)))
-    return rows if numpy else BandRows(*(jnp.asarray(a) for a in rows))
+    coef, col0, power, kind = _rows_numpy(int(spans), bool(velocity), int(padded))
+    if numpy:
+        return BandRows(coef, col0, power, kind)  # type: ignore[arg-type]  # host arrays, for stacking
+    return BandRows(jnp.asarray(coef), jnp.asarray(col0), jnp.asarray(power), jnp.asarray(kind))
 
 
 def dense_rows(rows: BandRows, n: int) -> np.ndarray:

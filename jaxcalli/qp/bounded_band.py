@@ -89,7 +89,7 @@ def lagrangian(problem: MinJerkProblem, tables: banded.SplineTables, bounds: Bou
     d = problem.waypoints
     pinned = jnp.concatenate([jnp.broadcast_to(d[0], (3, d.shape[1])), jnp.broadcast_to(d[-1], (3, d.shape[1]))])
     value = value + jnp.sum(solution.multipliers * (x[banded.boundary_rows(tables)] - pinned))
-    if bounds is None:
+    if bounds is None or rows is None:
         return value
     z = solution.bound_multipliers
     lo, hi, row_scale = scaled_bounds(bounds, rows, tables.spans, problem.duration)
@@ -125,7 +125,7 @@ def kkt_residual(problem: MinJerkProblem, tables: banded.SplineTables, bounds: B
     grad = banded.band_matvec(data.band, x) + data.q
     grad = grad.at[fixed].add(solution.multipliers)
     equality = jnp.max(jnp.abs(jnp.where(data.pinned[:, None], x - data.x_pinned, 0.0)), axis=0)
-    if bounds is None:
+    if bounds is None or rows is None:
         return KKTResidual(jnp.max(jnp.abs(grad), axis=0), equality, jnp.zeros_like(equality))
     lo, hi, row_scale = scaled_bounds(bounds, rows, tables.spans, problem.duration)
     z_unit = solution.bound_multipliers * row_scale[:, None]
