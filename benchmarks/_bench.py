@@ -100,8 +100,12 @@ def count_compiles() -> Iterator[Compiles]:
 def add_output_args(parser: argparse.ArgumentParser, default: Path, quick: str) -> None:
     """Add ``--quick`` (help: ``quick``, what the tiny run does) and ``--out`` (default ``default``)."""
     parser.add_argument("--quick", action="store_true", help=f"a tiny run in seconds: {quick}; writes under {QUICK}/")
-    parser.add_argument("--out", type=Path, default=None,
-                        help=f"where to write (default {_shown(default)}; with --quick {_shown(quick_path(default))})")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help=f"where to write (default {_shown(default)}; with --quick {_shown(quick_path(default))})",
+    )
 
 
 def quick_path(default: Path) -> Path:
@@ -134,8 +138,10 @@ def table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
 
 def machine() -> str:
     """Processor, CPU count, JAX version and the load average when called."""
-    return (f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
-            f"jax {jax.__version__}, load average {os.getloadavg()[0]:.1f} at start")
+    return (
+        f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
+        f"jax {jax.__version__}, load average {os.getloadavg()[0]:.1f} at start"
+    )
 
 
 def _shown(path: Path) -> str:

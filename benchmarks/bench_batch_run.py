@@ -60,9 +60,19 @@ def _pass(label: str, chars: list[str], options, folder: Path, **kw) -> dict:
     total = len(jb.builtin_characters())
     rate = s.planned / wall if wall > 0 else 0.0
     print(f"{label}: {s.planned} planned, {s.n_failed} failed in {wall:.1f} s", file=sys.stderr, flush=True)
-    return dict(label=label, n=len(chars), planned=s.planned, failed=s.failed, wall=wall, rate=rate,
-                per_char=wall / max(len(chars), 1), projected=total / rate if rate else float("inf"),
-                batched=s.batched_compiles, repeated=s.repeated_compiles, per_character=s.per_character_compiles)
+    return dict(
+        label=label,
+        n=len(chars),
+        planned=s.planned,
+        failed=s.failed,
+        wall=wall,
+        rate=rate,
+        per_char=wall / max(len(chars), 1),
+        projected=total / rate if rate else float("inf"),
+        batched=s.batched_compiles,
+        repeated=s.repeated_compiles,
+        per_character=s.per_character_compiles,
+    )
 
 
 def _hms(seconds: float) -> str:
@@ -91,9 +101,11 @@ def _table(rows: list[dict], args, chars: list[str]) -> str:
     for r in rows:
         failed = ", ".join(f"{n} {k}" for k, n in r["failed"].items()) or "0"
         again = f", {r['repeated']} repeated" if r["repeated"] else ""
-        lines.append(f"| {r['label']} | {r['n']} | {failed} | {r['wall']:.1f} | {r['rate']:.3g} | {r['per_char']:.2f} | "
-                     f"{_hms(r['projected'])} | {r['batched'][0]} ({r['batched'][1]:.1f}){again} | "
-                     f"{r['per_character'][0]} ({r['per_character'][1]:.1f}) |")
+        lines.append(
+            f"| {r['label']} | {r['n']} | {failed} | {r['wall']:.1f} | {r['rate']:.3g} | {r['per_char']:.2f} | "
+            f"{_hms(r['projected'])} | {r['batched'][0]} ({r['batched'][1]:.1f}){again} | "
+            f"{r['per_character'][0]} ({r['per_character'][1]:.1f}) |"
+        )
     return "\n".join(lines) + "\n"
 
 

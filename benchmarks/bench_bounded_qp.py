@@ -148,7 +148,14 @@ def conditioning(knot: float, n_control: int = 25):
         k = Cm.shape[0]
         return np.linalg.cond(np.block([[Pm, Cm.T], [Cm, np.zeros((k, k))]]))
 
-    return {"knot": knot, "alpha": alpha, "cond_P": np.linalg.cond(P), "kkt_si": kkt(Psi, Csi), "kkt_scaled": kkt(P, C), "active": active.size}
+    return {
+        "knot": knot,
+        "alpha": alpha,
+        "cond_P": np.linalg.cond(P),
+        "kkt_si": kkt(Psi, Csi),
+        "kkt_scaled": kkt(P, C),
+        "active": active.size,
+    }
 
 
 def main():
@@ -191,7 +198,9 @@ def main():
         "|---|---|---|---|---|---|",
     ]
     for c in conds:
-        lines.append(f"| {c['knot']} | {c['alpha']:.0f} | {c['active']} | {c['kkt_si']:.2e} | {c['kkt_scaled']:.2e} | {c['cond_P']:.2e} |")
+        lines.append(
+            f"| {c['knot']} | {c['alpha']:.0f} | {c['active']} | {c['kkt_si']:.2e} | {c['kkt_scaled']:.2e} | {c['cond_P']:.2e} |"
+        )
     print("\n".join(lines))
     _bench.write_text(_bench.output_path(args, RESULTS), "\n".join(lines) + "\n")
 

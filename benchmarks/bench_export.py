@@ -43,8 +43,18 @@ def _quiet(_message: str) -> None:
 
 def _trajectories(args) -> list[tuple[str, object]]:
     if args.quick:
-        p = np.array([(0.1, 0.1, 0.05), (0.1, 0.1, -0.005), (0.3, 0.15, -0.005), (0.3, 0.15, 0.05), (0.2, 0.4, 0.05),
-                      (0.2, 0.4, -0.005), (0.4, 0.35, -0.005), (0.4, 0.35, 0.05)])
+        p = np.array(
+            [
+                (0.1, 0.1, 0.05),
+                (0.1, 0.1, -0.005),
+                (0.3, 0.15, -0.005),
+                (0.3, 0.15, 0.05),
+                (0.2, 0.4, 0.05),
+                (0.2, 0.4, -0.005),
+                (0.4, 0.35, -0.005),
+                (0.4, 0.35, 0.05),
+            ]
+        )
         t = np.array([0.0, 1.5, 4.0, 5.0, 7.0, 8.0, 10.5, 11.5])
         return [("two strokes", jc.plan_waypoints(p, t, pen_down=p[:, 2] < 0, spans=60))]
     if args.files:
@@ -86,8 +96,10 @@ def _refit_row(traj, max_pieces: int, tolerance: float) -> dict:
     except ToleranceError as err:
         row["split"], row["split_s"] = f"refused: a part needs {err.smallest}", math.nan
         return row
-    row["split"] = (f"{len(parts)} part{'s' if len(parts) > 1 else ''}, <= {max(p.pieces.count for p in parts)} "
-                    f"pieces, {max(p.max_deviation for p in parts) * 1e3:.4f} mm")
+    row["split"] = (
+        f"{len(parts)} part{'s' if len(parts) > 1 else ''}, <= {max(p.pieces.count for p in parts)} "
+        f"pieces, {max(p.max_deviation for p in parts) * 1e3:.4f} mm"
+    )
     return row
 
 
@@ -108,8 +120,13 @@ def main() -> None:
     rows = []
     for name, traj in _trajectories(args):
         stats = crazyflie_stats(spline_pieces(traj))
-        row = {"name": name, "duration": traj.duration, "spans": traj.spans, "strokes": len(traj.pen),
-               "compressed": stats.compressed_bytes}
+        row = {
+            "name": name,
+            "duration": traj.duration,
+            "spans": traj.spans,
+            "strokes": len(traj.pen),
+            "compressed": stats.compressed_bytes,
+        }
         row.update(_refit_row(traj, args.max_pieces, args.tolerance_mm * 1e-3))
         _, row["setpoints_s"] = _timed(lambda: build_exports([traj], [name], ExportOptions(formats=("setpoints",)), _quiet))
         _, row["skyc_s"] = _timed(lambda: build_exports([traj], [name], ExportOptions(formats=("skyc",)), _quiet))
@@ -127,9 +144,11 @@ def main() -> None:
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        lines.append(f"| {r['name']} | {r['duration']:.1f} | {r['spans']} | {r['strokes']} | {r['compressed']:,} | {r['at_n']} "
-                     f"| {r['at_n_s']:.2f} | {r['smallest']} | {r['split']} | {r['split_s']:.2f} | {r['setpoints_s']:.2f} "
-                     f"| {r['skyc_s']:.2f} |")
+        lines.append(
+            f"| {r['name']} | {r['duration']:.1f} | {r['spans']} | {r['strokes']} | {r['compressed']:,} | {r['at_n']} "
+            f"| {r['at_n_s']:.2f} | {r['smallest']} | {r['split']} | {r['split_s']:.2f} | {r['setpoints_s']:.2f} "
+            f"| {r['skyc_s']:.2f} |"
+        )
     text = "\n".join(lines) + "\n"
     print(text)
     _bench.write_text(_bench.output_path(args, RESULTS), text)

@@ -46,8 +46,14 @@ def pad_strokes(char: str) -> list[dict]:
         q = np.stack([np.interp(u, arc, p[:, 0]), np.interp(u, arc, p[:, 1])], 1)
         t = t0 + np.arange(n) / 120
         t0 = t[-1] + 0.3
-        out.append({"points": q.round(2).tolist(), "t": t.tolist(), "pointer": "pen",
-                    "pressure": (0.5 + 0.3 * np.sin(np.linspace(0, 3, n))).round(3).tolist()})
+        out.append(
+            {
+                "points": q.round(2).tolist(),
+                "t": t.tolist(),
+                "pointer": "pen",
+                "pressure": (0.5 + 0.3 * np.sin(np.linspace(0, 3, n))).round(3).tolist(),
+            }
+        )
     return out
 
 
@@ -66,6 +72,7 @@ def worker(mode: str, chars: str, box: float) -> None:
     srv = PadServer(PadService(Path("/nonexistent-bench-pad"), PlanOptions()), "127.0.0.1", 0).start()
     frame = {"width": 1000, "height": 1000, "y_down": True}
     with httpx.Client(base_url=srv.base_url, headers={TOKEN_HEADER: srv.token}, timeout=600) as c:
+
         def post(path, body):
             t0 = time.perf_counter()
             r = c.post(path, json=body)
@@ -77,10 +84,17 @@ def worker(mode: str, chars: str, box: float) -> None:
             strokes = pad_strokes(ch)
             body = {"characters": [{"name": f"c{i}", "strokes": strokes, "frame": frame}], "options": options}
             plan, trip = post("/api/plan", body)
-            row = {"mode": mode, "char": ch, "label": label, "strokes": len(strokes),
-                   "points": sum(len(s["t"]) for s in strokes), "plan_s": plan["seconds"]["plan"],
-                   "answer_s": plan["seconds"]["answer"], "trip_s": trip,
-                   "duration_s": plan["plans"][0]["summary"]["duration_s"]}
+            row = {
+                "mode": mode,
+                "char": ch,
+                "label": label,
+                "strokes": len(strokes),
+                "points": sum(len(s["t"]) for s in strokes),
+                "plan_s": plan["seconds"]["plan"],
+                "answer_s": plan["seconds"]["answer"],
+                "trip_s": trip,
+                "duration_s": plan["plans"][0]["summary"]["duration_s"],
+            }
             if label in ("cold", "warm"):
                 ink, ink_trip = post("/api/ink", {"id": plan["id"]})
                 row.update(fly_s=ink["seconds"]["fly"], ink_trip_s=ink_trip)
@@ -119,9 +133,11 @@ def main() -> None:
     ]
     for r in rows:
         ink = f"{r['fly_s']:.2f} ({r['ink_trip_s']:.2f})" if "fly_s" in r else "—"
-        lines.append(f"| {'re-segmented' if r['mode'] == 'resegment' else 'path times'} | {r['char']} | {r['strokes']} "
-                     f"| {r['points']} | {r['label']} | {r['plan_s']:.2f} | {r['answer_s']:.2f} | {r['trip_s']:.2f} "
-                     f"| {ink} | {r['duration_s']:.1f} |")
+        lines.append(
+            f"| {'re-segmented' if r['mode'] == 'resegment' else 'path times'} | {r['char']} | {r['strokes']} "
+            f"| {r['points']} | {r['label']} | {r['plan_s']:.2f} | {r['answer_s']:.2f} | {r['trip_s']:.2f} "
+            f"| {ink} | {r['duration_s']:.1f} |"
+        )
     text = "\n".join(lines) + "\n"
     print(text)
     out = args.out or (None if args.quick else "benchmarks/results/pad.md")

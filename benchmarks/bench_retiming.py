@@ -77,11 +77,36 @@ def convergence(sources, modes) -> tuple[str, bool]:
             (rl, fl, tl), (rg, fg, tg) = out["lbfgs"], out["gradient"]
             ok = rl["kkt_residual"] <= KKT_TARGET and fl <= fg * (1 + 1e-9)
             ok_all &= ok
-            rows.append([label, mode, f"{rl['kkt_residual']:.2e}", rl["iterations"], rl["status"], f"{fl:.6e}",
-                         f"{rg['kkt_residual']:.2e}", rg["iterations"], f"{fg:.6e}", f"{100 * (fl / fg - 1):+.2f} %",
-                         f"{tl:.2f} / {tg:.2f}", _met(ok)])
-    header = ["source", "mode", "L-BFGS KKT", "it", "status", "L-BFGS cost", "gradient KKT", "it", "gradient cost",
-              "L-BFGS vs gradient", "first-call s (L-BFGS / gradient)", "KKT <= 1e-3, cost <= gradient's"]
+            rows.append(
+                [
+                    label,
+                    mode,
+                    f"{rl['kkt_residual']:.2e}",
+                    rl["iterations"],
+                    rl["status"],
+                    f"{fl:.6e}",
+                    f"{rg['kkt_residual']:.2e}",
+                    rg["iterations"],
+                    f"{fg:.6e}",
+                    f"{100 * (fl / fg - 1):+.2f} %",
+                    f"{tl:.2f} / {tg:.2f}",
+                    _met(ok),
+                ]
+            )
+    header = [
+        "source",
+        "mode",
+        "L-BFGS KKT",
+        "it",
+        "status",
+        "L-BFGS cost",
+        "gradient KKT",
+        "it",
+        "gradient cost",
+        "L-BFGS vs gradient",
+        "first-call s (L-BFGS / gradient)",
+        "KKT <= 1e-3, cost <= gradient's",
+    ]
     return _bench.table(header, rows), ok_all
 
 
@@ -98,8 +123,18 @@ def warm_plans(char, repeats) -> tuple[str, list]:
             plan = jc.plan_character(char, options)
             r = plan.trajectory.stats["resegment"]
             ok = seconds <= target and r["kkt_residual"] <= KKT_TARGET
-            rows.append([char, label, f"{1e3 * seconds:.1f}", f"{1e3 * target:.0f}", f"{r['kkt_residual']:.2e}",
-                         r["iterations"], plan.trajectory.stats["times"], _met(ok)])
+            rows.append(
+                [
+                    char,
+                    label,
+                    f"{1e3 * seconds:.1f}",
+                    f"{1e3 * target:.0f}",
+                    f"{r['kkt_residual']:.2e}",
+                    r["iterations"],
+                    plan.trajectory.stats["times"],
+                    _met(ok),
+                ]
+            )
         except (InfeasibleError, PlanCheckError) as e:
             rows.append([char, label, "—", f"{1e3 * target:.0f}", "—", "—", f"{type(e).__name__}: {str(e)[:90]}", _met(False)])
         figures.append(rows[-1])
@@ -153,8 +188,13 @@ def executors(text, repeats, names=("loop", "threads", "vmap")) -> tuple[str, di
     rows.append(["sum of the singles", f"{1e3 * total:.0f}", ""])
     for name, s in times.items():
         rows.append([f"plan_characters, executor {name!r}", f"{1e3 * s:.0f}", f"{s / total:.2f}x the sum"])
-    rows.append(["plan_characters, executor 'auto' (the default)", f"{1e3 * auto:.0f}",
-                 f"{auto / total:.2f}x the sum; {_met(auto <= total)} (<= the sum), {_met(auto <= 0.100)} (<= 100 ms)"])
+    rows.append(
+        [
+            "plan_characters, executor 'auto' (the default)",
+            f"{1e3 * auto:.0f}",
+            f"{auto / total:.2f}x the sum; {_met(auto <= total)} (<= the sum), {_met(auto <= 0.100)} (<= 100 ms)",
+        ]
+    )
     return _bench.table(["call", "warm ms (median)", "against the singles"], rows), {"auto": auto, "sum": total, **times}
 
 
@@ -166,13 +206,24 @@ def line(text_short, text_long, repeats) -> tuple[str, dict]:
         s = _warm(lambda b=board, o=options: jc.plan_character(b, o), repeats)
         plan = jc.plan_character(board, options)
         seconds[len(text)] = s
-        rows.append([len(text), len(plan.waypoints.times), plan.trajectory.spans, f"{s:.2f}",
-                     f"{plan.trajectory.stats['resegment']['kkt_residual']:.2e}", plan.trajectory.stats["resegment"]["iterations"]])
+        rows.append(
+            [
+                len(text),
+                len(plan.waypoints.times),
+                plan.trajectory.spans,
+                f"{s:.2f}",
+                f"{plan.trajectory.stats['resegment']['kkt_residual']:.2e}",
+                plan.trajectory.stats["resegment"]["iterations"],
+            ]
+        )
     n_short, n_long = len(text_short), len(text_long)
     ratio = seconds[n_long] / seconds[n_short]
     rows.append([f"{n_long}/{n_short}", "", "", f"ratio {ratio:.2f}", "", ""])
     return _bench.table(["characters", "waypoints", "spans", "warm s (median)", "KKT", "it"], rows), {
-        "long": seconds[n_long], "ratio": ratio, "n": (n_short, n_long)}
+        "long": seconds[n_long],
+        "ratio": ratio,
+        "n": (n_short, n_long),
+    }
 
 
 def cold_start(char, extra) -> tuple[str, tuple[float, float]]:
@@ -183,16 +234,23 @@ def cold_start(char, extra) -> tuple[str, tuple[float, float]]:
     for _ in range(2):
         out = tempfile.mkdtemp(prefix="bench-cold-")
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "jaxcalli.cli", "write", char, "--no-plot", "-q", "--out", out, *extra],
-                       check=True, env=env, cwd=ROOT)
+        subprocess.run(
+            [sys.executable, "-m", "jaxcalli.cli", "write", char, "--no-plot", "-q", "--out", out, *extra],
+            check=True,
+            env=env,
+            cwd=ROOT,
+        )
         runs.append(time.perf_counter() - t0)
     size = sum(f.stat().st_size for f in cache.rglob("*") if f.is_file())
-    rows = [["first (empty cache)", f"{runs[0]:.1f}", ""],
-            ["second", f"{runs[1]:.1f}", f"{100 * runs[1] / runs[0]:.0f} % of the first; {_met(runs[1] <= 0.4 * runs[0])} (<= 40 %)"],
-            ["cache size", f"{size / 2**20:.1f} MiB", ""]]
+    rows = [
+        ["first (empty cache)", f"{runs[0]:.1f}", ""],
+        ["second", f"{runs[1]:.1f}", f"{100 * runs[1] / runs[0]:.0f} % of the first; {_met(runs[1] <= 0.4 * runs[0])} (<= 40 %)"],
+        ["cache size", f"{size / 2**20:.1f} MiB", ""],
+    ]
     cmd = " ".join(["jaxcalli write", char, "--no-plot -q", *extra])
     return f"`{cmd}` in a fresh process (interpreter start and imports included):\n\n" + _bench.table(
-        ["run", "s", "target"], rows), (runs[0], runs[1])
+        ["run", "s", "target"], rows
+    ), (runs[0], runs[1])
 
 
 def main(argv=None) -> int:
@@ -225,8 +283,10 @@ def main(argv=None) -> int:
     table, _ = cold_start("一" if q else "光", ["--no-resegment"] if q else [])
     add("6. Cold start with the per-user compilation cache (second <= 40 % of the first)", table)
 
-    text = (f"# Re-timing (issue 10): targets, met or missed\n\n`python benchmarks/bench_retiming.py{' --quick' if q else ''}` "
-            f"on {machine}. Wall-clock figures on a shared machine: compare rows of one run.\n\n" + "\n".join(sections))
+    text = (
+        f"# Re-timing (issue 10): targets, met or missed\n\n`python benchmarks/bench_retiming.py{' --quick' if q else ''}` "
+        f"on {machine}. Wall-clock figures on a shared machine: compare rows of one run.\n\n" + "\n".join(sections)
+    )
     _bench.write_text(_bench.output_path(args, RESULTS), text)
     return 0
 

@@ -76,7 +76,7 @@ def waypoints(src, options: jc.PlanOptions = OPTIONS) -> jc.Waypoints:
     the check, is not needed here and costs a compilation): laid out by ``options.layout`` (none
     when it is None: a board character), path by ``options.path``.
     """
-    (_, _, ch), = load_sources([src], options)
+    ((_, _, ch),) = load_sources([src], options)
     board = ch if options.layout is None else jc.layout_character(ch, options.layout)
     return jc.build_waypoints(board, options.path)
 

@@ -86,7 +86,7 @@ characters at most 1.5x the time of one character.
   the others are frozen by a select).
 - cold first batched call (compile included): {cold:.1f} s.
 - a second batch with {args.other} (waypoints, spans = {sizes}) compiled again: {recompiled} new program(s)
-  ({'same buckets, reused' if recompiled == 0 else 'a new bucket'}; XLA compilations over {PROGRAM_SECONDS:g} s: there were
+  ({"same buckets, reused" if recompiled == 0 else "a new bucket"}; XLA compilations over {PROGRAM_SECONDS:g} s: there were
   {compiles.count} in all, {sum(compiles.seconds):.2f} s).
 
 Machine: {c.MACHINE}; {len(jax.local_devices())} local device(s).

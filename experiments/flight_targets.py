@@ -30,7 +30,10 @@ from jaxcalli.sim.simulate import Reference, simulate_batch
 D = FlightOptions()  # the defaults: paper loop + brush feedforwards + latency prediction
 SCENARIOS = [
     ("A. paper loop exactly, nominal model", PAPER_LOOP),
-    ("B. paper loop, no ground effect, no friction, ideal mocap (the brush still touches)", PAPER_LOOP._replace(ground_effect=False, brush_friction=False, mocap_noise_mm=0.0, mocap_latency_ms=0.0)),
+    (
+        "B. paper loop, no ground effect, no friction, ideal mocap (the brush still touches)",
+        PAPER_LOOP._replace(ground_effect=False, brush_friction=False, mocap_noise_mm=0.0, mocap_latency_ms=0.0),
+    ),
     ("C. paper loop + brush normal-force feedforward", PAPER_LOOP._replace(contact_feedforward=True)),
     ("D. **defaults**: C + friction feedforward + latency prediction, nominal model", D),
     ("E. D without mocap noise and latency", D._replace(mocap_noise_mm=0.0, mocap_latency_ms=0.0)),
@@ -51,22 +54,31 @@ def fmt(x, nd=2):
 
 
 def verdict(m):
-    met = (m["rms_position_error_contact_mm"] <= 5.0, m["ink_iou"] >= 0.8, m["stray_ink_transit_mm2"] == 0.0, m["bearing_faults"] == 0)
+    met = (
+        m["rms_position_error_contact_mm"] <= 5.0,
+        m["ink_iou"] >= 0.8,
+        m["stray_ink_transit_mm2"] == 0.0,
+        m["bearing_faults"] == 0,
+    )
     names = ["RMS", "IoU", "transit stray", "faults"]
     return "all" if all(met) else "missed: " + ", ".join(n for n, ok in zip(names, met) if not ok)
 
 
 def row(label, m):
     xyz = "/".join(f"{v:.1f}" for v in m["rms_position_error_contact_xyz_mm"])
-    return (f"| {label} | {m['name']} | {fmt(m['rms_position_error_contact_mm'])} | {fmt(m['max_position_error_contact_mm'], 1)} | {xyz} | "
-            f"{fmt(m['mean_z_error_contact_mm'])} | {fmt(m['rms_tip_error_contact_mm'])} | {fmt(m['ink_iou'], 3)} | {fmt(m['missing_ink_fraction'], 3)} | "
-            f"{fmt(m['stray_ink_transit_mm2'], 0)} | {fmt(m['stray_ink_mm2'], 0)} ({fmt(m['reference_stray_ink_mm2'], 0)}) | {fmt(m['stray_ink_beyond_reference_mm2'], 0)} | "
-            f"{m['bearing_faults']} | {verdict(m)} |")
+    return (
+        f"| {label} | {m['name']} | {fmt(m['rms_position_error_contact_mm'])} | {fmt(m['max_position_error_contact_mm'], 1)} | {xyz} | "
+        f"{fmt(m['mean_z_error_contact_mm'])} | {fmt(m['rms_tip_error_contact_mm'])} | {fmt(m['ink_iou'], 3)} | {fmt(m['missing_ink_fraction'], 3)} | "
+        f"{fmt(m['stray_ink_transit_mm2'], 0)} | {fmt(m['stray_ink_mm2'], 0)} ({fmt(m['reference_stray_ink_mm2'], 0)}) | {fmt(m['stray_ink_beyond_reference_mm2'], 0)} | "
+        f"{m['bearing_faults']} | {verdict(m)} |"
+    )
 
 
-HEADER = ("| model | char | RMS pos contact (mm) | max pos contact (mm) | RMS x/y/z contact (mm) | mean z err contact (mm) | RMS tip xy contact (mm) | IoU | missing | "
-          "stray from transits (mm^2) | stray, issue definition (reference's own) (mm^2) | stray beyond reference ink (mm^2) | faults | targets |\n"
-          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+HEADER = (
+    "| model | char | RMS pos contact (mm) | max pos contact (mm) | RMS x/y/z contact (mm) | mean z err contact (mm) | RMS tip xy contact (mm) | IoU | missing | "
+    "stray from transits (mm^2) | stray, issue definition (reference's own) (mm^2) | stray beyond reference ink (mm^2) | faults | targets |\n"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+)
 
 
 def plan_ceiling(traj):
@@ -86,7 +98,14 @@ def plan_ceiling(traj):
 
 def free_air(trajs):
     """jaxcalli's vehicle in free air (no board, brush or ground effect, true state): the peer's conditions."""
-    opt = D._replace(ground_effect=False, brush_friction=False, mocap_noise_mm=0.0, mocap_latency_ms=0.0, contact_feedforward=False, friction_feedforward=False)
+    opt = D._replace(
+        ground_effect=False,
+        brush_friction=False,
+        mocap_noise_mm=0.0,
+        mocap_latency_ms=0.0,
+        contact_feedforward=False,
+        friction_feedforward=False,
+    )
     params = sim_params(opt)
     refs = []
     for tr in trajs:
@@ -120,7 +139,9 @@ def timing(trajs, repeats: int = 5, seconds: float = 60.0):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--no-peer", action="store_true", help="skip the rotorpy rows")
-    c.bench.add_output_args(ap, c.RESULTS, f"{c.QUICK_CHARACTER} alone, models A and D, no free-time row, a 2 s speed test, no peer")
+    c.bench.add_output_args(
+        ap, c.RESULTS, f"{c.QUICK_CHARACTER} alone, models A and D, no free-time row, a 2 s speed test, no peer"
+    )
     args = ap.parse_args(argv)
     out = c.bench.output_path(args, c.RESULTS)
     fig_dir = out / "flight"
@@ -140,8 +161,10 @@ def main(argv=None):
     slow_rows = [("D, plans at the path's own times (`--no-resegment`)", r.metrics) for r in fly_trajectories_full(slow, None, D)]
     if free_time:
         free = [plan(ch, timing=jc.TimingOptions(mode="free")) for ch in free_time]
-        slow_rows += [("D, plans re-segmented with free total time (`--free-time`)", r.metrics)
-                      for r in fly_trajectories_full(free, None, D)]
+        slow_rows += [
+            ("D, plans re-segmented with free total time (`--free-time`)", r.metrics)
+            for r in fly_trajectories_full(free, None, D)
+        ]
     ceilings = [plan_ceiling(tr) for tr in pair + slow]
 
     peer_note, peer = "", None
@@ -163,58 +186,76 @@ def main(argv=None):
     fly_trajectories_full([trajs[ch] for ch in chars], fig_dir / "paper_loop", PAPER_LOOP)
 
     L = ["# Flight targets (issue 6)\n"]
-    L.append(f"Produced by `python experiments/flight_targets.py` on {platform.machine()} CPU, {jax.device_count()} JAX device(s) "
-             f"({jax.devices()[0].platform}), jax {jax.__version__}, Python {sys.version.split()[0]}. "
-             "Simulation at 200 Hz, mocap 100 Hz with 0.2 mm noise and 10 ms latency (nominal), ground effect and brush friction on, seed 0. "
-             "Plans exactly as `jaxcalli write` makes them (`jaxcalli.plan_character`, default layout and `PathOptions`: writing 0.1 m/s, "
-             f"press 10 mm, lift 8 cm, w_g = {c.OPTIONS.w_g:g}, waypoint times re-segmented with the total time kept) "
-             "for 1 m characters. "
-             "This is simulation: the published aerial writing reached 2.9 cm RMS and IoU 0.59 in real flight.\n")
-    L.append("Targets: RMS position error in contact <= 5 mm; ink IoU >= 0.8; no stray ink from transits; no bearing fault. "
-             "The target row is D (the defaults of `FlightOptions`).\n")
+    L.append(
+        f"Produced by `python experiments/flight_targets.py` on {platform.machine()} CPU, {jax.device_count()} JAX device(s) "
+        f"({jax.devices()[0].platform}), jax {jax.__version__}, Python {sys.version.split()[0]}. "
+        "Simulation at 200 Hz, mocap 100 Hz with 0.2 mm noise and 10 ms latency (nominal), ground effect and brush friction on, seed 0. "
+        "Plans exactly as `jaxcalli write` makes them (`jaxcalli.plan_character`, default layout and `PathOptions`: writing 0.1 m/s, "
+        f"press 10 mm, lift 8 cm, w_g = {c.OPTIONS.w_g:g}, waypoint times re-segmented with the total time kept) "
+        "for 1 m characters. "
+        "This is simulation: the published aerial writing reached 2.9 cm RMS and IoU 0.59 in real flight.\n"
+    )
+    L.append(
+        "Targets: RMS position error in contact <= 5 mm; ink IoU >= 0.8; no stray ink from transits; no bearing fault. "
+        "The target row is D (the defaults of `FlightOptions`).\n"
+    )
     L.append(HEADER)
     for label, m in rows + slow_rows:
         L.append(row(label, m))
     L.append("")
-    L.append("Error columns are of the UAV against its reference (the planned tip plus the brush length along z), over the samples where the "
-             "plan has the brush on the board; the tip column is the bristle tip against the planned tip in the board plane (it adds the brush "
-             "length times the tilt). IoU is against the input strokes drawn with the same brush at the nominal press (the median planned "
-             "descent). Stray ink as the issue defines it is ink farther than 5 mm from every input stroke (its centre line); the brush's "
-             "nominal footprint is about 14.5 mm wide, so the reference rendering itself has the area in brackets farther than 5 mm from the "
-             "centre lines: that much is the floor of the issue-definition column for a perfect flight. 'From transits' is the part laid while "
-             "the plan has the brush up. Rows B, C and E-H change one thing each (error budget). A, B, C are the paper's outer loop with "
-             "nothing added; D-H add, through the reference acceleration a_r only, the brush's known force on the board during planned "
-             "contact, and bring the mocap estimate forward by its latency (gains and poles are the paper's).\n")
+    L.append(
+        "Error columns are of the UAV against its reference (the planned tip plus the brush length along z), over the samples where the "
+        "plan has the brush on the board; the tip column is the bristle tip against the planned tip in the board plane (it adds the brush "
+        "length times the tilt). IoU is against the input strokes drawn with the same brush at the nominal press (the median planned "
+        "descent). Stray ink as the issue defines it is ink farther than 5 mm from every input stroke (its centre line); the brush's "
+        "nominal footprint is about 14.5 mm wide, so the reference rendering itself has the area in brackets farther than 5 mm from the "
+        "centre lines: that much is the floor of the issue-definition column for a perfect flight. 'From transits' is the part laid while "
+        "the plan has the brush up. Rows B, C and E-H change one thing each (error budget). A, B, C are the paper's outer loop with "
+        "nothing added; D-H add, through the reference acceleration a_r only, the brush's known force on the board during planned "
+        "contact, and bring the mocap estimate forward by its latency (gains and poles are the paper's).\n"
+    )
     L.append("## The plan's own ceiling\n")
-    L.append("| plan | IoU of the planned tip path drawn at the planned descent | planned descent in contact, 5 / 50 / 95 % (mm) |")
+    L.append(
+        "| plan | IoU of the planned tip path drawn at the planned descent | planned descent in contact, 5 / 50 / 95 % (mm) |"
+    )
     L.append("|---|---|---|")
     for i, (tr, (iou, pct)) in enumerate(zip(pair + slow, ceilings)):
         times = "path's own times" if i >= len(pair) else "re-segmented (default)"
         L.append(f"| {tr.name}, {times}, {tr.duration:.0f} s | {iou:.3f} | {' / '.join(f'{x:.1f}' for x in pct)} |")
     L.append("")
     L.append("## Peer cross-check: the same plans in rotorpy\n")
-    L.append("| simulator | vehicle and controller | char | RMS pos contact (mm) | RMS x/y/z contact (mm) | max pos contact (mm) | RMS pos overall (mm) | RMS vel contact (mm/s) |")
+    L.append(
+        "| simulator | vehicle and controller | char | RMS pos contact (mm) | RMS x/y/z contact (mm) | max pos contact (mm) | RMS pos overall (mm) | RMS vel contact (mm/s) |"
+    )
     L.append("|---|---|---|---|---|---|---|---|")
     target_rows = {m["name"]: m for label, m in rows if label == TARGET}
     for tr, a in zip(pair, air):
         m = target_rows[tr.name]
-        for sim_name, what, mm in (("jaxcalli, defaults (row D)", "1 kg, paper's RPT + eq. 1-2, brush on the board, nominal model", m),
-                                   ("jaxcalli, free air", "1 kg, paper's RPT, no board, no ground effect, true state", a)):
+        for sim_name, what, mm in (
+            ("jaxcalli, defaults (row D)", "1 kg, paper's RPT + eq. 1-2, brush on the board, nominal model", m),
+            ("jaxcalli, free air", "1 kg, paper's RPT, no board, no ground effect, true state", a),
+        ):
             xyz = "/".join(f"{v:.1f}" for v in mm["rms_position_error_contact_xyz_mm"])
-            L.append(f"| {sim_name} | {what} | {tr.name} | {fmt(mm['rms_position_error_contact_mm'])} | {xyz} | {fmt(mm['max_position_error_contact_mm'], 1)} | "
-                     f"{fmt(mm['rms_position_error_mm'])} | {fmt(mm['rms_velocity_error_contact_mm_s'], 1)} |")
+            L.append(
+                f"| {sim_name} | {what} | {tr.name} | {fmt(mm['rms_position_error_contact_mm'])} | {xyz} | {fmt(mm['max_position_error_contact_mm'], 1)} | "
+                f"{fmt(mm['rms_position_error_mm'])} | {fmt(mm['rms_velocity_error_contact_mm_s'], 1)} |"
+            )
         if peer is not None:
             pm = peer[pair.index(tr)]
             xyz = "/".join(f"{v:.1f}" for v in pm["rms_position_error_contact_xyz_mm"])
-            L.append(f"| rotorpy 3.0.0 | Hummingbird 0.5 kg, rotor dynamics and drag, SE3Control, true state, 100 Hz, free air | {tr.name} | "
-                     f"{fmt(pm['rms_position_error_contact_mm'])} | {xyz} | {fmt(pm['max_position_error_contact_mm'], 1)} | {fmt(pm['rms_position_error_mm'])} | "
-                     f"{fmt(pm['rms_velocity_error_contact_mm_s'], 1)} |")
+            L.append(
+                f"| rotorpy 3.0.0 | Hummingbird 0.5 kg, rotor dynamics and drag, SE3Control, true state, 100 Hz, free air | {tr.name} | "
+                f"{fmt(pm['rms_position_error_contact_mm'])} | {xyz} | {fmt(pm['max_position_error_contact_mm'], 1)} | {fmt(pm['rms_position_error_mm'])} | "
+                f"{fmt(pm['rms_velocity_error_contact_mm_s'], 1)} |"
+            )
     L.append("")
     if peer is None:
         L.append(peer_note + "\n")
     else:
-        L.append(f"rotorpy flights: {peer_s:.1f} s for both characters. The peer has no board or brush, so compare it with the free-air row; "
-                 "'contact' there means the samples where the plan has the brush down.\n")
+        L.append(
+            f"rotorpy flights: {peer_s:.1f} s for both characters. The peer has no board or brush, so compare it with the free-air row; "
+            "'contact' there means the samples where the plan has the brush down.\n"
+        )
     L.append(f"## Speed: {len(chars)} UAVs x {speed_seconds:g} s at 200 Hz in one call\n")
     L.append("| quantity | value |")
     L.append("|---|---|")
@@ -225,9 +266,11 @@ def main(argv=None):
     L.append(f"| `fly_trajectories` with metrics, ink and all figures ({len(chars)} UAVs) | {t_full:.2f} s |")
     L.append(f"| target: warm < 2 s | {'met' if warm < 2.0 else 'missed'} |")
     L.append("")
-    L.append("Figures (defaults, row D) in `experiments/results/flight/`: `<char>.fig12.png` (position, cf. paper Fig. 12), "
-             "`<char>.fig13.png` (velocity, Fig. 13), `<char>.fig14.png` (input | plan and flight | ink, Fig. 14), `<char>.ink.png`, "
-             "and `flight_panel.png` (the four UAVs' ink); the paper's loop exactly (row A) in `flight/paper_loop/`.")
+    L.append(
+        "Figures (defaults, row D) in `experiments/results/flight/`: `<char>.fig12.png` (position, cf. paper Fig. 12), "
+        "`<char>.fig13.png` (velocity, Fig. 13), `<char>.fig14.png` (input | plan and flight | ink, Fig. 14), `<char>.ink.png`, "
+        "and `flight_panel.png` (the four UAVs' ink); the paper's loop exactly (row A) in `flight/paper_loop/`."
+    )
     c.write(out, "flight_targets.md", "\n".join(L) + "\n")
     print("\n".join(L))
 

@@ -39,17 +39,25 @@ def main() -> None:
         env = err(timing.segment_cost_grad(problem, durations, spans, mode=mode, gradient="envelope"))
         kkt = err(timing.segment_cost_grad(problem, durations, spans, mode=mode, solver="kkt"))
         for fd in ("forward", "central"):
-            curves[(mode, fd)] = [err(timing.segment_cost_grad(problem, durations, spans, mode=mode, gradient=fd, h=float(h)))
-                                      for h in hs]
+            curves[(mode, fd)] = [
+                err(timing.segment_cost_grad(problem, durations, spans, mode=mode, gradient=fd, h=float(h))) for h in hs
+            ]
         best_c = int(np.argmin(curves[(mode, "central")]))
         best_f = int(np.argmin(curves[(mode, "forward")]))
         paper = err(timing.segment_cost_grad(problem, durations, spans, mode=mode, gradient="forward"))
         central_default = err(timing.segment_cost_grad(problem, durations, spans, mode=mode, gradient="central"))
-        rows.append([mode, f"{env:.1e}", f"{kkt:.1e}", f"{central_default:.1e}",
-                     f"{curves[(mode, 'central')][best_c]:.1e} (h={hs[best_c]:.0e})",
-                     f"{paper:.1e}", f"{curves[(mode, 'forward')][best_f]:.1e} (h={hs[best_f]:.0e})"])
-    sweep = [[f"{h:.0e}"] + [f"{curves[(m, k)][i]:.1e}" for m in modes for k in ("forward", "central")]
-             for i, h in enumerate(hs)]
+        rows.append(
+            [
+                mode,
+                f"{env:.1e}",
+                f"{kkt:.1e}",
+                f"{central_default:.1e}",
+                f"{curves[(mode, 'central')][best_c]:.1e} (h={hs[best_c]:.0e})",
+                f"{paper:.1e}",
+                f"{curves[(mode, 'forward')][best_f]:.1e} (h={hs[best_f]:.0e})",
+            ]
+        )
+    sweep = [[f"{h:.0e}"] + [f"{curves[(m, k)][i]:.1e}" for m in modes for k in ("forward", "central")] for i, h in enumerate(hs)]
     text = f"""# Gradient accuracy (issue 5)
 
 `python experiments/gradient_accuracy.py --n {args.n}`; vortex with N = {args.n} waypoints, {spans} spans.

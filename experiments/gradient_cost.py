@@ -66,7 +66,9 @@ def main() -> None:
                 continue
             r = measure(n, args.repeats, dense, min_time=0.0 if args.quick else 0.2)
             results[(dense, n)] = r
-            print(("dense " if dense else "banded ") + str(n), {k: v for k, v in r.items() if k not in ("n", "spans")}, flush=True)
+            print(
+                ("dense " if dense else "banded ") + str(n), {k: v for k, v in r.items() if k not in ("n", "spans")}, flush=True
+            )
     ms = lambda v: f"{v[0] * 1e3:.3g} ({v[1] * 1e3:.3g})"
     sections = []
     for dense in (False, True):
@@ -75,23 +77,53 @@ def main() -> None:
             if (dense, n) not in results:
                 continue
             r = results[(dense, n)]
-            rows.append([n, r["spans"], ms(r["f"]), ms(r["ad"]), f"{r['ad'][0] / r['f'][0]:.2f}", ms(r["envelope"]),
-                         ms(r["paper loop"]), f"{r['paper loop'][0] / r['ad'][0]:.0f}", ms(r["lax.map"]),
-                         f"{r['lax.map'][0] / r['ad'][0]:.0f}", ms(r["vmap"]), f"{r['vmap'][0] / r['ad'][0]:.1f}"])
+            rows.append(
+                [
+                    n,
+                    r["spans"],
+                    ms(r["f"]),
+                    ms(r["ad"]),
+                    f"{r['ad'][0] / r['f'][0]:.2f}",
+                    ms(r["envelope"]),
+                    ms(r["paper loop"]),
+                    f"{r['paper loop'][0] / r['ad'][0]:.0f}",
+                    ms(r["lax.map"]),
+                    f"{r['lax.map'][0] / r['ad'][0]:.0f}",
+                    ms(r["vmap"]),
+                    f"{r['vmap'][0] / r['ad'][0]:.1f}",
+                ]
+            )
         if not rows:
             continue
-        header = ["N", "spans", "f (ms)", "AD (ms)", "AD / f", "envelope (ms)", "paper loop (ms)", "loop / AD",
-                  "lax.map FD (ms)", "map / AD", "vmap FD (ms)", "vmap / AD"]
-        comp = [[n, *(f"{results[(dense, n)][k][2]:.2f}" for k in ("f", "ad", "envelope", "lax.map", "vmap"))]
-                for n in args.sizes if (dense, n) in results]
-        title = "dense KKT LU (`solver=\"kkt\"`)" if dense else "banded KKT (default)"
-        sections.append(f"## {title}\n\nWarm, best (median) of repeats:\n\n{c.bench.table(header, rows)}\n\n"
-                        f"Compile time (s), first call minus warm:\n\n"
-                        f"{c.bench.table(['N', 'f', 'AD', 'envelope', 'lax.map FD', 'vmap FD'], comp)}\n")
+        header = [
+            "N",
+            "spans",
+            "f (ms)",
+            "AD (ms)",
+            "AD / f",
+            "envelope (ms)",
+            "paper loop (ms)",
+            "loop / AD",
+            "lax.map FD (ms)",
+            "map / AD",
+            "vmap FD (ms)",
+            "vmap / AD",
+        ]
+        comp = [
+            [n, *(f"{results[(dense, n)][k][2]:.2f}" for k in ("f", "ad", "envelope", "lax.map", "vmap"))]
+            for n in args.sizes
+            if (dense, n) in results
+        ]
+        title = 'dense KKT LU (`solver="kkt"`)' if dense else "banded KKT (default)"
+        sections.append(
+            f"## {title}\n\nWarm, best (median) of repeats:\n\n{c.bench.table(header, rows)}\n\n"
+            f"Compile time (s), first call minus warm:\n\n"
+            f"{c.bench.table(['N', 'f', 'AD', 'envelope', 'lax.map FD', 'vmap FD'], comp)}\n"
+        )
     errs = ", ".join(f"N={n}: {results[(False, n)]['loop_err']:.1e}" for n in args.sizes)
     text = f"""# Cost of one gradient of f(T) (issue 5)
 
-`python experiments/gradient_cost.py --sizes {' '.join(map(str, args.sizes))} --repeats {args.repeats}`;
+`python experiments/gradient_cost.py --sizes {" ".join(map(str, args.sizes))} --repeats {args.repeats}`;
 vortex subsampled to N waypoints, default spans. Targets: AD at least 50x faster than the paper's
 forward-FD loop at N = 60, the ratio growing about linearly with N; AD at most 3x one f(T).
 
@@ -111,8 +143,12 @@ Machine: {c.MACHINE}. The machine is shared; best-of-repeats is the figure to co
     for dense, style in ((False, "-"), (True, "--")):
         ns = [n for n in args.sizes if (dense, n) in results]
         for key in ("f", "ad", "paper loop", "lax.map", "vmap"):
-            ax.loglog(ns, [results[(dense, n)][key][0] * 1e3 for n in ns], "o" + style,
-                      label=f"{key} ({'dense' if dense else 'banded'})")
+            ax.loglog(
+                ns,
+                [results[(dense, n)][key][0] * 1e3 for n in ns],
+                "o" + style,
+                label=f"{key} ({'dense' if dense else 'banded'})",
+            )
     ax.set_xlabel("waypoints N")
     ax.set_ylabel("warm time (ms)")
     ax.set_title("One gradient of f(T)")

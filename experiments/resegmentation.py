@@ -54,7 +54,14 @@ def figures(name, wp, plans, out):
         down = p[:, 2] <= 0.0
         ax.plot(wp.points[:, 0], wp.points[:, 1], ".", ms=3, color="0.6", label="waypoints")
         ax.plot(np.where(down, p[:, 0], np.nan), np.where(down, p[:, 1], np.nan), "k-", lw=1.5, label="spline, brush down")
-        ax.plot(np.where(~down, p[:, 0], np.nan), np.where(~down, p[:, 1], np.nan), "-", lw=0.6, color="tab:blue", label="spline, brush up")
+        ax.plot(
+            np.where(~down, p[:, 0], np.nan),
+            np.where(~down, p[:, 1], np.nan),
+            "-",
+            lw=0.6,
+            color="tab:blue",
+            label="spline, brush up",
+        )
         ax.set_title(label, fontsize=9)
         ax.set_aspect("equal")
     axes[0].legend(fontsize=7, loc="lower left")
@@ -81,15 +88,25 @@ def metrics(problem, spans, sol):
     t = jnp.linspace(0.0, float(problem.times[-1]), 32 * spans + 1)
     a = np.asarray(sol.spline(t, 2))
     res = np.linalg.norm(np.asarray(sol.spline(problem.times) - problem.waypoints), axis=1)
-    return dict(T=float(problem.times[-1]), f=float(sol.value), jerk=float(sol.jerk_cost), rms=1e3 * float(np.sqrt(np.mean(res**2))),
-                fmax=1e3 * float(res.max()), amax=float(np.linalg.norm(a, axis=1).max()))
+    return dict(
+        T=float(problem.times[-1]),
+        f=float(sol.value),
+        jerk=float(sol.jerk_cost),
+        rms=1e3 * float(np.sqrt(np.mean(res**2))),
+        fmax=1e3 * float(res.max()),
+        amax=float(np.linalg.norm(a, axis=1).max()),
+    )
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--max-accel", type=float, default=0.2)
-    c.bench.add_output_args(ap, c.RESULTS, f"{c.QUICK_CHARACTER} only, fixed time only, one repeat, no 1e-9 reference "
-                                         "runs, no plan_batch row (batch_speed.py has it), no cold process")
+    c.bench.add_output_args(
+        ap,
+        c.RESULTS,
+        f"{c.QUICK_CHARACTER} only, fixed time only, one repeat, no 1e-9 reference "
+        "runs, no plan_batch row (batch_speed.py has it), no cold process",
+    )
     args = ap.parse_args()
     out = c.bench.output_path(args, c.RESULTS)
     examples, timed, repeats, modes = ("vortex", "光"), "光", 10, ("fixed", "free")
@@ -120,12 +137,29 @@ def main() -> None:
         if name == timed:
             timings += time_character(name, problem, spans, args.max_accel, repeats, batch=not args.quick)
     if not args.quick:
-        cold = [float(subprocess.run([sys.executable, "-c", COLD.format(here=str(c.Path(__file__).parent))],
-                                     capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1])
-                for _ in range(2)]
-        timings.append(["cold: fresh process, import + load 光 + plan_batch([光]) (compile included)", f"{min(cold):.2f} s (best of 2)", "< 10 s"])
-    figure_names = ",\n".join(", ".join(f"`resegmentation_{SLUG.get(n, n)}_{kind}.png`" for kind in ("path", "accel"))
-                               for n in examples)
+        cold = [
+            float(
+                subprocess.run(
+                    [sys.executable, "-c", COLD.format(here=str(c.Path(__file__).parent))],
+                    capture_output=True,
+                    text=True,
+                    check=True,
+                )
+                .stdout.strip()
+                .splitlines()[-1]
+            )
+            for _ in range(2)
+        ]
+        timings.append(
+            [
+                "cold: fresh process, import + load 光 + plan_batch([光]) (compile included)",
+                f"{min(cold):.2f} s (best of 2)",
+                "< 10 s",
+            ]
+        )
+    figure_names = ",\n".join(
+        ", ".join(f"`resegmentation_{SLUG.get(n, n)}_{kind}.png`" for kind in ("path", "accel")) for n in examples
+    )
     text = f"""# Re-segmentation: the paper's claims (issue 5)
 
 `python experiments/resegmentation.py --max-accel {args.max_accel}`. Waypoints from the library's
@@ -162,29 +196,66 @@ def time_character(name, problem, spans, max_accel, repeats, batch=True):
         return c.final_solve(timing.with_durations(problem, r.durations), spans)
 
     t = measure(complete, repeats=repeats)
-    out.append(["warm complete plan (resegment + banded final solve), no bound", f"{t.best * 1e3:.1f} ms (median {t.median * 1e3:.1f})", "< 100 ms"])
+    out.append(
+        [
+            "warm complete plan (resegment + banded final solve), no bound",
+            f"{t.best * 1e3:.1f} ms (median {t.median * 1e3:.1f})",
+            "< 100 ms",
+        ]
+    )
     r = timing.resegment(problem, spans, opts)
     t = measure(lambda: timing.resegment(problem, spans, opts), repeats=repeats)
-    out.append([f"... of which the re-segmentation ({int(r.iterations)} iterations, {int(r.evaluations)} QP solves)", f"{t.best * 1e3:.1f} ms", ""])
+    out.append(
+        [
+            f"... of which the re-segmentation ({int(r.iterations)} iterations, {int(r.evaluations)} QP solves)",
+            f"{t.best * 1e3:.1f} ms",
+            "",
+        ]
+    )
     new = timing.with_durations(problem, r.durations)
     t = measure(lambda: jc.min_jerk_spline(new, spans, "kkt"), repeats=repeats)
     out.append(["planner.min_jerk_spline (dense KKT LU) at the final times, for comparison", f"{t.best * 1e3:.1f} ms", ""])
     if batch:
         t = measure(lambda: jc.plan_batch([problem], [spans]), repeats=repeats)
-        out.append([f"warm plan_batch([{name}]) (the same, padded to its bucket)", f"{t.best * 1e3:.1f} ms (median {t.median * 1e3:.1f})", "< 100 ms"])
+        out.append(
+            [
+                f"warm plan_batch([{name}]) (the same, padded to its bucket)",
+                f"{t.best * 1e3:.1f} ms (median {t.median * 1e3:.1f})",
+                "< 100 ms",
+            ]
+        )
     spec = jc.BoundSpec(max_accel=max_accel)
-    active0 = int(np.abs(np.asarray(jc.solve_min_jerk(problem.waypoints, problem.times, problem.weights,
-                                                      w_g=float(problem.w_g), spans=spans, bounds=spec).active)).sum())
+    active0 = int(
+        np.abs(
+            np.asarray(
+                jc.solve_min_jerk(
+                    problem.waypoints, problem.times, problem.weights, w_g=float(problem.w_g), spans=spans, bounds=spec
+                ).active
+            )
+        ).sum()
+    )
 
     def bounded():
         r = timing.resegment(problem, spans, opts, bounds=spec)
-        return jc.solve_min_jerk(problem.waypoints, timing.with_durations(problem, r.durations).times, problem.weights,
-                                 w_g=float(problem.w_g), spans=spans, bounds=spec)
+        return jc.solve_min_jerk(
+            problem.waypoints,
+            timing.with_durations(problem, r.durations).times,
+            problem.weights,
+            w_g=float(problem.w_g),
+            spans=spans,
+            bounds=spec,
+        )
 
     sol = bounded()
     t = measure(bounded, repeats=max(1, repeats // 2))
-    out.append([f"warm complete plan with --max-accel {max_accel} ({active0} bound rows active before, "
-                f"{int(np.abs(np.asarray(sol.active)).sum())} after)", f"{t.best * 1e3:.0f} ms (median {t.median * 1e3:.0f})", "< 300 ms"])
+    out.append(
+        [
+            f"warm complete plan with --max-accel {max_accel} ({active0} bound rows active before, "
+            f"{int(np.abs(np.asarray(sol.active)).sum())} after)",
+            f"{t.best * 1e3:.0f} ms (median {t.median * 1e3:.0f})",
+            "< 300 ms",
+        ]
+    )
     return out
 
 

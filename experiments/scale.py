@@ -50,17 +50,30 @@ def main() -> None:
         first = c.bench.first_call(complete)
         warm = c.bench.measure(complete, repeats=args.repeats)
         r, _ = complete()
-        f_cost = c.bench.measure(jax.jit(lambda T, p=problem, m=spans: timing.segment_cost(p, T, m)),
-                                 timing.durations(problem)).best
+        f_cost = c.bench.measure(
+            jax.jit(lambda T, p=problem, m=spans: timing.segment_cost(p, T, m)), timing.durations(problem)
+        ).best
         times[k] = warm.best
-        rows.append([k, problem.times.shape[0], spans, f"{warm.best:.3f} (median {warm.median:.3f})", f"{first:.1f}",
-                     int(r.iterations), Status.describe(r.status), f"{f_cost * 1e3:.3f}",
-                     f"{float(r.initial_value):.3g} -> {float(r.value):.3g}"])
+        rows.append(
+            [
+                k,
+                problem.times.shape[0],
+                spans,
+                f"{warm.best:.3f} (median {warm.median:.3f})",
+                f"{first:.1f}",
+                int(r.iterations),
+                Status.describe(r.status),
+                f"{f_cost * 1e3:.3f}",
+                f"{float(r.initial_value):.3g} -> {float(r.value):.3g}",
+            ]
+        )
         print(rows[-1], flush=True)
     ks = sorted(times)
     if len(ks) > 1:
-        ratio = (f"time({ks[-1]} characters) / time({ks[-2]} characters) = **{times[ks[-1]] / times[ks[-2]]:.2f}** "
-                 f"(waypoints x{rows[-1][1] / rows[-2][1]:.1f}).")
+        ratio = (
+            f"time({ks[-1]} characters) / time({ks[-2]} characters) = **{times[ks[-1]] / times[ks[-2]]:.2f}** "
+            f"(waypoints x{rows[-1][1] / rows[-2][1]:.1f})."
+        )
     else:
         ratio = "One size only: no ratio."
     text = f"""# Scale: one trajectory for a line of characters (issue 5)

@@ -67,8 +67,6 @@ def min_jerk_solution(qp_solution: QPSolution, spans: int, duration, jerk_cost, 
     )
 
 
-
-
 def _problem_block(problem: MinJerkProblem, spans: int, flags: np.ndarray, spec: BoundSpec | None) -> dict:
     return {
         "w_g": float(problem.w_g),
@@ -101,12 +99,25 @@ def warn_bounded_fit(traj: Trajectory, name: str) -> None:
             f"{name or 'plan'}: the bounds pull a pen-down waypoint {1e3 * fit:.1f} mm off the trajectory "
             f"(more than {1e3 * BOUNDED_FIT_WARNING_M:g} mm): the writing will be distorted; allow more time "
             "(slower times, or a longer total time) or looser bounds",
-            BoundsFitWarning, stacklevel=3)
+            BoundsFitWarning,
+            stacklevel=3,
+        )
 
 
-def assemble_trajectory(problem: MinJerkProblem, spans: int, solution: MinJerkSolution, pen_down: np.ndarray, *,
-                        name: str, board_z: float, strokes, solver: str, segment: dict, resegment: dict | None = None,
-                        bounds: BoundSpec | None = None) -> Trajectory:
+def assemble_trajectory(
+    problem: MinJerkProblem,
+    spans: int,
+    solution: MinJerkSolution,
+    pen_down: np.ndarray,
+    *,
+    name: str,
+    board_z: float,
+    strokes,
+    solver: str,
+    segment: dict,
+    resegment: dict | None = None,
+    bounds: BoundSpec | None = None,
+) -> Trajectory:
     """The :class:`Trajectory` of a solved problem, its file's ``problem`` block and ``stats`` (host work only).
 
     ``segment`` is ``{"segment_cost": f, "segment_cost_grad": [...]}`` at the problem's times

@@ -49,13 +49,15 @@ from . import timing
 from ._checks import require_x64
 from .assemble import MinJerkSolution, min_jerk_solution
 from .bounds import BoundSpec
-from .errors import InfeasibleError, InputError, JaxcalliError, SolverError
+from .errors import InputError, JaxcalliError, SolverError
 from .objective import MinJerkProblem, jerk_integral
 from .options import EXECUTORS as OPTION_EXECUTORS
 from .options import TimingOptions
 from .qp import QPSolution, QPSolver, banded
 from .qp.band_rows import EMPTY, band_rows
+from .qp.solution import solution_error
 from .spans import default_spans
+from .status import Status
 from .timing.cost import SegmentCost, solver_pair, split_bounds
 from .timing.driver import Batch, Progress, over_batch, resegment_batch, unbatch
 
@@ -170,9 +172,11 @@ def choose_executor(executor: str, count: int, devices: Sequence[jax.Device], pa
     if executor not in EXECUTORS:
         raise InputError(f"executor must be one of {EXECUTORS}, got {executor!r}")
     if executor == "vmap" and not pads and count > 1:
-        raise InputError("executor 'vmap' runs problems of different sizes as one padded program, which needs a solver "
-                         "that works on padded problems ('banded' or 'interior') and size buckets: use executor 'loop' "
-                         "or 'threads'")
+        raise InputError(
+            "executor 'vmap' runs problems of different sizes as one padded program, which needs a solver "
+            "that works on padded problems ('banded' or 'interior') and size buckets: use executor 'loop' "
+            "or 'threads'"
+        )
     if executor != "auto":
         return executor
     if devices[0].platform != "cpu" and pads:
@@ -191,8 +195,10 @@ def _problems_and_spans(problems, spans) -> tuple[list[MinJerkProblem], list[int
         problems = [p for p, _ in problems]
     for i, p in enumerate(problems):
         if not isinstance(p, MinJerkProblem):
-            raise InputError(f"problems[{i}] must be a jaxcalli.MinJerkProblem (or make_problem's (problem, spans) pair), "
-                             f"got {type(p).__name__}")
+            raise InputError(
+                f"problems[{i}] must be a jaxcalli.MinJerkProblem (or make_problem's (problem, spans) pair), "
+                f"got {type(p).__name__}"
+            )
     if spans is None:
         spans = [default_spans(p.times.shape[0], float(p.times[-1])) for p in problems]
     spans = [int(m) for m in spans]
@@ -270,8 +276,14 @@ def plan_batch(
     setup = _Setup(resegment, options, equality, bounded, box, velocity, buckets)
     devices = list(jax.local_devices() if devices is None else devices)
     name = choose_executor(executor, len(problems), devices, bool(buckets) or _same_size(problems, spans))
-    logger.info("plan_batch: %d problem(s), executor %r (asked %r) on %s, solver %r", len(problems), name, executor,
-                devices[0].platform, setup.final.name)
+    logger.info(
+        "plan_batch: %d problem(s), executor %r (asked %r) on %s, solver %r",
+        len(problems),
+        name,
+        executor,
+        devices[0].platform,
+        setup.final.name,
+    )
     if name == "vmap":
         return _plan_vmapped(problems, spans, setup, devices, progress)
 
@@ -333,9 +345,7 @@ def _stack(problems, spans, setup: _Setup, devices: int) -> Batch:
     )
     tabs = [banded.tables_numpy(m, m_pad) for m in spans_all]
     tables = banded.SplineTables(
-        spans=np.asarray(spans_all, np.int32),
-        coefficients=np.stack([c for c, _ in tabs]),
-        gram=np.stack([g for _, g in tabs]),
+        spans=np.asarray(spans_all, np.int32), coefficients=np.stack([c for c, _ in tabs]), gram=np.stack([g for _, g in tabs])
     )
     masks = np.stack([np.arange(n_pad - 1) < n - 1 for n in sizes]).astype(np.float64)
     if setup.bounds is None:
@@ -369,20 +379,9 @@ def _unpad(final: _Final, grad, result, rows_kind, i: int, problem: MinJerkProbl
 
 def _error(sol: QPSolution, result) -> JaxcalliError | None:
     """Why a character's plan is not usable (a value, see :attr:`BatchPlan.error`), or None."""
-    from .status import Status
-
     if result is not None and int(result.status) == int(Status.SOLVER_FAILED):
-        return SolverError("the bounded QP failed during time re-segmentation (no converged solve at the start or "
-                           "at the unbounded optimum); check that the bounds can be met, or plan without re-segmentation")
-    status = np.asarray(sol.status)
-    if np.any(status != int(Status.SOLVED)):
-        axis = int(np.flatnonzero(status != int(Status.SOLVED))[0])
-        code = Status(int(status[axis]))
-        if code == Status.INFEASIBLE:
-            return InfeasibleError(f"the bounds cannot be met on axis {'xyz'[axis]} (the bounded QP is infeasible)")
-        return SolverError(f"the bounded QP did not converge on axis {'xyz'[axis]} ({code.message}); "
-                           "try fewer spans or looser bounds")
-    if not np.all(np.isfinite(np.asarray(sol.x))):
-        return SolverError("the minimum-jerk solve returned non-finite control points; the problem is badly "
-                           "conditioned (try fewer spans, a larger w_g, or longer segment times)")
-    return None
+        return SolverError(
+            "the bounded QP failed during time re-segmentation (no converged solve at the start or "
+            "at the unbounded optimum); check that the bounds can be met, or plan without re-segmentation"
+        )
+    return solution_error(sol)

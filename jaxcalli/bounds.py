@@ -44,14 +44,7 @@ from jax import Array
 from .errors import InputError
 from .spline import Spline, evaluate_numpy
 
-__all__ = [
-    "GRAVITY",
-    "DEFAULT_MASS",
-    "DEFAULT_MIN_THRUST_FRACTION",
-    "BoundSpec",
-    "Bounds",
-    "verify_bounds",
-]
+__all__ = ["GRAVITY", "DEFAULT_MASS", "DEFAULT_MIN_THRUST_FRACTION", "BoundSpec", "Bounds", "verify_bounds"]
 
 GRAVITY = 9.81
 """Gravitational acceleration in m/s^2 (the value behind the paper's Gc = 0.1019 = 1 / 9.81)."""

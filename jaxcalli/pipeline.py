@@ -41,8 +41,20 @@ from .plan_step import Prepared, ProgressCallback, ProgressEvent, Step, is_batch
 from .strokes import Character
 from .trajectory import Trajectory
 
-__all__ = ["Plan", "PlanFailure", "Prepared", "ProgressEvent", "Source", "check_options", "is_batched", "load_sources",
-           "plan_character", "plan_characters", "plan_prepared", "prepare"]
+__all__ = [
+    "Plan",
+    "PlanFailure",
+    "Prepared",
+    "ProgressEvent",
+    "Source",
+    "check_options",
+    "is_batched",
+    "load_sources",
+    "plan_character",
+    "plan_characters",
+    "plan_prepared",
+    "prepare",
+]
 
 Source = Character | str | os.PathLike
 """What :func:`plan_character` plans: a character, a handwriting file, or a built-in character."""
@@ -130,12 +142,14 @@ def check_options(options: PlanOptions) -> PlanOptions:
         raise InputError(
             f"executor 'vmap' (PlanOptions.executor) runs characters padded to common sizes, which solver 'auto' "
             f"does; with solver {options.solver!r} (PlanOptions.solver) each character is planned on its own spline: "
-            "use executor 'loop', 'threads' or 'auto'")
+            "use executor 'loop', 'threads' or 'auto'"
+        )
     return options
 
 
-def plan_character(source: Source, options: PlanOptions = PlanOptions(), *, name: str | None = None,
-                   progress: ProgressCallback | None = None) -> Plan:
+def plan_character(
+    source: Source, options: PlanOptions = PlanOptions(), *, name: str | None = None, progress: ProgressCallback | None = None
+) -> Plan:
     """Plan one character: load, lay out, path, solve, re-segment, check (see the module doc).
 
     Args:
@@ -157,9 +171,14 @@ def plan_character(source: Source, options: PlanOptions = PlanOptions(), *, name
     return plans[0]
 
 
-def plan_characters(sources: Sequence[Source], options: PlanOptions = PlanOptions(), *,
-                    names: Sequence[str] | None = None, labels: Sequence[str] | None = None,
-                    progress: ProgressCallback | None = None) -> list[Plan]:
+def plan_characters(
+    sources: Sequence[Source],
+    options: PlanOptions = PlanOptions(),
+    *,
+    names: Sequence[str] | None = None,
+    labels: Sequence[str] | None = None,
+    progress: ProgressCallback | None = None,
+) -> list[Plan]:
     """Plan several characters (see :func:`plan_character`); one :class:`Plan` per character, in order.
 
     Every source is read and prepared before any planning. Without bounds, each step of the
@@ -188,8 +207,14 @@ def plan_characters(sources: Sequence[Source], options: PlanOptions = PlanOption
     return plans
 
 
-def prepare(source: Source, options: PlanOptions = PlanOptions(), *, name: str | None = None, label: str | None = None,
-            progress: ProgressCallback | None = None) -> Prepared:
+def prepare(
+    source: Source,
+    options: PlanOptions = PlanOptions(),
+    *,
+    name: str | None = None,
+    label: str | None = None,
+    progress: ProgressCallback | None = None,
+) -> Prepared:
     """Load one character (unless ``source`` is a :class:`~jaxcalli.strokes.Character`), lay it out
     on the board, build its brush path and count its spline spans; reports ``"prepared"``.
 
@@ -219,8 +244,13 @@ def prepare(source: Source, options: PlanOptions = PlanOptions(), *, name: str |
     except InputError as e:  # name the file or character the error is about
         raise _labelled(e, label) from None
     n_turn = sum(len(q) for q in wp.turning)
-    (progress or _ignore)(ProgressEvent(
-        name, "prepared", f"{name}: {len(board.strokes)} strokes, {n_turn} turning points, {len(wp.times)} waypoints; planning ..."))
+    (progress or _ignore)(
+        ProgressEvent(
+            name,
+            "prepared",
+            f"{name}: {len(board.strokes)} strokes, {n_turn} turning points, {len(wp.times)} waypoints; planning ...",
+        )
+    )
     return Prepared(name, label, board, wp, spans)
 
 
@@ -231,8 +261,9 @@ def _labelled(error: BaseException, label: str) -> BaseException:
     return error
 
 
-def plan_prepared(prepared: Sequence[Prepared], options: PlanOptions = PlanOptions(), *,
-                  progress: ProgressCallback | None = None) -> list[Plan | PlanFailure]:
+def plan_prepared(
+    prepared: Sequence[Prepared], options: PlanOptions = PlanOptions(), *, progress: ProgressCallback | None = None
+) -> list[Plan | PlanFailure]:
     """The planning loop: one :class:`Plan` or :class:`PlanFailure` per prepared character, in order.
 
     Each step of the schedule (re-segmented times, the path's times, then ``options.retries``
@@ -257,8 +288,15 @@ def plan_prepared(prepared: Sequence[Prepared], options: PlanOptions = PlanOptio
     return [o for o in outcomes if o is not None]  # every character has its outcome by the last step
 
 
-def _outcome(prep: Prepared, result: Trajectory | JaxcalliError, seconds: float, step: Step, nxt: Step | None,
-             options: PlanOptions, report: ProgressCallback) -> Plan | PlanFailure | None:
+def _outcome(
+    prep: Prepared,
+    result: Trajectory | JaxcalliError,
+    seconds: float,
+    step: Step,
+    nxt: Step | None,
+    options: PlanOptions,
+    report: ProgressCallback,
+) -> Plan | PlanFailure | None:
     """What one step made of one character: its :class:`Plan`, its final :class:`PlanFailure`, or
     None when it is to be planned again at step ``nxt``."""
     if isinstance(result, JaxcalliError):
@@ -291,23 +329,31 @@ def _check(prep: Prepared, traj: Trajectory, step: Step, options: PlanOptions) -
     chk = check_plan(traj, prep.board, used, options.path)
     if not chk.ok:
         return None, chk
-    stats = {**traj.stats, "ink_error_m": chk.ink_error, "min_transit_height_m": chk.min_transit_height,
-             "time_scale": step.slow, "times": step.label}
+    stats = {
+        **traj.stats,
+        "ink_error_m": chk.ink_error,
+        "min_transit_height_m": chk.min_transit_height,
+        "time_scale": step.slow,
+        "times": step.label,
+    }
     if "resegment" in stats:  # the block last, as the files have always had it
         stats["resegment"] = stats.pop("resegment")
     return Plan(prep.name, prep.label, traj.replace(stats=stats), prep.board, used, chk), chk
 
 
 def _planned_message(name: str, traj: Trajectory, chk: PlanCheck, label: str, seconds: float) -> str:
-    transit = (f"lowest transit {chk.min_transit_height * 1e3:.0f} mm"
-               if np.isfinite(chk.min_transit_height) else "no transit")
-    return (f"{name}: {traj.duration:.1f} s ({label}), pen-down path within {chk.ink_error * 1e3:.1f} mm "
-            f"of the strokes, {transit}, peak |a| {traj.stats['peak_acceleration_norm_m_per_s2']:.2f} m/s² ({seconds:.1f} s)")
+    transit = f"lowest transit {chk.min_transit_height * 1e3:.0f} mm" if np.isfinite(chk.min_transit_height) else "no transit"
+    return (
+        f"{name}: {traj.duration:.1f} s ({label}), pen-down path within {chk.ink_error * 1e3:.1f} mm "
+        f"of the strokes, {transit}, peak |a| {traj.stats['peak_acceleration_norm_m_per_s2']:.2f} m/s² ({seconds:.1f} s)"
+    )
 
 
 def _check_failure(prep: Prepared, chk: PlanCheck, options: PlanOptions) -> PlanCheckError:
-    advice = ("a smaller jerk weight (PlanOptions.w_g), lower speeds (PathOptions.writing_speed, PathOptions.transit_speed, "
-              "PathOptions.vertical_speed)" + (" or looser bounds (PlanOptions.bounds)" if options.bounds is not None else ""))
+    advice = (
+        "a smaller jerk weight (PlanOptions.w_g), lower speeds (PathOptions.writing_speed, PathOptions.transit_speed, "
+        "PathOptions.vertical_speed)" + (" or looser bounds (PlanOptions.bounds)" if options.bounds is not None else "")
+    )
     return PlanCheckError(f"{prep.label}: the plan fails its checks: {'; '.join(chk.messages)} (try {advice})")
 
 
@@ -317,7 +363,9 @@ def _infeasible(e: InfeasibleError, duration: float, options: PlanOptions) -> In
         return e
     factor = e.min_duration / duration
     p = options.path
-    e.args = (f"{e}; write {factor:.3g}x slower (PathOptions.writing_speed = {p.writing_speed / factor:.3g} m/s, "
-              f"PathOptions.transit_speed = {p.transit_speed / factor:.3g} m/s, PathOptions.vertical_speed = "
-              f"{p.vertical_speed / factor:.3g} m/s) or loosen the bounds (PlanOptions.bounds)",)
+    e.args = (
+        f"{e}; write {factor:.3g}x slower (PathOptions.writing_speed = {p.writing_speed / factor:.3g} m/s, "
+        f"PathOptions.transit_speed = {p.transit_speed / factor:.3g} m/s, PathOptions.vertical_speed = "
+        f"{p.vertical_speed / factor:.3g} m/s) or loosen the bounds (PlanOptions.bounds)",
+    )
     return e

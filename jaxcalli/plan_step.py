@@ -87,8 +87,9 @@ def schedule(options: PlanOptions) -> list[Step]:
     return steps + [Step("path times", 1.5**k, False) for k in range(options.retries + 1)]
 
 
-def solve_step(batch: list[Prepared], step: Step, options: PlanOptions,
-               report: ProgressCallback) -> list[tuple[Trajectory | JaxcalliError, float]]:
+def solve_step(
+    batch: list[Prepared], step: Step, options: PlanOptions, report: ProgressCallback
+) -> list[tuple[Trajectory | JaxcalliError, float]]:
     """The plans of one step, ``(Trajectory or the JaxcalliError it raised, seconds)`` per
     character, re-segmented first when ``step.resegment``: every plan of the pipeline is made here,
     by one :func:`jaxcalli.plan_batch` call for the characters whose problem can be made (the
@@ -126,10 +127,17 @@ def _plan_batch(problems: list, batch: list[Prepared], step: Step, options: Plan
         report(ProgressEvent("batch", "batch", f"re-segmenting {len(batch)} characters in one batched call ..."))
     t0, done = time.perf_counter(), f"re-segmenting {len(batch)} characters failed"
     try:
-        results = plan_batch(problems, [p.spans for p in batch], resegment=step.resegment,
-                             options=options.timing or TimingOptions(), bounds=options.bounds, solver=options.solver,
-                             buckets=BUCKETS if is_batched(options) else (), executor=options.executor,
-                             progress=_iteration_reporter("batch" if len(batch) > 1 else batch[0].name, report))
+        results = plan_batch(
+            problems,
+            [p.spans for p in batch],
+            resegment=step.resegment,
+            options=options.timing or TimingOptions(),
+            bounds=options.bounds,
+            solver=options.solver,
+            buckets=BUCKETS if is_batched(options) else (),
+            executor=options.executor,
+            progress=_iteration_reporter("batch" if len(batch) > 1 else batch[0].name, report),
+        )
         seconds = time.perf_counter() - t0
         done = f"re-segmented {len(batch)} characters ({seconds:.1f} s)"
     finally:
@@ -146,15 +154,25 @@ def _assembled(prep: Prepared, problem, result, step: Step, options: PlanOptions
 
     resegment = None
     if step.resegment and options.timing is not None:
-        resegment = resegment_stats(result.timing, options.timing, float(problem.duration)) | ({"batched": True} if batched else {})
+        resegment = resegment_stats(result.timing, options.timing, float(problem.duration)) | (
+            {"batched": True} if batched else {}
+        )
     segment = {"segment_cost": float(result.segment_cost), "segment_cost_grad": np.asarray(result.segment_cost_grad).tolist()}
     bounds = None if options.bounds is None or options.bounds.is_empty else options.bounds
     try:
-        return assemble_trajectory(result.problem, result.spans, result.solution, np.asarray(prep.waypoints.pen_down),
-                                   name=prep.name, board_z=options.path.board_z,
-                                   strokes=tuple(s.points for s in prep.board.strokes),
-                                   solver=check_solver(options.solver, result.spans, bounds is not None), segment=segment,
-                                   resegment=resegment, bounds=bounds)
+        return assemble_trajectory(
+            result.problem,
+            result.spans,
+            result.solution,
+            np.asarray(prep.waypoints.pen_down),
+            name=prep.name,
+            board_z=options.path.board_z,
+            strokes=tuple(s.points for s in prep.board.strokes),
+            solver=check_solver(options.solver, result.spans, bounds is not None),
+            segment=segment,
+            resegment=resegment,
+            bounds=bounds,
+        )
     except JaxcalliError as e:
         return e
 

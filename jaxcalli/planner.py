@@ -29,23 +29,11 @@ from .stats import resegment_stats
 from .timing.cost import check_solver
 from .trajectory import Trajectory
 
-__all__ = [
-    "MinJerkSolution",
-    "default_spans",
-    "make_problem",
-    "min_jerk_spline",
-    "plan_waypoints",
-    "solve_min_jerk",
-]
+__all__ = ["MinJerkSolution", "default_spans", "make_problem", "min_jerk_spline", "plan_waypoints", "solve_min_jerk"]
 
 
 def make_problem(
-    waypoints: Any,
-    times: Any,
-    weights: Any = None,
-    *,
-    w_g: float = DEFAULT_W_G,
-    spans: int | None = None,
+    waypoints: Any, times: Any, weights: Any = None, *, w_g: float = DEFAULT_W_G, spans: int | None = None
 ) -> tuple[MinJerkProblem, int]:
     """Validate the arguments and build the problem and its span count.
 
@@ -93,9 +81,7 @@ def make_problem(
     if spans is None:
         spans = default_spans(n, t[-1])
     spans = check_span_count(spans)
-    problem = MinJerkProblem(
-        waypoints=jnp.asarray(p), times=jnp.asarray(t), weights=jnp.asarray(w), w_g=jnp.asarray(w_g_value)
-    )
+    problem = MinJerkProblem(waypoints=jnp.asarray(p), times=jnp.asarray(t), weights=jnp.asarray(w), w_g=jnp.asarray(w_g_value))
     return problem, int(spans)
 
 
@@ -179,8 +165,9 @@ def _check_bounds(bounds: Any) -> BoundSpec | None:
     return None if bounds.is_empty else bounds
 
 
-def _plan_one(problem: MinJerkProblem, spans: int, spec: BoundSpec | None, solver: str, resegment: Any,
-              progress: Callable | None):
+def _plan_one(
+    problem: MinJerkProblem, spans: int, spec: BoundSpec | None, solver: str, resegment: Any, progress: Callable | None
+):
     """One problem through :func:`jaxcalli.plan_batch` (a batch of one, on its own unpadded spline: the
     same driver and final solve as every batch); its :attr:`~jaxcalli.batched.BatchPlan.error` raised."""
     from .batched import plan_batch
@@ -189,8 +176,17 @@ def _plan_one(problem: MinJerkProblem, spans: int, spec: BoundSpec | None, solve
         raise InputError(f"resegment must be a jaxcalli.TimingOptions or None, got {type(resegment).__name__}")
     if spec is not None:
         check_feasible(problem, spec, spans)  # infeasible bounds: say the shortest time first
-    [plan] = plan_batch([problem], [spans], resegment=resegment is not None, options=resegment or TimingOptions(),
-                        bounds=spec, solver=solver, progress=progress, executor="loop", buckets=())
+    [plan] = plan_batch(
+        [problem],
+        [spans],
+        resegment=resegment is not None,
+        options=resegment or TimingOptions(),
+        bounds=spec,
+        solver=solver,
+        progress=progress,
+        executor="loop",
+        buckets=(),
+    )
     if plan.error is not None:
         raise plan.error
     if plan.timing is not None:
@@ -281,8 +277,19 @@ def plan_waypoints(
     if plan.timing is not None and resegment is not None:
         resegment_block = resegment_stats(plan.timing, resegment, float(problem.duration))
     segment = {"segment_cost": plan.segment_cost, "segment_cost_grad": np.asarray(plan.segment_cost_grad).tolist()}
-    traj = assemble_trajectory(plan.problem, spans, plan.solution, flags, name=name, board_z=board_z, strokes=stroke_arrays,
-                               solver=solver_name, segment=segment, resegment=resegment_block, bounds=spec)
+    traj = assemble_trajectory(
+        plan.problem,
+        spans,
+        plan.solution,
+        flags,
+        name=name,
+        board_z=board_z,
+        strokes=stroke_arrays,
+        solver=solver_name,
+        segment=segment,
+        resegment=resegment_block,
+        bounds=spec,
+    )
     if spec is not None:
         warn_bounded_fit(traj, name)
     return traj

@@ -22,8 +22,19 @@ __all__ = ["cjk_family", "display_name", "plot_plan", "title_font"]
 
 
 #: Font families with CJK glyphs, looked for among the installed fonts (first found wins).
-CJK_FAMILIES = ("Noto Sans CJK", "Noto Serif CJK", "Source Han Sans", "Source Han Serif", "WenQuanYi",
-                "Droid Sans Fallback", "AR PL", "IPAexGothic", "IPAGothic", "TakaoGothic", "Unifont")
+CJK_FAMILIES = (
+    "Noto Sans CJK",
+    "Noto Serif CJK",
+    "Source Han Sans",
+    "Source Han Serif",
+    "WenQuanYi",
+    "Droid Sans Fallback",
+    "AR PL",
+    "IPAexGothic",
+    "IPAGothic",
+    "TakaoGothic",
+    "Unifont",
+)
 
 
 @functools.lru_cache(maxsize=1)
@@ -58,8 +69,9 @@ def title_font() -> dict:
     return {"fontfamily": [family, "DejaVu Sans"]} if family else {}
 
 
-def plot_plan(trajectory: Any, path: str | os.PathLike, *, turning=None, title: str | None = None,
-              samples_per_second: float = 200.0) -> Path:
+def plot_plan(
+    trajectory: Any, path: str | os.PathLike, *, turning=None, title: str | None = None, samples_per_second: float = 200.0
+) -> Path:
     """Write the PNG of ``trajectory`` (a :class:`jaxcalli.trajectory.Trajectory`) to ``path``, atomically.
 
     Args:
@@ -86,8 +98,9 @@ def plot_plan(trajectory: Any, path: str | os.PathLike, *, turning=None, title: 
     if trajectory.strokes is not None:
         for k, s in enumerate(trajectory.strokes):
             s = np.asarray(s)
-            ax.plot(s[:, 0], s[:, 1], color="0.75", lw=6, solid_capstyle="round", zorder=1,
-                    label="input strokes" if k == 0 else None)
+            ax.plot(
+                s[:, 0], s[:, 1], color="0.75", lw=6, solid_capstyle="round", zorder=1, label="input strokes" if k == 0 else None
+            )
     up_xy = np.where(down[:, None], np.nan, p[:, :2])
     dn_xy = np.where(down[:, None], p[:, :2], np.nan)
     ax.plot(up_xy[:, 0], up_xy[:, 1], color="tab:blue", lw=0.8, ls="--", zorder=2, label="pen up (z > board)")

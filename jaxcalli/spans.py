@@ -39,8 +39,10 @@ def check_span_count(spans) -> int:
     of the ``m + 3`` control points) and at most :data:`~jaxcalli.limits.MAX_SPANS`; else an
     :class:`~jaxcalli.errors.InputError` naming ``spans``."""
     if isinstance(spans, bool) or not isinstance(spans, (int, np.integer)) or spans < 4:
-        raise InputError(f"spans must be an integer >= 4 (the number of spline spans; the rest boundary fixes 6 "
-                         f"of the m + 3 control points), got {spans!r} (options such as gradient= are keyword arguments)")
+        raise InputError(
+            f"spans must be an integer >= 4 (the number of spline spans; the rest boundary fixes 6 "
+            f"of the m + 3 control points), got {spans!r} (options such as gradient= are keyword arguments)"
+        )
     return check_spans(int(spans), "asked for")
 
 

@@ -186,8 +186,7 @@ def _local_basis(t: Array, spans: int, duration: Array, order: int) -> tuple[Arr
     powers = [jnp.ones_like(r), r, r * r, r * r * r]
     zero = jnp.zeros_like(r)
     dpowers = jnp.stack(
-        [_FALLING[order][p] * powers[p - order] if p >= order else zero for p in range(DEGREE + 1)],
-        axis=-1,
+        [_FALLING[order][p] * powers[p - order] if p >= order else zero for p in range(DEGREE + 1)], axis=-1
     )  # (K, 4)
     values = jnp.einsum("kap,kp->ka", coeffs[index], dpowers) * alpha**order
     return index, values
@@ -255,8 +254,9 @@ def evaluate_numpy(control_points: ArrayLike, duration: float, t: ArrayLike, ord
     index = np.clip(np.floor(u + 16 * np.finfo(np.float64).eps * max(1, m)), 0, m - 1).astype(np.int64)
     r = u - index
     powers = [np.ones_like(r), r, r * r, r * r * r]
-    dpowers = np.stack([_FALLING[order][p] * powers[p - order] if p >= order else np.zeros_like(r)
-                        for p in range(DEGREE + 1)], axis=-1)  # (K, 4)
+    dpowers = np.stack(
+        [_FALLING[order][p] * powers[p - order] if p >= order else np.zeros_like(r) for p in range(DEGREE + 1)], axis=-1
+    )  # (K, 4)
     windows = c[np.arange(m)[:, None] + np.arange(DEGREE + 1)[None, :]]  # (m, 4 basis, d)
     polynomials = np.einsum("sap,sad->spd", span_coefficients(m), windows)  # (m, 4 powers, d) per span
     return np.einsum("kp,kpd->kd", dpowers, polynomials[index]) * alpha**order

@@ -58,8 +58,9 @@ def resegment_stats(result, options: TimingOptions, initial_duration: float) -> 
 
     durations, grad = np.asarray(result.durations), np.asarray(result.grad)
     k_T = options.k_T if options.mode == "free" else 0.0
-    residual = kkt_residual(jnp.asarray(durations), jnp.asarray(grad), jnp.ones(durations.shape, bool), options.mode,
-                            options.min_segment_time, k_T)
+    residual = kkt_residual(
+        jnp.asarray(durations), jnp.asarray(grad), jnp.ones(durations.shape, bool), options.mode, options.min_segment_time, k_T
+    )
     return {
         "mode": options.mode,
         "method": options.method,

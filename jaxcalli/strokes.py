@@ -162,6 +162,8 @@ def make_character(name: str, strokes, frame: Frame | None = None, *, source: st
         if not all(np.isfinite(v) for v in vals) or frame.width <= 0 or frame.height <= 0:
             raise InputError(f"{label}: frame must have finite, positive width and height, got {frame}")
         if not (all(abs(v) <= MAX_COORDINATE for v in vals) and MIN_FRAME_SIDE <= max(frame.width, frame.height)):
-            raise InputError(f"{label}: frame {frame.width:g} x {frame.height:g} at ({frame.x0:g}, {frame.y0:g}) is outside "
-                             f"[{MIN_FRAME_SIDE:g}, {MAX_COORDINATE:g}] source units")
+            raise InputError(
+                f"{label}: frame {frame.width:g} x {frame.height:g} at ({frame.x0:g}, {frame.y0:g}) is outside "
+                f"[{MIN_FRAME_SIDE:g}, {MAX_COORDINATE:g}] source units"
+            )
     return Character(str(name), tuple(out), frame)

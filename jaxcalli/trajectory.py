@@ -150,8 +150,10 @@ class Trajectory:
         return BSpline(self.knots, self.control_points, DEGREE)
 
     def __repr__(self) -> str:
-        return (f"Trajectory(name={self.name!r}, duration={self.duration:.6g} s, spans={self.spans}, "
-                f"strokes={len(self.pen)}, stats={len(self.stats)} keys)")
+        return (
+            f"Trajectory(name={self.name!r}, duration={self.duration:.6g} s, spans={self.spans}, "
+            f"strokes={len(self.pen)}, stats={len(self.stats)} keys)"
+        )
 
     def replace(self, **changes: Any) -> Trajectory:
         """A copy with some fields changed."""
@@ -290,11 +292,15 @@ def trajectory_from_dict(data: Any, path: str | os.PathLike = "<trajectory>") ->
     knots = r.array(r.get(spline_block, "knots", "spline.", list), "spline.knots", (), min_rows=2 * DEGREE + 2)
     points = r.array(r.get(spline_block, "control_points", "spline.", list), "spline.control_points", (3,), min_rows=DEGREE + 1)
     if knots.shape[0] != points.shape[0] + DEGREE + 1:
-        raise r.fail("spline", f"{points.shape[0]} control points need {points.shape[0] + DEGREE + 1} knots, got {knots.shape[0]}")
+        raise r.fail(
+            "spline", f"{points.shape[0]} control points need {points.shape[0] + DEGREE + 1} knots, got {knots.shape[0]}"
+        )
     spans = points.shape[0] - DEGREE
     expected = duration / spans * np.concatenate([np.zeros(DEGREE), np.arange(spans + 1.0), np.full(DEGREE, float(spans))])
     if not np.allclose(knots, expected, rtol=1e-9, atol=1e-9 * duration):
-        raise r.fail("spline.knots", f"must be the clamped uniform knot vector on [0, duration] = [0, {duration:g}] s with {spans} spans")
+        raise r.fail(
+            "spline.knots", f"must be the clamped uniform knot vector on [0, duration] = [0, {duration:g}] s with {spans} spans"
+        )
 
     problem = r.get(data, "problem", "", dict, optional=True)
     if problem is not None:

@@ -75,8 +75,14 @@ class FieldReader:
 
 def kind_names(kinds: type | tuple) -> str:
     kinds = kinds if isinstance(kinds, tuple) else (kinds,)
-    names = {dict: "an object", list: "a list", str: "a string", int: "a number" if float in kinds else "an integer",
-             float: "a number", bool: "a boolean"}
+    names = {
+        dict: "an object",
+        list: "a list",
+        str: "a string",
+        int: "a number" if float in kinds else "an integer",
+        float: "a number",
+        bool: "a boolean",
+    }
     return " or ".join(dict.fromkeys(names.get(k, k.__name__) for k in kinds))
 
 
@@ -87,8 +93,10 @@ def read_limited(path: Path) -> bytes:
         if path.is_dir():
             raise TrajectoryFileError(f"{path}: is a folder, not a trajectory file")
         if size > MAX_TRAJECTORY_BYTES:
-            raise TrajectoryFileError(f"{path}: file is {size / 2**20:.1f} MiB, more than the limit of "
-                                      f"{MAX_TRAJECTORY_BYTES / 2**20:.0f} MiB for trajectory files")
+            raise TrajectoryFileError(
+                f"{path}: file is {size / 2**20:.1f} MiB, more than the limit of "
+                f"{MAX_TRAJECTORY_BYTES / 2**20:.0f} MiB for trajectory files"
+            )
         return path.read_bytes()
     except FileNotFoundError:
         raise TrajectoryFileError(f"{path}: no such file") from None

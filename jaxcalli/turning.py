@@ -143,8 +143,10 @@ def split_and_merge(points: ArrayLike, threshold: float = DEFAULT_THRESHOLD) -> 
         if not ok:
             breaks.add(k)
             if len(breaks) > MAX_TURNING_POINTS:
-                raise InputError(f"the stroke has more than {MAX_TURNING_POINTS} turning points at a threshold of "
-                                 f"{threshold * 1e3:g} mm; simplify it or raise the threshold")
+                raise InputError(
+                    f"the stroke has more than {MAX_TURNING_POINTS} turning points at a threshold of "
+                    f"{threshold * 1e3:g} mm; simplify it or raise the threshold"
+                )
             stack.append((i, k))
             stack.append((k, j))
     b = sorted(breaks)

@@ -33,10 +33,20 @@ def trajectory_dict(points, duration: float, strokes=None) -> dict:
     points = np.asarray(points, dtype=float)
     spans = points.shape[0] - 3
     knots = duration / spans * np.concatenate([np.zeros(3), np.arange(spans + 1.0), np.full(3, float(spans))])
-    return {"format": "jaxcalli.trajectory", "version": 1, "name": "t", "units": "m, s", "frame": "",
-            "board_z": 0.0, "duration": duration,
-            "spline": {"degree": 3, "knots": knots.tolist(), "control_points": points.tolist()},
-            "problem": None, "pen": [], "strokes": strokes, "stats": {}}
+    return {
+        "format": "jaxcalli.trajectory",
+        "version": 1,
+        "name": "t",
+        "units": "m, s",
+        "frame": "",
+        "board_z": 0.0,
+        "duration": duration,
+        "spline": {"degree": 3, "knots": knots.tolist(), "control_points": points.tolist()},
+        "problem": None,
+        "pen": [],
+        "strokes": strokes,
+        "stats": {},
+    }
 
 
 def stroke_points(n: int = 12) -> np.ndarray:
@@ -51,8 +61,9 @@ def _deep_svg() -> str:
 
 
 def _use_ancestor() -> str:
-    return (f'<svg {SVG_NS}><g id="layer"><path d="M0 0 L9 9" stroke="#000"/>'
-            '<g><use id="again" xlink:href="#layer"/></g></g></svg>')
+    return (
+        f'<svg {SVG_NS}><g id="layer"><path d="M0 0 L9 9" stroke="#000"/><g><use id="again" xlink:href="#layer"/></g></g></svg>'
+    )
 
 
 def _use_bomb() -> str:
@@ -66,8 +77,7 @@ def _use_chain() -> str:
 
 
 def _laughs(root: str) -> str:
-    ents = '<!ENTITY a "aaaaaaaaaa">' + "".join(
-        f'<!ENTITY {chr(98 + i)} "' + f"&{chr(97 + i)};" * 10 + '">' for i in range(9))
+    ents = '<!ENTITY a "aaaaaaaaaa">' + "".join(f'<!ENTITY {chr(98 + i)} "' + f"&{chr(97 + i)};" * 10 + '">' for i in range(9))
     return f'<?xml version="1.0"?><!DOCTYPE r [{ents}]>' + root.format("&j;")
 
 
@@ -109,19 +119,32 @@ def wide_board_trajectory() -> dict:
 CASES = [
     Case("deep.json", "plan", lambda d: "[" * 100_000 + "]" * 100_000, "nested deeper than 64 levels"),
     Case("deep.mmah.json", "plan", lambda d: '{"medians": ' + "[" * 100_000 + "]" * 100_000 + "}", "nested deeper than 64"),
-    Case("bigint.json", "plan", lambda d: '{"strokes": [{"points": [[0, 1' + "0" * 5000 + ']]}]}', "more than 4300 digits"),
+    Case("bigint.json", "plan", lambda d: '{"strokes": [{"points": [[0, 1' + "0" * 5000 + "]]}]}", "more than 4300 digits"),
     Case("deep.svg", "plan", lambda d: _deep_svg(), "nested deeper than 128 levels"),
     Case("ancestor.svg", "plan", lambda d: _use_ancestor(), '<use id="again"> refers to #layer, which contains it'),
     Case("self.svg", "plan", lambda d: f'<svg {SVG_NS}><use id="me" href="#me"/></svg>', '<use id="me"> refers to #me'),
     Case("bomb.svg", "plan", lambda d: _use_bomb(), "more than 100000 elements"),
     Case("chain.svg", "plan", lambda d: _use_chain(), "<use> references nested deeper than 16"),
     Case("laughs.svg", "plan", lambda d: _laughs(f"<svg {SVG_NS}><text>{{}}</text></svg>"), "entities expand too far"),
-    Case("external.svg", "plan", lambda d: _external(f'<svg {SVG_NS}><text>{{}}</text><path d="M0 0 L1 1" stroke="#000"/></svg>',
-                                                       d / "secret.txt"), "external entities are never read"),
-    Case("deep.inkml", "plan", lambda d: INKML.format("<traceGroup>" * 100_000 + "</traceGroup>" * 100_000), "nested deeper than 128"),
+    Case(
+        "external.svg",
+        "plan",
+        lambda d: _external(f'<svg {SVG_NS}><text>{{}}</text><path d="M0 0 L1 1" stroke="#000"/></svg>', d / "secret.txt"),
+        "external entities are never read",
+    ),
+    Case(
+        "deep.inkml",
+        "plan",
+        lambda d: INKML.format("<traceGroup>" * 100_000 + "</traceGroup>" * 100_000),
+        "nested deeper than 128",
+    ),
     Case("laughs.inkml", "plan", lambda d: _laughs(INKML.format("<trace>{}</trace>")), "entities expand too far"),
-    Case("external.inkml", "plan", lambda d: _external(INKML.format("<trace>0 0, {}</trace>"), d / "secret.txt"),
-         "external entities are never read"),
+    Case(
+        "external.inkml",
+        "plan",
+        lambda d: _external(INKML.format("<trace>0 0, {}</trace>"), d / "secret.txt"),
+        "external entities are never read",
+    ),
     Case("deep.trajectory.json", "fly", lambda d: "[" * 100_000 + "]" * 100_000, "nested deeper than 64 levels"),
     Case("far.trajectory.json", "fly", lambda d: _write_json(far_trajectory()), "spans 6.6"),
     Case("fast.trajectory.json", "fly", lambda d: _write_json(fast_trajectory()), "accelerates at up to"),

@@ -51,7 +51,8 @@ def test_durations_of_the_wrong_length_are_refused_by_name(n):
 def test_make_problems_pairs_are_accepted_by_plan_batch_and_traced_durations_still_work():
     plans = jc.plan_batch([jc.make_problem(PTS, T)], resegment=False)
     direct = jc.min_jerk_spline(PROBLEM, SPANS)
-    np.testing.assert_allclose(np.asarray(plans[0].solution.spline.control_points),
-                               np.asarray(direct.spline.control_points), atol=1e-10)
+    np.testing.assert_allclose(
+        np.asarray(plans[0].solution.spline.control_points), np.asarray(direct.spline.control_points), atol=1e-10
+    )
     g = jax.grad(lambda d: jc.segment_cost(PROBLEM, d, SPANS))(jnp.asarray(DURATIONS))  # traced: shape checked only
     np.testing.assert_allclose(np.asarray(g), np.asarray(jc.segment_cost_grad(PROBLEM, DURATIONS, SPANS)), rtol=1e-6)

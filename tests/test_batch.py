@@ -39,7 +39,12 @@ def test_bucket():
     assert batch.bucket(5) == 16 and batch.bucket(16) == 16 and batch.bucket(17) == 24
     assert batch.bucket(4097) == 5120
     assert all(b2 <= 1.5 * b1 for b1, b2 in zip(batch.BUCKETS, batch.BUCKETS[1:]))
-    assert batch._batch_bucket(3, 1) == 4 and batch._batch_bucket(3, 2) == 4 and batch._batch_bucket(5, 3) == 6 and batch._batch_bucket(7, 3) == 12
+    assert (
+        batch._batch_bucket(3, 1) == 4
+        and batch._batch_bucket(3, 2) == 4
+        and batch._batch_bucket(5, 3) == 6
+        and batch._batch_bucket(7, 3) == 12
+    )
 
 
 def test_resegmented_batch_equals_unbatched(batched):
@@ -115,8 +120,9 @@ def test_sharded_over_two_host_devices(batched):
     _, plans = batched
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
     tests = os.path.dirname(os.path.abspath(__file__))
-    proc = subprocess.run([sys.executable, "-c", SHARDED.format(tests=tests)], env=env, capture_output=True,
-                          text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-c", SHARDED.format(tests=tests)], env=env, capture_output=True, text=True, timeout=300
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     assert out["devices"] == 2 and out["sharded_over"] == 2

@@ -81,9 +81,11 @@ def test_options_hash_is_canonical_json_of_to_dict():
 
 
 def test_manifest_drops_a_torn_last_line_and_keeps_the_latest_record(tmp_path):
-    lines = [{"kind": "header", "format": "jaxcalli.batch-manifest", "version": 1},
-             {"kind": "character", "key": "a", "status": "failed", "attempt": 1},
-             {"kind": "character", "key": "a", "status": "done"}]
+    lines = [
+        {"kind": "header", "format": "jaxcalli.batch-manifest", "version": 1},
+        {"kind": "character", "key": "a", "status": "failed", "attempt": 1},
+        {"kind": "character", "key": "a", "status": "done"},
+    ]
     (tmp_path / "manifest.jsonl").write_text("".join(json.dumps(r) + "\n" for r in lines) + '{"kind": "char', encoding="utf-8")
     with Manifest.open(tmp_path) as m:
         assert m.records == {"a": lines[2]}
@@ -92,7 +94,9 @@ def test_manifest_drops_a_torn_last_line_and_keeps_the_latest_record(tmp_path):
 
 
 def test_manifest_refuses_a_corrupt_line_in_the_middle(tmp_path):
-    (tmp_path / "manifest.jsonl").write_text('{"kind": "header", "format": "jaxcalli.batch-manifest"}\nnot json\n{"kind": "run"}\n', encoding="utf-8")
+    (tmp_path / "manifest.jsonl").write_text(
+        '{"kind": "header", "format": "jaxcalli.batch-manifest"}\nnot json\n{"kind": "run"}\n', encoding="utf-8"
+    )
     with pytest.raises(InputError, match=r"manifest.jsonl:2: not a manifest record"):
         Manifest.open(tmp_path)
 
@@ -173,8 +177,12 @@ def _fake_planner(fail: str, *, when: str = "planning"):
 
     def plan_prepared(prepared, options, *, progress=None):
         calls.append([p.name for p in prepared])
-        return [pipeline.PlanFailure(p.name, p.label, PlanCheckError(f"{p.name}: the plan fails its checks: made up"))
-                if p.name == fail else real_plan([p], FAST)[0] for p in prepared]
+        return [
+            pipeline.PlanFailure(p.name, p.label, PlanCheckError(f"{p.name}: the plan fails its checks: made up"))
+            if p.name == fail
+            else real_plan([p], FAST)[0]
+            for p in prepared
+        ]
 
     return prepare, plan_prepared, calls
 
@@ -224,12 +232,15 @@ def test_planning_here_needs_float64(tmp_path):
 # --------------------------------------------------------------------------- command
 
 
-@pytest.mark.parametrize("args, message", [
-    ([], "give either SPEC"),
-    (["一", "--kanjivg", "all"], "give either SPEC"),
-    (["一", "--dask", "local", "--scheduler", "tcp://127.0.0.1:1"], "not both"),
-    (["一", "--scheduler", "tcp://127.0.0.1:1", "--workers", "2"], "--workers is for local runs"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        ([], "give either SPEC"),
+        (["一", "--kanjivg", "all"], "give either SPEC"),
+        (["一", "--dask", "local", "--scheduler", "tcp://127.0.0.1:1"], "not both"),
+        (["一", "--scheduler", "tcp://127.0.0.1:1", "--workers", "2"], "--workers is for local runs"),
+    ],
+)
 def test_command_refuses_contradictory_arguments_in_one_line(tmp_path, capsys, args, message):
     from jaxcalli.cli import main
 

@@ -31,8 +31,9 @@ def _kill_a_worker_after_first_result(pids: dict, out, killed: list, stop: threa
         time.sleep(0.02)
 
 
-@pytest.mark.filterwarnings("ignore::DeprecationWarning", "ignore::ResourceWarning",
-                            "ignore::pytest.PytestUnraisableExceptionWarning")
+@pytest.mark.filterwarnings(
+    "ignore::DeprecationWarning", "ignore::ResourceWarning", "ignore::pytest.PytestUnraisableExceptionWarning"
+)
 def test_a_killed_dask_worker_loses_and_duplicates_nothing(tmp_path, monkeypatch):
     # The workers share a persistent compilation cache: the restarted one need not compile again.
     monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", str(tmp_path / "jax-cache"))

@@ -16,14 +16,29 @@ N = 80
 
 
 def _command(listing, out, *extra):
-    return [sys.executable, "-m", "jaxcalli.cli", "batch", str(listing), "--out", str(out), "--no-resegment",
-            "--batch-size", "1", *extra]
+    return [
+        sys.executable,
+        "-m",
+        "jaxcalli.cli",
+        "batch",
+        str(listing),
+        "--out",
+        str(out),
+        "--no-resegment",
+        "--batch-size",
+        "1",
+        *extra,
+    ]
 
 
 def _env(tmp_path):
     # A persistent compilation cache shared by the three runs keeps the test short.
-    return dict(os.environ, MPLBACKEND="Agg", JAX_COMPILATION_CACHE_DIR=str(tmp_path / "jax-cache"),
-                JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0")
+    return dict(
+        os.environ,
+        MPLBACKEND="Agg",
+        JAX_COMPILATION_CACHE_DIR=str(tmp_path / "jax-cache"),
+        JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
+    )
 
 
 def _done(out) -> int:

@@ -31,7 +31,7 @@ def test_acceleration_control_points_bound_exactly_and_velocity_ones_conservativ
     sampled = np.asarray(evaluate(spline, t, 2))
     # a piecewise linear acceleration: its extremes are its control points, reached at the knots
     np.testing.assert_allclose(np.abs(sampled).max(axis=0), np.abs(acc_cp).max(axis=0), rtol=1e-12)
-    np.testing.assert_allclose(sampled[:: 64], acc_cp, atol=1e-10)
+    np.testing.assert_allclose(sampled[::64], acc_cp, atol=1e-10)
     vel_cp = np.asarray(velocity_map(SPANS, 2.0) @ spline.control_points)
     speed = np.abs(np.asarray(evaluate(spline, t, 1))).max(axis=0)
     assert np.all(speed <= np.abs(vel_cp).max(axis=0) + 1e-12)  # sufficient (convex hull) ...
@@ -72,13 +72,17 @@ def test_planner_with_bounds_meets_them_and_records_a_reproducible_problem(tmp_p
     check = traj.stats["bounds"]
     assert check["bounds_met"] and check["peak_thrust_N"] <= 12.0 and check["active_rows"] > 0
     assert check["min_thrust_N"] >= 0.5 * GRAVITY - 1e-9
-    assert 0 < check["max_tilt_deg"] < 10 and check["body_rate_pointwise_rad_per_s"] <= check["body_rate_bound_eq15_rad_per_s"] * 10
+    assert (
+        0 < check["max_tilt_deg"] < 10 and check["body_rate_pointwise_rad_per_s"] <= check["body_rate_bound_eq15_rad_per_s"] * 10
+    )
     path = tmp_path / "t.json"
     write_trajectory(traj, path)
     back = read_trajectory(path)
     block = back.problem
     # re-solve the stated problem elsewhere: quadprog on the full QP from the file's numbers
-    problem, spans = make_problem(block["waypoints"]["p"], block["waypoints"]["t"], block["waypoints"]["w"], w_g=block["w_g"], spans=block["spans"])
+    problem, spans = make_problem(
+        block["waypoints"]["p"], block["waypoints"]["t"], block["waypoints"]["w"], w_g=block["w_g"], spans=block["spans"]
+    )
     data = qp_data(problem, spans)
     alpha2 = (spans / float(problem.duration)) ** 2
     L = np.array(acceleration_map(spans, problem.duration)) / alpha2  # scaled rows (well conditioned)
@@ -88,7 +92,9 @@ def test_planner_with_bounds_meets_them_and_records_a_reproducible_problem(tmp_p
         G = np.vstack([L, -L])
         h = np.concatenate([np.full(L.shape[0], hi / alpha2), np.full(L.shape[0], -lo / alpha2)])
         P = np.array(data.P)
-        ref = qpsolvers.solve_qp(P, np.array(data.q[:, axis]), G=G, h=h, A=np.array(data.A), b=np.array(data.b[:, axis]), solver="quadprog")
+        ref = qpsolvers.solve_qp(
+            P, np.array(data.q[:, axis]), G=G, h=h, A=np.array(data.A), b=np.array(data.b[:, axis]), solver="quadprog"
+        )
         np.testing.assert_allclose(back.control_points[:, axis], ref, atol=1e-8)
     again = solve_min_jerk(wp, t, spans=SPANS, bounds=BoundSpec.from_dict(block["bounds"]))
     np.testing.assert_allclose(again.spline.control_points, traj.control_points, atol=1e-10)

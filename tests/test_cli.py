@@ -130,13 +130,23 @@ def test_subprocess_smoke(tmp_path):
     XDG_CACHE_HOME) that a second cold run reads."""
     env = {k: v for k, v in os.environ.items() if k not in ("JAXCALLI_NO_COMPILATION_CACHE", "JAX_COMPILATION_CACHE_DIR")}
     env.update(MPLBACKEND="Agg", XDG_CACHE_HOME=str(tmp_path / "cache"))
-    r = subprocess.run([sys.executable, "-m", "jaxcalli.cli", "write", "一", "--out", str(tmp_path), "--no-plot"],
-                       capture_output=True, text=True, env=env, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "jaxcalli.cli", "write", "一", "--out", str(tmp_path), "--no-plot"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "一.trajectory.json").exists()
     assert any((tmp_path / "cache" / "jaxcalli" / "jax").iterdir())
-    r = subprocess.run([sys.executable, "-m", "jaxcalli.cli", "plan", str(tmp_path / "nope.svg")],
-                       capture_output=True, text=True, env=env, timeout=60)
+    r = subprocess.run(
+        [sys.executable, "-m", "jaxcalli.cli", "plan", str(tmp_path / "nope.svg")],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=60,
+    )
     assert r.returncode == 2 and "Traceback" not in r.stderr and r.stderr.count("\n") == 1
 
 
@@ -170,9 +180,18 @@ def test_write_with_an_acceleration_bound_is_the_bounded_optimum(tmp_path):
     assert raw["stats"]["bounds"]["bounds_met"] is True
     P, q, A, b, L, _ = reference_qp(raw)
     for axis in range(2):
-        x = qpsolvers.solve_qp(sps.csc_matrix(P), q[:, axis], G=sps.csc_matrix(np.vstack([L, -L])),
-                               h=np.full(2 * len(L), 0.5), A=sps.csc_matrix(A), b=b[:, axis],
-                               solver="clarabel", tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12)
+        x = qpsolvers.solve_qp(
+            sps.csc_matrix(P),
+            q[:, axis],
+            G=sps.csc_matrix(np.vstack([L, -L])),
+            h=np.full(2 * len(L), 0.5),
+            A=sps.csc_matrix(A),
+            b=b[:, axis],
+            solver="clarabel",
+            tol_gap_abs=1e-12,
+            tol_gap_rel=1e-12,
+            tol_feas=1e-12,
+        )
         assert x is not None
         np.testing.assert_allclose(traj.control_points[:, axis], x, atol=1e-6)
 
@@ -182,12 +201,20 @@ def test_infeasible_bound_is_one_line_and_exit_2(tmp_path, capsys):
     assert cli.main(["write", "一", "--max-accel", "0.00001", "--out", str(out), "--no-plot", "-q"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "shortest total time" in err and "slower" in err
-    assert "PathOptions.writing_speed = " in err and "(command line: --writing-speed " in err  # the library's field, the CLI's flag
+    assert (
+        "PathOptions.writing_speed = " in err and "(command line: --writing-speed " in err
+    )  # the library's field, the CLI's flag
     assert _files(out) == []
 
 
-FLIGHT_KEYS = ("rms_position_error_contact_mm", "max_position_error_contact_mm", "ink_iou", "stray_ink_mm2",
-               "missing_ink_fraction", "bearing_faults")
+FLIGHT_KEYS = (
+    "rms_position_error_contact_mm",
+    "max_position_error_contact_mm",
+    "ink_iou",
+    "stray_ink_mm2",
+    "missing_ink_fraction",
+    "bearing_faults",
+)
 
 
 def test_write_fly_then_fly_the_file_again(tmp_path, capsys):
@@ -256,8 +283,17 @@ def test_the_compilation_cache_can_be_turned_off(tmp_path, monkeypatch):
     assert enable_compilation_cache(tmp_path / "c") is None  # the user's own setting wins
 
 
-@pytest.mark.parametrize("text, name", [("s1.strokes", "s1.strokes"), ("光", "光"), ("a b/c", "a_U+0020_b_U+002F_c"),
-                                        ("..", "U+002E_U+002E"), (".hidden", "U+002E_hidden"), ("", "character")])
+@pytest.mark.parametrize(
+    "text, name",
+    [
+        ("s1.strokes", "s1.strokes"),
+        ("光", "光"),
+        ("a b/c", "a_U+0020_b_U+002F_c"),
+        ("..", "U+002E_U+002E"),
+        (".hidden", "U+002E_hidden"),
+        ("", "character"),
+    ],
+)
 def test_output_names_are_readable_and_stay_in_their_folder(text, name):
     from jaxcalli._files import safe_name
 

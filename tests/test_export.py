@@ -24,9 +24,20 @@ from jaxcalli.export.placement import Pose, parse_origin, place_side_by_side
 from jaxcalli.export.refit import refit
 
 # two strokes: hover, down, along, up, across, down, along, up (board frame, m and s)
-_POINTS = [(0.1, 0.1, 0.05), (0.1, 0.1, 0.05), (0.1, 0.1, -0.005), (0.3, 0.15, -0.005), (0.3, 0.15, 0.05),
-           (0.3, 0.15, 0.05), (0.2, 0.4, 0.05), (0.2, 0.4, 0.05), (0.2, 0.4, -0.005), (0.4, 0.35, -0.005),
-           (0.4, 0.35, 0.05), (0.4, 0.35, 0.05)]
+_POINTS = [
+    (0.1, 0.1, 0.05),
+    (0.1, 0.1, 0.05),
+    (0.1, 0.1, -0.005),
+    (0.3, 0.15, -0.005),
+    (0.3, 0.15, 0.05),
+    (0.3, 0.15, 0.05),
+    (0.2, 0.4, 0.05),
+    (0.2, 0.4, 0.05),
+    (0.2, 0.4, -0.005),
+    (0.4, 0.35, -0.005),
+    (0.4, 0.35, 0.05),
+    (0.4, 0.35, 0.05),
+]
 _TIMES = [0.0, 1.0, 2.0, 4.5, 5.5, 6.0, 8.0, 9.0, 10.0, 12.5, 13.5, 14.5]
 
 
@@ -75,7 +86,7 @@ def eval_like_crazyswarm2(data, t, order=0):
         if t <= current + row[0]:
             out = []
             for axis in range(3):
-                p = list(row[1 + 8 * axis: 9 + 8 * axis])
+                p = list(row[1 + 8 * axis : 9 + 8 * axis])
                 for _ in range(order):
                     p = _derivative(p)
                 out.append(_horner(p, t - current))
@@ -161,7 +172,7 @@ def test_refit_is_c4_at_rest_keeps_contact_and_reports_its_deviation(traj):
         left, right = data[i], data[i + 1]
         for order in range(5):
             for axis in range(3):
-                p, q = list(left[1 + 8 * axis: 9 + 8 * axis]), list(right[1 + 8 * axis: 9 + 8 * axis])
+                p, q = list(left[1 + 8 * axis : 9 + 8 * axis]), list(right[1 + 8 * axis : 9 + 8 * axis])
                 for _ in range(order):
                     p, q = _derivative(p), _derivative(q)
                 a, b = _horner(p, left[0]), _horner(q, 0.0)
@@ -298,26 +309,29 @@ def test_boards_side_by_side_and_overlap_refused(traj):
     np.testing.assert_allclose([p.origin for p in poses], [[0, 0, 0], [0, 1.5, 0], [0, 3.0, 0]], atol=1e-12)
     np.testing.assert_allclose(poses[1].points([1.0, 0.0, 0.2]), [0.0, 2.5, 0.2], atol=1e-12)  # board x -> world y
     log = []
-    files = build_exports([traj, traj], ["a", "b"], ExportOptions(formats=("setpoints",), origins=((5, 5, 0),)),
-                          log=log.append)
+    files = build_exports([traj, traj], ["a", "b"], ExportOptions(formats=("setpoints",), origins=((5, 5, 0),)), log=log.append)
     a, b = (np.loadtxt(io.StringIO(files[f"{n}.setpoints.csv"].decode()), delimiter=",", skiprows=1) for n in "ab")
     assert b[:, 1].min() - a[:, 1].max() >= 0.5 and np.all(a[:, 2] >= 5)  # side by side from the origin
     assert "at least" in log[0]
     with pytest.raises(InputError, match="overlap"):
-        build_exports([traj, traj], ["a", "b"], ExportOptions(formats=("setpoints",), origins=((0, 0, 0), (0.1, 0, 0))),
-                      log=lambda m: None)
+        build_exports(
+            [traj, traj], ["a", "b"], ExportOptions(formats=("setpoints",), origins=((0, 0, 0), (0.1, 0, 0))), log=lambda m: None
+        )
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    ({"formats": ("gcode",)}, "unknown export format 'gcode'"),
-    ({"formats": ()}, "unknown export format"),
-    ({"max_pieces": 0}, "--max-pieces must be an integer >= 1"),
-    ({"rate_hz": 0.0}, "--rate must be a positive"),
-    ({"rate_hz": -5.0}, "--rate must be a positive"),
-    ({"tolerance_mm": 0.0}, "--tolerance-mm"),
-    ({"frame": "xyz"}, "--frame must be one of enu, ned"),
-    ({"spacing": -1.0}, "--spacing"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"formats": ("gcode",)}, "unknown export format 'gcode'"),
+        ({"formats": ()}, "unknown export format"),
+        ({"max_pieces": 0}, "--max-pieces must be an integer >= 1"),
+        ({"rate_hz": 0.0}, "--rate must be a positive"),
+        ({"rate_hz": -5.0}, "--rate must be a positive"),
+        ({"tolerance_mm": 0.0}, "--tolerance-mm"),
+        ({"frame": "xyz"}, "--frame must be one of enu, ned"),
+        ({"spacing": -1.0}, "--spacing"),
+    ],
+)
 def test_bad_options_are_one_line_input_errors(kwargs, match):
     with pytest.raises(InputError, match=match) as info:
         ExportOptions(**kwargs)

@@ -39,8 +39,9 @@ def small_file(tmp_path_factory):
 
 def test_airshow_exports_four_uavs_whose_boards_do_not_overlap(airshow):
     chars = "一马当先"
-    expected = ["show.skyc"] + sorted(f"{c}.{kind}" for c in chars for kind in
-                                      ("crazyflie.csv", "setpoints.csv", "trajectory.json"))
+    expected = ["show.skyc"] + sorted(
+        f"{c}.{kind}" for c in chars for kind in ("crazyflie.csv", "setpoints.csv", "trajectory.json")
+    )
     assert _files(airshow) == sorted(expected)
     boxes = []
     for c in chars:
@@ -65,8 +66,12 @@ def test_airshow_exports_four_uavs_whose_boards_do_not_overlap(airshow):
 
 def test_export_subcommand_max_pieces_31_on_yi_meets_2_mm(airshow, tmp_path, capsys):
     out = tmp_path / "o"
-    assert cli.main(["export", str(airshow / "一.trajectory.json"), "--format", "crazyflie", "--max-pieces", "31",
-                     "--out", str(out)]) == 0
+    assert (
+        cli.main(
+            ["export", str(airshow / "一.trajectory.json"), "--format", "crazyflie", "--max-pieces", "31", "--out", str(out)]
+        )
+        == 0
+    )
     assert _files(out) == ["一.crazyflie.csv"]
     printed = capsys.readouterr().out
     assert "31 pieces, 1 upload of 31" in printed
@@ -125,23 +130,37 @@ def test_write_split_strokes_and_export_help(guang, tmp_path, capsys):
     assert total == pytest.approx(read_trajectory(guang).duration, abs=1e-9)
     assert cli.main(["export", "--help"]) == 0
     text = capsys.readouterr().out
-    for option in ("--format", "--origin", "--yaw", "--spacing", "--max-pieces", "--tolerance-mm", "--split-strokes",
-                   "--rate", "--frame"):
+    for option in (
+        "--format",
+        "--origin",
+        "--yaw",
+        "--spacing",
+        "--max-pieces",
+        "--tolerance-mm",
+        "--split-strokes",
+        "--rate",
+        "--frame",
+    ):
         assert option in text
 
 
-@pytest.mark.parametrize("extra, message", [
-    (["--format", "gcode"], "unknown export format 'gcode'"),
-    (["--format", "crazyflie", "--origin", "1,2"], "--origin '1,2'"),
-    (["--format", "setpoints", "--rate", "0"], "--rate must be a positive"),
-    (["--format", "setpoints", "--rate", "-3"], "--rate must be a positive"),
-    (["--format", "crazyflie", "--max-pieces", "0"], "--max-pieces must be an integer >= 1"),
-    (["--format", "crazyflie", "--max-pieces", "3.5"], "--max-pieces '3.5': expected an integer"),
-    (["--format", "crazyflie", "--max-pieces", "6", "--tolerance-mm", "0.001"], "the smallest --max-pieces"),
-    (["--format", "setpoints", "--frame", "nwu"], "--frame must be one of enu, ned"),
-    (["--format", "crazyflie", "--split-strokes", "--max-pieces", "2"],
-     "two part 01 (stroke 1): --max-pieces 2 is fewer than its contact transitions need"),
-])
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--format", "gcode"], "unknown export format 'gcode'"),
+        (["--format", "crazyflie", "--origin", "1,2"], "--origin '1,2'"),
+        (["--format", "setpoints", "--rate", "0"], "--rate must be a positive"),
+        (["--format", "setpoints", "--rate", "-3"], "--rate must be a positive"),
+        (["--format", "crazyflie", "--max-pieces", "0"], "--max-pieces must be an integer >= 1"),
+        (["--format", "crazyflie", "--max-pieces", "3.5"], "--max-pieces '3.5': expected an integer"),
+        (["--format", "crazyflie", "--max-pieces", "6", "--tolerance-mm", "0.001"], "the smallest --max-pieces"),
+        (["--format", "setpoints", "--frame", "nwu"], "--frame must be one of enu, ned"),
+        (
+            ["--format", "crazyflie", "--split-strokes", "--max-pieces", "2"],
+            "two part 01 (stroke 1): --max-pieces 2 is fewer than its contact transitions need",
+        ),
+    ],
+)
 def test_bad_export_input_is_exit_2_one_line_nothing_written(small_file, tmp_path, capsys, extra, message):
     out = tmp_path / "o"
     assert cli.main(["export", str(small_file), "--out", str(out), *extra]) == 2
@@ -174,8 +193,23 @@ def test_write_checks_export_options_before_planning(tmp_path, capsys, monkeypat
 
 def test_skyc_of_one_file_is_named_after_it(small_file, tmp_path):
     out = tmp_path / "o"
-    assert cli.main(["export", str(small_file), "--format", "skyc,setpoints", "--frame", "NED", "--out", str(out),
-                     "-q", "--origin=-1,2,0.5"]) == 0
+    assert (
+        cli.main(
+            [
+                "export",
+                str(small_file),
+                "--format",
+                "skyc,setpoints",
+                "--frame",
+                "NED",
+                "--out",
+                str(out),
+                "-q",
+                "--origin=-1,2,0.5",
+            ]
+        )
+        == 0
+    )
     assert _files(out) == ["two.setpoints.csv", "two.skyc"]
     with zipfile.ZipFile(io.BytesIO((out / "two.skyc").read_bytes())) as z:
         first = json.loads(z.read("show.json"))["swarm"]["drones"][0]["settings"]["trajectory"]["points"][0]

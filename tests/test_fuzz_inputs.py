@@ -30,8 +30,13 @@ from .hostile import EXCEPTION_NAME, check_rule, stroke_points, trajectory_dict
 DATA = Path(__file__).parent / "data"
 HANZI = Path(__file__).parents[1] / "jaxcalli" / "data" / "hanzi" / "09a6c.json"
 EXAMPLES = int(os.environ.get("JAXCALLI_FUZZ_EXAMPLES", "60"))
-LOADER = settings(max_examples=EXAMPLES, derandomize=True, deadline=None, database=None,
-                  suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.function_scoped_fixture])
+LOADER = settings(
+    max_examples=EXAMPLES,
+    derandomize=True,
+    deadline=None,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.function_scoped_fixture],
+)
 CLI = settings(LOADER, max_examples=max(2, EXAMPLES // 10))
 
 
@@ -39,9 +44,18 @@ def _small_trajectory() -> bytes:
     """A valid trajectory file with a problem block (so its checks are fuzzed too)."""
     doc = trajectory_dict(stroke_points(), 6.0, strokes=[[[0.25, 0.5], [0.45, 0.5]]])
     t = [0.0, 2.0, 4.0, 6.0]
-    doc["problem"] = {"w_g": 1e-4, "spans": 9, "boundary": "rest", "bounds": None,
-                      "waypoints": {"t": t, "p": [[0.2, 0.5, 0.05], [0.25, 0.5, -0.003], [0.45, 0.5, -0.003], [0.5, 0.5, 0.05]],
-                                    "w": [1.0, 1.0, 1.0, 1.0], "pen_down": [False, True, True, False]}}
+    doc["problem"] = {
+        "w_g": 1e-4,
+        "spans": 9,
+        "boundary": "rest",
+        "bounds": None,
+        "waypoints": {
+            "t": t,
+            "p": [[0.2, 0.5, 0.05], [0.25, 0.5, -0.003], [0.45, 0.5, -0.003], [0.5, 0.5, 0.05]],
+            "w": [1.0, 1.0, 1.0, 1.0],
+            "pen_down": [False, True, True, False],
+        },
+    }
     doc["pen"] = [[1.5, 4.5]]
     return json.dumps(doc, indent=1).encode()
 
@@ -54,10 +68,37 @@ SAMPLES = {
     "mmah": HANZI.read_bytes(),
     "trajectory": _small_trajectory(),
 }
-SUFFIX = {"json": ".json", "inkml": ".inkml", "svg": ".svg", "svg-drawing": ".svg", "mmah": ".json", "trajectory": ".trajectory.json"}
+SUFFIX = {
+    "json": ".json",
+    "inkml": ".inkml",
+    "svg": ".svg",
+    "svg-drawing": ".svg",
+    "mmah": ".json",
+    "trajectory": ".trajectory.json",
+}
 
-NUMBERS = ["1e308", "-1e308", "1e309", "-1e400", "4.9e-324", "1e-320", "-0", "0", "1e9", "1e10", "-1", "1e-9", "1" + "0" * 400,
-           "123456789012345678901234567890", "1" * 5000, "NaN", "Infinity", "-Infinity", "0.5", "3"]
+NUMBERS = [
+    "1e308",
+    "-1e308",
+    "1e309",
+    "-1e400",
+    "4.9e-324",
+    "1e-320",
+    "-0",
+    "0",
+    "1e9",
+    "1e10",
+    "-1",
+    "1e-9",
+    "1" + "0" * 400,
+    "123456789012345678901234567890",
+    "1" * 5000,
+    "NaN",
+    "Infinity",
+    "-Infinity",
+    "0.5",
+    "3",
+]
 ODD_TYPES = [None, True, False, "x", "", [], {}, [[1, 2]], {"a": 1}, 1e308, -1, 0, [None], "\u202e\u0000"]
 _NUMBER = re.compile(rb"-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?")
 

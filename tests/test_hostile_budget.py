@@ -56,8 +56,7 @@ else:
 
 def _python(args, timeout=900) -> subprocess.CompletedProcess:
     """``python ARGS`` (``-m MODULE ...`` or ``-c CODE ...``) under the address-space limit."""
-    return subprocess.run([sys.executable, "-c", LAUNCHER, *args], capture_output=True, text=True, env=ENV,
-                          timeout=timeout)
+    return subprocess.run([sys.executable, "-c", LAUNCHER, *args], capture_output=True, text=True, env=ENV, timeout=timeout)
 
 
 def _driver(runs) -> dict:
@@ -92,11 +91,14 @@ def _largest_inputs(folder: Path) -> list[Path]:
     n = MAX_POINTS
     xs = [f"{1000 * i / (n - 1):.3f}" for i in range(n)]
     files = {
-        "big.json": '{"frame": {"width": 1000, "height": 1000}, "strokes": [{"points": [' + ",".join(f"[{x},500]" for x in xs) + "]}]}",
+        "big.json": '{"frame": {"width": 1000, "height": 1000}, "strokes": [{"points": ['
+        + ",".join(f"[{x},500]" for x in xs)
+        + "]}]}",
         "big.mmah.json": '{"character": "一", "medians": [[' + ",".join(f"[{x},400]" for x in xs) + "]]}",
         "big.inkml": '<ink xmlns="http://www.w3.org/2003/InkML"><trace>' + ",".join(f"{x} 500" for x in xs) + "</trace></ink>",
         "big.svg": '<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 1000 1000"><path stroke="#000" d="M0 500'
-                   + "".join(f" L{1000 * i / 380_000:.1f} 500" for i in range(1, 380_000)) + '"/></svg>',
+        + "".join(f" L{1000 * i / 380_000:.1f} 500" for i in range(1, 380_000))
+        + '"/></svg>',
     }
     out = []
     for name, text in files.items():
@@ -108,8 +110,10 @@ def _largest_inputs(folder: Path) -> list[Path]:
 
 def test_largest_accepted_inputs_load_under_the_budget(tmp_path):
     files = _largest_inputs(tmp_path)
-    code = ("import sys; from jaxcalli.sources import load; "
-            "print([sum(len(s.points) for c in load(f) for s in c.strokes) for f in sys.argv[1:]])")
+    code = (
+        "import sys; from jaxcalli.sources import load; "
+        "print([sum(len(s.points) for c in load(f) for s in c.strokes) for f in sys.argv[1:]])"
+    )
     r = _python(["-c", code, *map(str, files)])
     assert r.returncode == 0, r.stderr[-2000:]
     assert json.loads(r.stdout) == [MAX_POINTS, MAX_POINTS, MAX_POINTS, 380_000]
@@ -120,8 +124,12 @@ def test_largest_accepted_inputs_plan_and_the_longest_flight_under_the_budget(tm
     files = _largest_inputs(tmp_path)
     long = tmp_path / "long.trajectory.json"
     long.write_text(json.dumps(trajectory_dict(stroke_points(), MAX_FLIGHT_DURATION_S - 4.0)))  # with the hovers
-    result = _driver([["plan", *map(str, files), "--out", str(tmp_path / "plans"), "--no-plot", "--no-resegment", "-q"],
-                      ["fly", str(long), "--out", str(tmp_path / "flight"), "--no-plot", "-q"]])
+    result = _driver(
+        [
+            ["plan", *map(str, files), "--out", str(tmp_path / "plans"), "--no-plot", "--no-resegment", "-q"],
+            ["fly", str(long), "--out", str(tmp_path / "flight"), "--no-plot", "-q"],
+        ]
+    )
     for rc, err in result["runs"]:
         check_rule(rc, err)
         assert rc == 0, err

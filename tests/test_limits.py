@@ -113,12 +113,15 @@ def test_xml_nesting_stops_reading_early(monkeypatch):
     assert len(fed) == 1  # 64 KiB of the 7 MB
 
 
-@pytest.mark.parametrize("body, message", [
-    ('<g id="a"><use id="u" href="#a"/></g>', '<use id="u"> refers to #a, which contains it'),
-    ('<g id="a"><g><use xlink:href="#b"/></g></g><g id="b"><use id="back" href="#a"/></g>', '<use id="back"> refers to #a'),
-    ('<use href="#me" id="me"/>', '<use id="me"> refers to #me'),
-    ('<symbol id="s"><use href="#s"/></symbol><use href="#s"/>', '<use href="#s"> refers to #s'),
-])
+@pytest.mark.parametrize(
+    "body, message",
+    [
+        ('<g id="a"><use id="u" href="#a"/></g>', '<use id="u"> refers to #a, which contains it'),
+        ('<g id="a"><g><use xlink:href="#b"/></g></g><g id="b"><use id="back" href="#a"/></g>', '<use id="back"> refers to #a'),
+        ('<use href="#me" id="me"/>', '<use id="me"> refers to #me'),
+        ('<symbol id="s"><use href="#s"/></symbol><use href="#s"/>', '<use href="#s"> refers to #s'),
+    ],
+)
 def test_use_cycles_name_the_use(body, message):
     import xml.etree.ElementTree as ET
 
@@ -132,8 +135,10 @@ def test_use_expansion_is_counted_like_svgelements_expands_it():
 
     import svgelements as se
 
-    body = ('<defs><path id="p" d="M0 0 L1 1" stroke="#000"/><g id="two"><use href="#p"/><use href="#p"/></g></defs>'
-            '<use href="#two"/><use xlink:href="#two" transform="translate(5)"/><use href="#missing"/>')
+    body = (
+        '<defs><path id="p" d="M0 0 L1 1" stroke="#000"/><g id="two"><use href="#p"/><use href="#p"/></g></defs>'
+        '<use href="#two"/><use xlink:href="#two" transform="translate(5)"/><use href="#missing"/>'
+    )
     root = ET.fromstring(_svg(body))
     size = check_references(root, "x.svg")
     svg = se.SVG.parse(io.BytesIO(_svg(body)), reify=True)
@@ -164,14 +169,19 @@ def test_envelope_refusals_and_warnings():
 
     ok = FlightEnvelope(1.0, 0.3, 0.5, 0.05, 10.0, 9.0)
     assert check_envelope(ok, VehicleParams(), "f") == []
-    for field, value, message in [("extent_m", 51.0, "spans 51 m, more than the limit of 50 m"),
-                                  ("peak_speed_m_s", 25.0, "flies at up to 25 m/s, more than the 20 m/s"),
-                                  ("peak_accel_m_s2", np.nan, "accelerates at up to nan")]:
+    for field, value, message in [
+        ("extent_m", 51.0, "spans 51 m, more than the limit of 50 m"),
+        ("peak_speed_m_s", 25.0, "flies at up to 25 m/s, more than the 20 m/s"),
+        ("peak_accel_m_s2", np.nan, "accelerates at up to nan"),
+    ]:
         with pytest.raises(InputError, match=f"f: the trajectory {message}"):
             check_envelope(ok._replace(**{field: value}), VehicleParams(), "f")
     warns = check_envelope(ok._replace(peak_tilt_rad=0.5, peak_thrust_n=40.0, min_lift_n=-1.0), VehicleParams(), "f")
     assert [w.split(":")[1].split(",")[0] for w in warns] == [
-        " the plan needs 28.6° of tilt", " the plan needs 40.0 N of thrust", " the plan falls faster than free fall (10.8 m/s² downwards); the flight will lag the plan"]
+        " the plan needs 28.6° of tilt",
+        " the plan needs 40.0 N of thrust",
+        " the plan falls faster than free fall (10.8 m/s² downwards); the flight will lag the plan",
+    ]
 
 
 def test_ink_grid_crops_far_contact_and_counts_it():

@@ -33,8 +33,12 @@ from jaxcalli.pad.service import PadService  # noqa: E402
 
 
 def _find_chromium() -> str | None:
-    for candidate in (os.environ.get("JAXCALLI_CHROMIUM"), shutil.which("chromium"), "/usr/bin/chromium",
-                      shutil.which("chromium-browser")):
+    for candidate in (
+        os.environ.get("JAXCALLI_CHROMIUM"),
+        shutil.which("chromium"),
+        "/usr/bin/chromium",
+        shutil.which("chromium-browser"),
+    ):
         if candidate and Path(candidate).is_file():
             return candidate
     return None
@@ -137,10 +141,21 @@ def pen_stroke(page):
 
     def send(kind, i, pressure):
         u, v = 0.25 + 0.5 * i / n, 0.6 + 0.2 * math.sin(i / 8)
-        page.dispatch_event("#pad", kind, {
-            "pointerId": 7, "pointerType": "pen", "isPrimary": True, "bubbles": True, "cancelable": True,
-            "clientX": b["x"] + u * b["width"], "clientY": b["y"] + v * b["height"], "pressure": pressure,
-            "buttons": 0 if kind == "pointerup" else 1})
+        page.dispatch_event(
+            "#pad",
+            kind,
+            {
+                "pointerId": 7,
+                "pointerType": "pen",
+                "isPrimary": True,
+                "bubbles": True,
+                "cancelable": True,
+                "clientX": b["x"] + u * b["width"],
+                "clientY": b["y"] + v * b["height"],
+                "pressure": pressure,
+                "buttons": 0 if kind == "pointerup" else 1,
+            },
+        )
 
     send("pointerdown", 0, PEN_PRESSURES[0])
     paced(n, lambda i: send("pointermove", i, PEN_PRESSURES[i]))
@@ -213,8 +228,24 @@ def test_draw_plan_see_the_ink_save_and_replan_the_file(page, server, tmp_path):
     assert doc["strokes"][0]["pressure"] is None and doc["strokes"][1]["pressure"] is None  # a mouse has none
     np.testing.assert_allclose(doc["strokes"][2]["pressure"], PEN_PRESSURES, atol=1e-6)  # float32 in the browser
 
-    assert cli.main(["plan", str(out / "ten.strokes.json"), "--out", str(tmp_path / "replan"), "--box", "0.3", "--writing-speed", "0.05",
-                     "--no-resegment", "--no-plot", "-q"]) == 0
+    assert (
+        cli.main(
+            [
+                "plan",
+                str(out / "ten.strokes.json"),
+                "--out",
+                str(tmp_path / "replan"),
+                "--box",
+                "0.3",
+                "--writing-speed",
+                "0.05",
+                "--no-resegment",
+                "--no-plot",
+                "-q",
+            ]
+        )
+        == 0
+    )
     assert len(list((tmp_path / "replan").glob("*.trajectory.json"))) == 1
 
 

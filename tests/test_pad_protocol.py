@@ -5,13 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from jaxcalli.pad.protocol import (
-    MAX_BODY_BYTES,
-    MAX_CHARACTERS,
-    PadRequestError,
-    parse_plan_request,
-    strokes_document,
-)
+from jaxcalli.pad.protocol import MAX_BODY_BYTES, MAX_CHARACTERS, PadRequestError, parse_plan_request, strokes_document
 from jaxcalli.sources import load_json
 from jaxcalli.strokes import MAX_POINTS, MAX_STROKES
 
@@ -20,8 +14,12 @@ FRAME = {"width": 1000, "height": 1000, "y_down": True}
 
 def stroke(n=5, t0=0.0, pointer="pen"):
     x = np.linspace(100, 900, n)
-    return {"points": np.stack([x, 0.5 * x], 1).tolist(), "t": (t0 + np.arange(n) / 60).tolist(),
-            "pressure": None if pointer == "mouse" else np.linspace(0.1, 0.9, n).tolist(), "pointer": pointer}
+    return {
+        "points": np.stack([x, 0.5 * x], 1).tolist(),
+        "t": (t0 + np.arange(n) / 60).tolist(),
+        "pressure": None if pointer == "mouse" else np.linspace(0.1, 0.9, n).tolist(),
+        "pointer": pointer,
+    }
 
 
 def request(*chars, options=None):
@@ -41,8 +39,10 @@ def refused(body, *words, status=400):
 
 
 def test_a_good_request_becomes_characters_and_the_file_document():
-    chars = [{"name": "光", "strokes": [stroke(), stroke(3, 1.0, "mouse")], "frame": FRAME},
-             {"name": "b-2_x", "strokes": [stroke(1, 0.0, "touch")]}]
+    chars = [
+        {"name": "光", "strokes": [stroke(), stroke(3, 1.0, "mouse")], "frame": FRAME},
+        {"name": "b-2_x", "strokes": [stroke(1, 0.0, "touch")]},
+    ]
     req = parse_plan_request(request(*chars, options={"box": 0.5, "resegment": False, "max_accel": None}))
     assert [c.name for c in req.characters] == ["光", "b-2_x"]
     assert req.options == {"box": 0.5, "resegment": False, "max_accel": None}
@@ -66,15 +66,18 @@ def test_equal_requests_have_equal_keys_and_any_change_changes_it():
     assert parse_plan_request(request(other)).key != a.key
 
 
-@pytest.mark.parametrize("body, words", [
-    (b"{", ["not valid JSON"]),
-    (b"\xff\xfe", ["not UTF-8"]),
-    (b"[" * 100_000 + b"]" * 100_000, ["JSON"]),
-    (b'{"characters": NaN}', ["NaN", "finite"]),
-    (b'{"characters": []}', ["at least one character"]),
-    (b'{"characters": [], "extra": 1}', ["unknown field 'extra'"]),
-    (b'[]', ["must be a JSON object"]),
-])
+@pytest.mark.parametrize(
+    "body, words",
+    [
+        (b"{", ["not valid JSON"]),
+        (b"\xff\xfe", ["not UTF-8"]),
+        (b"[" * 100_000 + b"]" * 100_000, ["JSON"]),
+        (b'{"characters": NaN}', ["NaN", "finite"]),
+        (b'{"characters": []}', ["at least one character"]),
+        (b'{"characters": [], "extra": 1}', ["unknown field 'extra'"]),
+        (b"[]", ["must be a JSON object"]),
+    ],
+)
 def test_malformed_bodies_are_refused(body, words):
     refused(body, *words)
 
@@ -105,19 +108,22 @@ def test_stroke_and_point_limits_are_the_file_loaders():
     refused(request(*({"name": f"c{i}", "strokes": [stroke()]} for i in range(MAX_CHARACTERS + 1))), "limit")
 
 
-@pytest.mark.parametrize("bad, words", [
-    ({"points": []}, ["empty"]),
-    ({"points": [[1, "2"]]}, ["must be a number"]),
-    ({"points": [[1, 2, 3]]}, ["expected [x, y]"]),
-    ({"points": [[1, 2], [3, 4]], "t": [0.1, 0.1]}, ["increase strictly"]),
-    ({"points": [[1, 2], [3, 4]], "t": [0.0]}, ["shape"]),
-    ({"points": [[1, 2]], "pressure": [1.5]}, ["not in [0, 1]"]),
-    ({"points": [[1, 2]], "pressure": [0.5], "pointer": "mouse"}, ["mouse stroke has no pressure"]),
-    ({"points": [[1, 2]], "pointer": "laser"}, ["pointer must be one of"]),
-    ({"points": [[1e300, 2]]}, ["exceed"]),
-    ({"points": [[1, 2]], "colour": "red"}, ["unknown field 'colour'"]),
-    ("stroke", ["must be a JSON object"]),
-])
+@pytest.mark.parametrize(
+    "bad, words",
+    [
+        ({"points": []}, ["empty"]),
+        ({"points": [[1, "2"]]}, ["must be a number"]),
+        ({"points": [[1, 2, 3]]}, ["expected [x, y]"]),
+        ({"points": [[1, 2], [3, 4]], "t": [0.1, 0.1]}, ["increase strictly"]),
+        ({"points": [[1, 2], [3, 4]], "t": [0.0]}, ["shape"]),
+        ({"points": [[1, 2]], "pressure": [1.5]}, ["not in [0, 1]"]),
+        ({"points": [[1, 2]], "pressure": [0.5], "pointer": "mouse"}, ["mouse stroke has no pressure"]),
+        ({"points": [[1, 2]], "pointer": "laser"}, ["pointer must be one of"]),
+        ({"points": [[1e300, 2]]}, ["exceed"]),
+        ({"points": [[1, 2]], "colour": "red"}, ["unknown field 'colour'"]),
+        ("stroke", ["must be a JSON object"]),
+    ],
+)
 def test_every_stroke_field_is_checked(bad, words):
     refused(request({"name": "a", "strokes": [stroke(), bad]}), "stroke 1", *words)
 
@@ -127,16 +133,19 @@ def test_bad_frames_are_refused(frame):
     refused(request({"name": "a", "strokes": [stroke()], "frame": frame}), "frame")
 
 
-@pytest.mark.parametrize("options, words", [
-    ({"box": 100}, ["options.box", "0.05 to 5"]),
-    ({"box": True}, ["options.box"]),
-    ({"writing_speed": "fast"}, ["options.writing_speed"]),
-    ({"writing_speed": 0}, ["options.writing_speed"]),
-    ({"max_accel": -1}, ["options.max_accel"]),
-    ({"resegment": "yes"}, ["options.resegment", "true or false"]),
-    ({"w_g": 1}, ["unknown field 'w_g'"]),
-    ([], ["options must be a JSON object"]),
-])
+@pytest.mark.parametrize(
+    "options, words",
+    [
+        ({"box": 100}, ["options.box", "0.05 to 5"]),
+        ({"box": True}, ["options.box"]),
+        ({"writing_speed": "fast"}, ["options.writing_speed"]),
+        ({"writing_speed": 0}, ["options.writing_speed"]),
+        ({"max_accel": -1}, ["options.max_accel"]),
+        ({"resegment": "yes"}, ["options.resegment", "true or false"]),
+        ({"w_g": 1}, ["unknown field 'w_g'"]),
+        ([], ["options must be a JSON object"]),
+    ],
+)
 def test_every_option_is_checked(options, words):
     refused(request(options=options), *words)
 

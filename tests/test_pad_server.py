@@ -37,8 +37,14 @@ def strokes():
         t = t0 + np.arange(n) / 60
         t0 = t[-1] + 0.4
         pen = i != 1
-        out.append({"points": np.stack([x, y], 1).round(2).tolist(), "t": t.tolist(), "pointer": "pen" if pen else "mouse",
-                    "pressure": np.linspace(0.2, 0.8, n).tolist() if pen else None})
+        out.append(
+            {
+                "points": np.stack([x, y], 1).round(2).tolist(),
+                "t": t.tolist(),
+                "pointer": "pen" if pen else "mouse",
+                "pressure": np.linspace(0.2, 0.8, n).tolist() if pen else None,
+            }
+        )
     return out
 
 
@@ -127,8 +133,12 @@ def test_save_writes_both_files_that_jaxcalli_plan_reads(server, client, tmp_pat
     np.testing.assert_array_equal(ch.strokes[0].t, strokes()[0]["t"])
     traj = read_trajectory(out / "s1.trajectory.json")
     assert traj.name == "s1" and len(traj.pen) == 3
-    assert cli.main(["plan", str(out / "s1.strokes.json"), "--out", str(tmp_path), "--no-plot", "-q",
-                     "--no-resegment", "--box", "0.3"]) == 0
+    assert (
+        cli.main(
+            ["plan", str(out / "s1.strokes.json"), "--out", str(tmp_path), "--no-plot", "-q", "--no-resegment", "--box", "0.3"]
+        )
+        == 0
+    )
     (written,) = tmp_path.glob("*.trajectory.json")
     again = read_trajectory(written)
     np.testing.assert_allclose(again.control_points, traj.control_points, atol=1e-9)  # the same plan
@@ -266,8 +276,10 @@ def test_the_server_answers_while_a_plan_runs_and_runs_one_plan_at_a_time(tmp_pa
 
     srv = PadServer(PadService(tmp_path, PlanOptions(), planner=slow_planner), "127.0.0.1", 0).start()
     try:
-        with httpx.Client(base_url=srv.base_url, headers={TOKEN_HEADER: srv.token}, timeout=60) as c, \
-                ThreadPoolExecutor(3) as pool:
+        with (
+            httpx.Client(base_url=srv.base_url, headers={TOKEN_HEADER: srv.token}, timeout=60) as c,
+            ThreadPoolExecutor(3) as pool,
+        ):
             futures = [pool.submit(c.post, "/api/plan", json=body(n)) for n in ("p1", "p2", "p3")]
             assert entered.acquire(timeout=30)  # one plan is inside the planner ...
             assert c.get("/api/config").status_code == 200  # ... and the server still answers

@@ -23,8 +23,7 @@ def _board(points_list, **kw):
 
 
 def _plan(board, wp):
-    return plan_waypoints(wp.points, wp.times, wp.weights, wp.pen_down, w_g=W_G,
-                          strokes=[s.points for s in board.strokes])
+    return plan_waypoints(wp.points, wp.times, wp.weights, wp.pen_down, w_g=W_G, strokes=[s.points for s in board.strokes])
 
 
 def test_structure_heights_and_order():
@@ -50,7 +49,8 @@ def test_structure_heights_and_order():
     assert writing == pytest.approx((0.72 + 0.63) / o.writing_speed + 2 * o.writing_speed / o.writing_accel)
     # the transit goes from rest to rest at transit_accel, then hovers approach_time above stroke 1
     assert wp.windows[1, 0] - o.approach_time - (wp.windows[0, 3] + o.settle_time) == pytest.approx(
-        np.hypot(0.5 - 0.86, 0.86 - 0.14) / o.transit_speed + o.transit_speed / o.transit_accel)
+        np.hypot(0.5 - 0.86, 0.86 - 0.14) / o.transit_speed + o.transit_speed / o.transit_accel
+    )
     assert np.all(wp.points[wp.times > wp.windows[1, 0] - o.approach_time - 1e-9][:1, 2] == pytest.approx(o.lift_height))
 
 
@@ -64,7 +64,7 @@ def test_profile_times_trapezoid_triangle_and_caps():
     s = np.array([0.0, 0.25, 0.5])
     t = _profile_times(s, np.array([v, 0.02, v]), v, a)
     ramp = (v - 0.02) / a
-    one = ramp + (0.25 - (v * v - 0.02 ** 2) / (2 * a) - v * v / (2 * a)) / v + v / a
+    one = ramp + (0.25 - (v * v - 0.02**2) / (2 * a) - v * v / (2 * a)) / v + v / a
     np.testing.assert_allclose(t, [one, one])
 
 
@@ -89,8 +89,11 @@ def test_speeds_and_accelerations_implied_by_the_waypoints():
     corner = np.flatnonzero(np.all(np.isclose(wp.points[:, :2], b.strokes[1].points[1]), axis=1) & wp.pen_down)
     assert corner.size == 1 and max(v[corner[0] - 1], v[corner[0]]) < 0.5 * o.writing_speed
     # the descent goes through the last touchdown_height and the press at touchdown_speed
-    vert = (np.all(np.diff(wp.points[:, :2], axis=0) == 0, axis=1) & (np.diff(wp.points[:, 2]) < 0)
-            & (wp.points[1:, 2] < o.board_z + o.touchdown_height - 1e-9))
+    vert = (
+        np.all(np.diff(wp.points[:, :2], axis=0) == 0, axis=1)
+        & (np.diff(wp.points[:, 2]) < 0)
+        & (wp.points[1:, 2] < o.board_z + o.touchdown_height - 1e-9)
+    )
     assert vert.any() and v[vert].max() <= o.touchdown_speed + 1e-12
 
 
@@ -98,8 +101,7 @@ def test_timestamps_rescaled_to_writing_speed_and_pressure_sets_depth():
     o = PathOptions()
     b = layout_character(load(DATA / "tablet.json")[0])
     wp = build_waypoints(b, o)
-    along = [w[2] - w[1] - (2 * o.settle_time if len(b.strokes[k].points) > 1 else o.dot_time)
-             for k, w in enumerate(wp.windows)]
+    along = [w[2] - w[1] - (2 * o.settle_time if len(b.strokes[k].points) > 1 else o.dot_time) for k, w in enumerate(wp.windows)]
     length = sum(np.hypot(*np.diff(s.points, axis=0).T).sum() for s in b.strokes)
     assert sum(along) == pytest.approx(length / o.writing_speed)
     # the writer's rhythm is kept: stroke 1 took 0.35 s for its length, stroke 0 took 0.2 s

@@ -59,8 +59,9 @@ def test_size_task_is_prepare(monkeypatch):
         return prepare(source, options, **kw)
 
     monkeypatch.setattr("jaxcalli.pipeline.prepare", recording)
-    [ok, bad] = size_task([Entry("一", "'一'", "一"), Entry("x", "'x'", "一")],
-                          PATH_TIMES.replace(timing=jc.TimingOptions(min_segment_time=100.0)))
+    [ok, bad] = size_task(
+        [Entry("一", "'一'", "一"), Entry("x", "'x'", "一")], PATH_TIMES.replace(timing=jc.TimingOptions(min_segment_time=100.0))
+    )
     assert calls == ["一", "一"] and ok.reason == bad.reason == "InputError" and ok.error.startswith("'一':")
     [sized] = size_task([Entry("一", "'一'", "一")], PATH_TIMES)
     p = prepare("一", PATH_TIMES)
@@ -145,11 +146,15 @@ def test_a_batch_run_plans_auto_as_vmap_and_keeps_what_was_asked():
 
 
 def test_the_command_line_names_the_flags_of_the_fields_a_message_names():
-    e = jc.InfeasibleError("'一': too fast; write 2x slower (PathOptions.writing_speed = 0.05 m/s, PathOptions.transit_speed "
-                           "= 0.1 m/s) or loosen the bounds (PlanOptions.bounds)", 3.0)
+    e = jc.InfeasibleError(
+        "'一': too fast; write 2x slower (PathOptions.writing_speed = 0.05 m/s, PathOptions.transit_speed "
+        "= 0.1 m/s) or loosen the bounds (PlanOptions.bounds)",
+        3.0,
+    )
     assert with_flags(e) is e and e.min_duration == 3.0
-    assert str(e).endswith("(command line: --writing-speed 0.05 --transit-speed 0.1 "
-                           "--max-accel / --max-accel-z / --max-thrust / --min-thrust)")
+    assert str(e).endswith(
+        "(command line: --writing-speed 0.05 --transit-speed 0.1 --max-accel / --max-accel-z / --max-thrust / --min-thrust)"
+    )
     assert flag_hint("raise the turning-point threshold (PathOptions.threshold = 0.004)") == " (command line: --threshold 4)"
     assert flag_hint("nothing about options") == "" and flag_hint("PathOptions.ink_tolerance") == ""
 

@@ -7,7 +7,7 @@ import os
 import subprocess
 import sys
 
-SCRIPT = r'''
+SCRIPT = r"""
 import numpy as np
 import jaxcalli as jc
 from jaxcalli.errors import PrecisionError
@@ -35,7 +35,7 @@ for name, call in calls.items():
         print(name, "refused" if "jax_enable_x64" in str(e) else f"refused without the hint: {e}")
     except Exception as e:
         print(name, f"other error {type(e).__name__}: {e}")
-'''
+"""
 
 
 def test_every_public_entry_point_refuses_float32():

@@ -42,9 +42,7 @@ def test_qp_data_value_equals_the_objective_by_quadrature():
     x = np.random.default_rng(5).normal(size=(spans + 3, 3))
     np.testing.assert_allclose(kkt.qp_value(data, jnp.asarray(x)), scipy_objective(x, problem, spans), rtol=1e-12)
     np.testing.assert_allclose(
-        min_jerk_objective(Spline(jnp.asarray(x), problem.duration), problem),
-        scipy_objective(x, problem, spans),
-        rtol=1e-12,
+        min_jerk_objective(Spline(jnp.asarray(x), problem.duration), problem), scipy_objective(x, problem, spans), rtol=1e-12
     )
 
 

@@ -29,13 +29,14 @@ SOLVED, MAX_ITER, INFEASIBLE = int(Status.SOLVED), int(Status.SOLVER_MAX_ITER), 
 def min_jerk_bounded(problem, bounds, spans, velocity=False, on_failure="raise"):
     return min_jerk_spline(problem, spans, "proxsuite", bounds, velocity, on_failure)
 
+
 SPANS = 10
 
 
 def _problem(duration=3.0, seed=1):
     rng = np.random.default_rng(seed)
     wp = np.cumsum(rng.normal(size=(6, 3)) * 0.3, axis=0)
-    return make_problem(wp, np.linspace(0.0, duration, 6) ** 1.1 * duration ** -0.1, spans=SPANS)[0]
+    return make_problem(wp, np.linspace(0.0, duration, 6) ** 1.1 * duration**-0.1, spans=SPANS)[0]
 
 
 PROBLEM = _problem()
@@ -113,14 +114,21 @@ def test_jvp_grad_jacfwd_jacrev_match_finite_differences_and_envelope():
     np.testing.assert_allclose(jnp.vdot(g_t, dt) + jnp.vdot(g_w, dw), dv, rtol=1e-10)
     value, (g_problem, g_bounds) = envelope_grad(PROBLEM, BOUNDS, SPANS)
     np.testing.assert_allclose(value, _solution_of(t0, w0)[1], rtol=1e-12)
-    for ad, env in ((g_t, g_problem.times), (g_w, g_problem.waypoints), (g_b.accel_upper, g_bounds.accel_upper), (g_b.accel_lower, g_bounds.accel_lower)):
+    for ad, env in (
+        (g_t, g_problem.times),
+        (g_w, g_problem.waypoints),
+        (g_b.accel_upper, g_bounds.accel_upper),
+        (g_b.accel_lower, g_bounds.accel_lower),
+    ):
         np.testing.assert_allclose(env, ad, rtol=1e-9, atol=1e-9 * float(jnp.max(jnp.abs(ad))))
     assert float(jnp.max(jnp.abs(g_b.accel_upper))) > 0  # some upper bound is active and costs
     # forward and reverse Jacobians of the control points agree
     jf = jax.jit(jax.jacfwd(lambda t: _solution_of(t, w0)[0]))(t0)
     jr = jax.jit(jax.jacrev(lambda t: _solution_of(t, w0)[0]))(t0)
     np.testing.assert_allclose(jf, jr, atol=1e-12)
-    np.testing.assert_allclose(jf[..., 1:-1] @ dt[1:-1], jax.jit(lambda t: jax.jvp(lambda u: _solution_of(u, w0)[0], (t,), (dt,))[1])(t0), atol=1e-12)
+    np.testing.assert_allclose(
+        jf[..., 1:-1] @ dt[1:-1], jax.jit(lambda t: jax.jvp(lambda u: _solution_of(u, w0)[0], (t,), (dt,))[1])(t0), atol=1e-12
+    )
 
 
 def test_vmap_is_one_host_call_and_equals_unbatched():
@@ -159,7 +167,11 @@ def test_duplicated_and_redundant_active_rows_give_finite_equal_gradients():
     # row 4 duplicates row k; row 5 is 2 x row k with doubled bounds (redundant, same set)
     rows = [k, k]
     dup = _as_qp(
-        P, g, np.vstack([C, C[rows] * [[1.0], [2.0]]]), np.vstack([lo, lo[rows] * [[1.0], [2.0]]]), np.vstack([hi, hi[rows] * [[1.0], [2.0]]])
+        P,
+        g,
+        np.vstack([C, C[rows] * [[1.0], [2.0]]]),
+        np.vstack([lo, lo[rows] * [[1.0], [2.0]]]),
+        np.vstack([hi, hi[rows] * [[1.0], [2.0]]]),
     )
     s1 = solve_box_qp(dup)
     sign = int(np.asarray(s0.active)[k, 0])
@@ -205,6 +217,7 @@ def test_weakly_active_bound_returns_the_released_one_sided_derivative():
     backward = (x_of(0.0, jnp.asarray(inward)) - x_of(-h, jnp.asarray(inward))) / h
     np.testing.assert_allclose(dx, forward, atol=1e-6)  # the released side
     assert float(jnp.max(jnp.abs(backward - forward))) > 1e-2  # the other side differs: a kink
+
     # the value stays differentiable: its derivative is the same from both sides
     @jax.jit
     def value(e):
@@ -237,7 +250,9 @@ def test_short_segments_stay_accurate():
     # stretch the total time and move the inner times (the jerk term, ~T^-5, dominates the value)
     direction = short.times / short.duration + jnp.asarray(np.r_[0.0, 1.0, -0.5, 0.3, 0.2, 0.0])
     direction = direction / jnp.linalg.norm(direction)
-    fd = _directional_fd(lambda e: min_jerk_bounded(short._replace(times=short.times + e * direction), bounds, SPANS).value, eps=1e-6)
+    fd = _directional_fd(
+        lambda e: min_jerk_bounded(short._replace(times=short.times + e * direction), bounds, SPANS).value, eps=1e-6
+    )
     # (the value ~6e6 m^2 cancels against its constant to ~1e-12 relative: a step of 1.5e-8 s sees
     # that noise at 1e-6; 1e-6 s is still 2e-5 of T, so truncation stays ~1e-10)
     np.testing.assert_allclose(jnp.vdot(g_t, direction), fd, rtol=1e-6)

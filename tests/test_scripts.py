@@ -44,8 +44,12 @@ def compilation_cache() -> Path:
 
 
 def test_every_script_is_run_here():
-    found = {str(p.relative_to(ROOT)) for d in ("experiments", "benchmarks") for p in (ROOT / d).glob("*.py")
-             if not p.name.startswith("_")}
+    found = {
+        str(p.relative_to(ROOT))
+        for d in ("experiments", "benchmarks")
+        for p in (ROOT / d).glob("*.py")
+        if not p.name.startswith("_")
+    }
     assert found == {script for script, _ in SCRIPTS}
 
 
@@ -59,8 +63,9 @@ def test_script_quick_writes_its_table(script, table, tmp_path, compilation_cach
         "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",
         "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES": "0",
     }
-    proc = subprocess.run([sys.executable, script, "--quick", "--out", str(out)], cwd=ROOT, env=env,
-                          capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(
+        [sys.executable, script, "--quick", "--out", str(out)], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600
+    )
     assert proc.returncode == 0, f"{script} --quick failed:\n{proc.stdout[-2000:]}\n{proc.stderr[-4000:]}"
     text = (tmp_path / table).read_text(encoding="utf-8")
     assert text.startswith("# ") and "|---" in text, text[:500]

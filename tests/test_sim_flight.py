@@ -98,7 +98,14 @@ def _Plan(name):
 
 def test_fly_trajectories_writes_metrics_ink_and_figures(tmp_path):
     res = fly_trajectories([_Plan("a"), _Plan("b")], tmp_path, FlightOptions(hover_before_s=0.5, hover_after_s=0.5))
-    need = {"rms_position_error_contact_mm", "max_position_error_contact_mm", "ink_iou", "stray_ink_mm2", "missing_ink_fraction", "bearing_faults"}
+    need = {
+        "rms_position_error_contact_mm",
+        "max_position_error_contact_mm",
+        "ink_iou",
+        "stray_ink_mm2",
+        "missing_ink_fraction",
+        "bearing_faults",
+    }
     for r in res:
         assert need <= set(r)
         on_disk = json.loads((tmp_path / f"{r['name']}.flight.json").read_text(encoding="utf-8"))
@@ -115,7 +122,9 @@ def test_fly_files_reads_planned_trajectory(tmp_path):
     trajectory = pytest.importorskip("jaxcalli.trajectory")
     planner = pytest.importorskip("jaxcalli.planner")
     pts = np.array([[0, 0, 0.05], [0, 0, -0.01], [0.1, 0.0, -0.01], [0.1, 0.0, 0.05]])
-    traj = planner.plan_waypoints(pts, np.array([0.0, 1.5, 3.5, 5.0]), pen_down=np.array([False, True, True, False]), name="line", strokes=[pts[1:3, :2]])
+    traj = planner.plan_waypoints(
+        pts, np.array([0.0, 1.5, 3.5, 5.0]), pen_down=np.array([False, True, True, False]), name="line", strokes=[pts[1:3, :2]]
+    )
     path = trajectory.write_trajectory(traj, tmp_path / "line.json")
     (r,) = fly_files([path], tmp_path / "out", FlightOptions(figures=False))
     assert r["trajectory"] == str(path) and (tmp_path / "out" / "line.ink.png").exists()

@@ -34,7 +34,9 @@ def test_paper_poles_values():
     # x/y: (s + 0.2)(s^2 + 1.772 s + 3.1400); z: (s + 0.23)(s^2 + 2.7575 s + 4.3639)
     np.testing.assert_allclose(np.sort(np.asarray(error_poles(RPT_XY)).real), [-0.886, -0.886, -0.2], atol=1e-12)
     g = rpt_gains(RPT_Z)
-    np.testing.assert_allclose([g.k_d, g.k_p, g.k_int], [2 * 0.66 * 2.089 + 0.23, 2.089**2 + 2 * 0.66 * 2.089 * 0.23, 0.23 * 2.089**2], rtol=1e-14)
+    np.testing.assert_allclose(
+        [g.k_d, g.k_p, g.k_int], [2 * 0.66 * 2.089 + 0.23, 2.089**2 + 2 * 0.66 * 2.089 * 0.23, 0.23 * 2.089**2], rtol=1e-14
+    )
 
 
 @pytest.mark.parametrize("axis", [0, 1, 2])

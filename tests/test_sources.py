@@ -34,7 +34,9 @@ def test_kanjivg_guang_strokes_in_file_order():
     np.testing.assert_allclose(ch.strokes[0].points[-1], [51.72 + 1.93 - 0.03, 15.37 + 5.27 + 26.62], atol=1e-9)
 
 
-@pytest.mark.parametrize("char, n", [("成", 6), ("永", 5), ("一", 1), ("当", 6), ("先", 6), ("馬", 10), ("i", 2), ("S", 1), ("G", 2)])
+@pytest.mark.parametrize(
+    "char, n", [("成", 6), ("永", 5), ("一", 1), ("当", 6), ("先", 6), ("馬", 10), ("i", 2), ("S", 1), ("G", 2)]
+)
 def test_kanjivg_has_the_papers_characters(char, n):
     assert has_builtin(char)
     assert len(builtin_character(char).strokes) == n
@@ -79,8 +81,12 @@ def test_svg_groups_transforms_and_chord_error_on_the_board(fit):
     assert ch.strokes[3].points.shape == (2, 2)  # a straight line needs no samples
     opts = LayoutOptions(fit=fit)
     board = layout_character(ch, opts)
-    ref = layout_character(ch._replace(strokes=tuple(ch.strokes[i]._replace(points=p) for i, p in
-                                                     enumerate(_group(_dense_reference(DATA / "drawing.svg"))))), opts)
+    ref = layout_character(
+        ch._replace(
+            strokes=tuple(ch.strokes[i]._replace(points=p) for i, p in enumerate(_group(_dense_reference(DATA / "drawing.svg"))))
+        ),
+        opts,
+    )
     worst = max(polyline_distance(r.points, b.points).max() for r, b in zip(ref.strokes, board.strokes))
     assert worst < 0.5e-3
     assert worst > 0.05e-3  # sampled near the tolerance, not absurdly dense

@@ -46,10 +46,13 @@ def test_all_shapes_takes_every_displayed_outline():
     assert ch.strokes[0].points.shape == (5, 2)  # the background rectangle's outline, closed
 
 
-@pytest.mark.parametrize("body, what", [
-    ('<rect width="100" height="100" fill="#eee"/><path d="M 0,0 L 9,9" fill="#000"/>', "its 2 shapes are"),
-    ('<path d="M 0,0 L 9,9" stroke="#000" style="visibility:hidden"/>', "its one shape is"),
-])
+@pytest.mark.parametrize(
+    "body, what",
+    [
+        ('<rect width="100" height="100" fill="#eee"/><path d="M 0,0 L 9,9" fill="#000"/>', "its 2 shapes are"),
+        ('<path d="M 0,0 L 9,9" stroke="#000" style="visibility:hidden"/>', "its one shape is"),
+    ],
+)
 def test_no_stroked_geometry_is_refused(tmp_path, body, what):
     with pytest.raises(SourceError, match=f"no stroked geometry: {what} filled or hidden.*--svg-all-shapes"):
         load_svg(SVG.format(body).encode(), label="fills.svg")
@@ -65,8 +68,10 @@ def test_fills_only_file_exits_2_with_one_line(tmp_path, capsys):
 
 
 def test_stroke_width_follows_transforms_and_layout_scales_it():
-    body = ('<g transform="scale(3, 1)"><path d="M 0,0 L 10,0" stroke="#000" stroke-width="2"/></g>'
-            '<path d="M 0,50 L 100,50" stroke="#000"/>')
+    body = (
+        '<g transform="scale(3, 1)"><path d="M 0,0 L 10,0" stroke="#000" stroke-width="2"/></g>'
+        '<path d="M 0,50 L 100,50" stroke="#000"/>'
+    )
     ch = load_svg(SVG.format(body).encode())
     assert ch.strokes[0].width[0] == pytest.approx(2 * np.sqrt(3.0))  # sqrt |det| of the transform
     assert ch.strokes[1].width[0] == 1.0  # the SVG default
@@ -96,8 +101,11 @@ def test_jaxcalli_json_width_list():
 
 def test_outline_width_of_a_rectangle_is_twice_the_distance_to_its_edges():
     # a 100 x 20 bar from (0, 0): the centre line's width is 20 away from the ends, less near them
-    doc = {"character": "一", "strokes": ["M 0 0 L 100 0 L 100 20 L 0 20 Z"],
-           "medians": [[[5, 10], [50, 10], [97, 10], [50, 4], [120, 10]]]}
+    doc = {
+        "character": "一",
+        "strokes": ["M 0 0 L 100 0 L 100 20 L 0 20 Z"],
+        "medians": [[[5, 10], [50, 10], [97, 10], [50, 4], [120, 10]]],
+    }
     (ch,) = load_mmah(json.dumps(doc, ensure_ascii=False).encode(), label="bar.json")
     np.testing.assert_allclose(ch.strokes[0].width, [10, 20, 6, 8, 0], atol=1e-12)  # outside: 0
 

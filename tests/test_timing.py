@@ -175,8 +175,9 @@ def test_fixed_time_resegmentation(problem, fixed_result):
 
 
 def test_restart_from_result_gains_little(problem, fixed_result):
-    again = timing.resegment(timing.with_durations(problem, fixed_result.durations), SPANS,
-                             timing.TimingOptions(mode="fixed", min_segment_time=0.2))
+    again = timing.resegment(
+        timing.with_durations(problem, fixed_result.durations), SPANS, timing.TimingOptions(mode="fixed", min_segment_time=0.2)
+    )
     assert float(again.value) <= float(fixed_result.value)
     assert float(fixed_result.value - again.value) <= 2e-3 * float(fixed_result.value)
 
@@ -207,7 +208,7 @@ def test_iteration_cap_history_and_progress(problem):
     assert [c[0] for c in calls] == list(range(every, n, every)) + [n]
     assert [c[1] for c in calls] == [float(r.history_value[c[0]]) for c in calls]
     np.testing.assert_array_equal(r.durations, quiet.durations)  # chunks do the same arithmetic
-    assert np.isnan(r.history_step[0]) and np.sum(np.asarray(r.history_step[1:n + 1]) > 0) >= n - 1
+    assert np.isnan(r.history_step[0]) and np.sum(np.asarray(r.history_step[1 : n + 1]) > 0) >= n - 1
     assert int(r.evaluations) >= n + 1
 
 
@@ -268,8 +269,10 @@ def test_bounded_cost_and_gradients(problem, bounded):
     v = jnp.asarray(np.random.default_rng(3).normal(size=T.shape))
     v = v / jnp.linalg.norm(v)
     eps = 1e-6
-    fd = (timing.segment_cost(problem, T + eps * v, SPANS, bounds=spec)
-          - timing.segment_cost(problem, T - eps * v, SPANS, bounds=spec)) / (2 * eps)
+    fd = (
+        timing.segment_cost(problem, T + eps * v, SPANS, bounds=spec)
+        - timing.segment_cost(problem, T - eps * v, SPANS, bounds=spec)
+    ) / (2 * eps)
     assert abs(float(fd - jnp.vdot(v, ad))) <= 1e-6 * float(jnp.linalg.norm(ad))
 
 

@@ -12,9 +12,7 @@ from jaxcalli.trajectory import trajectory_to_dict
 from .reference import reference_qp, solve_equality
 
 TIMES = np.array([0.0, 1.2, 2.0, 3.1, 4.5])
-POINTS = np.array(
-    [[0.0, 0.0, 0.08], [0.1, 0.0, -0.004], [0.3, 0.1, -0.004], [0.3, 0.4, -0.004], [0.5, 0.4, 0.08]]
-)
+POINTS = np.array([[0.0, 0.0, 0.08], [0.1, 0.0, -0.004], [0.3, 0.1, -0.004], [0.3, 0.4, -0.004], [0.5, 0.4, 0.08]])
 
 
 @pytest.fixture(scope="module")
@@ -129,9 +127,17 @@ def test_reading_broken_files(tmp_path):
         jc.read_trajectory(_write(tmp_path, '{"format": "jaxcalli.traj', "trunc.json"))
     with pytest.raises(jc.TrajectoryFileError, match="expected an object"):
         jc.read_trajectory(_write(tmp_path, [1, 2], "list.json"))
-    nan_text = json.dumps({"format": "jaxcalli.trajectory", "version": 1, "name": "x", "board_z": 0.0, "duration": 1.0,
-                           "spline": {"degree": 3, "knots": [0, 0, 0, 0, 1, 1, 1, 1], "control_points": [[0, 0, 0]] * 3 + [[float("nan")] * 3]},
-                           "pen": []})
+    nan_text = json.dumps(
+        {
+            "format": "jaxcalli.trajectory",
+            "version": 1,
+            "name": "x",
+            "board_z": 0.0,
+            "duration": 1.0,
+            "spline": {"degree": 3, "knots": [0, 0, 0, 0, 1, 1, 1, 1], "control_points": [[0, 0, 0]] * 3 + [[float("nan")] * 3]},
+            "pen": [],
+        }
+    )
     with pytest.raises(jc.TrajectoryFileError, match="NaN"):
         jc.read_trajectory(_write(tmp_path, nan_text, "nan.json"))
     (tmp_path / "bin.json").write_bytes(b"\xff\xfe\x00")
@@ -140,11 +146,26 @@ def test_reading_broken_files(tmp_path):
 
 
 def test_minimal_file_without_problem_is_read(tmp_path):
-    data = {"format": "jaxcalli.trajectory", "version": 1, "name": "", "board_z": 0.0, "duration": 2.0,
-            "spline": {"degree": 3, "knots": [0, 0, 0, 0, 2, 2, 2, 2], "control_points": [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]},
-            "problem": None, "pen": [], "stats": {}}
+    data = {
+        "format": "jaxcalli.trajectory",
+        "version": 1,
+        "name": "",
+        "board_z": 0.0,
+        "duration": 2.0,
+        "spline": {
+            "degree": 3,
+            "knots": [0, 0, 0, 0, 2, 2, 2, 2],
+            "control_points": [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]],
+        },
+        "problem": None,
+        "pen": [],
+        "stats": {},
+    }
     traj = jc.read_trajectory(_write(tmp_path, data))
-    np.testing.assert_allclose(traj.position([1.0]), BSpline(np.array(data["spline"]["knots"], float), np.array(data["spline"]["control_points"], float), 3)(1.0)[None])
+    np.testing.assert_allclose(
+        traj.position([1.0]),
+        BSpline(np.array(data["spline"]["knots"], float), np.array(data["spline"]["control_points"], float), 3)(1.0)[None],
+    )
 
 
 def test_a_scalar_time_gives_one_point_and_the_repr_is_short(trajectory):

@@ -20,36 +20,55 @@ __all__ = ["add_batch_command", "run_batch"]
 def add_batch_command(sub, planning: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Register ``jaxcalli batch`` on the subparsers ``sub``; ``planning`` gives the planning options."""
     p = sub.add_parser(
-        "batch", parents=[planning],
+        "batch",
+        parents=[planning],
         help="plan a whole character set into a folder, resumably (local processes or Dask)",
         description="Plan every character of SPEC into --out DIR: DIR/KEY.trajectory.json (and DIR/KEY.png with "
-                    "--png) per character, written as each batch finishes, and DIR/manifest.jsonl with each "
-                    "character's status, options hash, figures and error. Rerunning the same command skips what "
-                    "is done and retries what failed (once); a character that fails is recorded and the run goes "
-                    "on; Ctrl-C stops cleanly. SPEC is a text (一马当先), a file with one character or "
-                    "handwriting file a line, or a handwriting file; or give --kanjivg all.",
+        "--png) per character, written as each batch finishes, and DIR/manifest.jsonl with each "
+        "character's status, options hash, figures and error. Rerunning the same command skips what "
+        "is done and retries what failed (once); a character that fails is recorded and the run goes "
+        "on; Ctrl-C stops cleanly. SPEC is a text (一马当先), a file with one character or "
+        "handwriting file a line, or a handwriting file; or give --kanjivg all.",
     )
-    p.add_argument("spec", metavar="SPEC", nargs="?", default=None,
-                   help="a text, a list file (one character or handwriting file a line) or a handwriting file")
-    p.add_argument("--kanjivg", choices=("all",), default=None,
-                   help="plan every plain KanjiVG character (about 6,700) instead of SPEC")
+    p.add_argument(
+        "spec",
+        metavar="SPEC",
+        nargs="?",
+        default=None,
+        help="a text, a list file (one character or handwriting file a line) or a handwriting file",
+    )
+    p.add_argument(
+        "--kanjivg", choices=("all",), default=None, help="plan every plain KanjiVG character (about 6,700) instead of SPEC"
+    )
     g = p.add_argument_group("output")
     g.add_argument("--out", metavar="DIR", required=True, help="output folder (created; resumed when it has a manifest)")
     g.add_argument("--png", action="store_true", help="also write each character's picture, KEY.png")
-    g.add_argument("--retry-failed", action="store_true",
-                   help="try again characters that failed twice before with these options")
+    g.add_argument("--retry-failed", action="store_true", help="try again characters that failed twice before with these options")
     g.add_argument("-q", "--quiet", action="store_true", help="print only errors")
     g.add_argument("--debug", action="store_true", help="show a traceback on internal errors")
     g = p.add_argument_group("where it runs (default: this process, on JAX's local devices)")
-    g.add_argument("--workers", type=count, default=None, metavar="N",
-                   help="plan in N local processes (with --dask local: N Dask worker processes, default 2)")
-    g.add_argument("--dask", choices=("local",), default=None,
-                   help="run on a Dask LocalCluster (pip install 'jaxcalli[dask]')")
-    g.add_argument("--scheduler", metavar="tcp://HOST:PORT", default=None,
-                   help="run on the Dask cluster of this scheduler (start it with `dask scheduler`, its workers "
-                        "with `dask worker tcp://HOST:PORT --nthreads 1`)")
-    g.add_argument("--batch-size", type=count, default=8, metavar="B",
-                   help="characters per task; each task holds one size bucket (default: 8)")
+    g.add_argument(
+        "--workers",
+        type=count,
+        default=None,
+        metavar="N",
+        help="plan in N local processes (with --dask local: N Dask worker processes, default 2)",
+    )
+    g.add_argument("--dask", choices=("local",), default=None, help="run on a Dask LocalCluster (pip install 'jaxcalli[dask]')")
+    g.add_argument(
+        "--scheduler",
+        metavar="tcp://HOST:PORT",
+        default=None,
+        help="run on the Dask cluster of this scheduler (start it with `dask scheduler`, its workers "
+        "with `dask worker tcp://HOST:PORT --nthreads 1`)",
+    )
+    g.add_argument(
+        "--batch-size",
+        type=count,
+        default=8,
+        metavar="B",
+        help="characters per task; each task holds one size bucket (default: 8)",
+    )
     p.set_defaults(func=run_batch)
     return p
 
@@ -81,6 +100,6 @@ def run_batch(args) -> int:
         return 0
     from .distributed import connect, local_cluster
 
-    with (local_cluster(args.workers or 2) if args.dask == "local" else connect(args.scheduler)) as client:
+    with local_cluster(args.workers or 2) if args.dask == "local" else connect(args.scheduler) as client:
         run(spec, args.out, options, client=client, **common)
     return 0

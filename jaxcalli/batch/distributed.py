@@ -80,8 +80,9 @@ def connect(scheduler: str) -> Iterator[Any]:
 def local_cluster(workers: int = 2) -> Iterator[Any]:
     """A client of a Dask ``LocalCluster`` of ``workers`` processes (one thread each), closed on exit."""
     distributed = _distributed()
-    cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                       dashboard_address=None, silence_logs=logging.ERROR)
+    cluster = distributed.LocalCluster(
+        n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR
+    )
     try:
         with distributed.Client(cluster) as client:
             yield client

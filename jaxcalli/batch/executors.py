@@ -58,8 +58,9 @@ class LocalProcesses:
 
         self.workers = workers
         self.description = f"{workers} local worker processes"
-        self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                                         initializer=_ignore_sigint)
+        self._pool = ProcessPoolExecutor(
+            max_workers=workers, mp_context=multiprocessing.get_context("spawn"), initializer=_ignore_sigint
+        )
 
     def run(self, fn: Callable, calls: Sequence[tuple]) -> Iterator[Outcome]:
         from concurrent.futures import as_completed

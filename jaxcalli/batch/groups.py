@@ -54,6 +54,6 @@ def make_batches(sized: Sequence[tuple[object, int, int]], batch_size: int, *, b
         start = 0
         for size in sizes:
             pad = target // 2 + 1 - size if batched and power_of_two(size) < target else 0
-            out.append(Batch(key, entries[start:start + size], pad))
+            out.append(Batch(key, entries[start : start + size], pad))
             start += size
     return out

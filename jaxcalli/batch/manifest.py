@@ -189,8 +189,9 @@ def _lock(out: Path) -> int:
     except OSError:
         other = os.read(fd, 64).decode("ascii", "replace").strip() or "unknown"
         os.close(fd)
-        raise InputError(f"--out {out}: another jaxcalli batch is running there (pid {other}); "
-                         "wait for it to finish or use another folder") from None
+        raise InputError(
+            f"--out {out}: another jaxcalli batch is running there (pid {other}); wait for it to finish or use another folder"
+        ) from None
     os.ftruncate(fd, 0)
     os.write(fd, f"{os.getpid()}\n".encode("ascii"))
     return fd

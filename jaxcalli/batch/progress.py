@@ -58,16 +58,20 @@ class BatchSummary(NamedTuple):
 
 def summary_lines(s: BatchSummary) -> list[str]:
     """The summary for people, one line each."""
-    lines = [f"{'interrupted' if s.interrupted else 'done'}: {s.planned} planned, {s.n_failed} failed, "
-             f"{s.skipped} skipped (already planned), {s.skipped_failed} skipped (failed before) of {s.total}; "
-             f"{s.wall_s:.1f} s, {s.rate:.3g} characters/s"]
+    lines = [
+        f"{'interrupted' if s.interrupted else 'done'}: {s.planned} planned, {s.n_failed} failed, "
+        f"{s.skipped} skipped (already planned), {s.skipped_failed} skipped (failed before) of {s.total}; "
+        f"{s.wall_s:.1f} s, {s.rate:.3g} characters/s"
+    ]
     for reason, n in sorted(s.failed.items(), key=lambda kv: -kv[1]):
         lines.append(f"  failed: {n} x {reason} (see {s.out}/manifest.jsonl)")
     n, secs = s.batched_compiles
     pc, pc_secs = s.per_character_compiles
-    lines.append(f"compilations: batched programs {n} ({secs:.1f} s) on {s.workers} process(es), "
-                 f"{'at most one per bucket per process' if s.repeated_compiles == 0 else f'{s.repeated_compiles} bucket(s) compiled twice in a process'}; "
-                 f"per-character stages {pc} ({pc_secs:.1f} s)")
+    lines.append(
+        f"compilations: batched programs {n} ({secs:.1f} s) on {s.workers} process(es), "
+        f"{'at most one per bucket per process' if s.repeated_compiles == 0 else f'{s.repeated_compiles} bucket(s) compiled twice in a process'}; "
+        f"per-character stages {pc} ({pc_secs:.1f} s)"
+    )
     if s.interrupted:
         lines.append("rerun the same command to resume")
     return lines
@@ -99,8 +103,16 @@ class Reporter:
 
         if self._bar_enabled and total > 0 and self._log is None and not sys.stderr.isatty():
             return _Bar(self, _LineBar(total, desc, unit, self))
-        self._bar = tqdm(total=total, desc=desc, unit=unit, disable=not self._bar_enabled or total == 0,
-                         file=sys.stderr, dynamic_ncols=True, smoothing=0.05, mininterval=0.5)
+        self._bar = tqdm(
+            total=total,
+            desc=desc,
+            unit=unit,
+            disable=not self._bar_enabled or total == 0,
+            file=sys.stderr,
+            dynamic_ncols=True,
+            smoothing=0.05,
+            mininterval=0.5,
+        )
         return _Bar(self, self._bar)
 
 
@@ -129,8 +141,11 @@ class _LineBar:
     def _line(self, now: float) -> None:
         from tqdm import tqdm
 
-        self.reporter(tqdm.format_meter(self.n, self.total, now - self.start, prefix=self.desc, unit=self.unit,
-                                        postfix=self.postfix or None, ncols=100))
+        self.reporter(
+            tqdm.format_meter(
+                self.n, self.total, now - self.start, prefix=self.desc, unit=self.unit, postfix=self.postfix or None, ncols=100
+            )
+        )
 
     def close(self) -> None:
         if self.n:

@@ -31,9 +31,20 @@ SIZE_CHUNK = 64
 """Characters per sizing task."""
 
 
-def run(spec: str | os.PathLike | Sequence, out: str | os.PathLike, options: PlanOptions = PlanOptions(),
-        client: Any = None, *, workers: int | None = None, png: bool = False, batch_size: int = 8,
-        retry_failed: bool = False, quiet: bool = False, log=None, progress_bar: bool = True) -> BatchSummary:
+def run(
+    spec: str | os.PathLike | Sequence,
+    out: str | os.PathLike,
+    options: PlanOptions = PlanOptions(),
+    client: Any = None,
+    *,
+    workers: int | None = None,
+    png: bool = False,
+    batch_size: int = 8,
+    retry_failed: bool = False,
+    quiet: bool = False,
+    log=None,
+    progress_bar: bool = True,
+) -> BatchSummary:
     """Plan every character of ``spec`` into the folder ``out``; rerunning resumes.
 
     Args:
@@ -63,10 +74,7 @@ def run(spec: str | os.PathLike | Sequence, out: str | os.PathLike, options: Pla
     from ..pipeline import check_options
 
     check_options(options)  # an executor that would be ignored is refused before the run starts
-    if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
-        raise InputError(f"batch_size must be an integer >= 1, got {batch_size!r}")
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise InputError(f"workers must be an integer >= 1, got {workers!r}")
+    _check_counts(batch_size, workers)
     report = Reporter(quiet, log, progress_bar)
     t0 = time.perf_counter()
     items = parse_spec(spec, box=options.layout.box if options.layout is not None else 1.0)
@@ -74,11 +82,11 @@ def run(spec: str | os.PathLike | Sequence, out: str | os.PathLike, options: Pla
     with Manifest.open(out) as manifest:
         state = _RunState(manifest, options, png, report)
         todo = state.triage(items, retry_failed)
-        report(f"{len(items)} characters: {len(todo)} to plan, {state.skipped} already planned, "
-               f"{state.skipped_failed} failed before; planning on {executor.description}")
-        manifest.append({"kind": "run", "event": "start", "time": utc_now(), "options_hash": state.hash,
-                         "options": options.to_dict(), "spec": _describe(spec), "characters": len(items),
-                         "to_plan": len(todo), "version": _version()})
+        report(
+            f"{len(items)} characters: {len(todo)} to plan, {state.skipped} already planned, "
+            f"{state.skipped_failed} failed before; planning on {executor.description}"
+        )
+        manifest.append(_start_record(spec, options, state.hash, len(items), len(todo)))
         failure = None
         try:
             sized = _size(executor, todo, options, state)
@@ -101,6 +109,28 @@ def run(spec: str | os.PathLike | Sequence, out: str | os.PathLike, options: Pla
     if summary.interrupted:
         raise KeyboardInterrupt
     return summary
+
+
+def _check_counts(batch_size: Any, workers: Any) -> None:
+    if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
+        raise InputError(f"batch_size must be an integer >= 1, got {batch_size!r}")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise InputError(f"workers must be an integer >= 1, got {workers!r}")
+
+
+def _start_record(spec: Any, options: PlanOptions, options_hash: str, characters: int, to_plan: int) -> dict:
+    """The manifest's record of a run's start."""
+    return {
+        "kind": "run",
+        "event": "start",
+        "time": utc_now(),
+        "options_hash": options_hash,
+        "options": options.to_dict(),
+        "spec": _describe(spec),
+        "characters": characters,
+        "to_plan": to_plan,
+        "version": _version(),
+    }
 
 
 def _executor(client: Any, workers: int | None):
@@ -178,9 +208,16 @@ class _RunState:
         self.planned += 1
 
     def _record(self, key: str, status: str, **fields) -> dict:
-        return {"kind": "character", "key": key, "label": self.labels.get(key, key), "status": status,
-                "options_hash": self.hash, "attempt": self.attempts.get(key, 1),
-                **fields, "finished": utc_now()}
+        return {
+            "kind": "character",
+            "key": key,
+            "label": self.labels.get(key, key),
+            "status": status,
+            "options_hash": self.hash,
+            "attempt": self.attempts.get(key, 1),
+            **fields,
+            "finished": utc_now(),
+        }
 
     def compiles(self, result: TaskResult, bucket: tuple[int, int], size: int) -> None:
         self.workers.add(result.worker)
@@ -191,19 +228,31 @@ class _RunState:
         self.batched[1] += secs
         if n:
             self.compiled[(result.worker, bucket)] += 1
-            self.report(f"compiled the batched program of bucket N<={bucket[0]}, m<={bucket[1]} (batch of {size}) "
-                        f"on {result.worker}: {n} XLA programs, {secs:.1f} s")
+            self.report(
+                f"compiled the batched program of bucket N<={bucket[0]}, m<={bucket[1]} (batch of {size}) "
+                f"on {result.worker}: {n} XLA programs, {secs:.1f} s"
+            )
 
     def summary(self, total: int, wall: float) -> BatchSummary:
-        return BatchSummary(str(self.manifest.out), total, self.planned, dict(self.failed), self.skipped,
-                            self.skipped_failed, wall, self.interrupted, (self.batched[0], self.batched[1]),
-                            sum(1 for v in self.compiled.values() if v > 1),
-                            (self.per_character[0], self.per_character[1]), len(self.workers))
+        return BatchSummary(
+            str(self.manifest.out),
+            total,
+            self.planned,
+            dict(self.failed),
+            self.skipped,
+            self.skipped_failed,
+            wall,
+            self.interrupted,
+            (self.batched[0], self.batched[1]),
+            sum(1 for v in self.compiled.values() if v > 1),
+            (self.per_character[0], self.per_character[1]),
+            len(self.workers),
+        )
 
 
 def _size(executor, todo: list[Entry], options: PlanOptions, state: _RunState) -> list[tuple[Entry, int, int]]:
     """``(entry, N, m)`` of every character that can be planned; the others are recorded as failed."""
-    chunks = [todo[i:i + SIZE_CHUNK] for i in range(0, len(todo), SIZE_CHUNK)]
+    chunks = [todo[i : i + SIZE_CHUNK] for i in range(0, len(todo), SIZE_CHUNK)]
     sized = []
     with state.report.bar(len(todo), "sizing") as bar:
         for i, results, error in executor.run(size_task, [(chunk, options) for chunk in chunks]):
@@ -278,9 +327,17 @@ def _scalars(stats: dict) -> dict:
 
 
 def _summary_record(s: BatchSummary) -> dict:
-    return {"planned": s.planned, "failed": s.failed, "skipped": s.skipped, "skipped_failed": s.skipped_failed,
-            "wall_s": round(s.wall_s, 3), "interrupted": s.interrupted, "batched_compiles": list(s.batched_compiles),
-            "per_character_compiles": list(s.per_character_compiles), "workers": s.workers}
+    return {
+        "planned": s.planned,
+        "failed": s.failed,
+        "skipped": s.skipped,
+        "skipped_failed": s.skipped_failed,
+        "wall_s": round(s.wall_s, 3),
+        "interrupted": s.interrupted,
+        "batched_compiles": list(s.batched_compiles),
+        "per_character_compiles": list(s.per_character_compiles),
+        "workers": s.workers,
+    }
 
 
 def _describe(spec) -> str:

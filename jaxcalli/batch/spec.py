@@ -143,8 +143,9 @@ def _one_source(source, box: float, where: str) -> list[_Raw]:
         return [_Raw(source, f"'{source}'", source)]
     if isinstance(source, (str, os.PathLike)):
         return _read_file(Path(source), box, where)
-    raise InputError(f"{where}: a source must be one character, a handwriting file or a jaxcalli.Character, "
-                     f"got {type(source).__name__}")
+    raise InputError(
+        f"{where}: a source must be one character, a handwriting file or a jaxcalli.Character, got {type(source).__name__}"
+    )
 
 
 def _read_file(path: Path, box: float, where: str | None = None) -> list[_Raw]:

@@ -45,47 +45,63 @@ class _Parser(argparse.ArgumentParser):
 
 def _add_write(sub, parents):
     p = sub.add_parser(
-        "write", parents=parents, help="plan built-in characters (KanjiVG), e.g. jaxcalli write 光",
+        "write",
+        parents=parents,
+        help="plan built-in characters (KanjiVG), e.g. jaxcalli write 光",
         description="Plan a trajectory for each character of TEXT, from the built-in KanjiVG stroke "
-                    "data (about 6,700 characters: kanji, kana, Latin letters, digits). Characters "
-                    "not built in (simplified ones such as 马) can be given as files with "
-                    "`jaxcalli plan FILE`.",
+        "data (about 6,700 characters: kanji, kana, Latin letters, digits). Characters "
+        "not built in (simplified ones such as 马) can be given as files with "
+        "`jaxcalli plan FILE`.",
     )
     p.add_argument("text", metavar="TEXT", help="the characters to write (spaces are skipped)")
-    p.add_argument("--shared-board", action="store_true",
-                   help="write all characters side by side in one trajectory instead of one each")
-    p.add_argument("--fly", action="store_true",
-                   help="also fly the plans in the simulator (all UAVs at once) and write "
-                        "NAME.flight.json, NAME.ink.png (the board after writing) and the flight figures")
+    p.add_argument(
+        "--shared-board", action="store_true", help="write all characters side by side in one trajectory instead of one each"
+    )
+    p.add_argument(
+        "--fly",
+        action="store_true",
+        help="also fly the plans in the simulator (all UAVs at once) and write "
+        "NAME.flight.json, NAME.ink.png (the board after writing) and the flight figures",
+    )
     p.set_defaults(func=commands.run_write)
 
 
 def _add_plan(sub, parents):
     p = sub.add_parser(
-        "plan", parents=parents, help="plan handwriting files (SVG, JSON, InkML, Make Me a Hanzi)",
+        "plan",
+        parents=parents,
+        help="plan handwriting files (SVG, JSON, InkML, Make Me a Hanzi)",
         description="Plan a trajectory for each handwriting FILE. Formats: SVG (every path is a "
-                    "stroke, in document order), jaxcalli JSON ({\"strokes\": [{\"points\": "
-                    "[[x, y], ...], \"t\": [...], \"pressure\": [...]}]}), InkML (<trace> elements) "
-                    "and Make Me a Hanzi / hanzi-writer JSON (the medians). The format comes from "
-                    "the extension or, failing that, from the content.",
+        'stroke, in document order), jaxcalli JSON ({"strokes": [{"points": '
+        '[[x, y], ...], "t": [...], "pressure": [...]}]}), InkML (<trace> elements) '
+        "and Make Me a Hanzi / hanzi-writer JSON (the medians). The format comes from "
+        "the extension or, failing that, from the content.",
     )
     p.add_argument("files", metavar="FILE", nargs="+", help="handwriting files")
-    p.add_argument("--format", choices=("svg", "json", "inkml", "mmah"), default=None,
-                   help="read every FILE in this format instead of detecting it")
-    p.add_argument("--svg-all-shapes", action="store_true",
-                   help="SVG: take the outline of every shape, also those not painted (no stroke, "
-                        "hidden, in <defs>); by default only what the SVG draws is read")
+    p.add_argument(
+        "--format",
+        choices=("svg", "json", "inkml", "mmah"),
+        default=None,
+        help="read every FILE in this format instead of detecting it",
+    )
+    p.add_argument(
+        "--svg-all-shapes",
+        action="store_true",
+        help="SVG: take the outline of every shape, also those not painted (no stroke, "
+        "hidden, in <defs>); by default only what the SVG draws is read",
+    )
     p.set_defaults(func=commands.run_plan)
 
 
 def _add_fly(sub, parents):
     p = sub.add_parser(
-        "fly", parents=[parents[0], flight_parent()],
+        "fly",
+        parents=[parents[0], flight_parent()],
         help="fly trajectory files in the simulator and render the ink",
         description="Fly each TRAJECTORY file (jaxcalli.trajectory JSON, as written by `jaxcalli "
-                    "write` or `plan`) with the simulated quadrotor and brush, all UAVs in one call, "
-                    "and write NAME.flight.json (tracking errors, ink IoU, stray and missing ink, "
-                    "bearing faults), NAME.ink.png and the figures.",
+        "write` or `plan`) with the simulated quadrotor and brush, all UAVs in one call, "
+        "and write NAME.flight.json (tracking errors, ink IoU, stray and missing ink, "
+        "bearing faults), NAME.ink.png and the figures.",
     )
     p.add_argument("files", metavar="TRAJECTORY", nargs="+", help="trajectory files")
     p.set_defaults(func=commands.run_fly)
@@ -111,8 +127,14 @@ def _add_batch(sub, parents):
 
 #: Subcommands: name -> function adding its parser. `write` and `plan` get the common, planning,
 #: flight and export options; `fly` the common and flight options; `export` the common ones and its own.
-_SUBCOMMANDS = {"write": _add_write, "plan": _add_plan, "fly": _add_fly, "export": _add_export, "pad": _add_pad,
-               "batch": _add_batch}
+_SUBCOMMANDS = {
+    "write": _add_write,
+    "plan": _add_plan,
+    "fly": _add_fly,
+    "export": _add_export,
+    "pad": _add_pad,
+    "batch": _add_batch,
+}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -120,14 +142,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="jaxcalli",
         description="Turn handwriting into jerk-optimal, flyable B-spline trajectories for a "
-                    "calligraphy drone: strokes -> turning points -> pen-up path -> minimum-jerk "
-                    "plan, written as NAME.trajectory.json plus a NAME.png picture.",
+        "calligraphy drone: strokes -> turning points -> pen-up path -> minimum-jerk "
+        "plan, written as NAME.trajectory.json plus a NAME.png picture.",
         epilog="examples:\n  jaxcalli write 光\n  jaxcalli write 永 --box 0.5 --out plans\n"
-               "  jaxcalli plan drawing.svg tablet.json ma.json\n"
-               "  jaxcalli write 光 --fly        (also simulate the flight and render the ink)\n"
-               "  jaxcalli fly out/光.trajectory.json\n\n"
-               "units: metres and seconds unless an option says otherwise. Exit code 0 on success, "
-               "2 on bad input (one line naming the file and the problem).",
+        "  jaxcalli plan drawing.svg tablet.json ma.json\n"
+        "  jaxcalli write 光 --fly        (also simulate the flight and render the ink)\n"
+        "  jaxcalli fly out/光.trajectory.json\n\n"
+        "units: metres and seconds unless an option says otherwise. Exit code 0 on success, "
+        "2 on bad input (one line naming the file and the problem).",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
@@ -167,8 +189,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as e:  # never a traceback unless asked
         if args.debug:
             raise
-        print(f"jaxcalli: internal error: {type(e).__name__}: {_one_line(str(e))} (rerun with --debug for details)",
-              file=sys.stderr)
+        print(
+            f"jaxcalli: internal error: {type(e).__name__}: {_one_line(str(e))} (rerun with --debug for details)", file=sys.stderr
+        )
         return 1
 
 

@@ -13,10 +13,24 @@ import re
 
 from ..options import DEFAULT_K_T, DEFAULT_W_G, EXECUTORS, METHODS, PathOptions
 
-__all__ = ["DEFAULT_OUT", "FLAGS", "checked_number", "common_parent", "count", "flight_options", "flight_parent", "nonnegative",
-           "plan_options", "planning_parent", "port", "positive", "with_flags"]
+__all__ = [
+    "DEFAULT_OUT",
+    "FLAGS",
+    "checked_number",
+    "common_parent",
+    "count",
+    "flight_options",
+    "flight_parent",
+    "nonnegative",
+    "plan_options",
+    "planning_parent",
+    "port",
+    "positive",
+    "with_flags",
+]
 
 DEFAULT_OUT = "out"
+
 
 def checked_number(convert, accept, expected: str, unparsed: str):
     """An argparse ``type=`` that converts with ``convert`` and accepts what ``accept`` passes;
@@ -43,8 +57,9 @@ port = checked_number(int, lambda v: 0 <= v <= 65535, "a port from 0 to 65535", 
 def common_parent() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(add_help=False)
     g = p.add_argument_group("output")
-    g.add_argument("--out", metavar="DIR", default=DEFAULT_OUT,
-                   help=f"folder for NAME.trajectory.json and NAME.png (default: {DEFAULT_OUT})")
+    g.add_argument(
+        "--out", metavar="DIR", default=DEFAULT_OUT, help=f"folder for NAME.trajectory.json and NAME.png (default: {DEFAULT_OUT})"
+    )
     g.add_argument("--no-plot", action="store_true", help="do not draw the PNG figures")
     g.add_argument("-q", "--quiet", action="store_true", help="print only errors")
     g.add_argument("--debug", action="store_true", help="show a traceback on internal errors")
@@ -52,77 +67,184 @@ def common_parent() -> argparse.ArgumentParser:
 
 
 def planning_parent() -> argparse.ArgumentParser:
-    from_defaults = PathOptions()
+    """The options of every planning command, one argument group a function."""
     p = argparse.ArgumentParser(add_help=False)
+    from_defaults = PathOptions()
+    _box_group(p, from_defaults)
+    _path_group(p, from_defaults)
+    _planner_group(p, from_defaults)
+    _bounds_group(p, from_defaults)
+    return p
+
+
+def _box_group(p: argparse.ArgumentParser, from_defaults: PathOptions) -> None:
+    """The character box on the board."""
     g = p.add_argument_group("character box on the board")
-    g.add_argument("--box", type=positive, default=1.0, metavar="M",
-                   help="side of the square box each character fills, metres (default: 1.0)")
-    g.add_argument("--margin", type=nonnegative, default=0.05, metavar="M",
-                   help="free band inside the box, metres (default: 0.05)")
-    g.add_argument("--fit", choices=("frame", "strokes"), default="frame",
-                   help="fit the source's writing area (frame: characters keep their size as "
-                        "written) or the strokes' own bounding box to the box (default: frame)")
+    g.add_argument(
+        "--box",
+        type=positive,
+        default=1.0,
+        metavar="M",
+        help="side of the square box each character fills, metres (default: 1.0)",
+    )
+    g.add_argument(
+        "--margin", type=nonnegative, default=0.05, metavar="M", help="free band inside the box, metres (default: 0.05)"
+    )
+    g.add_argument(
+        "--fit",
+        choices=("frame", "strokes"),
+        default="frame",
+        help="fit the source's writing area (frame: characters keep their size as "
+        "written) or the strokes' own bounding box to the box (default: frame)",
+    )
+
+
+def _path_group(p: argparse.ArgumentParser, from_defaults: PathOptions) -> None:
+    """The brush path: speeds, lift height, turning-point threshold."""
     g = p.add_argument_group("brush path")
-    g.add_argument("--writing-speed", type=positive, default=from_defaults.writing_speed, metavar="M/S",
-                   help="top brush speed on the board; for timestamped input (tablet, InkML) the "
-                        f"mean pen-down speed (default: {from_defaults.writing_speed})")
-    g.add_argument("--transit-speed", type=positive, default=from_defaults.transit_speed, metavar="M/S",
-                   help=f"speed between strokes, brush lifted (default: {from_defaults.transit_speed})")
-    g.add_argument("--vertical-speed", type=positive, default=from_defaults.vertical_speed, metavar="M/S",
-                   help=f"speed of lifting and lowering the brush (default: {from_defaults.vertical_speed})")
-    g.add_argument("--lift-height", type=positive, default=from_defaults.lift_height, metavar="M",
-                   help=f"brush-tip height above the board between strokes (default: {from_defaults.lift_height})")
-    g.add_argument("--threshold", type=positive, default=from_defaults.threshold * 1e3, metavar="MM",
-                   help="split-and-merge threshold: largest distance of the input to the "
-                        f"turning-point polyline, millimetres on the board (default: {from_defaults.threshold * 1e3:g})")
+    g.add_argument(
+        "--writing-speed",
+        type=positive,
+        default=from_defaults.writing_speed,
+        metavar="M/S",
+        help="top brush speed on the board; for timestamped input (tablet, InkML) the "
+        f"mean pen-down speed (default: {from_defaults.writing_speed})",
+    )
+    g.add_argument(
+        "--transit-speed",
+        type=positive,
+        default=from_defaults.transit_speed,
+        metavar="M/S",
+        help=f"speed between strokes, brush lifted (default: {from_defaults.transit_speed})",
+    )
+    g.add_argument(
+        "--vertical-speed",
+        type=positive,
+        default=from_defaults.vertical_speed,
+        metavar="M/S",
+        help=f"speed of lifting and lowering the brush (default: {from_defaults.vertical_speed})",
+    )
+    g.add_argument(
+        "--lift-height",
+        type=positive,
+        default=from_defaults.lift_height,
+        metavar="M",
+        help=f"brush-tip height above the board between strokes (default: {from_defaults.lift_height})",
+    )
+    g.add_argument(
+        "--threshold",
+        type=positive,
+        default=from_defaults.threshold * 1e3,
+        metavar="MM",
+        help="split-and-merge threshold: largest distance of the input to the "
+        f"turning-point polyline, millimetres on the board (default: {from_defaults.threshold * 1e3:g})",
+    )
+
+
+def _planner_group(p: argparse.ArgumentParser, from_defaults: PathOptions) -> None:
+    """The planner: jerk weight, re-segmentation, executor."""
     g = p.add_argument_group("planner")
-    g.add_argument("--w-g", type=positive, default=DEFAULT_W_G, metavar="S^5",
-                   help="jerk weight: larger is smoother but strays further from the strokes "
-                        f"(default: {DEFAULT_W_G:g})")
-    g.add_argument("--no-resegment", action="store_true",
-                   help="keep the path's waypoint times (by default they are re-segmented: gradient "
-                        "descent on the optimal jerk cost, total time kept)")
-    g.add_argument("--free-time", action="store_true",
-                   help="re-segment with free total time and a time cost (shorter flights; the default "
-                        "keeps the total time, which tracks better)")
-    g.add_argument("--time-cost", type=positive, default=DEFAULT_K_T, metavar="M²/S",
-                   help=f"time cost k_T of --free-time (default: {DEFAULT_K_T:g}, for the default --w-g)")
-    g.add_argument("--retime-method", choices=METHODS, default=METHODS[0],
-                   help="re-segmentation optimiser: lbfgs (projected L-BFGS stopped by the KKT residual) "
-                        "or gradient (the paper's projected gradient descent, the baseline) (default: lbfgs)")
-    g.add_argument("--executor", choices=EXECUTORS, default="auto",
-                   help="how several characters are planned: one vmap-ed program, one after another "
-                        "(loop), or a thread each (threads); auto: vmap on an accelerator, threads on "
-                        "a multi-core CPU (default: auto)")
+    g.add_argument(
+        "--w-g",
+        type=positive,
+        default=DEFAULT_W_G,
+        metavar="S^5",
+        help=f"jerk weight: larger is smoother but strays further from the strokes (default: {DEFAULT_W_G:g})",
+    )
+    g.add_argument(
+        "--no-resegment",
+        action="store_true",
+        help="keep the path's waypoint times (by default they are re-segmented: gradient "
+        "descent on the optimal jerk cost, total time kept)",
+    )
+    g.add_argument(
+        "--free-time",
+        action="store_true",
+        help="re-segment with free total time and a time cost (shorter flights; the default "
+        "keeps the total time, which tracks better)",
+    )
+    g.add_argument(
+        "--time-cost",
+        type=positive,
+        default=DEFAULT_K_T,
+        metavar="M²/S",
+        help=f"time cost k_T of --free-time (default: {DEFAULT_K_T:g}, for the default --w-g)",
+    )
+    g.add_argument(
+        "--retime-method",
+        choices=METHODS,
+        default=METHODS[0],
+        help="re-segmentation optimiser: lbfgs (projected L-BFGS stopped by the KKT residual) "
+        "or gradient (the paper's projected gradient descent, the baseline) (default: lbfgs)",
+    )
+    g.add_argument(
+        "--executor",
+        choices=EXECUTORS,
+        default="auto",
+        help="how several characters are planned: one vmap-ed program, one after another "
+        "(loop), or a thread each (threads); auto: vmap on an accelerator, threads on "
+        "a multi-core CPU (default: auto)",
+    )
+
+
+def _bounds_group(p: argparse.ArgumentParser, from_defaults: PathOptions) -> None:
+    """The vehicle bounds."""
     g = p.add_argument_group(
         "vehicle bounds (off by default: they need your vehicle's numbers, and the bounded QP is "
-        "slower; peak accelerations are always in the file's stats)")
-    g.add_argument("--max-accel", type=positive, default=None, metavar="A",
-                   help="bound |x''| and |y''| by A m/s² (exact on the spline: keeps the UAV near "
-                        "level so the brush does not swing)")
-    g.add_argument("--max-accel-z", type=positive, default=None, metavar="A",
-                   help="bound |z''| by A m/s²")
-    g.add_argument("--max-thrust", type=positive, default=None, metavar="F",
-                   help="bound the total thrust by F newtons (paper eq. 12-14; uses --mass)")
-    g.add_argument("--min-thrust", type=nonnegative, default=None, metavar="F",
-                   help="smallest total thrust in newtons (default with --max-thrust: half the hover thrust)")
-    g.add_argument("--mass", type=positive, default=1.0, metavar="KG",
-                   help="vehicle mass for the thrust bounds, kg (default: 1.0, the paper's UAV)")
-    return p
+        "slower; peak accelerations are always in the file's stats)"
+    )
+    g.add_argument(
+        "--max-accel",
+        type=positive,
+        default=None,
+        metavar="A",
+        help="bound |x''| and |y''| by A m/s² (exact on the spline: keeps the UAV near level so the brush does not swing)",
+    )
+    g.add_argument("--max-accel-z", type=positive, default=None, metavar="A", help="bound |z''| by A m/s²")
+    g.add_argument(
+        "--max-thrust",
+        type=positive,
+        default=None,
+        metavar="F",
+        help="bound the total thrust by F newtons (paper eq. 12-14; uses --mass)",
+    )
+    g.add_argument(
+        "--min-thrust",
+        type=nonnegative,
+        default=None,
+        metavar="F",
+        help="smallest total thrust in newtons (default with --max-thrust: half the hover thrust)",
+    )
+    g.add_argument(
+        "--mass",
+        type=positive,
+        default=1.0,
+        metavar="KG",
+        help="vehicle mass for the thrust bounds, kg (default: 1.0, the paper's UAV)",
+    )
 
 
 def flight_parent() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(add_help=False)
     g = p.add_argument_group("simulated flight (jaxcalli.sim: quadrotor, RPT outer loop, brush, ink)")
-    g.add_argument("--seed", type=int, default=0, metavar="N",
-                   help="seed of the motion-capture noise and the gusts (default: 0)")
-    g.add_argument("--gust-std", type=nonnegative, default=0.0, metavar="A",
-                   help="wind gusts: standard deviation of the gust acceleration per axis, m/s² (default: 0)")
-    g.add_argument("--paper-loop", action="store_true",
-                   help="fly the paper's outer loop with nothing added (no brush feedforward, no "
-                        "latency prediction)")
-    g.add_argument("--tilt-compensation", action="store_true",
-                   help="steer the UAV so the brush tip, not the UAV, follows the plan when it tilts")
+    g.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the motion-capture noise and the gusts (default: 0)")
+    g.add_argument(
+        "--gust-std",
+        type=nonnegative,
+        default=0.0,
+        metavar="A",
+        help="wind gusts: standard deviation of the gust acceleration per axis, m/s² (default: 0)",
+    )
+    g.add_argument(
+        "--paper-loop",
+        action="store_true",
+        help="fly the paper's outer loop with nothing added (no brush feedforward, no latency prediction)",
+    )
+    g.add_argument(
+        "--tilt-compensation",
+        action="store_true",
+        help="steer the UAV so the brush tip, not the UAV, follows the plan when it tilts",
+    )
     return p
 
 
@@ -130,8 +252,9 @@ def flight_options(args):
     from ..sim import PAPER_LOOP, FlightOptions
 
     base = PAPER_LOOP if args.paper_loop else FlightOptions()
-    return base._replace(seed=args.seed, gust_std=args.gust_std, figures=not args.no_plot,
-                         tilt_compensation=args.tilt_compensation)
+    return base._replace(
+        seed=args.seed, gust_std=args.gust_std, figures=not args.no_plot, tilt_compensation=args.tilt_compensation
+    )
 
 
 def plan_options(args):
@@ -148,19 +271,20 @@ def plan_options(args):
     )
     timing = None
     if not args.no_resegment:
-        timing = TimingOptions(mode="free" if args.free_time else "fixed", k_T=args.time_cost,
-                               method=args.retime_method)
+        timing = TimingOptions(mode="free" if args.free_time else "fixed", k_T=args.time_cost, method=args.retime_method)
     bounds = None
     if any(v is not None for v in (args.max_accel, args.max_accel_z, args.max_thrust, args.min_thrust)):
         from ..bounds import BoundSpec
 
-        bounds = BoundSpec(max_accel=args.max_accel, max_accel_z=args.max_accel_z, max_thrust=args.max_thrust,
-                           min_thrust=args.min_thrust, mass=args.mass)
+        bounds = BoundSpec(
+            max_accel=args.max_accel,
+            max_accel_z=args.max_accel_z,
+            max_thrust=args.max_thrust,
+            min_thrust=args.min_thrust,
+            mass=args.mass,
+        )
     layout = LayoutOptions(box=args.box, margin=args.margin, fit=args.fit)
-    return PlanOptions(layout=layout, path=path, w_g=args.w_g, bounds=bounds, timing=timing,
-                       executor=args.executor)
-
-
+    return PlanOptions(layout=layout, path=path, w_g=args.w_g, bounds=bounds, timing=timing, executor=args.executor)
 
 
 #: The command-line flag of each option field that library messages name (``PathOptions.threshold``),

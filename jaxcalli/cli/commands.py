@@ -10,11 +10,14 @@ from .arguments import flight_options, plan_options, with_flags
 
 __all__ = ["run_fly", "run_plan", "run_write"]
 
+
 def report_flights(metrics, log) -> None:
     for m in metrics:
-        log(f"{m['name']}: flown; RMS position error with the brush down "
+        log(
+            f"{m['name']}: flown; RMS position error with the brush down "
             f"{m['rms_position_error_contact_mm']:.1f} mm, ink IoU {m['ink_iou']:.2f}, "
-            f"stray ink from transits {m['stray_ink_transit_mm2']:.0f} mm², bearing faults {m['bearing_faults']}")
+            f"stray ink from transits {m['stray_ink_transit_mm2']:.0f} mm², bearing faults {m['bearing_faults']}"
+        )
         for warning in m.get("warnings", ()):
             log(f"warning: {warning}")
 
@@ -64,8 +67,9 @@ def _write_plans(plans, args, log, exports=None) -> int:
             from ..sim import fly_trajectories
 
             log(f"flying {len(plans)} UAV{'s' if len(plans) > 1 else ''} ...")
-            metrics = fly_trajectories([p.trajectory for p in plans], out.tmp, flight_options(args),
-                                       names=[p.name for p in plans])
+            metrics = fly_trajectories(
+                [p.trajectory for p in plans], out.tmp, flight_options(args), names=[p.name for p in plans]
+            )
             report_flights(metrics, log)
         if exports is not None:
             from ..export.cli import export_trajectories
@@ -83,8 +87,9 @@ def _plan_and_write(sources, args, *, names=None, labels=None, options=None) -> 
     log = _logger(args)
     exports = export_options(args)  # checked before any planning
     try:
-        plans = plan_characters(sources, options or plan_options(args), names=names, labels=labels,
-                                progress=_progress_printer(log))
+        plans = plan_characters(
+            sources, options or plan_options(args), names=names, labels=labels, progress=_progress_printer(log)
+        )
     except JaxcalliError as e:  # the library names option fields; say the flags too
         with_flags(e)
         raise
@@ -133,5 +138,3 @@ def run_fly(args) -> int:
         report_flights(metrics, log)
         out.commit(log)
     return 0
-
-

@@ -52,8 +52,9 @@ def _durations_ok(what: str, durations: np.ndarray, expected: float) -> None:
 
 def _within(what: str, deviation: float, limit: float, unit: str = "m") -> float:
     if not deviation <= limit:
-        raise ExportCheckError(f"{what}: read back, it deviates {deviation:.3g} {unit} from the trajectory "
-                               f"(at most {limit:.3g} {unit} expected)")
+        raise ExportCheckError(
+            f"{what}: read back, it deviates {deviation:.3g} {unit} from the trajectory (at most {limit:.3g} {unit} expected)"
+        )
     return deviation
 
 
@@ -108,4 +109,3 @@ def check_skyc(what: str, data: bytes, references: Sequence, durations: Sequence
         s = np.clip((t - times[k]) / (times[k + 1] - times[k]), 0.0, 1.0)
         deviation = max(deviation, float(np.max(np.linalg.norm(_bezier(segments[k], s) - reference(t), axis=1))))
     return _within(what, deviation, limit)
-

@@ -27,41 +27,69 @@ def export_parent(*, planning: bool) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(add_help=False)
     g = p.add_argument_group("exports for flight stacks (docs/export.md)")
     if planning:
-        g.add_argument("--export", metavar="FORMAT[,FORMAT]", default=None,
-                       help=f"also export the plans: {_FORMATS} (comma-separated)")
-    g.add_argument("--origin", metavar="X,Y,Z", action="append", default=None,
-                   help="where the board frame's origin lies in the world, metres (once: boards side by side from "
-                        "there; or once per trajectory; default 0,0,0)")
-    g.add_argument("--yaw", metavar="DEG", default="0",
-                   help="rotation of the boards about world z, degrees counter-clockwise (default: 0)")
-    g.add_argument("--spacing", metavar="M", default=None,
-                   help="distance between side-by-side boards (default: the box size plus 0.5 m)")
-    g.add_argument("--min-gap", metavar="M", default="0.5",
-                   help="refuse paths of two trajectories closer than this, horizontally (default: 0.5; 0: no check)")
-    g.add_argument("--max-pieces", metavar="N", default=None,
-                   help="Crazyflie: re-approximate by at most N degree-7 pieces, C4 at the joins (one 4 KB "
-                        "upload holds 31; default: the exact pieces, one per spline span)")
-    g.add_argument("--tolerance-mm", metavar="MM", default="2",
-                   help="Crazyflie: largest accepted deviation of --max-pieces, millimetres (default: 2)")
-    g.add_argument("--split-strokes", action="store_true",
-                   help="Crazyflie: one file per brush-down stroke with its approach and lift, each within "
-                        "--max-pieces (default 31 with this option)")
+        g.add_argument(
+            "--export", metavar="FORMAT[,FORMAT]", default=None, help=f"also export the plans: {_FORMATS} (comma-separated)"
+        )
+    g.add_argument(
+        "--origin",
+        metavar="X,Y,Z",
+        action="append",
+        default=None,
+        help="where the board frame's origin lies in the world, metres (once: boards side by side from "
+        "there; or once per trajectory; default 0,0,0)",
+    )
+    g.add_argument(
+        "--yaw", metavar="DEG", default="0", help="rotation of the boards about world z, degrees counter-clockwise (default: 0)"
+    )
+    g.add_argument(
+        "--spacing", metavar="M", default=None, help="distance between side-by-side boards (default: the box size plus 0.5 m)"
+    )
+    g.add_argument(
+        "--min-gap",
+        metavar="M",
+        default="0.5",
+        help="refuse paths of two trajectories closer than this, horizontally (default: 0.5; 0: no check)",
+    )
+    g.add_argument(
+        "--max-pieces",
+        metavar="N",
+        default=None,
+        help="Crazyflie: re-approximate by at most N degree-7 pieces, C4 at the joins (one 4 KB "
+        "upload holds 31; default: the exact pieces, one per spline span)",
+    )
+    g.add_argument(
+        "--tolerance-mm",
+        metavar="MM",
+        default="2",
+        help="Crazyflie: largest accepted deviation of --max-pieces, millimetres (default: 2)",
+    )
+    g.add_argument(
+        "--split-strokes",
+        action="store_true",
+        help="Crazyflie: one file per brush-down stroke with its approach and lift, each within "
+        "--max-pieces (default 31 with this option)",
+    )
     g.add_argument("--rate", metavar="HZ", default="100", help="setpoints: rate in Hz (default: 100)")
-    g.add_argument("--frame", metavar="FRAME", default="enu",
-                   help="setpoints: enu (x east, y north, z up) or ned (PX4 / MAVSDK) (default: enu)")
+    g.add_argument(
+        "--frame",
+        metavar="FRAME",
+        default="enu",
+        help="setpoints: enu (x east, y north, z up) or ned (PX4 / MAVSDK) (default: enu)",
+    )
     return p
 
 
 def add_export_command(sub, common: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Register ``jaxcalli export`` on the subparsers ``sub``; ``common`` gives --out, -q, --debug."""
     p = sub.add_parser(
-        "export", parents=[common, export_parent(planning=False)],
+        "export",
+        parents=[common, export_parent(planning=False)],
         help="export trajectory files for Crazyflie, PX4/MAVSDK or Skybrush",
         description="Export each TRAJECTORY file (jaxcalli.trajectory JSON) for a flight stack: Crazyflie / "
-                    "Crazyswarm2 polynomial CSV (NAME.crazyflie.csv), a setpoint stream (NAME.setpoints.csv: "
-                    "position, velocity, acceleration at --rate Hz, ENU or NED) or a Skybrush show (NAME.skyc, "
-                    "show.skyc for several files). Every file is read back and checked against the spline "
-                    "before anything is written.",
+        "Crazyswarm2 polynomial CSV (NAME.crazyflie.csv), a setpoint stream (NAME.setpoints.csv: "
+        "position, velocity, acceleration at --rate Hz, ENU or NED) or a Skybrush show (NAME.skyc, "
+        "show.skyc for several files). Every file is read back and checked against the spline "
+        "before anything is written.",
     )
     p.add_argument("files", metavar="TRAJECTORY", nargs="+", help="trajectory files")
     p.add_argument("--format", metavar="FORMAT[,FORMAT]", required=True, help=f"{_FORMATS} (comma-separated)")
@@ -104,8 +132,9 @@ def export_options(args, formats: str | None = None):
     )
 
 
-def export_trajectories(trajectories: Sequence, names: Sequence[str], out_dir, options,
-                        log: Callable[[str], None] = print) -> list[Path]:
+def export_trajectories(
+    trajectories: Sequence, names: Sequence[str], out_dir, options, log: Callable[[str], None] = print
+) -> list[Path]:
     """Build, check and then write every export of ``trajectories`` into ``out_dir``; the paths written."""
     from .files import build_exports, write_exports
 

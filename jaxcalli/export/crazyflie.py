@@ -76,8 +76,7 @@ def _padded(pieces: Pieces) -> np.ndarray:
 def crazyflie_csv(pieces: Pieces) -> str:
     """The CSV text (world frame, yaw 0) of ``pieces``."""
     c = _padded(pieces)
-    rows = np.concatenate([pieces.durations[:, None], c.reshape(pieces.count, 3 * SIZE), np.zeros((pieces.count, SIZE))],
-                          axis=1)
+    rows = np.concatenate([pieces.durations[:, None], c.reshape(pieces.count, 3 * SIZE), np.zeros((pieces.count, SIZE))], axis=1)
     body = "\n".join(",".join(_number(v) for v in row) for row in rows)
     return HEADER + "\n" + body + "\n"
 

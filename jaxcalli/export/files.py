@@ -71,8 +71,10 @@ class ExportOptions:
         object.__setattr__(self, "formats", tuple(dict.fromkeys(self.formats)))  # each once, in order
         unknown = [f for f in self.formats if f not in FORMATS]
         if unknown or not self.formats:
-            raise InputError(f"unknown export format {unknown[0] if unknown else ''!r}: choose from {', '.join(FORMATS)} "
-                             "(several with commas, e.g. crazyflie,setpoints)")
+            raise InputError(
+                f"unknown export format {unknown[0] if unknown else ''!r}: choose from {', '.join(FORMATS)} "
+                "(several with commas, e.g. crazyflie,setpoints)"
+            )
         for origin in self.origins:
             if len(origin) != 3 or not all(math.isfinite(float(v)) for v in origin):
                 raise InputError(f"--origin {origin!r}: expected three finite numbers X,Y,Z in metres")
@@ -81,10 +83,12 @@ class ExportOptions:
             raise InputError(f"--spacing must be a positive number of metres, got {self.spacing!r}")
         if not (math.isfinite(self.min_gap) and self.min_gap >= 0):
             raise InputError(f"--min-gap must be a number of metres >= 0, got {self.min_gap!r}")
-        if self.max_pieces is not None and (isinstance(self.max_pieces, bool) or not isinstance(self.max_pieces, int)
-                                            or self.max_pieces < 1):
-            raise InputError(f"--max-pieces must be an integer >= 1 (one Crazyflie upload holds "
-                             f"{PIECES_PER_UPLOAD}), got {self.max_pieces!r}")
+        if self.max_pieces is not None and (
+            isinstance(self.max_pieces, bool) or not isinstance(self.max_pieces, int) or self.max_pieces < 1
+        ):
+            raise InputError(
+                f"--max-pieces must be an integer >= 1 (one Crazyflie upload holds {PIECES_PER_UPLOAD}), got {self.max_pieces!r}"
+            )
         if not (math.isfinite(self.tolerance_mm) and self.tolerance_mm > 0):
             raise InputError(f"--tolerance-mm must be a positive number of millimetres, got {self.tolerance_mm!r}")
         if not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
@@ -104,8 +108,10 @@ def _placements(trajectories, names, options: ExportOptions, log) -> list[Pose]:
     poses = place_side_by_side(paths, options.origins, math.radians(options.yaw_deg), options.spacing, options.box)
     if len(trajectories) > 1:
         gap = check_separation(names, [pose.points(p) for pose, p in zip(poses, paths)], options.min_gap)
-        log(f"boards placed {', '.join(f'{n} at ({o[0]:g}, {o[1]:g}, {o[2]:g}) m' for n, (o, _) in zip(names, poses))}; "
-            f"paths at least {gap:.2f} m apart")
+        log(
+            f"boards placed {', '.join(f'{n} at ({o[0]:g}, {o[1]:g}, {o[2]:g}) m' for n, (o, _) in zip(names, poses))}; "
+            f"paths at least {gap:.2f} m apart"
+        )
     return poses
 
 
@@ -122,8 +128,9 @@ def _crazyflie_files(trajectory, name: str, pose: Pose, options: ExportOptions, 
         started = time.perf_counter()
         fitted, note, limit, reported = part, "exact cubic spans", EXACT, 0.0
         if max_pieces is not None:
-            result = refit(part, trajectory.board_z, max_pieces, options.tolerance_mm * 1e-3, label=label,
-                           one_stroke=options.split_strokes)
+            result = refit(
+                part, trajectory.board_z, max_pieces, options.tolerance_mm * 1e-3, label=label, one_stroke=options.split_strokes
+            )
             fitted, reported = result.pieces, result.max_deviation
             if not result.exact:
                 note = f"degree 7, C4 joins, contact kept, refit in {time.perf_counter() - started:.1f} s"
@@ -132,15 +139,20 @@ def _crazyflie_files(trajectory, name: str, pose: Pose, options: ExportOptions, 
         # the refit's own figure is refined around its largest errors: report the larger of the two
         deviation = max(reported, check_crazyflie(filename, text, reference, t0, t1, limit))
         files[filename] = text.encode("utf-8")
-        log(f"{label}: crazyflie: {_describe(crazyflie_stats(fitted))} ({note}); "
-            f"max deviation from the B-spline {_length(deviation)}")
+        log(
+            f"{label}: crazyflie: {_describe(crazyflie_stats(fitted))} ({note}); "
+            f"max deviation from the B-spline {_length(deviation)}"
+        )
     return files
 
 
 def _describe(stats) -> str:
     uploads = f"{stats.uploads} upload{'s' if stats.uploads != 1 else ''} of {PIECES_PER_UPLOAD}"
-    compressed = (f"compressed {stats.compressed_bytes:,} B ({math.ceil(stats.compressed_bytes / 4096)} x 4 KB)"
-                  if stats.compressed_bytes is not None else f"compressed: not representable ({stats.compressed_note})")
+    compressed = (
+        f"compressed {stats.compressed_bytes:,} B ({math.ceil(stats.compressed_bytes / 4096)} x 4 KB)"
+        if stats.compressed_bytes is not None
+        else f"compressed: not representable ({stats.compressed_note})"
+    )
     limit = f", more than the {PIECE_LIMIT} one trajectory may have" if stats.pieces > PIECE_LIMIT else ""
     return f"{stats.pieces} pieces{limit}, {uploads}, {compressed}"
 
@@ -149,8 +161,9 @@ def _length(metres: float) -> str:
     return f"{metres * 1e3:.3f} mm" if metres >= 1e-6 else f"{metres:.1e} m"
 
 
-def build_exports(trajectories: Sequence, names: Sequence[str], options: ExportOptions,
-                  log: Callable[[str], None] = print) -> dict[str, bytes]:
+def build_exports(
+    trajectories: Sequence, names: Sequence[str], options: ExportOptions, log: Callable[[str], None] = print
+) -> dict[str, bytes]:
     """File name -> bytes of every export, each read back and checked (see the module doc)."""
     if len(trajectories) != len(names) or not trajectories:
         raise InputError("give one name per trajectory, and at least one trajectory")
@@ -163,21 +176,29 @@ def build_exports(trajectories: Sequence, names: Sequence[str], options: ExportO
             table = setpoint_table(trajectory, pose, options.rate_hz, options.frame)
             filename = f"{name}.setpoints.csv"
             text = setpoints_csv(table)
-            deviation = check_setpoints(filename, text, world_spline(trajectory, pose), trajectory.duration,
-                                        options.frame, EXACT)
+            deviation = check_setpoints(filename, text, world_spline(trajectory, pose), trajectory.duration, options.frame, EXACT)
             files[filename] = text.encode("utf-8")
-            log(f"{name}: setpoints: {table.shape[0]:,} rows at {options.rate_hz:g} Hz, {options.frame.upper()}; "
-                f"max deviation from the spline's derivatives {deviation:.1e}")
+            log(
+                f"{name}: setpoints: {table.shape[0]:,} rows at {options.rate_hz:g} Hz, {options.frame.upper()}; "
+                f"max deviation from the spline's derivatives {deviation:.1e}"
+            )
     if "skyc" in options.formats:
         filename = f"{names[0]}.skyc" if len(names) == 1 else "show.skyc"
         world = [pose.pieces(spline_pieces(tr)) for tr, pose in zip(trajectories, poses)]
         data = skyc_bytes(show_json(names, world))
-        deviation = check_skyc(filename, data, [world_spline(tr, pose) for tr, pose in zip(trajectories, poses)],
-                               [tr.duration for tr in trajectories], EXACT)
+        deviation = check_skyc(
+            filename,
+            data,
+            [world_spline(tr, pose) for tr, pose in zip(trajectories, poses)],
+            [tr.duration for tr in trajectories],
+            EXACT,
+        )
         files[filename] = data
         segments = sum(p.count for p in world)
-        log(f"{filename}: skyc: {len(names)} drone{'s' if len(names) > 1 else ''}, {segments:,} cubic Bezier "
-            f"segments, indoor, world frame (z up); max deviation {_length(deviation)}")
+        log(
+            f"{filename}: skyc: {len(names)} drone{'s' if len(names) > 1 else ''}, {segments:,} cubic Bezier "
+            f"segments, indoor, world frame (z up); max deviation {_length(deviation)}"
+        )
     return files
 
 

@@ -16,14 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = [
-    "Pieces",
-    "contact_intervals",
-    "evaluate_pieces",
-    "from_bspline",
-    "spline_pieces",
-    "window",
-]
+__all__ = ["Pieces", "contact_intervals", "evaluate_pieces", "from_bspline", "spline_pieces", "window"]
 
 
 class Pieces(NamedTuple):

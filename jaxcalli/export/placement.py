@@ -78,8 +78,13 @@ def footprint(world_path: np.ndarray) -> np.ndarray:
     return np.stack([xy.min(axis=0), xy.max(axis=0)])
 
 
-def place_side_by_side(board_paths: Sequence[np.ndarray], origins: Sequence[tuple[float, float, float]] = (),
-                       yaw: float = 0.0, spacing: float | None = None, box: float | None = None) -> list[Pose]:
+def place_side_by_side(
+    board_paths: Sequence[np.ndarray],
+    origins: Sequence[tuple[float, float, float]] = (),
+    yaw: float = 0.0,
+    spacing: float | None = None,
+    box: float | None = None,
+) -> list[Pose]:
     """One pose per board.
 
     Args:
@@ -95,8 +100,10 @@ def place_side_by_side(board_paths: Sequence[np.ndarray], origins: Sequence[tupl
     """
     count = len(board_paths)
     if len(origins) not in (0, 1, count):
-        raise InputError(f"--origin given {len(origins)} times for {count} trajectories: give it once "
-                         f"(boards side by side from there) or once per trajectory")
+        raise InputError(
+            f"--origin given {len(origins)} times for {count} trajectories: give it once "
+            f"(boards side by side from there) or once per trajectory"
+        )
     if len(origins) == count:
         return [Pose(_xyz(o), yaw) for o in origins]
     if spacing is None:
@@ -133,6 +140,8 @@ def check_separation(names: Sequence[str], world_paths: Sequence[np.ndarray], mi
             smallest = min(smallest, gap)
             if gap < min_gap:
                 where = "overlap" if gap <= 0 else f"are only {gap:.3f} m apart"
-                raise InputError(f"the paths of {names[i]} and {names[j]} {where} in the air (at least {min_gap:g} m "
-                                 "wanted): place the boards further apart with --spacing or --origin, or lower --min-gap")
+                raise InputError(
+                    f"the paths of {names[i]} and {names[j]} {where} in the air (at least {min_gap:g} m "
+                    "wanted): place the boards further apart with --spacing or --origin, or lower --min-gap"
+                )
     return smallest

@@ -96,14 +96,23 @@ def _problem(reference: Pieces, board_z: float) -> _Problem:
     duration = reference.duration
     edges = np.array([t for interval in contact for t in interval])
     inner = edges[(edges > 1e-9 * duration) & (edges < duration * (1 - 1e-9))]
-    return _Problem(reference, board_z, t_fit, evaluate_pieces(reference, t_fit), t_eval,
-                    evaluate_pieces(reference, t_eval), np.unique(inner), contact,
-                    2.0 * float(np.min(reference.durations)))
+    return _Problem(
+        reference,
+        board_z,
+        t_fit,
+        evaluate_pieces(reference, t_fit),
+        t_eval,
+        evaluate_pieces(reference, t_eval),
+        np.unique(inner),
+        contact,
+        2.0 * float(np.min(reference.durations)),
+    )
 
 
 def _knots(breaks: np.ndarray) -> np.ndarray:
-    return np.concatenate([np.full(DEGREE + 1, breaks[0]), np.repeat(breaks[1:-1], MULTIPLICITY),
-                           np.full(DEGREE + 1, breaks[-1])])
+    return np.concatenate(
+        [np.full(DEGREE + 1, breaks[0]), np.repeat(breaks[1:-1], MULTIPLICITY), np.full(DEGREE + 1, breaks[-1])]
+    )
 
 
 def _fit(problem: _Problem, breaks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -194,8 +203,9 @@ def _sequence(problem: _Problem, limit: int):
         breaks = np.insert(breaks, worst + 1, 0.5 * (breaks[worst] + breaks[worst + 1]))
 
 
-def refit(reference: Pieces, board_z: float, max_pieces: int, tolerance: float, *, label: str = "",
-          one_stroke: bool = False) -> Refit:
+def refit(
+    reference: Pieces, board_z: float, max_pieces: int, tolerance: float, *, label: str = "", one_stroke: bool = False
+) -> Refit:
     """At most ``max_pieces`` degree-7 pieces within ``tolerance`` (m) of ``reference`` (see the module doc).
 
     Args:
@@ -231,12 +241,14 @@ def refit(reference: Pieces, board_z: float, max_pieces: int, tolerance: float, 
         return best_ok
     if smallest is None and reference.count <= PIECE_LIMIT:
         smallest = reference.count  # the exact pieces
-    raise ToleranceError(_message(label, max_pieces, at_n, tolerance, smallest, one_stroke),
-                         math.inf if at_n is None else at_n.max_deviation, smallest)
+    raise ToleranceError(
+        _message(label, max_pieces, at_n, tolerance, smallest, one_stroke),
+        math.inf if at_n is None else at_n.max_deviation,
+        smallest,
+    )
 
 
-def _message(label: str, max_pieces: int, chosen: Refit | None, tolerance: float, smallest: int | None,
-             one_stroke: bool) -> str:
+def _message(label: str, max_pieces: int, chosen: Refit | None, tolerance: float, smallest: int | None, one_stroke: bool) -> str:
     name = f"{label}: " if label else ""
     if chosen is None or chosen.pieces.count > max_pieces:
         got = f"--max-pieces {max_pieces} is fewer than its contact transitions need"
@@ -248,6 +260,5 @@ def _message(label: str, max_pieces: int, chosen: Refit | None, tolerance: float
     advice = "the stroke must be split" if one_stroke else "split it with --split-strokes"
     if smallest is None:
         return f"{name}{got}; no --max-pieces up to {PIECE_LIMIT} meets it: {advice}"
-    hint = ("" if smallest <= PIECES_PER_UPLOAD
-            else f" (more than the {PIECES_PER_UPLOAD} pieces one upload holds: {advice})")
+    hint = "" if smallest <= PIECES_PER_UPLOAD else f" (more than the {PIECES_PER_UPLOAD} pieces one upload holds: {advice})"
     return f"{name}{got}; the smallest --max-pieces that meets it is {smallest}{hint}"

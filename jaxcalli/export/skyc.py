@@ -48,10 +48,16 @@ def bezier_points(pieces: Pieces) -> list:
 
 def show_json(names: Sequence[str], world_pieces: Sequence[Pieces], title: str = "") -> dict:
     """The ``show.json`` object: one generic drone per trajectory."""
-    drones = [{"type": "generic", "settings": {"name": name, "trajectory": {"version": 1, "points": bezier_points(p)}}}
-              for name, p in zip(names, world_pieces)]
-    return {"version": 1, "environment": {"type": "indoor"}, "meta": {"title": title or ", ".join(names)},
-            "swarm": {"drones": drones}}
+    drones = [
+        {"type": "generic", "settings": {"name": name, "trajectory": {"version": 1, "points": bezier_points(p)}}}
+        for name, p in zip(names, world_pieces)
+    ]
+    return {
+        "version": 1,
+        "environment": {"type": "indoor"},
+        "meta": {"title": title or ", ".join(names)},
+        "swarm": {"drones": drones},
+    }
 
 
 def skyc_bytes(show: dict) -> bytes:

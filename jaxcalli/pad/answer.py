@@ -28,8 +28,15 @@ MAX_PATH_SAMPLES = 20_000
 #: Colour of simulated ink on the page (RGBA, 0..255).
 INK_RGBA = (20, 24, 32, 215)
 #: Stats shown on the page, in this order (keys of ``Trajectory.stats``).
-SUMMARY_KEYS = ("duration_s", "ink_error_m", "fit_max_m", "peak_acceleration_norm_m_per_s2",
-                "min_transit_height_m", "times", "time_scale")
+SUMMARY_KEYS = (
+    "duration_s",
+    "ink_error_m",
+    "fit_max_m",
+    "peak_acceleration_norm_m_per_s2",
+    "min_transit_height_m",
+    "times",
+    "time_scale",
+)
 #: Flight metrics shown on the page.
 FLIGHT_KEYS = ("ink_iou", "rms_position_error_contact_mm", "stray_ink_mm2", "missing_ink_fraction", "bearing_faults")
 
@@ -101,8 +108,7 @@ def ink_answer(result, character: Character, layout: LayoutOptions) -> dict:
     of the image in pad units (for a y-down pad; ``flip`` true when the image must be drawn upside
     down, for a y-up source) and the flight ``metrics`` shown on the page."""
     g = result.grid
-    corners = board_to_source(np.array([[g.x0, g.y0 + g.rows * g.pixel], [g.x0 + g.cols * g.pixel, g.y0]]),
-                              character, layout)
+    corners = board_to_source(np.array([[g.x0, g.y0 + g.rows * g.pixel], [g.x0 + g.cols * g.pixel, g.y0]]), character, layout)
     (left, top), (right, bottom) = corners
     return {
         "name": result.name,

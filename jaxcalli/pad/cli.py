@@ -28,22 +28,31 @@ INSTALL_HINT = "jaxcalli pad needs the pad extra (Starlette, uvicorn): pip insta
 def add_pad_command(sub, planning: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Register ``jaxcalli pad`` on the subparsers ``sub``; ``planning`` gives the planning options."""
     p = sub.add_parser(
-        "pad", parents=[planning],
+        "pad",
+        parents=[planning],
         help="a handwriting pad in the browser: write, plan, see the ink, save",
         description="Start a local web server with a handwriting pad: write a character with a pen, finger or "
-                    "mouse, plan it (the planning options below are the page's defaults), see the planned path "
-                    "and the simulated ink drawn over the writing, and save NAME.strokes.json (jaxcalli JSON, "
-                    "for `jaxcalli plan`) and NAME.trajectory.json in --out. The page's URL, printed at start, "
-                    "holds a per-run token; only that page can plan or save. See docs/pad.md.",
+        "mouse, plan it (the planning options below are the page's defaults), see the planned path "
+        "and the simulated ink drawn over the writing, and save NAME.strokes.json (jaxcalli JSON, "
+        "for `jaxcalli plan`) and NAME.trajectory.json in --out. The page's URL, printed at start, "
+        "holds a per-run token; only that page can plan or save. See docs/pad.md.",
     )
     g = p.add_argument_group("server")
-    g.add_argument("--out", metavar="DIR", default=DEFAULT_OUT,
-                   help=f"folder for the saved files (default: {DEFAULT_OUT})")
-    g.add_argument("--port", type=port, default=DEFAULT_PORT, metavar="P",
-                   help=f"port to listen on; 0 for any free port (default: {DEFAULT_PORT})")
-    g.add_argument("--host", default="127.0.0.1", metavar="H",
-                   help="address to listen on (default: 127.0.0.1, this machine only; another address lets other "
-                        "machines reach the pad, with a warning)")
+    g.add_argument("--out", metavar="DIR", default=DEFAULT_OUT, help=f"folder for the saved files (default: {DEFAULT_OUT})")
+    g.add_argument(
+        "--port",
+        type=port,
+        default=DEFAULT_PORT,
+        metavar="P",
+        help=f"port to listen on; 0 for any free port (default: {DEFAULT_PORT})",
+    )
+    g.add_argument(
+        "--host",
+        default="127.0.0.1",
+        metavar="H",
+        help="address to listen on (default: 127.0.0.1, this machine only; another address lets other "
+        "machines reach the pad, with a warning)",
+    )
     g.add_argument("--no-browser", action="store_true", help="do not open a browser; just print the URL")
     g.add_argument("-q", "--quiet", action="store_true", help="print only the URL and errors")
     g.add_argument("--debug", action="store_true", help="print tracebacks of internal errors on the console")
@@ -79,8 +88,12 @@ def run_pad(args) -> int:
         advice = " (pass --port 0 for any free port)" if args.port else ""
         raise InputError(f"cannot listen on {args.host}:{args.port}: {e.strerror or e}{advice}") from None
     if args.host not in LOOPBACK:
-        print(f"jaxcalli pad: warning: listening on {args.host}: other machines can reach the pad; anyone with the "
-              "URL (its token) can plan and write files in the output folder", file=sys.stderr, flush=True)
+        print(
+            f"jaxcalli pad: warning: listening on {args.host}: other machines can reach the pad; anyone with the "
+            "URL (its token) can plan and write files in the output folder",
+            file=sys.stderr,
+            flush=True,
+        )
     print(f"jaxcalli pad: {server.url}", flush=True)
     if not args.quiet:
         print(f"saving to {out.resolve()}; Ctrl+C to stop", flush=True)

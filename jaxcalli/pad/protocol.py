@@ -49,11 +49,7 @@ MAX_CHARACTERS = 16
 MAX_NAME_LENGTH = 64
 #: The page's options and their ranges: name -> (lowest, highest, unit). Wider values are refused:
 #: a tiny writing speed or a huge box would make a flight of hours and arrays to match.
-OPTION_RANGES = {
-    "box": (0.05, 5.0, "m"),
-    "writing_speed": (0.01, 2.0, "m/s"),
-    "max_accel": (0.01, 50.0, "m/s²"),
-}
+OPTION_RANGES = {"box": (0.05, 5.0, "m"), "writing_speed": (0.01, 2.0, "m/s"), "max_accel": (0.01, 50.0, "m/s²")}
 POINTERS = ("pen", "touch", "mouse")
 
 _REQUEST_KEYS = {"characters", "options"}
@@ -133,7 +129,7 @@ def _check_stroke(stroke: Any, where: str) -> tuple[dict, int]:
     if pointer is not None and pointer not in POINTERS:
         raise PadRequestError(f"{where}: pointer must be one of {', '.join(POINTERS)}, got {json.dumps(pointer)[:40]}")
     if pointer == "mouse" and s.get("pressure") is not None:
-        raise PadRequestError(f"{where}: a mouse stroke has no pressure; send \"pressure\": null")
+        raise PadRequestError(f'{where}: a mouse stroke has no pressure; send "pressure": null')
     points = s.get("points")
     n = len(points) if isinstance(points, list) else 0
     return {k: s[k] for k in ("points", "t", "pressure") if k in s}, n
@@ -145,7 +141,7 @@ def _check_character(doc: Any, i: int) -> tuple[Character, dict]:
     name = check_name(d.get("name"), what)
     strokes = d.get("strokes")
     if not isinstance(strokes, list) or not strokes:
-        raise PadRequestError(f"{what} ({name}): \"strokes\" must be a list of at least one stroke")
+        raise PadRequestError(f'{what} ({name}): "strokes" must be a list of at least one stroke')
     if len(strokes) > MAX_STROKES:
         raise PadRequestError(f"{what} ({name}): {len(strokes)} strokes is more than the limit of {MAX_STROKES}")
     plain, total = [], 0
@@ -190,7 +186,7 @@ def parse_plan_request(body: bytes) -> PadRequest:
     doc = _object(parse_json_body(body), "the request", _REQUEST_KEYS)
     chars = doc.get("characters")
     if not isinstance(chars, list) or not chars:
-        raise PadRequestError("\"characters\" must be a list of at least one character")
+        raise PadRequestError('"characters" must be a list of at least one character')
     if len(chars) > MAX_CHARACTERS:
         raise PadRequestError(f"{len(chars)} characters is more than the limit of {MAX_CHARACTERS} in one request")
     checked = [_check_character(c, i) for i, c in enumerate(chars)]

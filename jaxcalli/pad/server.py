@@ -43,11 +43,14 @@ from .service import PadService
 __all__ = ["TOKEN_HEADER", "allowed_hosts", "create_app"]
 
 TOKEN_HEADER = "x-jaxcalli-token"
-_STATIC = {"/": ("index.html", "text/html; charset=utf-8"), "/pad.js": ("pad.js", "text/javascript; charset=utf-8"),
-           "/pad.css": ("pad.css", "text/css; charset=utf-8")}
+_STATIC = {
+    "/": ("index.html", "text/html; charset=utf-8"),
+    "/pad.js": ("pad.js", "text/javascript; charset=utf-8"),
+    "/pad.css": ("pad.css", "text/css; charset=utf-8"),
+}
 _PAGE_HEADERS = {
     "Content-Security-Policy": "default-src 'none'; script-src 'self'; style-src 'self'; img-src 'self' data:; "
-                               "connect-src 'self'; base-uri 'none'; form-action 'none'; frame-ancestors 'none'",
+    "connect-src 'self'; base-uri 'none'; form-action 'none'; frame-ancestors 'none'",
     "X-Content-Type-Options": "nosniff",
     "Referrer-Policy": "no-referrer",
     "Cache-Control": "no-store",
@@ -162,7 +165,7 @@ def create_app(service: PadService, token: str, hosts: frozenset[str], *, debug:
     def ink(body: bytes):
         doc = parse_json_body(body)
         if not isinstance(doc, dict) or set(doc) != {"id"}:
-            raise PadRequestError("expected {\"id\": PLAN_ID} with the id of a plan from /api/plan")
+            raise PadRequestError('expected {"id": PLAN_ID} with the id of a plan from /api/plan')
         return service.ink(doc["id"])
 
     routes = [_static_route(p, f, m) for p, (f, m) in _STATIC.items()] + [
@@ -189,8 +192,7 @@ WILDCARD = ("0.0.0.0", "::", "")
 def _bind(host: str, port: int):
     import socket
 
-    family, kind, proto, _, address = socket.getaddrinfo(host or None, port, type=socket.SOCK_STREAM,
-                                                        flags=socket.AI_PASSIVE)[0]
+    family, kind, proto, _, address = socket.getaddrinfo(host or None, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)[0]
     sock = socket.socket(family, kind, proto)
     try:
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -225,8 +227,9 @@ class PadServer:
     :attr:`url` is the address to open, with the token in its fragment.
     """
 
-    def __init__(self, service: PadService, host: str = "127.0.0.1", port: int = 0, *, token: str | None = None,
-                 debug: bool = False):
+    def __init__(
+        self, service: PadService, host: str = "127.0.0.1", port: int = 0, *, token: str | None = None, debug: bool = False
+    ):
         import secrets
 
         import uvicorn
@@ -239,8 +242,9 @@ class PadServer:
         for name in _host_names(host):
             hosts |= allowed_hosts(self.port, name)
         self.app = create_app(service, self.token, hosts, debug=debug)
-        config = uvicorn.Config(self.app, log_level="warning", access_log=False, ws="none", lifespan="off",
-                                http="h11", timeout_graceful_shutdown=2)
+        config = uvicorn.Config(
+            self.app, log_level="warning", access_log=False, ws="none", lifespan="off", http="h11", timeout_graceful_shutdown=2
+        )
         self.server = uvicorn.Server(config)
         self._thread: threading.Thread | None = None
 

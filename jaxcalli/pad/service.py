@@ -73,8 +73,9 @@ class PadService:
         planner: the planning function (``jaxcalli.plan_characters``; tests may pass another).
     """
 
-    def __init__(self, out_dir, options: PlanOptions = PlanOptions(), *, cache_size: int = 16,
-                 planner: Callable[..., list] | None = None):
+    def __init__(
+        self, out_dir, options: PlanOptions = PlanOptions(), *, cache_size: int = 16, planner: Callable[..., list] | None = None
+    ):
         self.out = Path(out_dir)
         self.base = options
         self._planner = planner
@@ -89,8 +90,12 @@ class PadService:
         o = self.base
         layout = o.layout or LayoutOptions()
         return {
-            "options": {"box": layout.box, "writing_speed": o.path.writing_speed, "resegment": o.timing is not None,
-                        "max_accel": None if o.bounds is None else o.bounds.max_accel},
+            "options": {
+                "box": layout.box,
+                "writing_speed": o.path.writing_speed,
+                "resegment": o.timing is not None,
+                "max_accel": None if o.bounds is None else o.bounds.max_accel,
+            },
             "ranges": {k: {"min": lo, "max": hi, "unit": u} for k, (lo, hi, u) in OPTION_RANGES.items()},
             "limits": {"characters": MAX_CHARACTERS, "body_bytes": MAX_BODY_BYTES},
             "out": str(self.out),
@@ -135,8 +140,12 @@ class PadService:
         t1 = time.perf_counter()
         layout = options.layout or LayoutOptions()  # options_for always sets it
         answers = [plan_answer(p, c, layout) for p, c in zip(plans, request.characters)]
-        answer = {"id": request.key, "plans": answers, "options": options.to_dict(),
-                  "seconds": {"plan": t1 - t0, "answer": time.perf_counter() - t1}}
+        answer = {
+            "id": request.key,
+            "plans": answers,
+            "options": options.to_dict(),
+            "seconds": {"plan": t1 - t0, "answer": time.perf_counter() - t1},
+        }
         entry = _Entry(request.characters, options, plans, answer)
         self._cache[request.key] = entry
         while len(self._cache) > self._cache_size:
@@ -153,7 +162,7 @@ class PadService:
     def ink(self, plan_id: Any) -> dict:
         """Fly the plans of an earlier :meth:`plan` (all UAVs at once) and answer their ink."""
         if not isinstance(plan_id, str):
-            raise PadRequestError("\"id\" must be the id of a plan from /api/plan")
+            raise PadRequestError('"id" must be the id of a plan from /api/plan')
         with self._lock:
             entry = self._cache.get(plan_id)
             if entry is None:
@@ -170,8 +179,11 @@ class PadService:
         trajs = [p.trajectory for p in entry.plans]
         longest = max(t.duration for t in trajs)
         if longest > MAX_INK_DURATION_S:
-            raise PadRequestError(f"the plan takes {longest:.0f} s; the pad simulates flights up to "
-                                  f"{MAX_INK_DURATION_S:.0f} s (write faster or with fewer strokes)", 422)
+            raise PadRequestError(
+                f"the plan takes {longest:.0f} s; the pad simulates flights up to "
+                f"{MAX_INK_DURATION_S:.0f} s (write faster or with fewer strokes)",
+                422,
+            )
         flight = bucketed_flight_options([t.duration for t in trajs], FlightOptions(figures=False))
         t0 = time.perf_counter()
         results = fly_trajectories_full(trajs, None, flight, names=[p.name for p in entry.plans])
@@ -187,7 +199,9 @@ class PadService:
             names = [p.name for p in entry.plans]
             with OutputSet(self.out) as out:
                 for doc, plan in zip(request.documents, entry.plans):
-                    strokes, trajectory = (self._inside(out.tmp, f"{plan.name}.{kind}.json") for kind in ("strokes", "trajectory"))
+                    strokes, trajectory = (
+                        self._inside(out.tmp, f"{plan.name}.{kind}.json") for kind in ("strokes", "trajectory")
+                    )
                     atomic_write_text(strokes, json.dumps(doc, ensure_ascii=False, indent=1) + "\n")
                     write_trajectory(plan.trajectory, trajectory)
                 paths = out.commit()

@@ -40,8 +40,9 @@ class PlanCheck(NamedTuple):
     messages: tuple[str, ...]
 
 
-def check_plan(trajectory: Any, board: Character, wp: Waypoints, options: PathOptions = PathOptions(),
-               *, step: float = 2e-3) -> PlanCheck:
+def check_plan(
+    trajectory: Any, board: Character, wp: Waypoints, options: PathOptions = PathOptions(), *, step: float = 2e-3
+) -> PlanCheck:
     """Verify the pen-up guarantee on the planned ``trajectory`` by sampling every ``step`` seconds.
 
     Requirements: one contact interval per stroke, in order, each starting after the waypoint
@@ -84,14 +85,18 @@ def check_plan(trajectory: Any, board: Character, wp: Waypoints, options: PathOp
     ink = float(per.max()) if S else 0.0
     if np.isfinite(ink) and ink > o.ink_tolerance:
         k = int(np.argmax(per))
-        msgs.append(f"stroke {k}: the pen-down path strays {ink * 1e3:.1f} mm from the input (tolerance {o.ink_tolerance * 1e3:.1f} mm)")
+        msgs.append(
+            f"stroke {k}: the pen-down path strays {ink * 1e3:.1f} mm from the input (tolerance {o.ink_tolerance * 1e3:.1f} mm)"
+        )
     low = np.inf
     for k in range(S - 1):
         sel = (t >= win[k, 3]) & (t <= win[k + 1, 0])
         if sel.any():
             low = min(low, float(h[sel].min()))
     if low < o.clearance:
-        msgs.append(f"the brush comes within {low * 1e3:.1f} mm of the board between strokes (clearance {o.clearance * 1e3:.0f} mm)")
+        msgs.append(
+            f"the brush comes within {low * 1e3:.1f} mm of the board between strokes (clearance {o.clearance * 1e3:.0f} mm)"
+        )
     return PlanCheck(
         ok=not msgs,
         contacts=len(intervals),

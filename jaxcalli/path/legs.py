@@ -168,7 +168,11 @@ class _Builder:
         s = np.abs(zs - z0)
 
         def speeds(zs):
-            return np.where(np.minimum(zs[:-1], zs[1:]) < z_slow - 1e-12, o.touchdown_speed, o.vertical_speed) if slow else o.vertical_speed
+            return (
+                np.where(np.minimum(zs[:-1], zs[1:]) < z_slow - 1e-12, o.touchdown_speed, o.vertical_speed)
+                if slow
+                else o.vertical_speed
+            )
 
         vseg = speeds(zs)
         for _ in range(4):  # split what is slower than `waypoint_interval`, then time again

@@ -11,9 +11,22 @@ from ..turning import DEFAULT_THRESHOLD
 
 __all__ = ["PathOptions"]
 
-_POSITIVE = ("writing_speed", "transit_speed", "vertical_speed", "lift_height", "min_move_time", "dot_time",
-             "settle_time", "transit_spacing", "waypoint_interval", "touchdown_speed", "stroke_spacing",
-             "contact_weight", "threshold", "ink_tolerance")
+_POSITIVE = (
+    "writing_speed",
+    "transit_speed",
+    "vertical_speed",
+    "lift_height",
+    "min_move_time",
+    "dot_time",
+    "settle_time",
+    "transit_spacing",
+    "waypoint_interval",
+    "touchdown_speed",
+    "stroke_spacing",
+    "contact_weight",
+    "threshold",
+    "ink_tolerance",
+)
 _FINITE = ("press_depth", "press_min", "press_max", "clearance", "board_z")
 _NONNEGATIVE = ("writing_accel", "transit_accel", "vertical_accel", "approach_time", "touchdown_height")
 

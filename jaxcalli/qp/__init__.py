@@ -40,8 +40,21 @@ from .bounded_band import KKTResidual, kkt_residual, lagrangian
 from .solution import QPSolution
 from .solvers import AUTO_BANDED_ABOVE, REGISTRY, QPSolver, get_solver, resolve_solver
 
-__all__ = ["AUTO_BANDED_ABOVE", "KKTResidual", "QPSolution", "QPSolver", "REGISTRY", "SOLVERS", "band_rows", "get_solver",
-           "kkt_residual", "lagrangian", "resolve_solver", "solve", "spline_tables"]
+__all__ = [
+    "AUTO_BANDED_ABOVE",
+    "KKTResidual",
+    "QPSolution",
+    "QPSolver",
+    "REGISTRY",
+    "SOLVERS",
+    "band_rows",
+    "get_solver",
+    "kkt_residual",
+    "lagrangian",
+    "resolve_solver",
+    "solve",
+    "spline_tables",
+]
 
 
 @functools.partial(jax.jit, static_argnames=("spans", "solver", "velocity", "on_failure"))

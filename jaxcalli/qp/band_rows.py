@@ -24,8 +24,7 @@ from jax import Array
 from ..spline import derivative_maps_unit
 from .banded import BAND
 
-__all__ = ["BandRows", "band_rows", "dense_rows", "row_columns", "rows_gram_band", "rows_matvec", "rows_rmatvec",
-           "scaled_bounds"]
+__all__ = ["BandRows", "band_rows", "dense_rows", "row_columns", "rows_gram_band", "rows_matvec", "rows_rmatvec", "scaled_bounds"]
 
 ACCELERATION, VELOCITY, EMPTY = 0, 1, -1
 """Row kinds."""
@@ -68,8 +67,12 @@ def _rows_numpy(spans: int, velocity: bool, padded: int) -> tuple[np.ndarray, ..
     block(acc, 1, spans, 3, 2.0, ACCELERATION)
     if velocity:
         block(vel, 2, spans, 2, 1.0, VELOCITY)
-    out = (np.asarray(coef, np.float64).reshape(-1, 3), np.asarray(col0, np.int32), np.asarray(power, np.float64),
-           np.asarray(kind, np.int8))
+    out = (
+        np.asarray(coef, np.float64).reshape(-1, 3),
+        np.asarray(col0, np.int32),
+        np.asarray(power, np.float64),
+        np.asarray(kind, np.int8),
+    )
     for a in out:
         a.setflags(write=False)
     return out

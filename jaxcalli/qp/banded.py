@@ -27,6 +27,7 @@ from __future__ import annotations
 import functools
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import Array, lax
@@ -38,6 +39,8 @@ from .solution import QPSolution, solved
 __all__ = [
     "BAND",
     "BandedQP",
+    "axes_matvec",
+    "axes_solve",
     "SplineTables",
     "band_cholesky",
     "band_matvec",
@@ -179,6 +182,16 @@ def band_solve(factor: Array, rhs: Array) -> Array:
     return x
 
 
+def axes_solve(factors: Array, rhs: Array) -> Array:
+    """Solve one band system per axis: ``factors`` ``(d, n, 4)`` (:func:`band_cholesky` of each), ``rhs`` ``(n, d)``."""
+    return jax.vmap(lambda f, b: band_solve(f, b[:, None])[:, 0], in_axes=(0, 1), out_axes=1)(factors, rhs)
+
+
+def axes_matvec(bands: Array, v: Array) -> Array:
+    """One band matrix per axis times ``v``: ``bands`` ``(d, n, 4)``, ``v`` ``(n, d)``."""
+    return jax.vmap(lambda b, x: band_matvec(b, x[:, None])[:, 0], in_axes=(0, 1), out_axes=1)(bands, v)
+
+
 def pinned_system(data: BandedQP) -> tuple[Array, Array]:
     """Band and right-hand side of the system in the free control points (pinned ones: identity)."""
     free = ~data.pinned
@@ -209,12 +222,7 @@ def solve_banded(data: BandedQP) -> QPSolution:
     """
     reduced, rhs = pinned_system(data)
     factor = lax.stop_gradient(band_cholesky(reduced))
-    x = lax.custom_linear_solve(
-        lambda v: band_matvec(reduced, v),
-        rhs,
-        solve=lambda _, r: band_solve(factor, r),
-        symmetric=True,
-    )
+    x = lax.custom_linear_solve(lambda v: band_matvec(reduced, v), rhs, solve=lambda _, r: band_solve(factor, r), symmetric=True)
     multipliers = -(band_matvec(data.band, x) + data.q)
     return solved(x, value_at(data, x), multipliers)
 

@@ -71,8 +71,9 @@ def solve_band_bounded(problem: MinJerkProblem, tables: banded.SplineTables, bou
     )
 
 
-def lagrangian(problem: MinJerkProblem, tables: banded.SplineTables, bounds: Bounds | None, rows: BandRows | None,
-               solution: QPSolution) -> Array:
+def lagrangian(
+    problem: MinJerkProblem, tables: banded.SplineTables, bounds: Bounds | None, rows: BandRows | None, solution: QPSolution
+) -> Array:
     """``()`` the Lagrangian of the minimum-jerk QP at a fixed ``solution`` (its control points ``x``,
     boundary multipliers ``y`` and SI bound multipliers ``z``), as a function of the problem and the
     bounds:
@@ -115,8 +116,9 @@ class KKTResidual(NamedTuple):
     complementarity: Array
 
 
-def kkt_residual(problem: MinJerkProblem, tables: banded.SplineTables, bounds: Bounds | None, rows: BandRows | None,
-                 solution: QPSolution) -> KKTResidual:
+def kkt_residual(
+    problem: MinJerkProblem, tables: banded.SplineTables, bounds: Bounds | None, rows: BandRows | None, solution: QPSolution
+) -> KKTResidual:
     """The optimality residual of ``solution`` for the minimum-jerk QP of ``problem`` (any solver; the
     one copy, for tests and diagnostics): zero, to rounding, exactly at the optimum."""
     data = banded.banded_qp(problem, tables)
@@ -133,8 +135,11 @@ def kkt_residual(problem: MinJerkProblem, tables: banded.SplineTables, bounds: B
     Cx = rows_matvec(rows, x)
     scale = row_scale[:, None]
     over = jnp.maximum(jnp.where(jnp.isfinite(hi), Cx - hi, 0.0), jnp.where(jnp.isfinite(lo), lo - Cx, 0.0))
-    gap = jnp.where(solution.bound_multipliers > 0, jnp.where(jnp.isfinite(hi), hi - Cx, jnp.inf),
-                    jnp.where(solution.bound_multipliers < 0, jnp.where(jnp.isfinite(lo), Cx - lo, jnp.inf), 0.0))
+    gap = jnp.where(
+        solution.bound_multipliers > 0,
+        jnp.where(jnp.isfinite(hi), hi - Cx, jnp.inf),
+        jnp.where(solution.bound_multipliers < 0, jnp.where(jnp.isfinite(lo), Cx - lo, jnp.inf), 0.0),
+    )
     return KKTResidual(
         stationarity=jnp.max(jnp.abs(grad), axis=0),
         feasibility=jnp.maximum(equality, jnp.max(jnp.maximum(over, 0.0) * scale, axis=0, initial=0.0)),

@@ -118,8 +118,9 @@ def _solve_jvp(solver, on_failure, eps_abs, max_iter, primals, tangents):
     dx, dz = tangent(P, C, sol.x, sol.bound_multipliers, sol.active, rhs_p, dqp.lower, dqp.upper, dqp.C)
     dvalue = jnp.sum(dx * (P @ sol.x)) + 0.5 * jnp.sum(sol.x * (dP @ sol.x)) + jnp.sum(dqp.g * sol.x) + jnp.sum(qp.g * dx)
     zeros_int = lambda a: np.zeros(a.shape, dtype=jax.dtypes.float0)
-    dsol = QPSolution(dx, dvalue, jnp.zeros_like(sol.multipliers), dz, zeros_int(sol.active),
-                      zeros_int(sol.iterations), zeros_int(sol.status))
+    dsol = QPSolution(
+        dx, dvalue, jnp.zeros_like(sol.multipliers), dz, zeros_int(sol.active), zeros_int(sol.iterations), zeros_int(sol.status)
+    )
     return sol, dsol
 
 

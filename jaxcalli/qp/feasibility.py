@@ -58,7 +58,9 @@ def _feasible_at(rows_acc, rows_vel, xF, free, fixed, box, h, c) -> bool:
                 A.append(-Cu)
                 b.append(off - l * factor)
         if A:
-            res = linprog(np.zeros(len(free)), A_ub=np.vstack(A), b_ub=np.concatenate(b), bounds=[(None, None)] * len(free), method="highs")
+            res = linprog(
+                np.zeros(len(free)), A_ub=np.vstack(A), b_ub=np.concatenate(b), bounds=[(None, None)] * len(free), method="highs"
+            )
             if res.status == 2:
                 return False
     return True

@@ -34,7 +34,7 @@ from jax import Array, lax
 
 from ..status import Status
 from .band_rows import BandRows, band_rows, row_columns, rows_gram_band, rows_matvec, rows_rmatvec
-from .banded import BandedQP, band_cholesky, band_matvec, band_solve, pinned_system
+from .banded import BandedQP, axes_matvec, axes_solve, band_cholesky, band_matvec, band_solve, pinned_system
 
 __all__ = ["BandRows", "IPMState", "band_rows", "solve_interior"]
 
@@ -81,7 +81,9 @@ def _residuals(p: _Problem, st: IPMState):
 
 def _mu(p: _Problem, st: IPMState) -> Array:
     """``(d,)`` mean complementarity."""
-    total = jnp.sum(jnp.where(p.has_lo, st.s_lo * st.z_lo, 0.0), axis=0) + jnp.sum(jnp.where(p.has_hi, st.s_hi * st.z_hi, 0.0), axis=0)
+    total = jnp.sum(jnp.where(p.has_lo, st.s_lo * st.z_lo, 0.0), axis=0) + jnp.sum(
+        jnp.where(p.has_hi, st.s_hi * st.z_hi, 0.0), axis=0
+    )
     count = (jnp.sum(p.has_lo, axis=0) + jnp.sum(p.has_hi, axis=0)).astype(total.dtype)
     return total / jnp.maximum(count, 1.0)
 
@@ -93,17 +95,12 @@ def _factor(p: _Problem, st: IPMState):
     return jax.vmap(band_cholesky)(bands), d_lo, d_hi
 
 
-def _solve_axes(factors: Array, rhs: Array) -> Array:
-    """Solve each axis' band system: ``factors`` ``(d, n, 4)``, ``rhs`` ``(n, d)``."""
-    return jax.vmap(lambda f, b: band_solve(f, b[:, None])[:, 0], in_axes=(0, 1), out_axes=1)(factors, rhs)
-
-
 def _newton(p: _Problem, st: IPMState, factors, d_lo, d_hi, r, comp_lo, comp_hi):
     """One Newton direction for the complementarity targets ``z s = -comp`` (see the module doc)."""
     r_d, r_lo, r_hi = r
     n = p.band.shape[0]
     g = jnp.where(p.has_lo, -comp_lo / st.s_lo - d_lo * r_lo, 0.0) - jnp.where(p.has_hi, -comp_hi / st.s_hi - d_hi * r_hi, 0.0)
-    dx = _solve_axes(factors, -r_d + rows_rmatvec(p.rows, g, n))
+    dx = axes_solve(factors, -r_d + rows_rmatvec(p.rows, g, n))
     Cdx = rows_matvec(p.rows, dx)
     ds_lo = Cdx + r_lo
     ds_hi = -Cdx + r_hi
@@ -120,8 +117,10 @@ def _step_length(p: _Problem, st: IPMState, step, fraction) -> tuple[Array, Arra
         ratio = jnp.where(on & (dv < 0), -v / jnp.where(dv < 0, dv, -1.0), jnp.inf)
         return jnp.min(ratio, axis=0)
 
-    a = jnp.minimum(jnp.minimum(limit(st.s_lo, ds_lo, p.has_lo), limit(st.s_hi, ds_hi, p.has_hi)),
-                    jnp.minimum(limit(st.z_lo, dz_lo, p.has_lo), limit(st.z_hi, dz_hi, p.has_hi)))
+    a = jnp.minimum(
+        jnp.minimum(limit(st.s_lo, ds_lo, p.has_lo), limit(st.s_hi, ds_hi, p.has_hi)),
+        jnp.minimum(limit(st.z_lo, dz_lo, p.has_lo), limit(st.z_hi, dz_hi, p.has_hi)),
+    )
     a = jnp.minimum(1.0, fraction * a)
     return a, a  # one step for primal and dual: the dual residual P x + q + C^T z then falls by (1 - a)
 
@@ -193,8 +192,15 @@ def _prepare(data: BandedQP, rows: BandRows, lower: Array, upper: Array) -> tupl
     offset = jnp.einsum("rj,rjd->rd", jnp.where(pinned_cols, rows.coef, 0.0), data.x_pinned[cols])
     rows_eff = rows._replace(coef=jnp.where(pinned_cols, 0.0, rows.coef))
     has_lo, has_hi = jnp.isfinite(lower), jnp.isfinite(upper)
-    p = _Problem(reduced / sigma, -rhs / sigma, rows_eff, jnp.where(has_lo, lower - offset, 0.0),
-                 jnp.where(has_hi, upper - offset, 0.0), has_lo, has_hi)
+    p = _Problem(
+        reduced / sigma,
+        -rhs / sigma,
+        rows_eff,
+        jnp.where(has_lo, lower - offset, 0.0),
+        jnp.where(has_hi, upper - offset, 0.0),
+        has_lo,
+        has_hi,
+    )
     return p, sigma
 
 
@@ -204,8 +210,12 @@ def _run(p: _Problem, x0: Array, tol, max_iter: int) -> IPMState:
     feasible = jnp.all(jnp.where(p.has_lo, Cx >= p.lo, True) & jnp.where(p.has_hi, Cx <= p.hi, True), axis=0)
     # An axis whose unbounded optimum meets its bounds is solved by it (every multiplier 0): exact.
     f = feasible[None, :]
-    st = st._replace(z_lo=jnp.where(f, 0.0, st.z_lo), z_hi=jnp.where(f, 0.0, st.z_hi),
-                     s_lo=jnp.where(f & p.has_lo, Cx - p.lo, st.s_lo), s_hi=jnp.where(f & p.has_hi, p.hi - Cx, st.s_hi))
+    st = st._replace(
+        z_lo=jnp.where(f, 0.0, st.z_lo),
+        z_hi=jnp.where(f, 0.0, st.z_hi),
+        s_lo=jnp.where(f & p.has_lo, Cx - p.lo, st.s_lo),
+        s_hi=jnp.where(f & p.has_hi, p.hi - Cx, st.s_hi),
+    )
     st = st._replace(done=feasible | _converged(p, st, tol))
     return lax.while_loop(lambda s: (~jnp.all(s.done)) & (jnp.max(s.it) < max_iter), lambda s: _iterate(p, s, tol), st)
 
@@ -259,8 +269,8 @@ def _augmented_lagrangian(p: _Problem, weights: Array, target: Array, rhs: Array
 
     def step(_, carry):
         x, z = carry
-        residual = shift - rows_rmatvec(p.rows, z, n) - _bands_matvec(bands, x)
-        x = x + _solve_axes(factors, residual)
+        residual = shift - rows_rmatvec(p.rows, z, n) - axes_matvec(bands, x)
+        x = x + axes_solve(factors, residual)
         return x, z + weights * (rows_matvec(p.rows, x) - target)
 
     return lax.fori_loop(0, steps, step, (jnp.zeros_like(rhs), z))
@@ -273,8 +283,9 @@ def _polish_on(p: _Problem, active: Array, z: Array):
     weights = jnp.where(upper | lower, _RHO, 0.0)
     x, z = _augmented_lagrangian(p, weights, target, -p.q, jnp.where(upper | lower, z, 0.0), _POLISH_STEPS)
     Cx = rows_matvec(p.rows, x)
-    scale_p = 1.0 + jnp.max(jnp.maximum(jnp.where(p.has_lo, jnp.abs(p.lo), 0.0), jnp.where(p.has_hi, jnp.abs(p.hi), 0.0)),
-                            axis=0, keepdims=True)
+    scale_p = 1.0 + jnp.max(
+        jnp.maximum(jnp.where(p.has_lo, jnp.abs(p.lo), 0.0), jnp.where(p.has_hi, jnp.abs(p.hi), 0.0)), axis=0, keepdims=True
+    )
     scale_z = 1.0 + jnp.max(jnp.abs(z), axis=0, keepdims=True)
     below = p.has_lo & ~lower & (Cx < p.lo - 1e-11 * scale_p)
     above = p.has_hi & ~upper & (Cx > p.hi + 1e-11 * scale_p)
@@ -326,8 +337,9 @@ def _solve(data: BandedQP, rows: BandRows, lower: Array, upper: Array, tol: floa
 
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(4, 5))
-def solve_interior(data: BandedQP, rows: BandRows, lower: Array, upper: Array, tol: float = TOL,
-                   max_iter: int = MAX_ITER) -> _Result:
+def solve_interior(
+    data: BandedQP, rows: BandRows, lower: Array, upper: Array, tol: float = TOL, max_iter: int = MAX_ITER
+) -> _Result:
     """Solve ``min 1/2 x^T P x + q^T x`` (pinned entries fixed) s.t. ``lower <= C x <= upper`` per axis.
 
     Mehrotra's predictor-corrector from the unbounded optimum, then a polish: the equality QP on the
@@ -348,8 +360,7 @@ def _solve_interior_jvp(tol, max_iter, primals, tangents):
     data, rows, lower, upper = primals
     d_data, _, d_lower, d_upper = tangents
     sol = solve_interior(data, rows, lower, upper, tol, max_iter)
-    (p, sigma), (dp, _) = jax.jvp(lambda dd, lo, hi: _prepare(dd, rows, lo, hi), (data, lower, upper),
-                                  (d_data, d_lower, d_upper))
+    (p, sigma), (dp, _) = jax.jvp(lambda dd, lo, hi: _prepare(dd, rows, lo, hi), (data, lower, upper), (d_data, d_lower, d_upper))
     x, n = sol.x, sol.x.shape[0]
     # Differentiating the (scaled) conditions at the solution: on the polished active set the equality
     # QP's tangent (the same method of multipliers, linear in the tangents), else the barrier system.
@@ -360,8 +371,9 @@ def _solve_interior_jvp(tol, max_iter, primals, tangents):
     factors = lax.stop_gradient(jax.vmap(band_cholesky)(bands))
 
     def solve(b):
-        return lax.custom_linear_solve(lambda v: _bands_matvec(bands, v), b, solve=lambda _, c: _solve_axes(factors, c),
-                                       symmetric=True)
+        return lax.custom_linear_solve(
+            lambda v: axes_matvec(bands, v), b, solve=lambda _, c: axes_solve(factors, c), symmetric=True
+        )
 
     shift = rhs + rows_rmatvec(p.rows, weights * d_target, n)
 
@@ -373,10 +385,13 @@ def _solve_interior_jvp(tol, max_iter, primals, tangents):
     dx, dz = lax.fori_loop(0, _POLISH_STEPS, step, (jnp.zeros_like(x), jnp.zeros_like(sol.z)))
     dz = jnp.where(sol.polished[None, :], dz, weights * rows_matvec(p.rows, dx) - sol.w_hi * dp.hi - sol.w_lo * dp.lo)
     zeros_int = lambda a: np.zeros(a.shape, dtype=jax.dtypes.float0)
-    return sol, _Result(dx, sigma * dz, zeros_int(sol.active), zeros_int(sol.iterations), zeros_int(sol.status),
-                                 jnp.zeros_like(sol.w_lo), jnp.zeros_like(sol.w_hi), zeros_int(sol.polished))
-
-
-def _bands_matvec(bands: Array, v: Array) -> Array:
-    """``(d, n, 4)`` bands times ``v`` ``(n, d)``, axis by axis."""
-    return jax.vmap(lambda b, x: band_matvec(b, x[:, None])[:, 0], in_axes=(0, 1), out_axes=1)(bands, v)
+    return sol, _Result(
+        dx,
+        sigma * dz,
+        zeros_int(sol.active),
+        zeros_int(sol.iterations),
+        zeros_int(sol.status),
+        jnp.zeros_like(sol.w_lo),
+        jnp.zeros_like(sol.w_hi),
+        zeros_int(sol.polished),
+    )

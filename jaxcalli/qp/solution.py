@@ -9,7 +9,7 @@ from jax import Array
 
 from ..status import Status
 
-__all__ = ["QPSolution", "quadratic_value", "solved"]
+__all__ = ["QPSolution", "quadratic_value", "solution_error", "solved"]
 
 
 class QPSolution(NamedTuple):
@@ -56,3 +56,29 @@ def solved(x: Array, value: Array, multipliers: Array) -> QPSolution:
         iterations=jnp.zeros((d,), jnp.int32),
         status=jnp.full((d,), int(Status.SOLVED), jnp.int32),
     )
+
+
+def solution_error(sol: QPSolution):
+    """``None``, or the error that says why a (host) solution is not usable: an axis not solved
+    (:class:`~jaxcalli.errors.InfeasibleError` where its status says infeasible, else
+    :class:`~jaxcalli.errors.SolverError`), or non-finite control points. The caller raises it, or
+    keeps it as a value (:attr:`jaxcalli.batched.BatchPlan.error`)."""
+    import numpy as np
+
+    from ..errors import InfeasibleError, SolverError
+
+    status = np.asarray(sol.status)
+    if np.any(status != int(Status.SOLVED)):
+        axis = int(np.flatnonzero(status != int(Status.SOLVED))[0])
+        code = Status(int(status[axis]))  # type: ignore[call-arg]  # the member of a code
+        if code == Status.INFEASIBLE:
+            return InfeasibleError(f"the bounds cannot be met on axis {'xyz'[axis]} (the bounded QP is infeasible)")
+        return SolverError(
+            f"the bounded QP did not converge on axis {'xyz'[axis]} ({code.message}); try fewer spans or looser bounds"
+        )
+    if not np.all(np.isfinite(np.asarray(sol.x))):
+        return SolverError(
+            "the minimum-jerk solve returned non-finite control points; the problem is badly "
+            "conditioned (try fewer spans, a larger w_g, or longer segment times)"
+        )
+    return None

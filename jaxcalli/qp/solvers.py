@@ -60,8 +60,9 @@ class QPSolver:
     takes_bounds: ClassVar[bool] = False
     pads: ClassVar[bool] = False
 
-    def solve(self, problem: MinJerkProblem, tables: banded.SplineTables, bounds: Bounds | None = None,
-              rows: BandRows | None = None) -> QPSolution:
+    def solve(
+        self, problem: MinJerkProblem, tables: banded.SplineTables, bounds: Bounds | None = None, rows: BandRows | None = None
+    ) -> QPSolution:
         raise NotImplementedError
 
     def _refuse_bounds(self, bounds) -> None:

@@ -72,13 +72,7 @@ def contact(d, b: BrushParams) -> Contact:
     weight, _, d1, _, _ = _breakpoints(b)
     n = normal_force(d, b)
     bearing = jnp.clip((n - weight) / b.bearing_stiffness, 0.0, b.travel)
-    return Contact(
-        in_contact=d > 0.0,
-        normal=n,
-        bearing=bearing,
-        width=footprint_width(n, b),
-        fault=d > d1,
-    )
+    return Contact(in_contact=d > 0.0, normal=n, bearing=bearing, width=footprint_width(n, b), fault=d > d1)
 
 
 def friction_force(normal, v_xy, b: BrushParams):

@@ -61,8 +61,10 @@ def check_duration(duration: float, label: str) -> None:
     if not (math.isfinite(duration) and duration > 0):
         raise InputError(f"{label}: duration must be a finite, positive time, got {duration!r} s")
     if duration > MAX_FLIGHT_DURATION_S:
-        raise InputError(f"{label}: the trajectory lasts {duration:.4g} s, more than the {MAX_FLIGHT_DURATION_S:g} s "
-                         "a flight may last (a battery lasts 10-20 minutes); split it")
+        raise InputError(
+            f"{label}: the trajectory lasts {duration:.4g} s, more than the {MAX_FLIGHT_DURATION_S:g} s "
+            "a flight may last (a battery lasts 10-20 minutes); split it"
+        )
 
 
 def flight_envelope(p: np.ndarray, v: np.ndarray, a: np.ndarray, vehicle: VehicleParams) -> FlightEnvelope:
@@ -92,26 +94,36 @@ def check_envelope(env: FlightEnvelope, vehicle: VehicleParams, label: str) -> l
     (``max_throttle * thrust_per_throttle``) or a descent faster than free fall.
     """
     if not env.extent_m <= MAX_FLIGHT_EXTENT_M:
-        raise InputError(f"{label}: the trajectory spans {env.extent_m:.4g} m, more than the limit of "
-                         f"{MAX_FLIGHT_EXTENT_M:g} m for one flight (a corrupt control point, or millimetres read as metres?)")
+        raise InputError(
+            f"{label}: the trajectory spans {env.extent_m:.4g} m, more than the limit of "
+            f"{MAX_FLIGHT_EXTENT_M:g} m for one flight (a corrupt control point, or millimetres read as metres?)"
+        )
     for value, limit, what, unit in (
         (env.peak_speed_m_s, MAX_FLIGHT_SPEED_M_S, "flies at up to", "m/s"),
         (env.peak_accel_m_s2, MAX_FLIGHT_ACCEL_M_S2, "accelerates at up to", "m/s²"),
     ):
         if not value <= limit:
-            raise InputError(f"{label}: the trajectory {what} {value:.4g} {unit}, more than the {limit:g} {unit} "
-                             "a calligraphy quadrotor can fly; plan it slower")
+            raise InputError(
+                f"{label}: the trajectory {what} {value:.4g} {unit}, more than the {limit:g} {unit} "
+                "a calligraphy quadrotor can fly; plan it slower"
+            )
     warnings = []
     max_thrust = float(vehicle.max_throttle) * float(vehicle.thrust_per_throttle)
     if env.peak_tilt_rad > float(vehicle.max_tilt):
-        warnings.append(f"{label}: the plan needs {math.degrees(env.peak_tilt_rad):.1f}° of tilt, more than the "
-                        f"vehicle's {math.degrees(float(vehicle.max_tilt)):.1f}°; the flight will lag the plan")
+        warnings.append(
+            f"{label}: the plan needs {math.degrees(env.peak_tilt_rad):.1f}° of tilt, more than the "
+            f"vehicle's {math.degrees(float(vehicle.max_tilt)):.1f}°; the flight will lag the plan"
+        )
     if env.peak_thrust_n > max_thrust:
-        warnings.append(f"{label}: the plan needs {env.peak_thrust_n:.1f} N of thrust, more than the vehicle's "
-                        f"{max_thrust:.1f} N; the flight will lag the plan")
+        warnings.append(
+            f"{label}: the plan needs {env.peak_thrust_n:.1f} N of thrust, more than the vehicle's "
+            f"{max_thrust:.1f} N; the flight will lag the plan"
+        )
     if env.min_lift_n < 0:
-        warnings.append(f"{label}: the plan falls faster than free fall ({GRAVITY - env.min_lift_n / float(vehicle.mass):.1f} "
-                        "m/s² downwards); the flight will lag the plan")
+        warnings.append(
+            f"{label}: the plan falls faster than free fall ({GRAVITY - env.min_lift_n / float(vehicle.mass):.1f} "
+            "m/s² downwards); the flight will lag the plan"
+        )
     return warnings
 
 
@@ -119,9 +131,11 @@ def check_batch(lengths: Sequence[int]) -> None:
     """Refuse a batched flight of more than :data:`MAX_FLIGHT_SAMPLES` steps (UAVs x the longest)."""
     total = len(lengths) * max(lengths, default=0)
     if total > MAX_FLIGHT_SAMPLES:
-        raise InputError(f"flying {len(lengths)} UAV{'s' if len(lengths) > 1 else ''} together takes {total} simulation "
-                         f"steps (each as long as the longest), more than the limit of {MAX_FLIGHT_SAMPLES}; "
-                         "fly fewer or shorter trajectories at a time")
+        raise InputError(
+            f"flying {len(lengths)} UAV{'s' if len(lengths) > 1 else ''} together takes {total} simulation "
+            f"steps (each as long as the longest), more than the limit of {MAX_FLIGHT_SAMPLES}; "
+            "fly fewer or shorter trajectories at a time"
+        )
 
 
 def _box(points: Sequence[np.ndarray]) -> np.ndarray | None:
@@ -149,14 +163,17 @@ def planned_ink_grid(planned: Sequence[np.ndarray], px_per_mm: float, label: str
         box = np.stack([fallback, fallback]).astype(np.float64)
     grid = _grid(box + [[-BOARD_CROP_MARGIN_M] * 2, [BOARD_CROP_MARGIN_M] * 2], px_per_mm)
     if grid.rows * grid.cols > MAX_BOARD_PIXELS:
-        raise InputError(f"{label}: the ink raster would be {grid.cols} x {grid.rows} pixels "
-                         f"({grid.cols * grid.pixel:.2f} m x {grid.rows * grid.pixel:.2f} m at {px_per_mm:g} px/mm), more than "
-                         f"the limit of {MAX_BOARD_PIXELS}; write the characters on separate boards")
+        raise InputError(
+            f"{label}: the ink raster would be {grid.cols} x {grid.rows} pixels "
+            f"({grid.cols * grid.pixel:.2f} m x {grid.rows * grid.pixel:.2f} m at {px_per_mm:g} px/mm), more than "
+            f"the limit of {MAX_BOARD_PIXELS}; write the characters on separate boards"
+        )
     return grid
 
 
-def ink_grid(planned: Sequence[np.ndarray], flown: ArrayLike, px_per_mm: float, label: str,
-             fallback: np.ndarray) -> tuple[BoardGrid, int]:
+def ink_grid(
+    planned: Sequence[np.ndarray], flown: ArrayLike, px_per_mm: float, label: str, fallback: np.ndarray
+) -> tuple[BoardGrid, int]:
     """The ink raster: the planned ink and the flown contact ``(n, 2)`` that lies within
     :data:`BOARD_CROP_MARGIN_M` of it, plus a margin; and how many flown contact samples lie
     outside (not drawn). Raises :class:`InputError` over :data:`MAX_BOARD_PIXELS` (see

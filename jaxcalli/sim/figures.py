@@ -77,8 +77,9 @@ def process_figure(strokes: Sequence[np.ndarray], tip_ref, tip, contact_ref, ink
     for a in (a0, a1, a2):
         a.set_xlim(grid.extent()[:2])
         a.set_ylim(grid.extent()[2:])
-    fig.suptitle(f"{display_name(name)}: input | plan and flight | ink" if name else "input | plan and flight | ink",
-                 **title_font())
+    fig.suptitle(
+        f"{display_name(name)}: input | plan and flight | ink" if name else "input | plan and flight | ink", **title_font()
+    )
     return fig
 
 

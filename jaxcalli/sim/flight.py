@@ -10,8 +10,6 @@ than one UAV, ``flight_panel.png`` (the first four UAVs' ink). Every file is wri
 
 from __future__ import annotations
 
-import io
-import json
 import math
 import os
 import re
@@ -24,17 +22,26 @@ import jax.numpy as jnp
 import numpy as np
 from jax.typing import ArrayLike
 
-from .._atomic import atomic_write_bytes
 from ..errors import InputError, PrecisionError
 from ..limits import MAX_FLIGHT_DURATION_S
-from ..plots import display_name
 from .checks import FlightEnvelope, check_batch, check_duration, check_envelope, flight_envelope, ink_grid, planned_ink_grid
 from .metrics import ink_metrics, nominal_width, tracking_metrics
+from .outputs import write_outputs
 from .params import SimParams, default_sim_params
 from .simulate import LATENCY_BUFFER, Flight, Reference, simulate_batch
 
-__all__ = ["PAPER_LOOP", "FlightOptions", "FlightResult", "PreparedFlight", "sim_params", "reference_from_trajectory",
-           "prepare_flight", "fly_references", "fly_trajectories", "fly_files"]
+__all__ = [
+    "PAPER_LOOP",
+    "FlightOptions",
+    "FlightResult",
+    "PreparedFlight",
+    "sim_params",
+    "reference_from_trajectory",
+    "prepare_flight",
+    "fly_references",
+    "fly_trajectories",
+    "fly_files",
+]
 
 FLIGHT_FORMAT = "jaxcalli.flight"
 
@@ -125,7 +132,9 @@ def sim_params(options: FlightOptions = FlightOptions()) -> SimParams:
         raise InputError(f"mocap_rate_hz must divide rate_hz ({o.rate_hz:g}), got {o.mocap_rate_hz!r}")
     latency = o.mocap_latency_ms * 1e-3 * o.rate_hz
     if not (0 <= latency < LATENCY_BUFFER):
-        raise InputError(f"mocap_latency_ms must be in [0, {1e3 * (LATENCY_BUFFER - 1) / o.rate_hz:g}) at {o.rate_hz:g} Hz, got {o.mocap_latency_ms!r}")
+        raise InputError(
+            f"mocap_latency_ms must be in [0, {1e3 * (LATENCY_BUFFER - 1) / o.rate_hz:g}) at {o.rate_hz:g} Hz, got {o.mocap_latency_ms!r}"
+        )
     if not (o.mocap_noise_mm >= 0 and o.gust_std >= 0):
         raise InputError("mocap_noise_mm and gust_std must be >= 0")
     if not (0 <= o.hover_before_s <= MAX_FLIGHT_DURATION_S and 0 <= o.hover_after_s <= MAX_FLIGHT_DURATION_S):
@@ -208,14 +217,6 @@ def _safe_name(name: str, fallback: str) -> str:
     return s or fallback
 
 
-def _ink_png(ink: np.ndarray) -> bytes:
-    from matplotlib import image
-
-    buf = io.BytesIO()
-    image.imsave(buf, (~ink).astype(np.uint8) * 255, cmap="gray", vmin=0, vmax=255, format="png")
-    return buf.getvalue()
-
-
 def _shift_z(x: ArrayLike, dz: float) -> np.ndarray:
     y = np.array(x, dtype=float, copy=True)
     y[..., 2] += dz
@@ -265,8 +266,9 @@ def fly_trajectories_full(
         valid = np.ones(t.shape[0], dtype=bool)
         planned = p[:, 2] <= 0.0
         d_nom, w_nom = nominal_width(p[:, 2], planned, params)
-        grid, off_board = ink_grid(strokes + [p[planned, :2]], flight.tip[flight.width > 0, :2], options.px_per_mm,
-                                   labels[i], p[0, :2])
+        grid, off_board = ink_grid(
+            strokes + [p[planned, :2]], flight.tip[flight.width > 0, :2], options.px_per_mm, labels[i], p[0, :2]
+        )
         m = {"format": FLIGHT_FORMAT, "version": 1, "name": str(names[i])}
         if sources is not None:
             m["trajectory"] = str(sources[i])
@@ -275,18 +277,26 @@ def fly_trajectories_full(
         m.update(ink_m)
         m["nominal_descent_mm"] = 1e3 * d_nom
         m["ink_reference"] = q.stroke_source
-        m["board"] = {"x0": grid.x0, "y0": grid.y0 + 0.0, "pixel_m": grid.pixel, "rows": grid.rows, "cols": grid.cols, "board_z": bz}
+        m["board"] = {
+            "x0": grid.x0,
+            "y0": grid.y0 + 0.0,
+            "pixel_m": grid.pixel,
+            "rows": grid.rows,
+            "cols": grid.cols,
+            "board_z": bz,
+        }
         m["contact_samples_off_board"] = off_board
         m["envelope"] = q.envelope.as_dict()
         m["warnings"] = list(q.warnings)
         m["duration_s"] = float(traj.duration)
         m["options"] = {k: (v if not isinstance(v, (np.generic,)) else v.item()) for k, v in options._asdict().items()}
         # a host copy: numpy arrays in Flight's jax.Array fields (fly_references)
-        flight_w = flight._replace(p=_shift_z(flight.p, bz), p_ref=_shift_z(flight.p_ref, bz), tip=_shift_z(flight.tip, bz), p_est=_shift_z(flight.p_est, bz))  # type: ignore[arg-type]
+        shifted: Any = {k: _shift_z(getattr(flight, k), bz) for k in ("p", "p_ref", "tip", "p_est")}
+        flight_w = flight._replace(**shifted)
         results.append(FlightResult(stem, m, t, flight_w, _shift_z(p, bz), ink, ink_ref, grid, strokes))
 
     if out_dir is not None:
-        _write_outputs(Path(out_dir), results, options)
+        write_outputs(Path(out_dir), results, options.figures)
     return results
 
 
@@ -310,13 +320,20 @@ def prepare_flight(traj, options: FlightOptions, params: SimParams, label: str) 
     """
     duration = float(traj.duration)
     check_duration(duration, label)
-    steps = round(options.hover_before_s * options.rate_hz) + math.floor(duration * options.rate_hz + 1e-9) + 1 + round(options.hover_after_s * options.rate_hz)
+    steps = (
+        round(options.hover_before_s * options.rate_hz)
+        + math.floor(duration * options.rate_hz + 1e-9)
+        + 1
+        + round(options.hover_after_s * options.rate_hz)
+    )
     check_batch([steps])
     with np.errstate(all="ignore"):  # checked just below
         t, p, v, a = reference_from_trajectory(traj, options)
     if not (np.isfinite(p).all() and np.isfinite(v).all() and np.isfinite(a).all()):
-        raise InputError(f"{label}: the trajectory's position, velocity or acceleration is not finite when sampled "
-                         "(control points too large, or knots too close together)")
+        raise InputError(
+            f"{label}: the trajectory's position, velocity or acceleration is not finite when sampled "
+            "(control points too large, or knots too close together)"
+        )
     envelope = flight_envelope(p, v, a, params.vehicle)
     warnings = check_envelope(envelope, params.vehicle, label)
     bz = float(getattr(traj, "board_z", 0.0))
@@ -340,35 +357,8 @@ def _pen_down_polylines(p: np.ndarray, planned: np.ndarray) -> list[np.ndarray]:
     return [p[run, :2] for run in np.split(idx, breaks + 1)]
 
 
-def _write_outputs(out: Path, results: Sequence[FlightResult], options: FlightOptions) -> None:
-    from .figures import figure_png, ink_panel_figure, process_figure, tracking_figure
-
-    for r in results:
-        files = {"metrics": f"{r.name}.flight.json", "ink": f"{r.name}.ink.png"}
-        atomic_write_bytes(out / files["ink"], _ink_png(r.ink))
-        if options.figures:
-            contact = r.tip_ref[:, 2] <= r.metrics["board"]["board_z"]
-            for key, q, fig_no in (("fig12", "position", 12), ("fig13", "velocity", 13)):
-                ref = r.flight.p_ref if q == "position" else r.flight.v_ref
-                resp = r.flight.p if q == "position" else r.flight.v
-                title = f"{display_name(r.metrics['name'])}: UAV {q} tracking, reference vs response (cf. paper Fig. {fig_no})"
-                files[key] = f"{r.name}.{key}.png"
-                atomic_write_bytes(out / files[key], figure_png(tracking_figure(r.t, ref, resp, q, contact, title)))
-            files["fig14"] = f"{r.name}.fig14.png"
-            fig = process_figure(r.strokes, r.tip_ref, r.flight.tip, contact, r.ink, r.grid, r.metrics["name"])
-            atomic_write_bytes(out / files["fig14"], figure_png(fig))
-        r.metrics["files"] = files
-        atomic_write_bytes(out / files["metrics"], (json.dumps(r.metrics, indent=2, ensure_ascii=False) + "\n").encode("utf-8"))
-    if len(results) > 1 and options.figures:
-        notes = [f"IoU {r.metrics['ink_iou']:.2f}, RMS {r.metrics['rms_position_error_contact_mm']:.1f} mm" for r in results[:4]]
-        fig = ink_panel_figure([r.ink for r in results[:4]], [r.grid for r in results[:4]], [r.metrics["name"] for r in results[:4]], notes)
-        atomic_write_bytes(out / "flight_panel.png", figure_png(fig))
-
-
 def fly_files(
-    paths: Sequence[str | os.PathLike],
-    out_dir: str | os.PathLike,
-    options: FlightOptions = FlightOptions(),
+    paths: Sequence[str | os.PathLike], out_dir: str | os.PathLike, options: FlightOptions = FlightOptions()
 ) -> list[dict]:
     """Read trajectory files (``jaxcalli.trajectory`` JSON), fly them all at once, write the outputs.
 

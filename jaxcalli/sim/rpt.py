@@ -55,11 +55,7 @@ class RPTGains(NamedTuple):
 def rpt_gains(p: AxisRPT) -> RPTGains:
     """Eq. 8 gains from (epsilon, omega_n, zeta, k_i); works on scalars or per-axis arrays."""
     e, w, z, ki = (jnp.asarray(v, dtype=float) for v in p)
-    return RPTGains(
-        k_int=ki * w**2 / e**3,
-        k_p=(w**2 + 2.0 * z * w * ki) / e**2,
-        k_d=(2.0 * z * w + ki) / e,
-    )
+    return RPTGains(k_int=ki * w**2 / e**3, k_p=(w**2 + 2.0 * z * w * ki) / e**2, k_d=(2.0 * z * w + ki) / e)
 
 
 def rpt_command(gains: RPTGains, integral, p_r, v_r, a_r, p, v):

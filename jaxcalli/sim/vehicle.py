@@ -61,9 +61,7 @@ def ground_effect_ratio(height, params: VehicleParams):
     return 1.0 / (1.0 - (params.rotor_radius / (4.0 * h)) ** 2)
 
 
-def vehicle_step(
-    s: VehicleState, thr_cmd, att_cmd, force, accel, thrust_gain, params: VehicleParams, dt
-) -> VehicleState:
+def vehicle_step(s: VehicleState, thr_cmd, att_cmd, force, accel, thrust_gain, params: VehicleParams, dt) -> VehicleState:
     """Advance one step of ``dt`` seconds.
 
     ``thr_cmd`` (-) and ``att_cmd`` (roll, pitch, yaw; rad) are the inner-loop references;

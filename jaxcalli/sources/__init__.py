@@ -92,19 +92,14 @@ def detect_format(path: str | os.PathLike, data: bytes | None = None) -> str:
             return "svg"
         raise SourceError(f"{p}: XML that is neither SVG (<svg>) nor InkML (<ink>)")
     if head.startswith(b"{") or head.startswith(b"["):
-        if b'"medians"' in data[:2**16] or b'"medians"' in data:
+        if b'"medians"' in data[: 2**16] or b'"medians"' in data:
             return "mmah"
         return "json"
     raise SourceError(f"{p}: unknown format; use a .svg, .json, .inkml or Make Me a Hanzi file")
 
 
 def load(
-    path: str | os.PathLike,
-    *,
-    format: str | None = None,
-    box: float = 1.0,
-    chord_error: float = 0.5e-3,
-    all_shapes: bool = False,
+    path: str | os.PathLike, *, format: str | None = None, box: float = 1.0, chord_error: float = 0.5e-3, all_shapes: bool = False
 ) -> list[Character]:
     """Load every character in the handwriting file ``path`` (a list: Make Me a Hanzi files may hold several).
 

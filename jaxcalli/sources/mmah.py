@@ -81,7 +81,7 @@ def _widths(doc: dict, medians: list, where: str, work: list[int]) -> list[np.nd
         return [None] * len(medians)
     if not isinstance(outlines, list) or len(outlines) != len(medians):
         n = len(outlines) if isinstance(outlines, list) else "no list of"
-        raise SourceError(f"{where}: \"strokes\" has {n} outlines for {len(medians)} medians; give one outline per median")
+        raise SourceError(f'{where}: "strokes" has {n} outlines for {len(medians)} medians; give one outline per median')
     from .svg import SampleBudget
 
     out: list[np.ndarray | None] = []
@@ -90,25 +90,27 @@ def _widths(doc: dict, medians: list, where: str, work: list[int]) -> list[np.nd
         rings = _rings(outline, f"{where}: stroke {i}", OUTLINE_TOLERANCE, budget)
         work[0] += len(m) * sum(r.shape[0] - 1 for r in rings)
         if work[0] > MAX_OUTLINE_WORK:
-            raise SourceError(f"{where}: the outlines are too detailed for their medians (more than "
-                              f"{MAX_OUTLINE_WORK:.0e} point-segment distances); simplify them")
+            raise SourceError(
+                f"{where}: the outlines are too detailed for their medians (more than "
+                f"{MAX_OUTLINE_WORK:.0e} point-segment distances); simplify them"
+            )
         out.append(outline_widths(m, rings))
     return out
 
 
 def _character(doc, where: str, label: str, default_name: str, total: int, work: list[int]) -> tuple[Character, int]:
     if not isinstance(doc, dict) or "medians" not in doc:
-        raise SourceError(f"{where}: expected an object with \"medians\" (Make Me a Hanzi format)")
+        raise SourceError(f'{where}: expected an object with "medians" (Make Me a Hanzi format)')
     med = doc["medians"]
     if not isinstance(med, list):
-        raise SourceError(f"{where}: \"medians\" must be a list of polylines")
+        raise SourceError(f'{where}: "medians" must be a list of polylines')
     for i, m in enumerate(med):
         if not isinstance(m, list):
             raise SourceError(f"{where}: median {i} must be a list of [x, y] pairs")
         total = check_pairs(m, f"{where}: stroke {i}", label, total)
     nm = doc.get("character", default_name)
     if not isinstance(nm, str):
-        raise SourceError(f"{where}: \"character\" must be a string")
+        raise SourceError(f'{where}: "character" must be a string')
     plain = make_character(nm, [Stroke(m) for m in med], MMAH_FRAME, source=where)  # points checked first
     widths = _widths(doc, [s.points for s in plain.strokes], where, work)
     return plain._replace(strokes=tuple(s._replace(width=w) for s, w in zip(plain.strokes, widths))), total

@@ -219,8 +219,10 @@ def parse_xml(data: bytes, label: str, what: str = "XML") -> ET.Element:
         raise SourceError(f"{label}: not a readable {what} ({_xml_message(e)})") from None
     except (LookupError, ValueError):  # an unknown or multi-byte encoding in the XML declaration
         head = data[:120].split(b"?>")[0].decode("ascii", "replace")
-        raise SourceError(f"{label}: not a readable {what} (its XML declaration names an encoding that "
-                          f"cannot be read: {' '.join(head.split())[:80]!r}; use UTF-8)") from None
+        raise SourceError(
+            f"{label}: not a readable {what} (its XML declaration names an encoding that "
+            f"cannot be read: {' '.join(head.split())[:80]!r}; use UTF-8)"
+        ) from None
     if root is None:  # pragma: no cover - expat reports "no element found" first
         raise SourceError(f"{label}: not a readable {what} (no element found)")
     return root

@@ -162,7 +162,13 @@ def _frame_and_tolerance(svg, shapes, label: str, box: float, chord_error: float
     """The document's frame (when it has a size) and the sampling tolerance in source units."""
     frame = None
     w, h = svg.width, svg.height
-    if isinstance(w, (int, float)) and isinstance(h, (int, float)) and w > 0 and h > 0 and (svg.viewbox is not None or svg.values.get("width")):
+    if (
+        isinstance(w, (int, float))
+        and isinstance(h, (int, float))
+        and w > 0
+        and h > 0
+        and (svg.viewbox is not None or svg.values.get("width"))
+    ):
         frame = Frame(float(w), float(h), y_down=True)
     boxes = [b for b in (s.bbox() for s in shapes) if b is not None]
     if not boxes:

@@ -108,8 +108,10 @@ def check_references(root: ET.Element, label: str) -> Expanded:
             cycle = path[[id(p) for p in path].index(key) :]
             use = next(e for e in reversed(cycle) if _use_target(e, ids) is not None)
             url = use.get("href", use.get(_XLINK_HREF))
-            raise SourceError(f"{label}: {_describe(use)} refers to {url}, which contains it (a cycle of "
-                              "references); point it at something outside itself")
+            raise SourceError(
+                f"{label}: {_describe(use)} refers to {url}, which contains it (a cycle of "
+                "references); point it at something outside itself"
+            )
         path.append(el)
         on_path.add(key)
         stack.append((el, True))
@@ -134,11 +136,14 @@ def _expanded(el: ET.Element, ids: dict[str, ET.Element], done: dict[int, Expand
     if out.uses > MAX_USE_DEPTH:
         raise SourceError(f"{label}: <use> references nested deeper than {MAX_USE_DEPTH}{where}; simplify the drawing")
     if out.depth > MAX_XML_DEPTH:
-        raise SourceError(f"{label}: elements nested deeper than {MAX_XML_DEPTH} levels once <use> references "
-                          f"are followed{where}; simplify the drawing")
+        raise SourceError(
+            f"{label}: elements nested deeper than {MAX_XML_DEPTH} levels once <use> references "
+            f"are followed{where}; simplify the drawing"
+        )
     if out.elements > MAX_SVG_ELEMENTS:
-        raise SourceError(f"{label}: <use> references expand the drawing to more than {MAX_SVG_ELEMENTS} elements"
-                          f"{where}; simplify the drawing")
+        raise SourceError(
+            f"{label}: <use> references expand the drawing to more than {MAX_SVG_ELEMENTS} elements{where}; simplify the drawing"
+        )
     return out
 
 

@@ -31,8 +31,17 @@ from ..qp.solvers import REGISTRY
 from ..spans import spans_for
 from ..status import Status
 
-__all__ = ["SegmentCost", "check_durations", "check_solver", "solver_pair", "durations", "segment_cost", "segment_cost_for", "split_bounds",
-           "with_durations"]
+__all__ = [
+    "SegmentCost",
+    "check_durations",
+    "check_solver",
+    "solver_pair",
+    "durations",
+    "segment_cost",
+    "segment_cost_for",
+    "split_bounds",
+    "with_durations",
+]
 
 
 def durations(problem: MinJerkProblem) -> Array:
@@ -95,8 +104,9 @@ def _solved(sol: QPSolution) -> Array:
     return jnp.all(sol.status == int(Status.SOLVED))
 
 
-def segment_cost_for(problem: MinJerkProblem, spans: int, solver: str = "banded", bounds: Any = None,
-                     velocity: bool = False) -> SegmentCost:
+def segment_cost_for(
+    problem: MinJerkProblem, spans: int, solver: str = "banded", bounds: Any = None, velocity: bool = False
+) -> SegmentCost:
     """The :class:`SegmentCost` of ``problem`` on its own (unpadded) ``spans``-span spline; ``solver``
     a name of :data:`jaxcalli.options.SOLVERS` (``"auto"``: banded, or the interior point with bounds)."""
     equality, bounded_solver = solver_pair(solver, spans, bounds is not None)
@@ -114,18 +124,15 @@ def split_bounds(bounds: Any) -> tuple[Any, bool]:
     if isinstance(bounds, BoundSpec):
         return (None, False) if bounds.is_empty else (bounds.bounds(), bounds.has_velocity)
     if isinstance(bounds, Bounds):
-        finite_v = bool(np.any(np.isfinite(np.asarray(bounds.velocity_lower))) or np.any(np.isfinite(np.asarray(bounds.velocity_upper))))
+        finite_v = bool(
+            np.any(np.isfinite(np.asarray(bounds.velocity_lower))) or np.any(np.isfinite(np.asarray(bounds.velocity_upper)))
+        )
         return bounds, finite_v
     raise InputError(f"bounds must be a jaxcalli.BoundSpec (or Bounds) or None, got {type(bounds).__name__}")
 
 
 def segment_cost(
-    problem: MinJerkProblem,
-    durations: Array,
-    spans: int | None = None,
-    *,
-    bounds: Any = None,
-    solver: str = "banded",
+    problem: MinJerkProblem, durations: Array, spans: int | None = None, *, bounds: Any = None, solver: str = "banded"
 ) -> Array:
     """``f(T)``: the optimal minimum-jerk objective (m^2) with segment durations ``T``.
 

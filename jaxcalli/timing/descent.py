@@ -138,12 +138,26 @@ def init(be: SegmentCost, T0: Array, mask: Array, o: TimingOptions) -> DescentSt
     r0 = _stationarity(T_start, g0, mask, o, scale, total)
     step0 = o.first_step / jnp.maximum(jnp.max(jnp.abs(T_start * g0 * scale)), tiny) / o.grow
     return DescentState(
-        T=T_start, F=F0, g=g0, step=step0, dlog=jnp.zeros_like(T0), dgl=jnp.zeros_like(T0),
-        it=jnp.asarray(0), status=jnp.where(r0 <= o.gtol, int(Status.GRADIENT_SMALL), int(Status.RUNNING)),
+        T=T_start,
+        F=F0,
+        g=g0,
+        step=step0,
+        dlog=jnp.zeros_like(T0),
+        dgl=jnp.zeros_like(T0),
+        it=jnp.asarray(0),
+        status=jnp.where(r0 <= o.gtol, int(Status.GRADIENT_SMALL), int(Status.RUNNING)),
         evals=jnp.asarray(solves_per_gradient(o, T0.shape[0])),
-        history_value=nan.at[0].set(F0), history_measure=nan.at[0].set(r0), history_step=nan,
-        history_best=nan.at[0].set(F0), F_best=F0, T_best=T_start, g_best=g0,
-        T_start=T_start, F_start=F0, scale=scale, total=total,
+        history_value=nan.at[0].set(F0),
+        history_measure=nan.at[0].set(r0),
+        history_step=nan,
+        history_best=nan.at[0].set(F0),
+        F_best=F0,
+        T_best=T_start,
+        g_best=g0,
+        T_start=T_start,
+        F_start=F0,
+        scale=scale,
+        total=total,
     )
 
 
@@ -192,19 +206,31 @@ def _iterate(p: _Problem, state: DescentState, mask, o: TimingOptions) -> Descen
     rel = (past - F_best) / jnp.maximum(jnp.abs(F_best), tiny) / o.window
     rel = jnp.where(it >= o.window, rel, jnp.inf)
     status = jnp.where(
-        ~ls.ok, int(Status.LINE_SEARCH_FAILED),
-        jnp.where(r <= o.gtol, int(Status.GRADIENT_SMALL),
-                  jnp.where(rel < o.rtol, int(Status.STALLED), jnp.where(it >= o.max_iter, int(Status.MAX_ITER), int(Status.RUNNING)))),
+        ~ls.ok,
+        int(Status.LINE_SEARCH_FAILED),
+        jnp.where(
+            r <= o.gtol,
+            int(Status.GRADIENT_SMALL),
+            jnp.where(rel < o.rtol, int(Status.STALLED), jnp.where(it >= o.max_iter, int(Status.MAX_ITER), int(Status.RUNNING))),
+        ),
     )
     mean_T = 0.5 * (T_new + state.T)
     return state._replace(
-        T=T_new, F=F_new, g=g_new, step=jnp.where(ls.ok, ls.s, state.step),
+        T=T_new,
+        F=F_new,
+        g=g_new,
+        step=jnp.where(ls.ok, ls.s, state.step),
         dlog=(T_new - state.T) / jnp.where(mask, mean_T, 1.0) * p.maskf,
         dgl=(T_new * g_new - state.T * state.g) * state.scale,
-        it=it, status=status, evals=state.evals + ls.k + solves_per_gradient(o, state.T.shape[0]),
-        history_best=hb, F_best=F_best,
-        T_best=jnp.where(better, T_new, state.T_best), g_best=jnp.where(better, g_new, state.g_best),
-        history_value=state.history_value.at[it].set(F_new), history_measure=state.history_measure.at[it].set(r),
+        it=it,
+        status=status,
+        evals=state.evals + ls.k + solves_per_gradient(o, state.T.shape[0]),
+        history_best=hb,
+        F_best=F_best,
+        T_best=jnp.where(better, T_new, state.T_best),
+        g_best=jnp.where(better, g_new, state.g_best),
+        history_value=state.history_value.at[it].set(F_new),
+        history_measure=state.history_measure.at[it].set(r),
         history_step=state.history_step.at[it].set(jnp.where(ls.ok, ls.s, jnp.nan)),
     )
 

@@ -43,8 +43,18 @@ from . import descent, lbfgs
 from .cost import SegmentCost, durations, solver_pair, split_bounds, with_durations
 from .result import ResegmentResult
 
-__all__ = ["OPTIMISERS", "PROGRESS_EVERY", "Batch", "Progress", "batch_of_one", "over_batch", "resegment",
-           "resegment_batch", "run_chunks", "unbatch"]
+__all__ = [
+    "OPTIMISERS",
+    "PROGRESS_EVERY",
+    "Batch",
+    "Progress",
+    "batch_of_one",
+    "over_batch",
+    "resegment",
+    "resegment_batch",
+    "run_chunks",
+    "unbatch",
+]
 
 PROGRESS_EVERY = 25
 """Iterations between two progress reports."""
@@ -60,8 +70,9 @@ and ``finish(state, mask, o)``."""
 _BANDED = get_solver("banded", 4)
 
 
-@functools.partial(jax.tree_util.register_dataclass, data_fields=["problems", "tables", "masks", "bounds", "rows"],
-                   meta_fields=["padded"])
+@functools.partial(
+    jax.tree_util.register_dataclass, data_fields=["problems", "tables", "masks", "bounds", "rows"], meta_fields=["padded"]
+)
 @dataclasses.dataclass(frozen=True)
 class Batch:
     """Problems stacked on a leading batch axis ``B`` (padded to common sizes), ready for the driver
@@ -190,8 +201,13 @@ def _optimise(batch: Batch, options: TimingOptions, solver: QPSolver, progress: 
     return jax.device_get(_finish_jit(state, batch.masks, options, batch.padded))
 
 
-def resegment_batch(batch: Batch, options: TimingOptions, solver: QPSolver | None = None,
-                    progress: Progress | None = None, equality: QPSolver = _BANDED) -> ResegmentResult:
+def resegment_batch(
+    batch: Batch,
+    options: TimingOptions,
+    solver: QPSolver | None = None,
+    progress: Progress | None = None,
+    equality: QPSolver = _BANDED,
+) -> ResegmentResult:
     """Re-segment every problem of ``batch`` (see the module doc); the result on the host, per problem.
 
     ``solver`` is the bounded QP's solver (:func:`~jaxcalli.qp.get_solver`) when ``batch.bounds`` is
@@ -210,8 +226,9 @@ def resegment_batch(batch: Batch, options: TimingOptions, solver: QPSolver | Non
     return _combine(first, second, f_start, f_end, ok_start & ok_end, active, options)
 
 
-def _combine(first: ResegmentResult, second: ResegmentResult | None, f_start, f_end, ok, active,
-             options: TimingOptions) -> ResegmentResult:
+def _combine(
+    first: ResegmentResult, second: ResegmentResult | None, f_start, f_end, ok, active, options: TimingOptions
+) -> ResegmentResult:
     """Per problem: the equality phase's result where no bound is active at its minimiser, the
     bounded phase's elsewhere, ``SOLVER_FAILED`` where the bounded QP failed (host arrays)."""
     nan = np.full_like(first.history_value, np.nan)
@@ -238,8 +255,7 @@ def _combine(first: ResegmentResult, second: ResegmentResult | None, f_start, f_
 def unbatch(result: ResegmentResult, i: int, segments: int) -> ResegmentResult:
     """Entry ``i`` of a batched result, its durations and gradient cut to its ``segments`` real segments."""
     r = jax.tree_util.tree_map(lambda a: np.asarray(a[i]), result)
-    return r._replace(durations=r.durations[:segments], initial_durations=r.initial_durations[:segments],
-                      grad=r.grad[:segments])
+    return r._replace(durations=r.durations[:segments], initial_durations=r.initial_durations[:segments], grad=r.grad[:segments])
 
 
 def resegment(

@@ -74,15 +74,7 @@ def _project(g: Array, mask: Array, mode: str) -> Array:
     return (g - mean) * m
 
 
-def gradient(
-    be: SegmentCost,
-    T: Array,
-    mask: Array,
-    method: str,
-    mode: str,
-    h: float | None,
-    batched: bool = True,
-) -> Array:
+def gradient(be: SegmentCost, T: Array, mask: Array, method: str, mode: str, h: float | None, batched: bool = True) -> Array:
     """The gradient of ``f`` at ``T`` by ``method`` (traceable; ``mask`` marks real segments)."""
     if method == "ad":
         g = jax.grad(be.cost)(T)
@@ -145,8 +137,7 @@ def segment_cost_grad(
     spans = spans_for(problem, spans)
     box, velocity = split_bounds(bounds)
     solver = check_solver(solver, spans, box is not None)
-    return _gradient_jit(problem, check_durations(problem, durations), box, spans, gradient, mode, h, batched, solver,
-                         velocity)
+    return _gradient_jit(problem, check_durations(problem, durations), box, spans, gradient, mode, h, batched, solver, velocity)
 
 
 @functools.partial(jax.jit, static_argnames=("spans", "method", "mode", "h", "batched", "solver", "velocity"))

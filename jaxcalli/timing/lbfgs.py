@@ -229,10 +229,24 @@ def init(be: SegmentCost, T0: Array, mask: Array, o: TimingOptions) -> LbfgsStat
     nan = jnp.full((o.max_iter + 1,), jnp.nan, T0.dtype)
     zeros = jnp.zeros((o.memory, S), T0.dtype)
     st = LbfgsState(
-        u=jnp.where(mask, 1.0, 0.0), F=jnp.asarray(jnp.inf, T0.dtype), g=jnp.zeros_like(T0), pairs_s=zeros,
-        pairs_y=zeros, count=jnp.asarray(0), it=jnp.asarray(0), status=jnp.asarray(int(Status.RUNNING)),
-        evals=jnp.asarray(0), residual=jnp.asarray(jnp.inf, T0.dtype), history_value=nan, history_measure=nan,
-        history_step=nan, scale=scale, lower=lower, total=total, mask=mask, F_start=jnp.asarray(jnp.nan, T0.dtype),
+        u=jnp.where(mask, 1.0, 0.0),
+        F=jnp.asarray(jnp.inf, T0.dtype),
+        g=jnp.zeros_like(T0),
+        pairs_s=zeros,
+        pairs_y=zeros,
+        count=jnp.asarray(0),
+        it=jnp.asarray(0),
+        status=jnp.asarray(int(Status.RUNNING)),
+        evals=jnp.asarray(0),
+        residual=jnp.asarray(jnp.inf, T0.dtype),
+        history_value=nan,
+        history_measure=nan,
+        history_step=nan,
+        scale=scale,
+        lower=lower,
+        total=total,
+        mask=mask,
+        F_start=jnp.asarray(jnp.nan, T0.dtype),
         T_start=T0,
     )
     u = _project(st.u, st, o)
@@ -287,13 +301,24 @@ def _iterate(be: SegmentCost, st: LbfgsState, o: TimingOptions) -> LbfgsState:
     residual = kkt_residual(st.scale * u, g / st.scale - k_T, st.mask, o.mode, o.min_segment_time, k_T)
     failed = ~ls.ok & (first | ~used_pairs)
     status = jnp.where(
-        failed, int(Status.LINE_SEARCH_FAILED),
-        jnp.where(residual <= o.tol, int(Status.CONVERGED),
-                  jnp.where(it >= o.max_iter, int(Status.MAX_ITER), int(Status.RUNNING))),
+        failed,
+        int(Status.LINE_SEARCH_FAILED),
+        jnp.where(
+            residual <= o.tol, int(Status.CONVERGED), jnp.where(it >= o.max_iter, int(Status.MAX_ITER), int(Status.RUNNING))
+        ),
     )
     return st._replace(
-        u=u, F=F, g=g, pairs_s=pairs_s, pairs_y=pairs_y, count=count, it=it, status=status,
-        evals=st.evals + ls.k, residual=residual, history_value=st.history_value.at[it].set(F),
+        u=u,
+        F=F,
+        g=g,
+        pairs_s=pairs_s,
+        pairs_y=pairs_y,
+        count=count,
+        it=it,
+        status=status,
+        evals=st.evals + ls.k,
+        residual=residual,
+        history_value=st.history_value.at[it].set(F),
         history_measure=st.history_measure.at[it].set(residual),
         history_step=st.history_step.at[it].set(jnp.where(ls.ok & ~first, ls.s, jnp.nan)),
         F_start=jnp.where(first, F, st.F_start),
