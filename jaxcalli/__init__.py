@@ -28,7 +28,7 @@ _EXPORTS = {
     # the pipeline in one call
     "Plan": "pipeline",
     "PlanOptions": "options",
-    "ProgressEvent": "pipeline",
+    "ProgressEvent": "plan_step",
     "plan_character": "pipeline",
     "plan_characters": "pipeline",
     # spline and objective (paper eq. 16-37, 45-52)
@@ -142,9 +142,9 @@ if _typing.TYPE_CHECKING:  # for type checkers and IDEs: the same names (tests/t
     from .path import build_waypoints as build_waypoints
     from .path import check_plan as check_plan
     from .pipeline import Plan as Plan
-    from .pipeline import ProgressEvent as ProgressEvent
     from .pipeline import plan_character as plan_character
     from .pipeline import plan_characters as plan_characters
+    from .plan_step import ProgressEvent as ProgressEvent
     from .planner import make_problem as make_problem
     from .planner import min_jerk_spline as min_jerk_spline
     from .planner import plan_waypoints as plan_waypoints
