@@ -12,7 +12,7 @@ from jaxcalli.batch import read_manifest
 
 from .batch_helpers import latest, records, stroke_files
 
-N = 80
+N = 240  # enough characters that the run is still planning when the signal arrives, on a loaded machine too
 
 
 def _command(listing, out, *extra):
