@@ -129,3 +129,39 @@ def test_sharded_over_two_host_devices(batched):
     assert out["err"] <= 1e-9
     for got, plan in zip(out["durations"], plans):
         np.testing.assert_allclose(got, plan.timing.durations, rtol=0, atol=1e-9)
+
+
+def test_bounded_batch_is_padded_and_equals_each_bounded_solve():
+    """Bounds batch too: problems of different sizes padded (bound rows with empty, unbounded rows)
+    in one vmap-ed interior-point program give each problem's own bounded optimum (qp.solve with
+    proxsuite, the reference), the real rows' multipliers and active set; proxsuite, which cannot
+    pad, refuses vmap for different sizes with a reason."""
+    from jaxcalli import qp
+    from jaxcalli.bounds import BoundSpec
+
+    pairs = _problems(sizes=(9, 6), seed=3)
+    peak = min(_peak_accel(p, m) for p, m in pairs)  # the bound binds on both
+    spec = BoundSpec(max_accel=0.5 * peak)
+    plans = batch.plan_batch([p for p, _ in pairs], [m for _, m in pairs], resegment=False, bounds=spec, executor="vmap")
+    for (problem, spans), plan in zip(pairs, plans):
+        ref = qp.solve(problem, spans, solver="proxsuite", bounds=spec.bounds())
+        assert plan.error is None
+        np.testing.assert_allclose(plan.solution.spline.control_points, ref.x, atol=1e-9)
+        np.testing.assert_allclose(float(plan.solution.value), float(ref.value), rtol=1e-9)
+        assert plan.solution.active.shape == ref.active.shape and np.array_equal(plan.solution.active, ref.active)
+        assert np.count_nonzero(ref.active) > 0  # the bound binds: a real bounded case
+        scale = float(np.abs(ref.bound_multipliers).max())
+        np.testing.assert_allclose(plan.solution.bound_multipliers, ref.bound_multipliers, atol=1e-7 * scale)
+    with pytest.raises(InputError, match="executor 'vmap'"):
+        batch.plan_batch(
+            [p for p, _ in pairs], [m for _, m in pairs], resegment=False, bounds=spec, solver="proxsuite", executor="vmap"
+        )
+
+
+def _peak_accel(problem, spans):
+    from jaxcalli import qp
+    from jaxcalli.spline import Spline, evaluate
+
+    x = qp.solve(problem, spans, solver="banded").x
+    t = np.linspace(0.0, float(problem.duration), 400)
+    return float(np.abs(np.asarray(evaluate(Spline(x, problem.duration), t, order=2))[:, :2]).max())  # max_accel bounds x and y

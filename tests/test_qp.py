@@ -187,4 +187,4 @@ def _peak_accel(problem, spans):
 
     x = jc.qp.solve(problem, spans, solver="banded").x
     t = np.linspace(0.0, float(problem.duration), 400)
-    return float(np.abs(np.asarray(evaluate(Spline(x, problem.duration), t, order=2))).max())
+    return float(np.abs(np.asarray(evaluate(Spline(x, problem.duration), t, order=2))[:, :2]).max())  # max_accel bounds x and y
