@@ -134,11 +134,14 @@ class _Final(NamedTuple):
 def _final_one(problem, tables, mask, bounds, rows, T, solver, with_grad: bool) -> _Final:
     be = SegmentCost(problem, tables, solver, bounds, rows)
     timed = be.timed(T)
-    sol = be.solve(T)
+    if with_grad:  # df/dT by AD through the same solve (one solve, not two)
+        (_, sol), grad = jax.value_and_grad(be.cost_and_solution, has_aux=True)(T)
+        grad = grad * mask
+    else:
+        sol, grad = be.solve(T), jnp.zeros_like(T)
     alpha = tables.spans.astype(T.dtype) / timed.times[-1]
     jerk = jerk_integral(tables.coefficients, sol.x, alpha)
     value = banded.objective_at(timed, tables, sol.x)  # a sum of squares, accurate to rounding
-    grad = jax.grad(be.cost)(T) * mask if with_grad else jnp.zeros_like(T)
     return _Final(timed.times, sol, jerk, value - timed.w_g * jerk, value, grad)
 
 

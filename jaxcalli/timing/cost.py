@@ -85,8 +85,12 @@ class SegmentCost:
 
     def cost(self, T: Array) -> Array:
         """``f(T)``: the solver's optimal value, NaN where the solve failed."""
+        return self.cost_and_solution(T)[0]
+
+    def cost_and_solution(self, T: Array) -> tuple[Array, QPSolution]:
+        """``(f(T), the solution it came from)``: for ``jax.value_and_grad(..., has_aux=True)``, one solve."""
         sol = self.solve(T)
-        return jnp.where(_solved(sol), sol.value, jnp.nan)
+        return jnp.where(_solved(sol), sol.value, jnp.nan), sol
 
     def objective(self, T: Array, sol: QPSolution) -> Array:
         """``f`` at ``sol`` as a sum of squares (:func:`~jaxcalli.qp.banded.objective_at`): accurate to
