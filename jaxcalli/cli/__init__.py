@@ -48,9 +48,9 @@ def _add_write(sub, parents):
         "write",
         parents=parents,
         help="plan built-in characters (KanjiVG), e.g. jaxcalli write 光",
-        description="Plan a trajectory for each character of TEXT, from the built-in KanjiVG stroke "
-        "data (about 6,700 characters: kanji, kana, Latin letters, digits). Characters "
-        "not built in (simplified ones such as 马) can be given as files with "
+        description="Plan a trajectory for each character of TEXT, from the built-in stroke data "
+        "(KanjiVG: about 6,700 characters, kanji, kana, Latin letters, digits; and the simplified 马, "
+        "bundled from Make Me a Hanzi). Other characters can be given as handwriting files with "
         "`jaxcalli plan FILE`.",
     )
     p.add_argument("text", metavar="TEXT", help="the characters to write (spaces are skipped)")

@@ -154,8 +154,8 @@ def _planner_group(p: argparse.ArgumentParser, from_defaults: PathOptions) -> No
     g.add_argument(
         "--no-resegment",
         action="store_true",
-        help="keep the path's waypoint times (by default they are re-segmented: gradient "
-        "descent on the optimal jerk cost, total time kept)",
+        help="keep the path's waypoint times (by default they are re-segmented: the optimal jerk "
+        "cost minimised over the segment durations, by --retime-method, total time kept)",
     )
     g.add_argument(
         "--free-time",
