@@ -60,3 +60,8 @@ class PrecisionError(JaxcalliError):
 class BoundsFitWarning(UserWarning):
     """Bounds pull the pen-down path far from the strokes (:func:`jaxcalli.plan_waypoints`); the
     pipeline's check refuses such plans instead (:class:`PlanCheckError`)."""
+
+
+class Terminated(KeyboardInterrupt):
+    """The process was asked to stop by SIGTERM (how service managers, ``timeout`` and schedulers stop
+    a process): handled like Ctrl-C (a clean stop), and the command exits with 143 (128 + 15)."""

@@ -9,6 +9,7 @@ import time
 
 import jaxcalli as jc
 from jaxcalli.batch import read_manifest
+from jaxcalli.batch.manifest import LOCK
 
 from .batch_helpers import latest, records, stroke_files
 
@@ -81,6 +82,7 @@ def test_killed_runs_resume_and_leave_no_half_written_file(tmp_path):
     assert stopped.returncode == 130, stopped.stderr
     assert "interrupted:" in stopped.stderr and "rerun the same command to resume" in stopped.stderr
     assert "Traceback" not in stopped.stderr
+    assert not (out / LOCK).exists()  # the lock file goes with the run
     first = _consistent(out)
     assert 1 <= len(first) < N and records(out, "run")[-1]["interrupted"] is True
 
@@ -97,3 +99,19 @@ def test_killed_runs_resume_and_leave_no_half_written_file(tmp_path):
     assert _consistent(out) == set(names)
     assert sorted(r["key"] for r in records(out) if r["status"] == "done") == names  # each once
     assert set(latest(out)) == set(names)
+
+
+def test_sigterm_stops_like_ctrl_c_with_its_own_exit_status(tmp_path):
+    """SIGTERM (service managers, timeout, schedulers) stops a run as cleanly as SIGINT: the summary,
+    the end record, no half-written file, the lock removed; exit status 143 (128 + SIGTERM)."""
+    names = [f"s{i:03d}" for i in range(N)]
+    listing = stroke_files(tmp_path / "in", names)
+    out, env = tmp_path / "out", _env(tmp_path)
+    stopped = _start_and_stop(_command(listing, out, "--workers", "2"), env, out, 1, signal.SIGTERM)
+    assert stopped.returncode == 143, stopped.stderr
+    assert "interrupted:" in stopped.stderr and "jaxcalli: terminated" in stopped.stderr
+    assert "Traceback" not in stopped.stderr
+    assert not (out / LOCK).exists()
+    done = _consistent(out)
+    end = records(out, "run")[-1]
+    assert end["event"] == "end" and end["interrupted"] is True and 1 <= len(done) < N

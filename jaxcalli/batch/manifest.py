@@ -105,7 +105,9 @@ class Manifest:
         return False
 
     def close(self) -> None:
-        """Close the file and release the folder's lock."""
+        """Close the file, remove the folder's lock file (still holding the lock) and release the lock."""
+        if self._lock_fd >= 0:
+            (self.out / LOCK).unlink(missing_ok=True)
         for fd in (self._fd, self._lock_fd):
             if fd >= 0:
                 os.close(fd)

@@ -11,14 +11,17 @@ ever says ``done`` for characters whose files are complete), and rerunning resum
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import signal
+import threading
 import time
 from collections import Counter
 from collections.abc import Sequence
 from typing import Any
 
-from ..errors import InputError
+from ..errors import InputError, Terminated
 from ..options import PlanOptions
 from .manifest import Manifest, options_hash, utc_now
 from .progress import BatchSummary, Reporter, summary_lines
@@ -69,7 +72,9 @@ def run(
 
     Raises:
         InputError: bad spec, options or folder; PrecisionError: planning in this process
-        without float64. KeyboardInterrupt after a clean stop (the summary is printed first).
+        without float64. KeyboardInterrupt after a clean stop on Ctrl-C, :class:`~jaxcalli.errors.Terminated`
+        (a KeyboardInterrupt) after one on SIGTERM (the summary is printed first, the end record
+        written and the folder's lock removed).
     """
     from ..pipeline import check_options
 
@@ -79,7 +84,7 @@ def run(
     t0 = time.perf_counter()
     items = parse_spec(spec, box=options.layout.box if options.layout is not None else 1.0)
     executor = _executor(client, workers)
-    with Manifest.open(out) as manifest:
+    with Manifest.open(out) as manifest, _sigterm_as_interrupt():
         state = _RunState(manifest, options, png, report)
         todo = state.triage(items, retry_failed)
         report(
@@ -87,15 +92,15 @@ def run(
             f"{state.skipped_failed} failed before; planning on {executor.description}"
         )
         manifest.append(_start_record(spec, options, state.hash, len(items), len(todo)))
-        failure = None
+        failure: BaseException | None = None
         try:
             sized = _size(executor, todo, options, state)
             from .groups import make_batches
 
             batches = make_batches(sized, batch_size, batched=options.timing is not None and options.bounds is None)
             _plan(executor, batches, options, png, state)
-        except KeyboardInterrupt:
-            state.interrupted = True
+        except KeyboardInterrupt as e:  # Ctrl-C, or SIGTERM (Terminated)
+            state.interrupted, failure = True, e
         except Exception as e:  # a lost worker, or a bug: stop cleanly, say where it stopped, then raise
             state.interrupted, failure = True, e
         finally:
@@ -106,9 +111,26 @@ def run(
         report(line)
     if failure is not None:
         raise failure
-    if summary.interrupted:
-        raise KeyboardInterrupt
     return summary
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """While a run plans, SIGTERM raises :class:`~jaxcalli.errors.Terminated` (a KeyboardInterrupt), so
+    that it stops as cleanly as Ctrl-C: summary, end record, lock released. Only in the main thread
+    (where Python delivers signals); the previous handler is put back after."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(signum, frame):
+        raise Terminated("terminated by SIGTERM")
+
+    previous = signal.signal(signal.SIGTERM, stop)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _check_counts(batch_size: Any, workers: Any) -> None:

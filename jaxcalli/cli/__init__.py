@@ -183,9 +183,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except JaxcalliError as e:
         print(f"jaxcalli: error: {_one_line(str(e))}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("jaxcalli: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as e:  # Ctrl-C: 130; SIGTERM, where a command handles it (batch): 143
+        terminated = type(e).__name__ == "Terminated"
+        print(f"jaxcalli: {'terminated' if terminated else 'interrupted'}", file=sys.stderr)
+        return 143 if terminated else 130
     except Exception as e:  # never a traceback unless asked
         if args.debug:
             raise
