@@ -20,11 +20,17 @@ def umask() -> int:
     return mask
 
 
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically (creating its folder); returns the path."""
+def atomic_write_bytes(path: str | os.PathLike, data: bytes, scratch: str | os.PathLike | None = None) -> Path:
+    """Write ``data`` to ``path`` atomically (creating its folder); returns the path.
+
+    ``scratch``: a folder on the same file system for the temporary file (default: ``path``'s own),
+    so that even a process killed mid-write (SIGKILL: no clean-up runs) leaves nothing in
+    ``path``'s folder; whoever owns ``scratch`` empties it."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    where = path.parent if scratch is None else Path(scratch)
+    where.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=where)
     try:
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
@@ -36,6 +42,6 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     return path
 
 
-def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
-    """Write ``text`` as UTF-8 to ``path`` atomically; returns the path."""
-    return atomic_write_bytes(path, text.encode("utf-8"))
+def atomic_write_text(path: str | os.PathLike, text: str, scratch: str | os.PathLike | None = None) -> Path:
+    """Write ``text`` as UTF-8 to ``path`` atomically (``scratch`` as :func:`atomic_write_bytes`); returns the path."""
+    return atomic_write_bytes(path, text.encode("utf-8"), scratch)

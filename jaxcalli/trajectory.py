@@ -236,15 +236,16 @@ def trajectory_to_dict(trajectory: Trajectory) -> dict:
     }
 
 
-def write_trajectory(trajectory: Trajectory, path: str | os.PathLike) -> Path:
+def write_trajectory(trajectory: Trajectory, path: str | os.PathLike, scratch: str | os.PathLike | None = None) -> Path:
     """Write the trajectory file atomically (temporary file in the same folder, then rename).
 
     Returns the path written. Raises :class:`InputError` if any number is not finite; nothing is
-    left at ``path`` then.
+    left at ``path`` then. ``scratch``: where the temporary file goes (see
+    :func:`jaxcalli._atomic.atomic_write_bytes`; the batch runner's own scratch folder).
     """
     path = Path(path)
     text = json.dumps(trajectory_to_dict(trajectory), ensure_ascii=False, allow_nan=False, indent=1)
-    return atomic_write_text(path, text + "\n")
+    return atomic_write_text(path, text + "\n", scratch)
 
 
 # --------------------------------------------------------------------------- reading

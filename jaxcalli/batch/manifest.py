@@ -32,6 +32,7 @@ import hashlib
 import json
 import os
 import re
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +43,9 @@ __all__ = ["MANIFEST", "MAX_FAILED_ATTEMPTS", "Manifest", "options_hash"]
 
 MANIFEST = "manifest.jsonl"
 LOCK = ".jaxcalli-batch.lock"
+SCRATCH = ".jaxcalli-batch-scratch"
+"""The run's folder for temporary files, inside the output folder (the same file system, so a
+rename finishes each write) but not among the outputs; emptied when a run starts and ends."""
 FORMAT = "jaxcalli.batch-manifest"
 VERSION = 1
 MAX_FAILED_ATTEMPTS = 2
@@ -104,9 +108,15 @@ class Manifest:
         self.close()
         return False
 
+    @property
+    def scratch(self) -> Path:
+        """The folder for this run's temporary files (:data:`SCRATCH`)."""
+        return self.out / SCRATCH
+
     def close(self) -> None:
-        """Close the file, remove the folder's lock file (still holding the lock) and release the lock."""
+        """Close the file, remove the scratch folder and the lock file (still holding the lock), release the lock."""
         if self._lock_fd >= 0:
+            shutil.rmtree(self.scratch, ignore_errors=True)
             (self.out / LOCK).unlink(missing_ok=True)
         for fd in (self._fd, self._lock_fd):
             if fd >= 0:
@@ -200,6 +210,8 @@ def _lock(out: Path) -> int:
 
 
 def _remove_stale_temporaries(out: Path) -> None:
+    """Temporary files a killed run left: in the scratch folder (today's runs) or beside the outputs (older ones)."""
     for f in out.iterdir():
         if _STALE_TEMP.match(f.name) and f.is_file():
             f.unlink(missing_ok=True)
+    shutil.rmtree(out / SCRATCH, ignore_errors=True)

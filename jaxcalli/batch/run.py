@@ -219,9 +219,10 @@ class _RunState:
 
         out = self.manifest.out
         try:
+            scratch = self.manifest.scratch  # temporaries outside the folder: a SIGKILL leaves none there
             if result.png is not None:
-                atomic_write_bytes(out / f"{key}.png", result.png)
-            write_trajectory(result.trajectory, out / f"{key}.trajectory.json")  # last, as OutputSet does
+                atomic_write_bytes(out / f"{key}.png", result.png, scratch)
+            write_trajectory(result.trajectory, out / f"{key}.trajectory.json", scratch)  # last, as OutputSet does
         except JaxcalliError as e:  # e.g. a number that is not finite; a full disk stops the run
             self.fail(key, type(e).__name__, " ".join(str(e).split()), **extra)
             return
