@@ -73,16 +73,23 @@ def _consistent(out) -> set[str]:
     return done
 
 
-def test_killed_runs_resume_and_leave_no_half_written_file(tmp_path):
+def _stopped(tmp_path, sig, code: int):
+    """``N`` characters planned by two workers and stopped by ``sig`` once one is done: the clean
+    stop's checks (exit ``code``, the summary, no traceback, no lock file left); returns
+    ``(names, listing, out, env, the finished run)``."""
     names = [f"s{i:03d}" for i in range(N)]
     listing = stroke_files(tmp_path / "in", names)
     out, env = tmp_path / "out", _env(tmp_path)
-
-    stopped = _start_and_stop(_command(listing, out, "--workers", "2"), env, out, 1, signal.SIGINT)
-    assert stopped.returncode == 130, stopped.stderr
+    stopped = _start_and_stop(_command(listing, out, "--workers", "2"), env, out, 1, sig)
+    assert stopped.returncode == code, stopped.stderr
     assert "interrupted:" in stopped.stderr and "rerun the same command to resume" in stopped.stderr
     assert "Traceback" not in stopped.stderr
     assert not (out / LOCK).exists()  # the lock file goes with the run
+    return names, listing, out, env, stopped
+
+
+def test_killed_runs_resume_and_leave_no_half_written_file(tmp_path):
+    names, listing, out, env, _ = _stopped(tmp_path, signal.SIGINT, 130)
     first = _consistent(out)
     assert 1 <= len(first) < N and records(out, "run")[-1]["interrupted"] is True
 
@@ -104,14 +111,8 @@ def test_killed_runs_resume_and_leave_no_half_written_file(tmp_path):
 def test_sigterm_stops_like_ctrl_c_with_its_own_exit_status(tmp_path):
     """SIGTERM (service managers, timeout, schedulers) stops a run as cleanly as SIGINT: the summary,
     the end record, no half-written file, the lock removed; exit status 143 (128 + SIGTERM)."""
-    names = [f"s{i:03d}" for i in range(N)]
-    listing = stroke_files(tmp_path / "in", names)
-    out, env = tmp_path / "out", _env(tmp_path)
-    stopped = _start_and_stop(_command(listing, out, "--workers", "2"), env, out, 1, signal.SIGTERM)
-    assert stopped.returncode == 143, stopped.stderr
-    assert "interrupted:" in stopped.stderr and "jaxcalli: terminated" in stopped.stderr
-    assert "Traceback" not in stopped.stderr
-    assert not (out / LOCK).exists()
+    _, _, out, _, stopped = _stopped(tmp_path, signal.SIGTERM, 143)
+    assert "jaxcalli: terminated" in stopped.stderr
     done = _consistent(out)
     end = records(out, "run")[-1]
     assert end["event"] == "end" and end["interrupted"] is True and 1 <= len(done) < N

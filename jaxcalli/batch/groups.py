@@ -38,7 +38,8 @@ def power_of_two(n: int) -> int:
 
 def make_batches(sized: Sequence[tuple[object, int, int]], batch_size: int, *, batched: bool = True) -> list[Batch]:
     """Batches of ``(entry, N, m)`` (see the module doc); ``batched=False`` (no batched
-    re-segmentation: ``timing=None`` or bounds) adds no padding."""
+    re-segmentation: ``timing=None``, or an explicit solver, which plans each character on its own
+    spline) adds no padding."""
     if batch_size < 1:
         raise ValueError(f"batch_size must be >= 1, got {batch_size}")
     groups: dict[tuple[int, int], list] = defaultdict(list)

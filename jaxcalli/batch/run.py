@@ -95,9 +95,10 @@ def run(
         failure: BaseException | None = None
         try:
             sized = _size(executor, todo, options, state)
+            from ..pipeline import is_batched  # the same rule as the one plan_step pads by
             from .groups import make_batches
 
-            batches = make_batches(sized, batch_size, batched=options.timing is not None and options.bounds is None)
+            batches = make_batches(sized, batch_size, batched=options.timing is not None and is_batched(options))
             _plan(executor, batches, options, png, state)
         except KeyboardInterrupt as e:  # Ctrl-C, or SIGTERM (Terminated)
             state.interrupted, failure = True, e

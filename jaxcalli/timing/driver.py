@@ -113,17 +113,13 @@ def batch_of_one(problem: MinJerkProblem, spans: int, bounds: Any = None, veloci
     return Batch(add(problem), add(banded.spline_tables(spans)), masks, add(bounds), add(rows), padded=False)
 
 
-def _cost(problem, tables, bounds, rows, solver: QPSolver) -> SegmentCost:
-    return SegmentCost(problem, tables, solver, bounds, rows)
-
-
 def _start_one(problem, tables, mask, bounds, rows, options, solver):
     T0 = durations(problem) * mask
-    return OPTIMISERS[options.method].init(_cost(problem, tables, bounds, rows, solver), T0, mask, options)
+    return OPTIMISERS[options.method].init(SegmentCost(problem, tables, solver, bounds, rows), T0, mask, options)
 
 
 def _continue_one(problem, tables, mask, bounds, rows, options, state, stop, solver):
-    be = _cost(problem, tables, bounds, rows, solver)
+    be = SegmentCost(problem, tables, solver, bounds, rows)
     return OPTIMISERS[options.method].advance(be, state, mask, options, stop)
 
 
@@ -164,7 +160,7 @@ def _bounded_check_jit(batch: Batch, T, solver):
     """``(f_b, solved, active rows)`` per problem of the bounded QP at durations ``T`` ``(B, S)``."""
 
     def one(problem, tables, bounds, rows, T):
-        sol = _cost(problem, tables, bounds, rows, solver).solve(T)
+        sol = SegmentCost(problem, tables, solver, bounds, rows).solve(T)
         return sol.value, jnp.all(sol.status == int(Status.SOLVED)), jnp.sum(sol.active != 0)
 
     b = batch
