@@ -44,7 +44,7 @@ from jax import Array
 from .errors import InputError
 from .spline import Spline, evaluate_numpy
 
-__all__ = ["GRAVITY", "DEFAULT_MASS", "DEFAULT_MIN_THRUST_FRACTION", "BoundSpec", "Bounds", "verify_bounds"]
+__all__ = ["GRAVITY", "DEFAULT_MASS", "DEFAULT_MIN_THRUST_FRACTION", "BoundSpec", "Bounds", "scale_to_meet", "verify_bounds"]
 
 GRAVITY = 9.81
 """Gravitational acceleration in m/s^2 (the value behind the paper's Gc = 0.1019 = 1 / 9.81)."""
@@ -258,6 +258,34 @@ class BoundSpec:
             max_velocity=req.get("max_velocity"),
             max_velocity_z=req.get("max_velocity_z"),
         )
+
+
+def _ratio(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
+    """``max`` over rows and axes of how far ``values`` ``(r, 3)`` reach towards (or past) their box:
+    ``v / hi`` above 0, ``v / lo`` below (``lo < 0 < hi``; 0 for an infinite side)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        up = np.where(np.isfinite(hi), values / hi, 0.0)
+        down = np.where(np.isfinite(lo), values / lo, 0.0)
+    return float(np.max(np.maximum(np.maximum(up, down), 0.0), initial=0.0))
+
+
+def scale_to_meet(spline: Spline, spec: BoundSpec) -> float:
+    """The smallest factor ``k`` by which every time of ``spline`` can be stretched (``t -> k t``, the
+    same shape) so that it meets ``spec``: ``max(sqrt(rho_acc), rho_vel)``, with ``rho`` the largest
+    ratio of a control point of the acceleration (exact: it interpolates them) or of the velocity
+    (its convex hull, as the QP bounds it) to its bound. Stretching divides accelerations by
+    ``k**2`` and velocities by ``k``. ``k <= 1``: the spline already meets the bounds. Host function.
+    """
+    from .spline import derivative_maps_unit
+
+    c = np.asarray(spline.control_points, dtype=np.float64)
+    m, duration = spline.spans, float(spline.duration)
+    alpha = m / duration
+    vel, acc = derivative_maps_unit(m)
+    lo, hi, vlo, vhi = spec.box()
+    rho_acc = _ratio(alpha**2 * (acc @ c), lo, hi)
+    rho_vel = _ratio(alpha * (vel @ c), vlo, vhi) if spec.has_velocity else 0.0
+    return max(math.sqrt(rho_acc), rho_vel)
 
 
 def _dense_derivatives(spline: Spline, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

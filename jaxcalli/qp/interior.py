@@ -34,7 +34,7 @@ from jax import Array, lax
 
 from ..status import Status
 from .band_rows import BandRows, band_rows, row_columns, rows_gram_band, rows_matvec, rows_rmatvec
-from .banded import BandedQP, axes_matvec, axes_solve, band_cholesky, band_matvec, band_solve, pinned_system
+from .banded import BandedQP, axes_matvec, axes_solve, band_cholesky, band_matvec, band_solve, pinned_system, value_at
 
 __all__ = ["BandRows", "IPMState", "band_rows", "solve_interior"]
 
@@ -43,6 +43,9 @@ TOL = 1e-11
 
 MAX_ITER = 80
 """Interior-point iterations per solve (each one banded factor per axis)."""
+
+GAP_TOL = 1e-10
+"""Duality gap ``sum s z`` relative to the objective's own scale (the unbounded optimal value)."""
 
 _STEP_TO_BOUNDARY = 0.995
 
@@ -67,6 +70,7 @@ class _Problem(NamedTuple):
     hi: Array
     has_lo: Array  # (r, d) bool
     has_hi: Array
+    gap_scale: Array  # () the unbounded optimal value, scaled: a lower bound of the optimum's
 
 
 def _residuals(p: _Problem, st: IPMState):
@@ -156,12 +160,22 @@ def _iterate(p: _Problem, st: IPMState, tol) -> IPMState:
     return new._replace(done=st.done | ~finite | _converged(p, new, tol))
 
 
+def _gap(p: _Problem, st: IPMState) -> Array:
+    """``(d,)`` the duality gap ``sum s z`` per axis (scaled objective units)."""
+    lo = jnp.sum(jnp.where(p.has_lo, st.s_lo * st.z_lo, 0.0), axis=0)
+    return lo + jnp.sum(jnp.where(p.has_hi, st.s_hi * st.z_hi, 0.0), axis=0)
+
+
 def _converged(p: _Problem, st: IPMState, tol) -> Array:
+    """Residuals below ``tol`` relative to the data, and the duality gap below :data:`GAP_TOL` of
+    the objective's own scale (the unbounded optimum: a lower bound of the bounded one), so that a
+    converged value is within about ``GAP_TOL`` of the optimum relative to itself, however small
+    the optimum is against the terms of ``1/2 x^T P x + q^T x``."""
     r_d, r_lo, r_hi = _residuals(p, st)
     scale_d = 1.0 + jnp.max(jnp.abs(p.q), axis=0)
     scale_p = 1.0 + jnp.max(jnp.maximum(jnp.where(p.has_lo, jnp.abs(p.lo), 0.0), jnp.where(p.has_hi, jnp.abs(p.hi), 0.0)), axis=0)
     primal = jnp.maximum(jnp.max(jnp.abs(r_lo), axis=0), jnp.max(jnp.abs(r_hi), axis=0))
-    return (jnp.max(jnp.abs(r_d), axis=0) <= tol * scale_d) & (primal <= tol * scale_p) & (_mu(p, st) <= tol * scale_d * scale_p)
+    return (jnp.max(jnp.abs(r_d), axis=0) <= tol * scale_d) & (primal <= tol * scale_p) & (_gap(p, st) <= GAP_TOL * p.gap_scale)
 
 
 def _start(p: _Problem, x0: Array) -> IPMState:
@@ -192,6 +206,11 @@ def _prepare(data: BandedQP, rows: BandRows, lower: Array, upper: Array) -> tupl
     offset = jnp.einsum("rj,rjd->rd", jnp.where(pinned_cols, rows.coef, 0.0), data.x_pinned[cols])
     rows_eff = rows._replace(coef=jnp.where(pinned_cols, 0.0, rows.coef))
     has_lo, has_hi = jnp.isfinite(lower), jnp.isfinite(upper)
+    # The unbounded optimum's value (SI, from 1/2 x^T P x + q^T x + c: the cancellation costs about
+    # eps * c, far below it), floored by the rounding of c: the scale of the gap test.
+    x_u = band_solve(band_cholesky(reduced), rhs)
+    value_u = lax.stop_gradient(value_at(data, x_u))
+    gap_scale = jnp.maximum(value_u, 1e-13 * jnp.abs(data.c)) / sigma
     p = _Problem(
         reduced / sigma,
         -rhs / sigma,
@@ -200,6 +219,7 @@ def _prepare(data: BandedQP, rows: BandRows, lower: Array, upper: Array) -> tupl
         jnp.where(has_hi, upper - offset, 0.0),
         has_lo,
         has_hi,
+        jnp.maximum(gap_scale, 1e-300),
     )
     return p, sigma
 
