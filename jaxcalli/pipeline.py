@@ -27,16 +27,14 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from pathlib import Path
-from typing import NamedTuple
-
-import numpy as np
 
 from ._checks import require_x64
 from ._files import safe_name, unique_names
-from .errors import InfeasibleError, InputError, JaxcalliError, PlanCheckError, SolverError
+from .errors import InfeasibleError, InputError, JaxcalliError, SolverError
 from .layout import layout_character
 from .options import PlanOptions
-from .path import PlanCheck, Waypoints, build_waypoints, check_plan
+from .path import build_waypoints
+from .plan_result import Plan, PlanFailure, check_failure, check_step, labelled, planned_message
 from .plan_step import Prepared, ProgressCallback, ProgressEvent, Step, is_batched, schedule, solve_step
 from .strokes import Character
 from .trajectory import Trajectory
@@ -58,47 +56,6 @@ __all__ = [
 
 Source = Character | str | os.PathLike
 """What :func:`plan_character` plans: a character, a handwriting file, or a built-in character."""
-
-
-class Plan(NamedTuple):
-    """One planned character.
-
-    Attributes:
-        name: the output name (safe as a file name; unique within one :func:`plan_characters` call).
-        label: where the character came from, for messages (a file, or ``'光'``).
-        trajectory: the plan; its ``stats`` hold the planner's figures plus the check's
-            (``ink_error_m``, ``min_transit_height_m``), ``time_scale`` (how much slower than the
-            path's times it was planned) and ``times`` (``"re-segmented"`` or ``"path times"``).
-        board: the character on the board, in metres.
-        waypoints: the waypoints with the times actually planned (re-segmented when they were).
-        check: :func:`~jaxcalli.path.check_plan` of the trajectory.
-    """
-
-    name: str
-    label: str
-    trajectory: Trajectory
-    board: Character
-    waypoints: Waypoints
-    check: PlanCheck
-
-
-class PlanFailure(NamedTuple):
-    """A character that could not be planned: its ``name``, ``label`` and the ``error`` (a
-    :class:`~jaxcalli.errors.JaxcalliError` whose message starts with the label)."""
-
-    name: str
-    label: str
-    error: BaseException
-
-    @property
-    def reason(self) -> str:
-        """The error's class name (``"PlanCheckError"``, ``"InfeasibleError"``, ...)."""
-        return type(self.error).__name__
-
-    @property
-    def message(self) -> str:
-        """The error's message on one line."""
-        return " ".join(str(self.error).split()) or self.reason
 
 
 def _ignore(event: ProgressEvent) -> None:
@@ -242,7 +199,7 @@ def prepare(
         if options.timing is not None:
             options.timing.check(len(wp.times) - 1, float(wp.times[-1]))
     except InputError as e:  # name the file or character the error is about
-        raise _labelled(e, label) from None
+        raise labelled(e, label) from None
     n_turn = sum(len(q) for q in wp.turning)
     (progress or _ignore)(
         ProgressEvent(
@@ -254,13 +211,6 @@ def prepare(
     return Prepared(name, label, board, wp, spans)
 
 
-def _labelled(error: BaseException, label: str) -> BaseException:
-    """``error`` with its message starting with ``label`` (the same object, its class kept)."""
-    if not str(error).startswith(label):
-        error.args = (f"{label}: {error}",)
-    return error
-
-
 def plan_prepared(
     prepared: Sequence[Prepared], options: PlanOptions = PlanOptions(), *, progress: ProgressCallback | None = None
 ) -> list[Plan | PlanFailure]:
@@ -270,12 +220,37 @@ def plan_prepared(
     times 1.5 times slower) solves every pending character (:func:`~jaxcalli.plan_step.solve_step`),
     checks each plan (:func:`~jaxcalli.path.check_plan`) and keeps those that fail for the next step. A
     failed check or a :class:`SolverError` is retried at the next step; any other
-    :class:`JaxcalliError` (e.g. :class:`InfeasibleError`, with how much slower to write) ends
-    that character's planning. A character's failure never stops the others.
+    :class:`JaxcalliError` ends that character's planning. A character's failure never stops the others.
+
+    With bounds (``options.bounds``), the loop plans without them first; each unbounded plan's
+    times are then stretched just enough to meet the bounds (:mod:`jaxcalli.scale_search`: a
+    bracket from the plan itself and an LP, then a bisection with the bounded QP and the check), so
+    that every bound plans.
     """
     require_x64("plan_prepared")
     check_options(options)
     report = progress or _ignore
+    if options.bounds is None:
+        return _planning_loop(prepared, options, report)
+    from .scale_search import plan_bounded
+
+    unbounded = _planning_loop(prepared, options.replace(bounds=None), _as_unbounded(report))
+    return plan_bounded(prepared, unbounded, options, report)
+
+
+def _as_unbounded(report: ProgressCallback) -> ProgressCallback:
+    """``report`` for the unbounded pass of a bounded plan: its plans are reported as ``"unbounded"``."""
+
+    def unbounded(event: ProgressEvent) -> None:
+        if event.stage == "planned":
+            event = event._replace(stage="unbounded", message=f"without the bounds: {event.message}")
+        report(event)
+
+    return unbounded
+
+
+def _planning_loop(prepared: Sequence[Prepared], options: PlanOptions, report: ProgressCallback) -> list[Plan | PlanFailure]:
+    """The loop over the schedule's steps (see :func:`plan_prepared`)."""
     outcomes: list[Plan | PlanFailure | None] = [None] * len(prepared)
     pending = list(range(len(prepared)))
     steps = schedule(options)
@@ -305,56 +280,20 @@ def _outcome(
             return None
         if isinstance(result, InfeasibleError):
             result = _infeasible(result, float(prep.waypoints.times[-1]) * step.slow, options)
-        return PlanFailure(prep.name, prep.label, _labelled(result, prep.label))
-    plan, chk = _check(prep, result, step, options)
+        return PlanFailure(prep.name, prep.label, labelled(result, prep.label))
+    plan, chk = check_step(prep, result, step, options)
     if plan is not None:
-        report(ProgressEvent(prep.name, "planned", _planned_message(prep.name, plan.trajectory, chk, step.label, seconds)))
+        report(ProgressEvent(prep.name, "planned", planned_message(prep.name, plan.trajectory, chk, step.label, seconds)))
         return plan
     if nxt is not None:
         report(ProgressEvent(prep.name, "retry", _retry_message(prep.name, f"check failed ({chk.messages[0]})", nxt)))
         return None
-    return PlanFailure(prep.name, prep.label, _check_failure(prep, chk, options))
+    return PlanFailure(prep.name, prep.label, check_failure(prep, chk, options))
 
 
 def _retry_message(name: str, why: str, nxt: Step) -> str:
     again = "at the path's own times" if nxt.slow == 1.0 else f"{nxt.slow:g}x slower"
     return f"{name}: {why}; planning again {again}"
-
-
-def _check(prep: Prepared, traj: Trajectory, step: Step, options: PlanOptions) -> tuple[Plan | None, PlanCheck]:
-    """:func:`~jaxcalli.path.check_plan` of one trajectory: ``(Plan or None when it fails, PlanCheck)``;
-    the plan's stats get the check's figures and the step's time scale."""
-    assert traj.problem is not None  # the planner always writes the problem block
-    used = prep.waypoints.retimed(np.asarray(traj.problem["waypoints"]["t"]))
-    chk = check_plan(traj, prep.board, used, options.path)
-    if not chk.ok:
-        return None, chk
-    stats = {
-        **traj.stats,
-        "ink_error_m": chk.ink_error,
-        "min_transit_height_m": chk.min_transit_height,
-        "time_scale": step.slow,
-        "times": step.label,
-    }
-    if "resegment" in stats:  # the block last, as the files have always had it
-        stats["resegment"] = stats.pop("resegment")
-    return Plan(prep.name, prep.label, traj.replace(stats=stats), prep.board, used, chk), chk
-
-
-def _planned_message(name: str, traj: Trajectory, chk: PlanCheck, label: str, seconds: float) -> str:
-    transit = f"lowest transit {chk.min_transit_height * 1e3:.0f} mm" if np.isfinite(chk.min_transit_height) else "no transit"
-    return (
-        f"{name}: {traj.duration:.1f} s ({label}), pen-down path within {chk.ink_error * 1e3:.1f} mm "
-        f"of the strokes, {transit}, peak |a| {traj.stats['peak_acceleration_norm_m_per_s2']:.2f} m/s² ({seconds:.1f} s)"
-    )
-
-
-def _check_failure(prep: Prepared, chk: PlanCheck, options: PlanOptions) -> PlanCheckError:
-    advice = (
-        "a smaller jerk weight (PlanOptions.w_g), lower speeds (PathOptions.writing_speed, PathOptions.transit_speed, "
-        "PathOptions.vertical_speed)" + (" or looser bounds (PlanOptions.bounds)" if options.bounds is not None else "")
-    )
-    return PlanCheckError(f"{prep.label}: the plan fails its checks: {'; '.join(chk.messages)} (try {advice})")
 
 
 def _infeasible(e: InfeasibleError, duration: float, options: PlanOptions) -> InfeasibleError:

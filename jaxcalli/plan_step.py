@@ -52,7 +52,9 @@ class ProgressEvent(NamedTuple):
     ``iteration`` and ``value``, the objective; ``name`` is ``"batch"`` for a batched call),
     ``"batch"`` (a batched re-segmentation of several characters: two events, one as the call
     starts and one as it ends, also when it fails), ``"retry"`` (a check or a solve failed and the
-    plan is made again) and ``"planned"``.
+    plan is made again), ``"planned"``, and with bounds ``"unbounded"`` (the plan without the
+    bounds that the bounded one starts from) and ``"bounds"`` (the time-scale search,
+    :mod:`jaxcalli.scale_search`).
     """
 
     name: str
@@ -93,9 +95,9 @@ def solve_step(
     """The plans of one step, ``(Trajectory or the JaxcalliError it raised, seconds)`` per
     character, re-segmented first when ``step.resegment``: every plan of the pipeline is made here,
     by one :func:`jaxcalli.plan_batch` call for the characters whose problem can be made (the
-    others get their error, e.g. times that do not increase, or bounds that cannot be met)."""
+    others get their error, e.g. times that do not increase). With bounds, the bounded QP is solved
+    at the given times (:mod:`jaxcalli.scale_search` chooses them)."""
     from .planner import make_problem
-    from .qp.feasibility import check_feasible
 
     out: list = [None] * len(batch)
     problems = {}
@@ -103,8 +105,6 @@ def solve_step(
         wp = prep.waypoints
         try:
             problem = make_problem(wp.points, wp.times * step.slow, wp.weights, w_g=options.w_g, spans=prep.spans)[0]
-            if options.bounds is not None and not options.bounds.is_empty:
-                check_feasible(problem, options.bounds, prep.spans)  # infeasible bounds: say the shortest time first
             problems[i] = problem
         except JaxcalliError as e:
             out[i] = (e, 0.0)

@@ -70,7 +70,8 @@ class _Problem(NamedTuple):
     hi: Array
     has_lo: Array  # (r, d) bool
     has_hi: Array
-    gap_scale: Array  # () the unbounded optimal value, scaled: a lower bound of the optimum's
+    value_u: Array  # () the unbounded optimal value, scaled (a lower bound of the optimum's)
+    x_u: Array  # (n, d) the unbounded optimum
 
 
 def _residuals(p: _Problem, st: IPMState):
@@ -166,16 +167,23 @@ def _gap(p: _Problem, st: IPMState) -> Array:
     return lo + jnp.sum(jnp.where(p.has_hi, st.s_hi * st.z_hi, 0.0), axis=0)
 
 
+def _value(p: _Problem, x: Array) -> Array:
+    """``()`` the (scaled) objective at ``x`` as ``f(x_u) + 1/2 (x - x_u)^T P (x - x_u)``: no
+    cancellation against the constant, accurate relative to ``f(x)`` however small it is."""
+    dx = x - p.x_u
+    return p.value_u + 0.5 * jnp.sum(dx * band_matvec(p.band, dx))
+
+
 def _converged(p: _Problem, st: IPMState, tol) -> Array:
     """Residuals below ``tol`` relative to the data, and the duality gap below :data:`GAP_TOL` of
-    the objective's own scale (the unbounded optimum: a lower bound of the bounded one), so that a
-    converged value is within about ``GAP_TOL`` of the optimum relative to itself, however small
-    the optimum is against the terms of ``1/2 x^T P x + q^T x``."""
+    the objective's value at the iterate (:func:`_value`), so that a converged value is within
+    about ``GAP_TOL`` of the optimum relative to itself, however small the optimum is against the
+    terms of ``1/2 x^T P x + q^T x``."""
     r_d, r_lo, r_hi = _residuals(p, st)
     scale_d = 1.0 + jnp.max(jnp.abs(p.q), axis=0)
     scale_p = 1.0 + jnp.max(jnp.maximum(jnp.where(p.has_lo, jnp.abs(p.lo), 0.0), jnp.where(p.has_hi, jnp.abs(p.hi), 0.0)), axis=0)
     primal = jnp.maximum(jnp.max(jnp.abs(r_lo), axis=0), jnp.max(jnp.abs(r_hi), axis=0))
-    return (jnp.max(jnp.abs(r_d), axis=0) <= tol * scale_d) & (primal <= tol * scale_p) & (_gap(p, st) <= GAP_TOL * p.gap_scale)
+    return (jnp.max(jnp.abs(r_d), axis=0) <= tol * scale_d) & (primal <= tol * scale_p) & (_gap(p, st) <= GAP_TOL * _value(p, st.x))
 
 
 def _start(p: _Problem, x0: Array) -> IPMState:
@@ -206,11 +214,10 @@ def _prepare(data: BandedQP, rows: BandRows, lower: Array, upper: Array) -> tupl
     offset = jnp.einsum("rj,rjd->rd", jnp.where(pinned_cols, rows.coef, 0.0), data.x_pinned[cols])
     rows_eff = rows._replace(coef=jnp.where(pinned_cols, 0.0, rows.coef))
     has_lo, has_hi = jnp.isfinite(lower), jnp.isfinite(upper)
-    # The unbounded optimum's value (SI, from 1/2 x^T P x + q^T x + c: the cancellation costs about
-    # eps * c, far below it), floored by the rounding of c: the scale of the gap test.
-    x_u = band_solve(band_cholesky(reduced), rhs)
-    value_u = lax.stop_gradient(value_at(data, x_u))
-    gap_scale = jnp.maximum(value_u, 1e-13 * jnp.abs(data.c)) / sigma
+    # The unbounded optimum and its value (SI, from 1/2 x^T P x + q^T x + c: the cancellation costs
+    # about eps * c), floored by that rounding: the scale of the gap test (see _value).
+    x_u = lax.stop_gradient(band_solve(band_cholesky(reduced), rhs))
+    value_u = lax.stop_gradient(jnp.maximum(value_at(data, x_u), 1e-13 * jnp.abs(data.c)) / sigma)
     p = _Problem(
         reduced / sigma,
         -rhs / sigma,
@@ -219,7 +226,8 @@ def _prepare(data: BandedQP, rows: BandRows, lower: Array, upper: Array) -> tupl
         jnp.where(has_hi, upper - offset, 0.0),
         has_lo,
         has_hi,
-        jnp.maximum(gap_scale, 1e-300),
+        jnp.maximum(value_u, 1e-300),
+        x_u,
     )
     return p, sigma
 
@@ -337,8 +345,7 @@ def _polish(p: _Problem, st: IPMState, active: Array, z: Array):
 
 def _solve(data: BandedQP, rows: BandRows, lower: Array, upper: Array, tol: float, max_iter: int) -> _Result:
     p, sigma = _prepare(data, rows, lower, upper)
-    x_unbounded = band_solve(band_cholesky(p.band), -p.q)  # the start: the unbounded optimum
-    st = _run(p, x_unbounded, tol, max_iter)
+    st = _run(p, p.x_u, tol, max_iter)  # the start: the unbounded optimum
     z_hi = jnp.where(p.has_hi, st.z_hi, 0.0)
     z_lo = jnp.where(p.has_lo, st.z_lo, 0.0)
     active = jnp.where(p.has_hi & (z_hi > st.s_hi), 1, jnp.where(p.has_lo & (z_lo > st.s_lo), -1, 0)).astype(jnp.int8)
