@@ -218,6 +218,9 @@ class PlanOptions:
         executor: how unbounded plans are run (:data:`jaxcalli.batched.EXECUTORS`): ``"auto"``
             picks per-character programs on a CPU (a thread each core) and one ``vmap``-ed
             program on an accelerator.
+        max_duration: optional limit on a plan's total time (s): a character whose plan (with
+            bounds: the fastest that meets them, :mod:`jaxcalli.scale_search`) takes longer fails
+            with an :class:`~jaxcalli.errors.InfeasibleError` that names the time it needs.
     """
 
     layout: LayoutOptions | None = LayoutOptions()
@@ -228,8 +231,13 @@ class PlanOptions:
     timing: TimingOptions | None = TimingOptions()
     retries: int = 2
     executor: str = "auto"
+    max_duration: float | None = None
 
     def __post_init__(self) -> None:
+        if self.max_duration is not None and not (
+            _is_number(self.max_duration) and math.isfinite(self.max_duration) and self.max_duration > 0
+        ):
+            raise InputError(f"max_duration must be a positive number of seconds or None, got {self.max_duration!r}")
         if self.layout is not None and not isinstance(self.layout, LayoutOptions):
             raise InputError(f"layout must be a LayoutOptions or None, got {type(self.layout).__name__}")
         if not isinstance(self.path, PathOptions):

@@ -231,11 +231,39 @@ def plan_prepared(
     check_options(options)
     report = progress or _ignore
     if options.bounds is None:
-        return _planning_loop(prepared, options, report)
-    from .scale_search import plan_bounded
+        outcomes = _planning_loop(prepared, options, report)
+    else:
+        from .scale_search import plan_bounded
 
-    unbounded = _planning_loop(prepared, options.replace(bounds=None), _as_unbounded(report))
-    return plan_bounded(prepared, unbounded, options, report)
+        unbounded = _planning_loop(prepared, options.replace(bounds=None), _as_unbounded(report))
+        outcomes = plan_bounded(prepared, unbounded, options, report)
+    return [_within_time(o, options) for o in outcomes]
+
+
+def _within_time(outcome: Plan | PlanFailure, options: PlanOptions) -> Plan | PlanFailure:
+    """``outcome``, or a :class:`PlanFailure` when its plan is longer than ``options.max_duration``."""
+    if options.max_duration is None or isinstance(outcome, PlanFailure):
+        return outcome
+    T = outcome.trajectory.duration
+    if T <= options.max_duration:
+        return outcome
+    from .qp.feasibility import round_up
+
+    need = round_up(T, 4)
+    if options.bounds is not None:
+        why = (
+            f"the fastest plan that meets the bounds takes {need:.4g} s (planned and checked), more than "
+            f"PlanOptions.max_duration = {options.max_duration:g} s: allow {need:.4g} s or loosen the bounds (PlanOptions.bounds)"
+        )
+    else:
+        factor = T / options.max_duration
+        p = options.path
+        why = (
+            f"the plan takes {need:.4g} s, more than PlanOptions.max_duration = {options.max_duration:g} s: allow "
+            f"{need:.4g} s or write {factor:.3g}x faster (PathOptions.writing_speed = {p.writing_speed * factor:.3g} m/s, "
+            f"PathOptions.transit_speed = {p.transit_speed * factor:.3g} m/s)"
+        )
+    return PlanFailure(outcome.name, outcome.label, InfeasibleError(f"{outcome.label}: {why}", min_duration=T))
 
 
 def _as_unbounded(report: ProgressCallback) -> ProgressCallback:

@@ -103,5 +103,3 @@ def check_failure(prep: Prepared, chk: PlanCheck, options: PlanOptions) -> PlanC
         "PathOptions.vertical_speed)" + (" or looser bounds (PlanOptions.bounds)" if options.bounds is not None else "")
     )
     return PlanCheckError(f"{prep.label}: the plan fails its checks: {'; '.join(chk.messages)} (try {advice})")
-
-

@@ -172,7 +172,10 @@ def _tried(prep: Prepared, result, unbounded: Plan, k: float, options: PlanOptio
         return None, f"fails its check ({chk.messages[0]})"
     fit = float(result.stats.get("fit_max_pen_down_m", 0.0))
     if fit > options.path.ink_tolerance:
-        return None, f"pulls a pen-down waypoint {fit * 1e3:.1f} mm off its place (tolerance {options.path.ink_tolerance * 1e3:.1f} mm)"
+        return (
+            None,
+            f"pulls a pen-down waypoint {fit * 1e3:.1f} mm off its place (tolerance {options.path.ink_tolerance * 1e3:.1f} mm)",
+        )
     return plan, None
 
 

@@ -222,6 +222,14 @@ def _bounds_group(p: argparse.ArgumentParser, from_defaults: PathOptions) -> Non
         metavar="KG",
         help="vehicle mass for the thrust bounds, kg (default: 1.0, the paper's UAV)",
     )
+    g.add_argument(
+        "--max-duration",
+        type=positive,
+        default=None,
+        metavar="S",
+        help="refuse a plan longer than S seconds (with bounds the plan is stretched until it meets them; "
+        "the refusal names the time the character needs)",
+    )
 
 
 def flight_parent() -> argparse.ArgumentParser:
@@ -284,7 +292,15 @@ def plan_options(args):
             mass=args.mass,
         )
     layout = LayoutOptions(box=args.box, margin=args.margin, fit=args.fit)
-    return PlanOptions(layout=layout, path=path, w_g=args.w_g, bounds=bounds, timing=timing, executor=args.executor)
+    return PlanOptions(
+        layout=layout,
+        path=path,
+        w_g=args.w_g,
+        bounds=bounds,
+        timing=timing,
+        executor=args.executor,
+        max_duration=args.max_duration,
+    )
 
 
 #: The command-line flag of each option field that library messages name (``PathOptions.threshold``),
@@ -293,6 +309,7 @@ FLAGS = {
     "PlanOptions.w_g": ("--w-g", 1.0),
     "PlanOptions.executor": ("--executor", 1.0),
     "PlanOptions.bounds": ("--max-accel / --max-accel-z / --max-thrust / --min-thrust", 1.0),
+    "PlanOptions.max_duration": ("--max-duration", 1.0),
     "PathOptions.writing_speed": ("--writing-speed", 1.0),
     "PathOptions.transit_speed": ("--transit-speed", 1.0),
     "PathOptions.vertical_speed": ("--vertical-speed", 1.0),

@@ -37,8 +37,8 @@ from ..options import SOLVERS
 from .band_rows import band_rows
 from .banded import spline_tables
 from .bounded_band import KKTResidual, kkt_residual, lagrangian
-from .solution import QPSolution
-from .solvers import AUTO_BANDED_ABOVE, REGISTRY, QPSolver, get_solver, resolve_solver
+from .solution import QPSolution, nan_unless_solved
+from .solvers import AUTO_BANDED_ABOVE, REGISTRY, QPSolver, check_on_failure, get_solver, resolve_solver
 
 __all__ = [
     "AUTO_BANDED_ABOVE",
@@ -57,7 +57,6 @@ __all__ = [
 ]
 
 
-@functools.partial(jax.jit, static_argnames=("spans", "solver", "velocity", "on_failure"))
 def solve(
     problem: MinJerkProblem,
     spans: int,
@@ -75,13 +74,38 @@ def solve(
         solver: a name of :data:`SOLVERS` (see the module doc).
         bounds: optional per-axis boxes (:meth:`jaxcalli.BoundSpec.bounds`); ``±inf`` for none.
         velocity: static: with ``bounds``, add the velocity rows ``K s`` (else velocity bounds are ignored).
-        on_failure: with bounds and proxsuite, ``"raise"`` or ``"nan"`` (see :func:`jaxcalli.qp.box.solve_box_qp`);
-            the interior point always reports a failure in ``status``.
+        on_failure: what a failed bounded solve does (:data:`~jaxcalli.qp.solvers.ON_FAILURE`): with
+            ``"nan"`` its control points, value and multipliers are NaN (so are their derivatives)
+            and ``status`` says why; ``"raise"`` does the same under a trace (``jit``, ``vmap``,
+            ``grad``) and, called eagerly, raises :class:`~jaxcalli.errors.InfeasibleError` (the
+            bounds cannot be met in ``problem``'s time, even from rest to rest: ``min_duration`` is
+            the shortest time that can) or :class:`~jaxcalli.errors.SolverError`.
 
     Returns:
         :class:`QPSolution`: ``x`` the ``(m + 3, 3)`` control points, ``multipliers`` ``(6, 3)`` of
         the fixed boundary control points, the bound rows' multipliers and active set.
     """
-    qp_solver = get_solver(solver, spans, bounds is not None, on_failure=on_failure)
+    check_on_failure(on_failure)
+    sol = _solve_jit(problem, spans, solver, bounds, velocity)
+    if on_failure == "raise" and bounds is not None and not isinstance(sol.status, jax.core.Tracer):
+        _raise_failure(problem, spans, bounds, sol)
+    return sol
+
+
+@functools.partial(jax.jit, static_argnames=("spans", "solver", "velocity"))
+def _solve_jit(problem: MinJerkProblem, spans: int, solver: str, bounds: Bounds | None, velocity: bool) -> QPSolution:
+    qp_solver = get_solver(solver, spans, bounds is not None)  # proxsuite in "nan" mode: no raise in a callback
     rows = band_rows(spans, velocity) if bounds is not None else None
-    return qp_solver.solve(problem, spline_tables(spans), bounds, rows)
+    sol = qp_solver.solve(problem, spline_tables(spans), bounds, rows)
+    return sol if bounds is None else nan_unless_solved(sol)
+
+
+def _raise_failure(problem: MinJerkProblem, spans: int, bounds: Bounds, sol: QPSolution) -> None:
+    """Raise the library's error for a failed bounded solve (host): infeasible at this time, or not converged."""
+    from .feasibility import check_feasible
+    from .solution import solution_error
+
+    error = solution_error(sol)
+    if error is not None:
+        check_feasible(problem, bounds, spans)  # raises InfeasibleError with the shortest time when it is one
+        raise error

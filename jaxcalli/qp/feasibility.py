@@ -24,7 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..bounds import BoundSpec
+from ..bounds import Bounds, BoundSpec
 from ..errors import InfeasibleError, InputError
 from ..objective import MinJerkProblem, boundary_indices, boundary_values
 from ..spline import DEGREE, derivative_maps_unit, evaluate_numpy
@@ -144,7 +144,17 @@ def _feasible(ax: _Axis, lo, hi, vlo, vhi, acc_factor, vel_factor) -> bool:
     return res.status != 2
 
 
-def shortest_scale(problem: MinJerkProblem, spec: BoundSpec, spans: int, fit: Fit | None = None, rtol: float = 1e-6) -> float:
+def _box(spec: BoundSpec | Bounds) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
+    """``(accel lower, upper, velocity lower, upper, has velocity)`` of a spec or of its boxes."""
+    if isinstance(spec, BoundSpec):
+        return (*spec.box(), spec.has_velocity)
+    lo, hi, vlo, vhi = (np.asarray(a, dtype=np.float64) for a in spec)
+    return lo, hi, vlo, vhi, bool(np.isfinite(vlo).any() or np.isfinite(vhi).any())
+
+
+def shortest_scale(
+    problem: MinJerkProblem, spec: BoundSpec | Bounds, spans: int, fit: Fit | None = None, rtol: float = 1e-6
+) -> float:
     """The smallest ``c`` such that, with every waypoint time scaled by ``c`` (``spans`` fixed), a spline
     at rest at both ends meets the bounds (and holds the ``fit`` waypoints): see the module doc.
 
@@ -152,12 +162,12 @@ def shortest_scale(problem: MinJerkProblem, spec: BoundSpec, spans: int, fit: Fi
     acceleration bounds (one LP per axis); with velocity bounds, bisection to relative ``rtol``
     returning the feasible end. The result is rounded up by ``rtol``.
     """
-    lo, hi, vlo, vhi = spec.box()
+    lo, hi, vlo, vhi, velocity = _box(spec)
     h = float(problem.duration) / spans
-    axes = _axes(problem, spans, spec.has_velocity, fit)
+    axes = _axes(problem, spans, velocity, fit)
     tau = max(_min_tau(ax, lo[a], hi[a], h * h) for a, ax in enumerate(axes))
     c = math.sqrt(tau)
-    if spec.has_velocity and math.isfinite(c):
+    if velocity and math.isfinite(c):
 
         def ok(k: float) -> bool:
             return all(_feasible(ax, lo[a], hi[a], vlo[a], vhi[a], (h * k) ** 2, h * k) for a, ax in enumerate(axes))
@@ -180,21 +190,21 @@ def shortest_scale(problem: MinJerkProblem, spec: BoundSpec, spans: int, fit: Fi
     return c * (1 + rtol)
 
 
-def shortest_feasible_duration(problem: MinJerkProblem, spec: BoundSpec, spans: int, rtol: float = 1e-6) -> float:
+def shortest_feasible_duration(problem: MinJerkProblem, spec: BoundSpec | Bounds, spans: int, rtol: float = 1e-6) -> float:
     """Shortest total time ``c * T`` at which the bounds alone can be met, scaling all waypoint times by ``c``
     (:func:`shortest_scale` without a fit: the rest-to-rest time, a lower bound on the time that
     writes the character). Host function (numpy + HiGHS), rounded up by ``rtol``."""
     return shortest_scale(problem, spec, spans, rtol=rtol) * float(problem.duration)
 
 
-def check_feasible(problem: MinJerkProblem, spec: BoundSpec, spans: int) -> None:
+def check_feasible(problem: MinJerkProblem, spec: BoundSpec | Bounds, spans: int) -> None:
     """Raise :class:`InfeasibleError` (one line, with ``min_duration``) unless the bounds can be met in
     the problem's time: the bounds alone, at rest at both ends. Its ``min_duration`` is a lower
     bound, not a time known to write the character (see :func:`shortest_scale`)."""
     duration = float(problem.duration)
     shortest = shortest_feasible_duration(problem, spec, spans)
     if shortest > duration:
-        what = "velocity and acceleration bounds" if spec.has_velocity else "acceleration/thrust bounds"
+        what = "velocity and acceleration bounds" if _box(spec)[4] else "acceleration/thrust bounds"
         if not math.isfinite(shortest):
             raise InfeasibleError(f"the {what} cannot be met at any total time", min_duration=None)
         raise InfeasibleError(

@@ -33,8 +33,10 @@ import numpy as np
 from jax import Array, lax
 
 from ..status import Status
-from .band_rows import BandRows, band_rows, row_columns, rows_gram_band, rows_matvec, rows_rmatvec
-from .banded import BandedQP, axes_matvec, axes_solve, band_cholesky, band_matvec, band_solve, pinned_system, value_at
+from .band_rows import BandRows, band_rows, rows_gram_band, rows_matvec, rows_rmatvec
+from .banded import BandedQP, axes_matvec, axes_solve, band_cholesky, band_matvec
+from .interior_polish import POLISH_STEPS, RHO, polish
+from .interior_problem import IPMProblem, objective_value, prepare_problem
 
 __all__ = ["BandRows", "IPMState", "band_rows", "solve_interior"]
 
@@ -62,19 +64,7 @@ class IPMState(NamedTuple):
     done: Array
 
 
-class _Problem(NamedTuple):
-    band: Array  # (n, 4) scaled reduced Hessian band (identity on pinned rows)
-    q: Array  # (n, d) scaled linear term
-    rows: BandRows  # pinned columns zeroed
-    lo: Array  # (r, d) scaled, shifted; -inf-free (masked)
-    hi: Array
-    has_lo: Array  # (r, d) bool
-    has_hi: Array
-    value_u: Array  # () the unbounded optimal value, scaled (a lower bound of the optimum's)
-    x_u: Array  # (n, d) the unbounded optimum
-
-
-def _residuals(p: _Problem, st: IPMState):
+def _residuals(p: IPMProblem, st: IPMState):
     n = p.band.shape[0]
     Cx = rows_matvec(p.rows, st.x)
     z = jnp.where(p.has_hi, st.z_hi, 0.0) - jnp.where(p.has_lo, st.z_lo, 0.0)
@@ -84,7 +74,7 @@ def _residuals(p: _Problem, st: IPMState):
     return r_d, r_lo, r_hi
 
 
-def _mu(p: _Problem, st: IPMState) -> Array:
+def _mu(p: IPMProblem, st: IPMState) -> Array:
     """``(d,)`` mean complementarity."""
     total = jnp.sum(jnp.where(p.has_lo, st.s_lo * st.z_lo, 0.0), axis=0) + jnp.sum(
         jnp.where(p.has_hi, st.s_hi * st.z_hi, 0.0), axis=0
@@ -93,14 +83,14 @@ def _mu(p: _Problem, st: IPMState) -> Array:
     return total / jnp.maximum(count, 1.0)
 
 
-def _factor(p: _Problem, st: IPMState):
+def _factor(p: IPMProblem, st: IPMState):
     d_lo = jnp.where(p.has_lo, st.z_lo / st.s_lo, 0.0)
     d_hi = jnp.where(p.has_hi, st.z_hi / st.s_hi, 0.0)
     bands = p.band[None] + rows_gram_band(p.rows, d_lo + d_hi, p.band.shape[0])  # (d, n, 4)
     return jax.vmap(band_cholesky)(bands), d_lo, d_hi
 
 
-def _newton(p: _Problem, st: IPMState, factors, d_lo, d_hi, r, comp_lo, comp_hi):
+def _newton(p: IPMProblem, st: IPMState, factors, d_lo, d_hi, r, comp_lo, comp_hi):
     """One Newton direction for the complementarity targets ``z s = -comp`` (see the module doc)."""
     r_d, r_lo, r_hi = r
     n = p.band.shape[0]
@@ -114,7 +104,7 @@ def _newton(p: _Problem, st: IPMState, factors, d_lo, d_hi, r, comp_lo, comp_hi)
     return dx, ds_lo, ds_hi, dz_lo, dz_hi
 
 
-def _step_length(p: _Problem, st: IPMState, step, fraction) -> tuple[Array, Array]:
+def _step_length(p: IPMProblem, st: IPMState, step, fraction) -> tuple[Array, Array]:
     """``(d,)`` step (at most 1, twice) keeping slacks and multipliers positive, times ``fraction``."""
     _, ds_lo, ds_hi, dz_lo, dz_hi = step
 
@@ -130,7 +120,7 @@ def _step_length(p: _Problem, st: IPMState, step, fraction) -> tuple[Array, Arra
     return a, a  # one step for primal and dual: the dual residual P x + q + C^T z then falls by (1 - a)
 
 
-def _iterate(p: _Problem, st: IPMState, tol) -> IPMState:
+def _iterate(p: IPMProblem, st: IPMState, tol) -> IPMState:
     r = _residuals(p, st)
     mu = _mu(p, st)
     factors, d_lo, d_hi = _factor(p, st)
@@ -161,20 +151,13 @@ def _iterate(p: _Problem, st: IPMState, tol) -> IPMState:
     return new._replace(done=st.done | ~finite | _converged(p, new, tol))
 
 
-def _gap(p: _Problem, st: IPMState) -> Array:
+def _gap(p: IPMProblem, st: IPMState) -> Array:
     """``(d,)`` the duality gap ``sum s z`` per axis (scaled objective units)."""
     lo = jnp.sum(jnp.where(p.has_lo, st.s_lo * st.z_lo, 0.0), axis=0)
     return lo + jnp.sum(jnp.where(p.has_hi, st.s_hi * st.z_hi, 0.0), axis=0)
 
 
-def _value(p: _Problem, x: Array) -> Array:
-    """``()`` the (scaled) objective at ``x`` as ``f(x_u) + 1/2 (x - x_u)^T P (x - x_u)``: no
-    cancellation against the constant, accurate relative to ``f(x)`` however small it is."""
-    dx = x - p.x_u
-    return p.value_u + 0.5 * jnp.sum(dx * band_matvec(p.band, dx))
-
-
-def _converged(p: _Problem, st: IPMState, tol) -> Array:
+def _converged(p: IPMProblem, st: IPMState, tol) -> Array:
     """Residuals below ``tol`` relative to the data, and the duality gap below :data:`GAP_TOL` of
     the objective's value at the iterate (:func:`_value`), so that a converged value is within
     about ``GAP_TOL`` of the optimum relative to itself, however small the optimum is against the
@@ -183,10 +166,14 @@ def _converged(p: _Problem, st: IPMState, tol) -> Array:
     scale_d = 1.0 + jnp.max(jnp.abs(p.q), axis=0)
     scale_p = 1.0 + jnp.max(jnp.maximum(jnp.where(p.has_lo, jnp.abs(p.lo), 0.0), jnp.where(p.has_hi, jnp.abs(p.hi), 0.0)), axis=0)
     primal = jnp.maximum(jnp.max(jnp.abs(r_lo), axis=0), jnp.max(jnp.abs(r_hi), axis=0))
-    return (jnp.max(jnp.abs(r_d), axis=0) <= tol * scale_d) & (primal <= tol * scale_p) & (_gap(p, st) <= GAP_TOL * _value(p, st.x))
+    return (
+        (jnp.max(jnp.abs(r_d), axis=0) <= tol * scale_d)
+        & (primal <= tol * scale_p)
+        & (_gap(p, st) <= GAP_TOL * objective_value(p, st.x))
+    )
 
 
-def _start(p: _Problem, x0: Array) -> IPMState:
+def _start(p: IPMProblem, x0: Array) -> IPMState:
     """A start from ``x0`` with slacks of a point inside each row's box: ``C x0`` clipped to the middle
     80 % of a two-sided box (the slacks then add up to its width, as they must at the end), at least a
     tenth of the widest box above a one-sided bound; multipliers all equal (per axis)."""
@@ -204,35 +191,7 @@ def _start(p: _Problem, x0: Array) -> IPMState:
     return IPMState(x0, s_lo, s_hi, z_lo, z_hi, jnp.zeros((d,), jnp.int32), jnp.zeros((d,), bool))
 
 
-def _prepare(data: BandedQP, rows: BandRows, lower: Array, upper: Array) -> tuple[_Problem, Array]:
-    """Pinned columns out of the rows (bounds shifted), objective scaled: ``(problem, sigma)``."""
-    reduced, rhs = pinned_system(data)
-    free = ~data.pinned
-    sigma = jnp.sum(jnp.where(free, reduced[:, 0], 0.0)) / jnp.maximum(jnp.sum(free.astype(reduced.dtype)), 1.0)
-    cols = row_columns(rows)
-    pinned_cols = data.pinned[cols]  # (r, 3)
-    offset = jnp.einsum("rj,rjd->rd", jnp.where(pinned_cols, rows.coef, 0.0), data.x_pinned[cols])
-    rows_eff = rows._replace(coef=jnp.where(pinned_cols, 0.0, rows.coef))
-    has_lo, has_hi = jnp.isfinite(lower), jnp.isfinite(upper)
-    # The unbounded optimum and its value (SI, from 1/2 x^T P x + q^T x + c: the cancellation costs
-    # about eps * c), floored by that rounding: the scale of the gap test (see _value).
-    x_u = lax.stop_gradient(band_solve(band_cholesky(reduced), rhs))
-    value_u = lax.stop_gradient(jnp.maximum(value_at(data, x_u), 1e-13 * jnp.abs(data.c)) / sigma)
-    p = _Problem(
-        reduced / sigma,
-        -rhs / sigma,
-        rows_eff,
-        jnp.where(has_lo, lower - offset, 0.0),
-        jnp.where(has_hi, upper - offset, 0.0),
-        has_lo,
-        has_hi,
-        jnp.maximum(value_u, 1e-300),
-        x_u,
-    )
-    return p, sigma
-
-
-def _run(p: _Problem, x0: Array, tol, max_iter: int) -> IPMState:
+def _run(p: IPMProblem, x0: Array, tol, max_iter: int) -> IPMState:
     st = _start(p, x0)
     Cx = rows_matvec(p.rows, x0)
     feasible = jnp.all(jnp.where(p.has_lo, Cx >= p.lo, True) & jnp.where(p.has_hi, Cx <= p.hi, True), axis=0)
@@ -273,83 +232,13 @@ class _Result(NamedTuple):
     polished: Array
 
 
-_RHO = 1e2
-"""Penalty of the active rows in the polish (scaled units: unit rows, unit mean diagonal)."""
-
-_POLISH_STEPS = 30
-"""Augmented-Lagrangian steps of the polish and of its tangent (each a pair of band sweeps)."""
-
-_POLISH_ROUNDS = 4
-"""Active-set corrections of the polish (each one band factor per axis)."""
-
-
-def _augmented_lagrangian(p: _Problem, weights: Array, target: Array, rhs: Array, z: Array, steps: int):
-    """Solve ``min 1/2 x^T P x + (-rhs)^T x`` s.t. ``C_A x = target`` on the rows where ``weights > 0``, by the
-    method of multipliers with penalty ``weights``: ``(P + C^T W C) x = rhs - C^T z + C^T W target``,
-    ``z <- z + W (C x - target)``, ``steps`` times (``lax.fori_loop``). Each ``x`` is a correction of the
-    last one by the residual of that system (iterative refinement), so the answer is exact to the
-    rounding of the products, not of the factor: ``P + rho C^T C`` is far worse conditioned than ``P``.
-    Returns ``(x, z)``."""
-    n = p.band.shape[0]
-    bands = p.band[None] + rows_gram_band(p.rows, weights, n)
-    factors = jax.vmap(band_cholesky)(bands)
-    shift = rhs + rows_rmatvec(p.rows, weights * target, n)
-
-    def step(_, carry):
-        x, z = carry
-        residual = shift - rows_rmatvec(p.rows, z, n) - axes_matvec(bands, x)
-        x = x + axes_solve(factors, residual)
-        return x, z + weights * (rows_matvec(p.rows, x) - target)
-
-    return lax.fori_loop(0, steps, step, (jnp.zeros_like(rhs), z))
-
-
-def _polish_on(p: _Problem, active: Array, z: Array):
-    """The equality QP on ``active`` (method of multipliers); ``(x, z, ok, corrected active set)``."""
-    upper, lower = active > 0, active < 0
-    target = jnp.where(upper, p.hi, jnp.where(lower, p.lo, 0.0))
-    weights = jnp.where(upper | lower, _RHO, 0.0)
-    x, z = _augmented_lagrangian(p, weights, target, -p.q, jnp.where(upper | lower, z, 0.0), _POLISH_STEPS)
-    Cx = rows_matvec(p.rows, x)
-    scale_p = 1.0 + jnp.max(
-        jnp.maximum(jnp.where(p.has_lo, jnp.abs(p.lo), 0.0), jnp.where(p.has_hi, jnp.abs(p.hi), 0.0)), axis=0, keepdims=True
-    )
-    scale_z = 1.0 + jnp.max(jnp.abs(z), axis=0, keepdims=True)
-    below = p.has_lo & ~lower & (Cx < p.lo - 1e-11 * scale_p)
-    above = p.has_hi & ~upper & (Cx > p.hi + 1e-11 * scale_p)
-    wrong = (upper & (z < -1e-10 * scale_z)) | (lower & (z > 1e-10 * scale_z))
-    on_set = jnp.max(jnp.where(upper | lower, jnp.abs(Cx - target), 0.0), axis=0) <= 1e-12 * scale_p[0]
-    ok = on_set & ~jnp.any(below | above | wrong, axis=0) & jnp.all(jnp.isfinite(x), axis=0)
-    corrected = jnp.where(above, 1, jnp.where(below, -1, jnp.where(wrong, 0, active))).astype(active.dtype)
-    return x, z, ok, corrected
-
-
-def _polish(p: _Problem, st: IPMState, active: Array, z: Array):
-    """The exact solution on the active set read off the interior point, and whether it is optimal there.
-
-    The set read off (``z > s``) can miss weakly active rows; each round adds the rows the last
-    solution violates and drops those whose multiplier has the wrong sign (a primal-dual
-    active-set step), for at most :data:`_POLISH_ROUNDS` rounds."""
-
-    def round_(_, carry):
-        active, z, x, ok = carry
-        x_new, z_new, ok_new, corrected = _polish_on(p, active, z)
-        take = (~ok)[None, :]  # axes already solved keep their answer
-        return (jnp.where(take, corrected, active), jnp.where(take, z_new, z), jnp.where(take, x_new, x), ok | ok_new)
-
-    d = active.shape[1]
-    init = (active, z, jnp.zeros_like(st.x), jnp.zeros((d,), bool))
-    active, z, x, ok = lax.fori_loop(0, _POLISH_ROUNDS, round_, init)
-    return x, z, ok, active
-
-
 def _solve(data: BandedQP, rows: BandRows, lower: Array, upper: Array, tol: float, max_iter: int) -> _Result:
-    p, sigma = _prepare(data, rows, lower, upper)
+    p, sigma = prepare_problem(data, rows, lower, upper)
     st = _run(p, p.x_u, tol, max_iter)  # the start: the unbounded optimum
     z_hi = jnp.where(p.has_hi, st.z_hi, 0.0)
     z_lo = jnp.where(p.has_lo, st.z_lo, 0.0)
     active = jnp.where(p.has_hi & (z_hi > st.s_hi), 1, jnp.where(p.has_lo & (z_lo > st.s_lo), -1, 0)).astype(jnp.int8)
-    x_pol, z_pol, polished, active_pol = _polish(p, st, active, z_hi - z_lo)
+    x_pol, z_pol, polished, active_pol = polish(p, active, z_hi - z_lo)
     pol = polished[None, :]
     active = jnp.where(pol, active_pol, active)
     x = jnp.where(pol, x_pol, st.x)
@@ -358,8 +247,8 @@ def _solve(data: BandedQP, rows: BandRows, lower: Array, upper: Array, tol: floa
     # looser second tolerance: the caller sees the status and decides).
     converged = polished | _converged(p, st, tol)
     status = jnp.where(converged, int(Status.SOLVED), jnp.where(st.done, int(Status.SOLVER_FAILED), int(Status.SOLVER_MAX_ITER)))
-    w_lo = jnp.where(pol, jnp.where(active < 0, _RHO, 0.0), jnp.where(p.has_lo, z_lo / st.s_lo, 0.0))
-    w_hi = jnp.where(pol, jnp.where(active > 0, _RHO, 0.0), jnp.where(p.has_hi, z_hi / st.s_hi, 0.0))
+    w_lo = jnp.where(pol, jnp.where(active < 0, RHO, 0.0), jnp.where(p.has_lo, z_lo / st.s_lo, 0.0))
+    w_hi = jnp.where(pol, jnp.where(active > 0, RHO, 0.0), jnp.where(p.has_hi, z_hi / st.s_hi, 0.0))
     return _Result(x, sigma * z, active, st.it, status.astype(jnp.int32), w_lo, w_hi, polished)
 
 
@@ -387,7 +276,9 @@ def _solve_interior_jvp(tol, max_iter, primals, tangents):
     data, rows, lower, upper = primals
     d_data, _, d_lower, d_upper = tangents
     sol = solve_interior(data, rows, lower, upper, tol, max_iter)
-    (p, sigma), (dp, _) = jax.jvp(lambda dd, lo, hi: _prepare(dd, rows, lo, hi), (data, lower, upper), (d_data, d_lower, d_upper))
+    (p, sigma), (dp, _) = jax.jvp(
+        lambda dd, lo, hi: prepare_problem(dd, rows, lo, hi), (data, lower, upper), (d_data, d_lower, d_upper)
+    )
     x, n = sol.x, sol.x.shape[0]
     # Differentiating the (scaled) conditions at the solution: on the polished active set the equality
     # QP's tangent (the same method of multipliers, linear in the tangents), else the barrier system.
@@ -409,7 +300,7 @@ def _solve_interior_jvp(tol, max_iter, primals, tangents):
         dx = solve(shift - rows_rmatvec(p.rows, dz, n))
         return dx, dz + jnp.where(sol.polished[None, :], weights * (rows_matvec(p.rows, dx) - d_target), 0.0)
 
-    dx, dz = lax.fori_loop(0, _POLISH_STEPS, step, (jnp.zeros_like(x), jnp.zeros_like(sol.z)))
+    dx, dz = lax.fori_loop(0, POLISH_STEPS, step, (jnp.zeros_like(x), jnp.zeros_like(sol.z)))
     dz = jnp.where(sol.polished[None, :], dz, weights * rows_matvec(p.rows, dx) - sol.w_hi * dp.hi - sol.w_lo * dp.lo)
     zeros_int = lambda a: np.zeros(a.shape, dtype=jax.dtypes.float0)
     return sol, _Result(

@@ -9,7 +9,7 @@ from jax import Array
 
 from ..status import Status
 
-__all__ = ["QPSolution", "quadratic_value", "solution_error", "solved"]
+__all__ = ["QPSolution", "nan_unless_solved", "quadratic_value", "solution_error", "solved"]
 
 
 class QPSolution(NamedTuple):
@@ -55,6 +55,17 @@ def solved(x: Array, value: Array, multipliers: Array) -> QPSolution:
         active=jnp.zeros((0, d), jnp.int8),
         iterations=jnp.zeros((d,), jnp.int32),
         status=jnp.full((d,), int(Status.SOLVED), jnp.int32),
+    )
+
+
+def nan_unless_solved(sol: QPSolution) -> QPSolution:
+    """``sol`` with its control points, value and multipliers NaN unless every axis is solved
+    (traced code): a failed or infeasible solve then has no finite value and no finite derivative,
+    and its ``status`` says why."""
+    factor = jnp.where(jnp.all(sol.status == int(Status.SOLVED)), 1.0, jnp.nan)  # a product: NaN tangents too
+    nan = lambda a: a * factor
+    return sol._replace(
+        x=nan(sol.x), value=nan(sol.value), multipliers=nan(sol.multipliers), bound_multipliers=nan(sol.bound_multipliers)
     )
 
 

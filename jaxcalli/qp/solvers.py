@@ -40,9 +40,9 @@ from .band_rows import BandRows
 from .bounded_band import solve_band_bounded
 from .elimination import solve_elimination
 from .kkt import solve_kkt
-from .solution import QPSolution
+from .solution import QPSolution, nan_unless_solved
 
-__all__ = ["AUTO_BANDED_ABOVE", "QPSolver", "REGISTRY", "get_solver", "resolve_solver"]
+__all__ = ["AUTO_BANDED_ABOVE", "ON_FAILURE", "QPSolver", "REGISTRY", "check_on_failure", "get_solver", "resolve_solver"]
 
 AUTO_BANDED_ABOVE = 100
 """``solver="auto"`` uses the banded Cholesky above this many control points (KKT below)."""
@@ -129,7 +129,7 @@ class Interior(QPSolver):
         if bounds is None:
             return Banded().solve(problem, tables)
         _bounded_needs_rows(self.name, bounds, rows)
-        return solve_band_bounded(problem, tables, bounds, rows)
+        return nan_unless_solved(solve_band_bounded(problem, tables, bounds, rows))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -180,11 +180,22 @@ def resolve_solver(solver: str, spans: int, bounded: bool = False) -> str:
     return solver
 
 
+ON_FAILURE = ("raise", "nan")
+"""What a failed bounded solve does: raise on the host, or return NaNs (its ``status`` says why)."""
+
+
+def check_on_failure(on_failure: str) -> str:
+    """``on_failure``, or an :class:`InputError` unless it is one of :data:`ON_FAILURE`."""
+    if on_failure not in ON_FAILURE:
+        raise InputError(f"on_failure must be one of {ON_FAILURE}, got {on_failure!r}")
+    return on_failure
+
+
 def get_solver(solver: str, spans: int, bounded: bool = False, *, on_failure: str = "nan") -> QPSolver:
-    """The :class:`QPSolver` that ``solver`` names (see :func:`resolve_solver`); ``on_failure`` for proxsuite."""
+    """The :class:`QPSolver` that ``solver`` names (see :func:`resolve_solver`); ``on_failure`` (checked
+    for every solver) is proxsuite's: the interior point returns NaNs on failure."""
     name = resolve_solver(solver, spans, bounded)
+    check_on_failure(on_failure)
     if name == Proxsuite.name:
-        if on_failure not in ("raise", "nan"):
-            raise InputError(f"on_failure must be 'raise' or 'nan', got {on_failure!r}")
         return Proxsuite(on_failure)
     return REGISTRY[name]()
