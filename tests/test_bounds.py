@@ -105,7 +105,7 @@ def test_planner_infeasible_bound_is_a_one_line_error_with_the_shortest_time():
     with pytest.raises(InfeasibleError) as info:
         plan_waypoints(wp, t, spans=SPANS, bounds=BoundSpec(max_accel=0.05, max_accel_z=0.05))
     message = str(info.value)
-    assert "\n" not in message and "shortest total time" in message
+    assert "\n" not in message and "not even from rest to rest: that takes at least" in message
     shortest = info.value.min_duration
     assert shortest > 3.0
     ok = plan_waypoints(wp, t * shortest / 3.0, spans=SPANS, bounds=BoundSpec(max_accel=0.05, max_accel_z=0.05))

@@ -196,14 +196,13 @@ def test_write_with_an_acceleration_bound_is_the_bounded_optimum(tmp_path):
         np.testing.assert_allclose(traj.control_points[:, axis], x, atol=1e-6)
 
 
-def test_infeasible_bound_is_one_line_and_exit_2(tmp_path, capsys):
+def test_a_time_limit_the_bounds_cannot_meet_is_one_line_and_exit_2(tmp_path, capsys):
+    """Every bound plans (slower); a time limit below what it needs is refused with the time it needs."""
     out = tmp_path / "o"
-    assert cli.main(["write", "一", "--max-accel", "0.00001", "--out", str(out), "--no-plot", "-q"]) == 2
+    assert cli.main(["write", "一", "--max-accel", "0.001", "--max-duration", "20", "--out", str(out), "--no-plot", "-q"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "shortest total time" in err and "slower" in err
-    assert (
-        "PathOptions.writing_speed = " in err and "(command line: --writing-speed " in err
-    )  # the library's field, the CLI's flag
+    assert err.count("\n") == 1 and "the fastest plan that meets the bounds takes" in err and "planned and checked" in err
+    assert "PlanOptions.max_duration = 20 s" in err and "(command line: --max-duration" in err  # the library's field, the CLI's flag
     assert _files(out) == []
 
 

@@ -6,6 +6,7 @@ import pytest
 
 import jaxcalli as jc
 import jaxcalli.pipeline as pipeline
+import jaxcalli.plan_result as plan_result
 from jaxcalli.batch.run import task_options
 from jaxcalli.batch.tasks import Entry, size_task
 from jaxcalli.cli.arguments import flag_hint, with_flags
@@ -28,7 +29,7 @@ def ten() -> Prepared:
 
 def _failing_check(when):
     """check_plan that fails (message "made up") for the trajectories where ``when(traj)``."""
-    real = pipeline.check_plan
+    real = plan_result.check_plan
 
     def check(traj, board, wp, options):
         chk = real(traj, board, wp, options)
@@ -72,7 +73,7 @@ def test_size_task_is_prepare(monkeypatch):
 
 
 def test_a_failed_check_at_re_segmented_times_is_retried_at_the_path_times(monkeypatch):
-    monkeypatch.setattr("jaxcalli.pipeline.check_plan", _failing_check(lambda traj: "resegment" in traj.stats))
+    monkeypatch.setattr("jaxcalli.plan_result.check_plan", _failing_check(lambda traj: "resegment" in traj.stats))
     events = []
     [plan] = plan_prepared([prepare("一", SHORT)], SHORT, progress=events.append)
     assert isinstance(plan, Plan) and plan.trajectory.stats["times"] == "path times"
@@ -83,7 +84,7 @@ def test_a_failed_check_at_re_segmented_times_is_retried_at_the_path_times(monke
 
 
 def test_the_loop_stops_after_the_last_step_with_a_failure_naming_the_character(monkeypatch, one):
-    monkeypatch.setattr("jaxcalli.pipeline.check_plan", _failing_check(lambda traj: True))
+    monkeypatch.setattr("jaxcalli.plan_result.check_plan", _failing_check(lambda traj: True))
     events = []
     [failure] = plan_prepared([one], PATH_TIMES, progress=events.append)
     assert isinstance(failure, PlanFailure) and failure.reason == "PlanCheckError"
@@ -94,7 +95,7 @@ def test_the_loop_stops_after_the_last_step_with_a_failure_naming_the_character(
 
 
 def test_a_failed_check_does_not_fail_the_others_of_its_batch(monkeypatch, one, ten):
-    monkeypatch.setattr("jaxcalli.pipeline.check_plan", _failing_check(lambda traj: traj.name == "十"))
+    monkeypatch.setattr("jaxcalli.plan_result.check_plan", _failing_check(lambda traj: traj.name == "十"))
     a, b = plan_prepared([one, ten], PATH_TIMES)
     assert isinstance(a, Plan) and a.name == "一"
     assert isinstance(b, PlanFailure) and b.name == "十" and b.message.startswith("'十': the plan fails its checks")

@@ -278,7 +278,7 @@ def test_infeasible_bound_reports_the_shortest_feasible_time():
     # rest to rest over a distance D with |a| <= A needs at least 2 sqrt(D / A) (bang-bang)
     dist = np.abs(np.asarray(PROBLEM.waypoints[-1] - PROBLEM.waypoints[0]))
     assert shortest >= 2 * math.sqrt(dist.max() / 0.05)
-    with pytest.raises(InfeasibleError, match=r"cannot be met in 3 s: the shortest total time") as info:
+    with pytest.raises(InfeasibleError, match=r"cannot be met in 3 s, not even from rest to rest: that takes at least") as info:
         check_feasible(PROBLEM, spec, SPANS)
     assert "\n" not in str(info.value) and info.value.min_duration == pytest.approx(shortest)
     for factor, ok in ((1.001, True), (0.999, False)):

@@ -30,10 +30,12 @@ from __future__ import annotations
 import functools
 
 import jax
+import numpy as np
 
 from ..bounds import Bounds
 from ..objective import MinJerkProblem
 from ..options import SOLVERS
+from ..status import Status
 from .band_rows import band_rows
 from .banded import spline_tables
 from .bounded_band import KKTResidual, kkt_residual, lagrangian
@@ -105,7 +107,9 @@ def _raise_failure(problem: MinJerkProblem, spans: int, bounds: Bounds, sol: QPS
     from .feasibility import check_feasible
     from .solution import solution_error
 
-    error = solution_error(sol)
-    if error is not None:
-        check_feasible(problem, bounds, spans)  # raises InfeasibleError with the shortest time when it is one
-        raise error
+    if np.all(np.asarray(sol.status) == int(Status.SOLVED)):  # the status only: x may be traced (jax.grad)
+        return
+    check_feasible(problem, bounds, spans)  # raises InfeasibleError with the shortest time when it is one
+    error = solution_error(sol)  # decided by the status alone
+    assert error is not None
+    raise error

@@ -59,13 +59,16 @@ def solved(x: Array, value: Array, multipliers: Array) -> QPSolution:
 
 
 def nan_unless_solved(sol: QPSolution) -> QPSolution:
-    """``sol`` with its control points, value and multipliers NaN unless every axis is solved
-    (traced code): a failed or infeasible solve then has no finite value and no finite derivative,
-    and its ``status`` says why."""
-    factor = jnp.where(jnp.all(sol.status == int(Status.SOLVED)), 1.0, jnp.nan)  # a product: NaN tangents too
-    nan = lambda a: a * factor
+    """``sol`` with the control points and multipliers of every axis not solved NaN, and its value NaN
+    unless every axis is solved (traced code): a failed or infeasible solve then has no finite
+    value and no finite derivative, and its ``status`` says why."""
+    axis = jnp.where(sol.status == int(Status.SOLVED), 1.0, jnp.nan)  # (d,); a product: NaN tangents too
+    nan = lambda a: a * axis[None, :]
     return sol._replace(
-        x=nan(sol.x), value=nan(sol.value), multipliers=nan(sol.multipliers), bound_multipliers=nan(sol.bound_multipliers)
+        x=nan(sol.x),
+        value=sol.value * jnp.prod(axis),
+        multipliers=nan(sol.multipliers),
+        bound_multipliers=nan(sol.bound_multipliers),
     )
 
 
