@@ -59,6 +59,8 @@ def _resolve(traj: jc.Trajectory) -> tuple[float, float]:
     from jaxcalli.trajectory import trajectory_to_dict
 
     raw = trajectory_to_dict(traj)
+    knots = raw["spline"]["knots"]  # the last waypoint time can be 1 ulp past the last knot (m * (T / m))
+    raw["problem"]["waypoints"]["t"] = np.clip(raw["problem"]["waypoints"]["t"], knots[0], knots[-1]).tolist()
     P, q, A, b, L, _ = reference_qp(raw)
     box = raw["problem"]["bounds"]["acceleration"]
     c = np.asarray(traj.control_points)

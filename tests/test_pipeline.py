@@ -31,8 +31,8 @@ def _failing_check(when):
     """check_plan that fails (message "made up") for the trajectories where ``when(traj)``."""
     real = plan_result.check_plan
 
-    def check(traj, board, wp, options):
-        chk = real(traj, board, wp, options)
+    def check(traj, board, wp, options, **kw):
+        chk = real(traj, board, wp, options, **kw)
         return chk._replace(ok=False, messages=("made up",)) if when(traj) else chk
 
     return check

@@ -101,11 +101,11 @@ def test_the_search_ends_within_rtol_of_the_threshold_and_never_below_k_lo(thres
     while (k := scale_search.next_scale(s)) is not None:
         assert k >= 1.3
         s = scale_search.record(s, k, "plan" if k >= threshold else None)  # type: ignore[arg-type]
-    assert len(s.tried) <= 8
-    if threshold <= 3.0:  # the fastest passing scale, within RTOL of the threshold (or k_lo itself)
+    assert len(s.tried) <= 16  # first, 7 bisections in [1.3, 3], k_up, the fallback scales and 4 bisections above
+    if threshold <= 3.0 * scale_search.EXTRA_STEP**scale_search.EXTRA:
+        # the fastest passing scale within RTOL of the threshold (or k_lo itself); above k_up the
+        # bisection goes on between k_up and the first fallback scale that passed
         assert s.best is not None and max(threshold, 1.3) <= s.hi <= max(threshold, 1.3) * (1 + scale_search.RTOL)
-    elif threshold <= 3.0 * scale_search.EXTRA_STEP**scale_search.EXTRA:  # the fallback scales above k_up
-        assert s.best is not None and s.hi == pytest.approx(3.0 * scale_search.EXTRA_STEP)
     else:
         assert s.best is None
 
@@ -191,8 +191,9 @@ def test_an_infeasible_bound_gives_nans_and_no_finite_gradient(solver):
     problem, spans = _curve()
     spec = BoundSpec(max_accel=0.01)
     sol = jc.min_jerk_spline(problem, spans, solver=solver, bounds=spec, on_failure="nan")
-    assert np.all(np.asarray(sol.status) != 10)
-    assert np.all(np.isnan(np.asarray(sol.spline.control_points))) and np.isnan(float(sol.value))
+    status, c = np.asarray(sol.status), np.asarray(sol.spline.control_points)
+    assert np.all(status[:2] != 10) and status[2] == 10  # x and y bounded and infeasible; z has no bound
+    assert np.all(np.isnan(c[:, :2])) and np.all(np.isfinite(c[:, 2])) and np.isnan(float(sol.value))
     T = jnp.diff(problem.times)
     assert np.isnan(float(jc.timing.segment_cost(problem, T, spans, bounds=spec, solver=solver)))
     for gradient in ("ad", "envelope"):
@@ -211,7 +212,7 @@ def test_under_jit_raise_behaves_as_nan():
     problem, spans = _curve()
     bounds = BoundSpec(max_accel=0.01).bounds()
     sol = jax.jit(lambda p: jc.qp.solve(p, spans, solver="interior", bounds=bounds))(problem)
-    assert np.all(np.asarray(sol.status) != 10) and np.isnan(float(sol.value))
+    assert np.all(np.asarray(sol.status)[:2] != 10) and np.isnan(float(sol.value))
 
 
 # --- the interior point reaches the optimum -----------------------------------------------------------
