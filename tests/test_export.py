@@ -9,6 +9,7 @@ json + de Casteljau for the Skybrush show.
 import io
 import json
 import math
+import re
 import struct
 import zipfile
 
@@ -104,7 +105,8 @@ def csv_of(files, suffix=".crazyflie.csv"):
 
 
 def test_crazyflie_csv_read_as_crazyswarm2_matches_the_spline_to_1e9(traj):
-    opts = ExportOptions(formats=("crazyflie",), origins=((1.0, -2.0, 0.5),), yaw_deg=30.0)
+    # limits that hold its 60 spans: the exact cubic pieces
+    opts = ExportOptions(formats=("crazyflie",), origins=((1.0, -2.0, 0.5),), yaw_deg=30.0, memory_bytes=60 * 132)
     text = csv_of(build_exports([traj], ["two"], opts, log=lambda m: None))
     assert text.splitlines()[0] == ("duration," + ",".join(f"{a}^{k}" for a in ("x", "y", "z", "yaw") for k in range(8)))
     data = read_like_crazyswarm2(text)
@@ -219,9 +221,9 @@ def test_exact_pieces_when_they_fit_and_fewer_pieces_than_transitions_refused(tr
 def test_split_strokes_one_file_a_stroke_at_rest_within_max_pieces(traj):
     opts = ExportOptions(formats=("crazyflie",), split_strokes=True, max_pieces=8)
     files = build_exports([traj], ["two"], opts, log=lambda m: None)
-    assert sorted(files) == ["two.crazyflie.part01.csv", "two.crazyflie.part02.csv"]
+    assert sorted(files) == ["two.crazyflie.json", "two.crazyflie.part01.csv", "two.crazyflie.part02.csv"]
     spline, start = traj.to_scipy(), 0.0
-    for name in sorted(files):
+    for name in sorted(files)[1:]:
         data = read_like_crazyswarm2(files[name].decode())
         assert data.shape[0] <= 8
         duration = data[:, 0].sum()
@@ -235,6 +237,105 @@ def test_split_strokes_one_file_a_stroke_at_rest_within_max_pieces(traj):
         assert np.max(np.linalg.norm(fitted - spline(start + t), axis=1)) < 2e-3
         start += duration
     assert start == pytest.approx(traj.duration, abs=1e-9)
+
+
+# --------------------------------------------------------------------------- what the firmware takes
+
+PIECE_COUNT_MAX = 255  # the firmware's piece count is a uint8
+TRAJECTORY_MEMORY = 4096  # bytes; a raw poly4d piece is 33 float32 = 132 bytes
+
+
+def firmware_parts_read_back(files, name, memory=TRAJECTORY_MEMORY, max_pieces=PIECE_COUNT_MAX):
+    """``[(start_s, rows)]`` of a Crazyflie export as a user flies it: the one CSV, or the manifest's parts in
+    order; each CSV read as Crazyswarm2 reads it and checked against the firmware's limits."""
+    if f"{name}.crazyflie.json" not in files:
+        listed = [{"file": f"{name}.crazyflie.csv", "start_s": 0.0}]
+    else:
+        manifest = json.loads(files[f"{name}.crazyflie.json"])
+        assert manifest["format"] == "jaxcalli.crazyflie-parts" and manifest["version"] == 1
+        listed = manifest["parts"]
+        assert [p["part"] for p in listed] == list(range(1, len(listed) + 1))
+    parts, clock = [], 0.0
+    for entry in listed:
+        rows = read_like_crazyswarm2(files[entry["file"]].decode("utf-8"))
+        assert rows.shape[1] == 33 and all(len(rows[0, 1 + 8 * a : 9 + 8 * a]) == 8 for a in range(4))  # 8 floats an axis
+        assert 1 <= rows.shape[0] <= max_pieces and rows.shape[0] * 132 <= memory, (entry["file"], rows.shape[0])
+        assert np.all(np.isfinite(rows)) and np.all(rows[:, 0] > 0)
+        assert entry["start_s"] == pytest.approx(clock, abs=1e-9)  # the parts follow each other without a gap
+        if "start_m" in entry:
+            np.testing.assert_allclose(firmware_eval(rows, np.array([0.0]))[0], entry["start_m"], atol=1e-5)
+        parts.append((clock, rows))
+        clock += float(rows[:, 0].sum())
+    return parts
+
+
+def firmware_eval(rows, t):
+    """Positions ``(K, 3)`` as pptraj.c's piecewise_eval computes them: float32 coefficients and time,
+    the time reduced by each piece's duration in turn (the last piece holds past the end), Horner's rule."""
+    rows32 = rows.astype(np.float32)
+    out = np.zeros((len(t), 3))
+    for k, tk in enumerate(np.asarray(t, dtype=np.float32)):
+        i = 0
+        while i < len(rows32) - 1 and tk > rows32[i, 0]:
+            tk = np.float32(tk - rows32[i, 0])
+            i += 1
+        tk = min(tk, rows32[i, 0])
+        for axis in range(3):
+            x = np.float32(0.0)
+            for c in rows32[i, 1 + 8 * axis : 9 + 8 * axis][::-1]:
+                x = np.float32(x * tk + c)
+            out[k, axis] = x
+    return out
+
+
+def firmware_deviation(parts, reference, samples=2000):
+    """Largest distance (m) between the parts as flown and ``reference(t)`` (the whole trajectory's time)."""
+    worst = 0.0
+    for start, rows in parts:
+        local = np.linspace(0.0, float(rows[:, 0].sum()), samples)
+        worst = max(worst, float(np.max(np.linalg.norm(firmware_eval(rows, local) - reference(start + local), axis=1))))
+    return worst
+
+
+def test_default_export_fits_the_firmware_and_splits_at_a_hover_when_one_part_cannot_hold_it(traj):
+    # whole, 5 pieces deviate 19 mm: two parts, one a stroke, each at rest at both ends
+    files = build_exports([traj], ["two"], ExportOptions(max_pieces=5), log=lambda m: None)
+    assert sorted(files) == ["two.crazyflie.json", "two.crazyflie.part01.csv", "two.crazyflie.part02.csv"]
+    parts = firmware_parts_read_back(files, "two", max_pieces=5)
+    assert len(parts) == 2
+    spline = traj.to_scipy()
+    assert firmware_deviation(parts, spline) <= 2e-3
+    for start, rows in parts:
+        end = float(rows[:, 0].sum())
+        for order in (1, 2):
+            for t in (0.0, end):
+                np.testing.assert_allclose(eval_like_crazyswarm2(rows, t, order), 0.0, atol=1e-9)
+    assert parts[-1][0] + parts[-1][1][:, 0].sum() == pytest.approx(traj.duration, abs=1e-9)
+    manifest = json.loads(files["two.crazyflie.json"])
+    np.testing.assert_allclose(manifest["parts"][0]["end_m"], manifest["parts"][1]["start_m"], atol=1e-12)
+    # the firmware's defaults: one part of at most 31 pieces (4096 B) holds this small plan
+    files = build_exports([traj], ["two"], ExportOptions(), log=lambda m: None)
+    assert sorted(files) == ["two.crazyflie.csv"]
+    parts = firmware_parts_read_back(files, "two")
+    assert parts[0][1].shape[0] <= 31 and firmware_deviation(parts, spline) <= 2e-3
+
+
+def test_an_export_that_cannot_meet_its_tolerance_says_what_would(traj):
+    opts = ExportOptions(max_pieces=5, tolerance_mm=0.01)
+    with pytest.raises(ToleranceError) as info:
+        build_exports([traj], ["two"], opts, log=lambda m: None)
+    message = str(info.value)
+    assert "\n" not in message and message.startswith("two: crazyflie: strokes 1, 2 of 2: ")
+    found = re.search(
+        r"--tolerance-mm ([0-9.]+) or (\d+) pieces a part \(--memory-bytes (\d+) --max-pieces (\d+)\) would meet it", message
+    )
+    assert found, message
+    tolerance, pieces = float(found.group(1)), int(found.group(2))
+    assert tolerance > 0.01 and pieces > 5 and int(found.group(3)) == 132 * pieces
+    # each advice meets it
+    build_exports([traj], ["two"], ExportOptions(max_pieces=5, tolerance_mm=tolerance), log=lambda m: None)
+    files = build_exports([traj], ["two"], ExportOptions(max_pieces=pieces, tolerance_mm=0.01), log=lambda m: None)
+    assert firmware_deviation(firmware_parts_read_back(files, "two", max_pieces=pieces), traj.to_scipy()) <= 0.01e-3 + 1e-7
 
 
 # --------------------------------------------------------------------------- setpoints
@@ -324,7 +425,9 @@ def test_boards_side_by_side_and_overlap_refused(traj):
     [
         ({"formats": ("gcode",)}, "unknown export format 'gcode'"),
         ({"formats": ()}, "unknown export format"),
-        ({"max_pieces": 0}, "--max-pieces must be an integer >= 1"),
+        ({"max_pieces": 0}, "--max-pieces must be an integer from 1 to 255"),
+        ({"max_pieces": 256}, "--max-pieces must be an integer from 1 to 255"),
+        ({"memory_bytes": 131}, "--memory-bytes must be an integer >= 132"),
         ({"rate_hz": 0.0}, "--rate must be a positive"),
         ({"rate_hz": -5.0}, "--rate must be a positive"),
         ({"tolerance_mm": 0.0}, "--tolerance-mm"),

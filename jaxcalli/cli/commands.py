@@ -56,6 +56,8 @@ def _write_plans(plans, args, log, exports=None) -> int:
     from .._files import OutputSet
     from ..trajectory import write_trajectory
 
+    names = [p.name for p in plans]
+    failed = None
     with OutputSet(Path(args.out)) as out:
         for plan in plans:
             write_trajectory(plan.trajectory, out.tmp / f"{plan.name}.trajectory.json")
@@ -67,16 +69,30 @@ def _write_plans(plans, args, log, exports=None) -> int:
             from ..sim import fly_trajectories
 
             log(f"flying {len(plans)} UAV{'s' if len(plans) > 1 else ''} ...")
-            metrics = fly_trajectories(
-                [p.trajectory for p in plans], out.tmp, flight_options(args), names=[p.name for p in plans]
-            )
+            metrics = fly_trajectories([p.trajectory for p in plans], out.tmp, flight_options(args), names=names)
             report_flights(metrics, log)
         if exports is not None:
-            from ..export.cli import export_trajectories
+            failed = _export(plans, exports, out.tmp, log)
+        from ..export.cli import stale_exports
 
-            export_trajectories([p.trajectory for p in plans], [p.name for p in plans], out.tmp, exports, log)
-        out.commit(log, remove=_stale([p.name for p in plans], args))
+        out.commit(log, remove=_stale(names, args) + stale_exports(names, out, exports))
+    if failed is not None:  # the plans are kept: say which export failed, what would meet it, how to rerun it
+        files = " ".join(str(Path(args.out) / f"{n}.trajectory.json") for n in names)
+        failed.args = (f"{failed} (the plans are written; export them again with: jaxcalli export {files} --format ...)",)
+        raise failed
     return 0
+
+
+def _export(plans, exports, folder: Path, log):
+    """Build and write the exports into ``folder``; the error when one fails (nothing of them written)."""
+    from ..errors import JaxcalliError
+    from ..export.cli import export_trajectories
+
+    try:
+        export_trajectories([p.trajectory for p in plans], [p.name for p in plans], folder, exports, log)
+    except JaxcalliError as e:
+        return e
+    return None
 
 
 def _plan_and_write(sources, args, *, names=None, labels=None, options=None) -> int:

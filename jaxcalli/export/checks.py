@@ -58,16 +58,33 @@ def _within(what: str, deviation: float, limit: float, unit: str = "m") -> float
     return deviation
 
 
-def check_crazyflie(what: str, text: str, reference, t0: float, t1: float, limit: float) -> float:
-    """Check a Crazyflie CSV covering ``[t0, t1]`` of the world ``reference`` spline; its deviation, m."""
+def _horner32(pieces, t: np.ndarray) -> np.ndarray:
+    """Positions ``(K, 3)`` as the firmware evaluates them: float32 coefficients, float32 local time, Horner."""
+    index = np.clip(np.searchsorted(pieces.starts, t, side="left") - 1, 0, pieces.count - 1)
+    tau = (t - pieces.starts[index]).astype(np.float32)
+    c = pieces.coefficients.astype(np.float32)[index]  # (K, 3, 8)
+    out = np.zeros((t.shape[0], 3), dtype=np.float32)
+    for k in range(c.shape[-1] - 1, -1, -1):
+        out = out * tau[:, None] + c[:, :, k]
+    return out.astype(np.float64)
+
+
+def check_crazyflie(what: str, text: str, reference, t0: float, t1: float, limit: float, limit32: float) -> tuple[float, float]:
+    """Check a Crazyflie CSV covering ``[t0, t1]`` of the world ``reference`` spline.
+
+    Returns the deviation (m) of the file's numbers (within ``limit``) and of their float32
+    evaluation, as uploaded to and evaluated by the firmware (within ``limit32``).
+    """
     pieces = read_csv_pieces(text)
     if not np.all(np.isfinite(pieces.coefficients)):
         raise ExportCheckError(f"{what}: a coefficient is not finite")
     _durations_ok(what, pieces.durations, t1 - t0)
     t = _dense_times(t0, t1, len(reference.t) - 7)
     local = np.clip(t - t0, 0.0, pieces.duration)
-    deviation = float(np.max(np.linalg.norm(evaluate_pieces(pieces, local) - reference(t), axis=1)))
-    return _within(what, deviation, limit)
+    expected = reference(t)
+    deviation = float(np.max(np.linalg.norm(evaluate_pieces(pieces, local) - expected, axis=1)))
+    deviation32 = float(np.max(np.linalg.norm(_horner32(pieces, local) - expected, axis=1)))
+    return _within(what, deviation, limit), _within(f"{what} (float32)", deviation32, limit32)
 
 
 def check_setpoints(what: str, text: str, reference, duration: float, frame: str, limit: float) -> float:

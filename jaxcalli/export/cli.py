@@ -3,8 +3,8 @@
     jaxcalli export out/光.trajectory.json --format crazyflie,setpoints,skyc --out flight
     jaxcalli export out/*.trajectory.json --format skyc --origin 0,0,1.2 --yaw 90
     jaxcalli write 一马当先 --export crazyflie,setpoints,skyc
-    jaxcalli write 光 --export crazyflie --max-pieces 31          # refuses with the smallest N
-    jaxcalli write 光 --export crazyflie --split-strokes           # one file a stroke, 31 pieces each
+    jaxcalli write 光 --export crazyflie                 # parts of <= 31 pieces (4 KB) each, and a manifest
+    jaxcalli write 光 --export crazyflie --split-strokes # one part a stroke
 
 This module imports only argparse at load time (``jaxcalli --help`` stays quick); the rest is
 imported when a command runs. Option values are checked by :class:`~jaxcalli.export.files.ExportOptions`
@@ -17,7 +17,7 @@ import argparse
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-__all__ = ["add_export_command", "export_options", "export_parent", "export_trajectories", "run_export"]
+__all__ = ["add_export_command", "export_options", "export_parent", "export_trajectories", "run_export", "stale_exports"]
 
 _FORMATS = "crazyflie, setpoints, skyc"
 
@@ -53,21 +53,27 @@ def export_parent(*, planning: bool) -> argparse.ArgumentParser:
     g.add_argument(
         "--max-pieces",
         metavar="N",
-        default=None,
-        help="Crazyflie: re-approximate by at most N degree-7 pieces, C4 at the joins (one 4 KB "
-        "upload holds 31; default: the exact pieces, one per spline span)",
+        default="255",
+        help="Crazyflie: most pieces in one part (default: 255, the firmware's uint8 count); each part also fits "
+        "--memory-bytes, and a writing that one part cannot hold is split into parts at pen-up hovers",
+    )
+    g.add_argument(
+        "--memory-bytes",
+        metavar="B",
+        default="4096",
+        help="Crazyflie: trajectory memory of one upload, bytes; a raw piece takes 132 (default: 4096, so 31 pieces a part)",
     )
     g.add_argument(
         "--tolerance-mm",
         metavar="MM",
         default="2",
-        help="Crazyflie: largest accepted deviation of --max-pieces, millimetres (default: 2)",
+        help="Crazyflie: largest accepted deviation of the re-fitted degree-7 pieces from the trajectory, millimetres (default: 2)",
     )
     g.add_argument(
         "--split-strokes",
         action="store_true",
-        help="Crazyflie: one file per brush-down stroke with its approach and lift, each within "
-        "--max-pieces (default 31 with this option)",
+        help="Crazyflie: one part per brush-down stroke with its approach and lift (by default strokes share a part "
+        "where they fit)",
     )
     g.add_argument("--rate", metavar="HZ", default="100", help="setpoints: rate in Hz (default: 100)")
     g.add_argument(
@@ -125,6 +131,7 @@ def export_options(args, formats: str | None = None):
         box=getattr(args, "box", None),
         min_gap=_number("--min-gap", args.min_gap),
         max_pieces=_number("--max-pieces", args.max_pieces, int),
+        memory_bytes=_number("--memory-bytes", args.memory_bytes, int),
         tolerance_mm=_number("--tolerance-mm", args.tolerance_mm),
         split_strokes=bool(args.split_strokes),
         rate_hz=_number("--rate", args.rate),
@@ -139,6 +146,24 @@ def export_trajectories(
     from .files import build_exports, write_exports
 
     return write_exports(build_exports(trajectories, names, options, log), out_dir)
+
+
+_PATTERNS = {
+    "crazyflie": ("{}.crazyflie.csv", "{}.crazyflie.json", "{}.crazyflie.part*.csv"),
+    "setpoints": ("{}.setpoints.csv",),
+    "skyc": ("{}.skyc", "show.skyc"),
+}
+
+
+def stale_exports(names: Sequence[str], out, options) -> list[str]:
+    """Export files in ``out.out`` of an earlier run for ``names``, in the formats asked for now, that
+    this run (staged in the :class:`~jaxcalli._files.OutputSet` ``out``) does not write again."""
+    folder = Path(out.out)
+    if options is None or not folder.is_dir():
+        return []
+    staged = set(out.staged())
+    found = {p.name for n in names for f in options.formats for pattern in _PATTERNS[f] for p in folder.glob(pattern.format(n))}
+    return sorted(found - staged)
 
 
 def _name(path: str) -> str:
@@ -164,5 +189,5 @@ def run_export(args) -> int:
     log = (lambda *a: None) if args.quiet else (lambda msg: print(msg, flush=True))
     with OutputSet(Path(args.out)) as out:  # every file built and checked, then published as a set
         export_trajectories(trajectories, names, out.tmp, options, log)
-        out.commit(log)
+        out.commit(log, remove=stale_exports(names, out, options))
     return 0

@@ -4,7 +4,8 @@
 (:mod:`jaxcalli.export.checks`) and only then returns them; :func:`write_exports` writes them,
 each atomically. So a bad option, a tolerance not met or a failed check writes nothing.
 
-Names: ``NAME.crazyflie.csv`` (or ``NAME.crazyflie.partNN.csv`` with ``split_strokes``),
+Names: ``NAME.crazyflie.csv`` when one part that the firmware takes holds the writing, or
+``NAME.crazyflie.partNN.csv`` with the manifest ``NAME.crazyflie.json`` (:mod:`~.parts`),
 ``NAME.setpoints.csv``, and ``NAME.skyc`` for one trajectory or ``show.skyc`` (one drone each)
 for several.
 """
@@ -12,6 +13,7 @@ for several.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import os
 import time
@@ -21,20 +23,18 @@ from pathlib import Path
 from .._atomic import atomic_write_bytes
 from ..errors import InputError
 from .checks import check_crazyflie, check_setpoints, check_skyc, world_spline
-from .crazyflie import PIECES_PER_UPLOAD, crazyflie_csv, crazyflie_stats
-from .pieces import spline_pieces, window
+from .crazyflie import MEMORY_BYTES, PIECES_PER_UPLOAD, RAW_PIECE_BYTES, crazyflie_csv, crazyflie_stats
+from .parts import Limits, firmware_parts
+from .pieces import evaluate_pieces, spline_pieces
 from .placement import Pose, check_separation, place_side_by_side
-from .refit import PIECE_LIMIT, refit
+from .refit import PIECE_LIMIT
 from .setpoints import FRAMES, setpoint_table, setpoints_csv
 from .skyc import show_json, skyc_bytes
-from .split import stroke_windows
 
 __all__ = ["FORMATS", "ExportOptions", "build_exports", "write_exports"]
 
 FORMATS = ("crazyflie", "setpoints", "skyc")
 EXACT = 1e-9  # m: what the exact exports must reproduce
-#: Crazyflie pieces when --split-strokes is given without --max-pieces: one upload each.
-SPLIT_DEFAULT_PIECES = PIECES_PER_UPLOAD
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,9 +48,11 @@ class ExportOptions:
         spacing: distance between side-by-side board origins, m (None: board width + 0.5 m).
         box: the character box side, m, if known (the board width for the default spacing).
         min_gap: smallest accepted horizontal distance between two trajectories' paths, m (0: no check).
-        max_pieces: Crazyflie pieces at most (None: the exact pieces, one per span).
-        tolerance_mm: largest accepted deviation of the ``max_pieces`` re-approximation, mm.
-        split_strokes: one Crazyflie file per brush-down stroke.
+        max_pieces: Crazyflie pieces in one part at most (the firmware's ``uint8`` count: 255).
+        memory_bytes: Crazyflie trajectory memory, bytes (4096: 31 raw pieces of 132 B); with
+            ``max_pieces`` it bounds each part (:class:`~jaxcalli.export.parts.Limits`).
+        tolerance_mm: largest accepted deviation of the re-fitted pieces, mm.
+        split_strokes: one Crazyflie part per brush-down stroke (even when fewer parts would do).
         rate_hz: setpoint rate, Hz.
         frame: setpoint frame, ``enu`` or ``ned``.
     """
@@ -61,7 +63,8 @@ class ExportOptions:
     spacing: float | None = None
     box: float | None = None
     min_gap: float = 0.5
-    max_pieces: int | None = None
+    max_pieces: int = PIECE_LIMIT
+    memory_bytes: int = MEMORY_BYTES
     tolerance_mm: float = 2.0
     split_strokes: bool = False
     rate_hz: float = 100.0
@@ -83,11 +86,15 @@ class ExportOptions:
             raise InputError(f"--spacing must be a positive number of metres, got {self.spacing!r}")
         if not (math.isfinite(self.min_gap) and self.min_gap >= 0):
             raise InputError(f"--min-gap must be a number of metres >= 0, got {self.min_gap!r}")
-        if self.max_pieces is not None and (
-            isinstance(self.max_pieces, bool) or not isinstance(self.max_pieces, int) or self.max_pieces < 1
-        ):
+        if isinstance(self.max_pieces, bool) or not isinstance(self.max_pieces, int) or not 1 <= self.max_pieces <= PIECE_LIMIT:
             raise InputError(
-                f"--max-pieces must be an integer >= 1 (one Crazyflie upload holds {PIECES_PER_UPLOAD}), got {self.max_pieces!r}"
+                f"--max-pieces must be an integer from 1 to {PIECE_LIMIT} (the firmware counts pieces in a uint8), "
+                f"got {self.max_pieces!r}"
+            )
+        if isinstance(self.memory_bytes, bool) or not isinstance(self.memory_bytes, int) or self.memory_bytes < RAW_PIECE_BYTES:
+            raise InputError(
+                f"--memory-bytes must be an integer >= {RAW_PIECE_BYTES} (one raw piece; the Crazyflie has {MEMORY_BYTES}), "
+                f"got {self.memory_bytes!r}"
             )
         if not (math.isfinite(self.tolerance_mm) and self.tolerance_mm > 0):
             raise InputError(f"--tolerance-mm must be a positive number of millimetres, got {self.tolerance_mm!r}")
@@ -95,6 +102,11 @@ class ExportOptions:
             raise InputError(f"--rate must be a positive number of setpoints per second, got {self.rate_hz!r}")
         if self.frame not in FRAMES:
             raise InputError(f"--frame must be one of {', '.join(FRAMES)}, got {self.frame!r}")
+
+    @property
+    def limits(self) -> Limits:
+        """The firmware limits each Crazyflie part must fit."""
+        return Limits(self.max_pieces, self.memory_bytes)
 
 
 def _finite(name: str, value: float) -> None:
@@ -116,34 +128,79 @@ def _placements(trajectories, names, options: ExportOptions, log) -> list[Pose]:
 
 
 def _crazyflie_files(trajectory, name: str, pose: Pose, options: ExportOptions, log) -> dict[str, bytes]:
+    """One CSV when one part holds the writing, else ``NAME.crazyflie.partNN.csv`` and the manifest ``NAME.crazyflie.json``."""
     reference = world_spline(trajectory, pose)
-    board = spline_pieces(trajectory)
-    max_pieces = options.max_pieces or (SPLIT_DEFAULT_PIECES if options.split_strokes else None)
-    windows = stroke_windows(board, trajectory.board_z) if options.split_strokes else [(0.0, trajectory.duration)]
-    files = {}
-    for k, (t0, t1) in enumerate(windows):
-        part = window(board, t0, t1) if options.split_strokes else board
-        label = f"{name} part {k + 1:02d} (stroke {k + 1})" if options.split_strokes else name
-        filename = f"{name}.crazyflie.part{k + 1:02d}.csv" if options.split_strokes else f"{name}.crazyflie.csv"
-        started = time.perf_counter()
-        fitted, note, limit, reported = part, "exact cubic spans", EXACT, 0.0
-        if max_pieces is not None:
-            result = refit(
-                part, trajectory.board_z, max_pieces, options.tolerance_mm * 1e-3, label=label, one_stroke=options.split_strokes
-            )
-            fitted, reported = result.pieces, result.max_deviation
-            if not result.exact:
-                note = f"degree 7, C4 joins, contact kept, refit in {time.perf_counter() - started:.1f} s"
-                limit = options.tolerance_mm * 1e-3 + EXACT
-        text = crazyflie_csv(pose.pieces(fitted))
+    started = time.perf_counter()
+    parts = firmware_parts(
+        spline_pieces(trajectory),
+        trajectory.board_z,
+        options.limits,
+        options.tolerance_mm * 1e-3,
+        label=name,
+        one_stroke_each=options.split_strokes,
+    )
+    seconds = time.perf_counter() - started
+    files, rows = {}, []
+    for k, part in enumerate(parts):
+        several = len(parts) > 1 or options.split_strokes
+        label = f"{name} part {k + 1:02d} of {len(parts)} ({_strokes(part.strokes)})" if several else name
+        filename = f"{name}.crazyflie.part{k + 1:02d}.csv" if several else f"{name}.crazyflie.csv"
+        fitted = pose.pieces(part.fit.pieces)
+        text = crazyflie_csv(fitted)
+        tolerance = options.tolerance_mm * 1e-3
+        limit = EXACT if part.fit.exact else tolerance + EXACT
+        deviation, deviation32 = check_crazyflie(filename, text, reference, part.start, part.end, limit, tolerance)
         # the refit's own figure is refined around its largest errors: report the larger of the two
-        deviation = max(reported, check_crazyflie(filename, text, reference, t0, t1, limit))
+        deviation = max(part.fit.max_deviation, deviation)
         files[filename] = text.encode("utf-8")
+        note = "exact cubic spans" if part.fit.exact else "degree 7, C4 joins, at rest at both ends, contact kept"
         log(
-            f"{label}: crazyflie: {_describe(crazyflie_stats(fitted))} ({note}); "
-            f"max deviation from the B-spline {_length(deviation)}"
+            f"{label}: crazyflie: {_describe(crazyflie_stats(fitted))} ({note}); max deviation from the B-spline "
+            f"{_length(deviation)} (in float32, as the firmware evaluates it: {_length(deviation32)})"
         )
+        rows.append(_manifest_row(k, filename, part, fitted, max(deviation, deviation32)))
+    log(
+        f"{name}: crazyflie: {len(parts)} part{'s' if len(parts) > 1 else ''} of at most {options.limits.describe()}, fitted in {seconds:.1f} s"
+    )
+    if len(rows) > 1 or options.split_strokes:
+        files[f"{name}.crazyflie.json"] = _manifest(name, trajectory.duration, options, rows)
     return files
+
+
+def _strokes(strokes: tuple[int, int]) -> str:
+    first, last = strokes
+    return f"stroke {first}" if first == last else f"strokes {first}-{last}"
+
+
+def _manifest_row(k: int, filename: str, part, fitted, deviation: float) -> dict:
+    ends = evaluate_pieces(fitted, [0.0, fitted.duration])
+    return {
+        "part": k + 1,
+        "file": filename,
+        "start_s": part.start,
+        "duration_s": fitted.duration,
+        "start_m": ends[0].tolist(),
+        "end_m": ends[1].tolist(),
+        "pieces": fitted.count,
+        "strokes": list(part.strokes),
+        "max_deviation_m": deviation,
+    }
+
+
+def _manifest(name: str, duration: float, options: ExportOptions, rows: list[dict]) -> bytes:
+    """``NAME.crazyflie.json``: which part, when, from which start point (world frame, m and s)."""
+    manifest = {
+        "format": "jaxcalli.crazyflie-parts",
+        "version": 1,
+        "trajectory": name,
+        "duration_s": duration,
+        "tolerance_m": options.tolerance_mm * 1e-3,
+        "limits": {"max_pieces": options.limits.max_pieces, "memory_bytes": options.limits.memory_bytes, "piece_bytes": 132},
+        "fly": "in order; each part starts and ends at rest: upload part k + 1 while the UAV hovers at the end of "
+        "part k (its start point), then start it with relative=False at start_s",
+        "parts": rows,
+    }
+    return (json.dumps(manifest, indent=1, ensure_ascii=False) + "\n").encode("utf-8")
 
 
 def _describe(stats) -> str:

@@ -34,7 +34,7 @@ from ..errors import InputError
 from .crazyflie import PIECES_PER_UPLOAD
 from .pieces import Pieces, contact_intervals, evaluate_pieces, from_bspline
 
-__all__ = ["PIECE_LIMIT", "Refit", "ToleranceError", "refit"]
+__all__ = ["PIECE_LIMIT", "Refit", "ToleranceError", "fit_within", "refit"]
 
 DEGREE = 7
 #: Interior knot multiplicity: C^(DEGREE - MULTIPLICITY) = C4 at the joins.
@@ -201,6 +201,19 @@ def _sequence(problem: _Problem, limit: int):
         if score[worst] < 0:
             return
         breaks = np.insert(breaks, worst + 1, 0.5 * (breaks[worst] + breaks[worst + 1]))
+
+
+def fit_within(reference: Pieces, board_z: float, max_pieces: int, tolerance: float) -> Refit | None:
+    """The fit of the greedy sequence with the most pieces (at most ``max_pieces``) that is within
+    ``tolerance`` (m) of ``reference``, the exact pieces when they fit, or None (no search beyond)."""
+    problem = _problem(reference, board_z)
+    if reference.count <= max_pieces:
+        return Refit(reference, True, 0.0, problem.contact)
+    best = None
+    for result in _sequence(problem, min(reference.count - 1, max_pieces)):
+        if result.max_deviation <= tolerance:
+            best = result
+    return best
 
 
 def refit(
