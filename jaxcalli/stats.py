@@ -13,7 +13,10 @@ from .options import TimingOptions
 from .spline import DEGREE, Spline, evaluate_numpy
 from .status import Status
 
-__all__ = ["resegment_stats", "solution_stats"]
+__all__ = ["bounds_summary", "resegment_stats", "solution_stats"]
+
+#: a bound counts as active where the peak reaches it to this relative tolerance
+ACTIVE_RTOL = 1e-6
 
 
 def _dense_samples(spline: Spline, problem: MinJerkProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -73,3 +76,50 @@ def resegment_stats(result, options: TimingOptions, initial_duration: float) -> 
         "initial_duration_s": float(initial_duration),
         "initial_segment_cost": float(result.initial_value),
     }
+
+
+def _axis_summary(name: str, low: float, high: float, lo: float | None, hi: float | None, unit: str) -> tuple[str, bool]:
+    """``|x''| 0.100 of 0.1 m/s² (active)`` for one axis: its peak next to its bound; and whether the bound is active."""
+    peak = max(abs(low), abs(high))
+    if lo is None and hi is None:
+        return f"|{name}| {peak:.3f} {unit} (no bound)", False
+    reached = [b for b, v in ((lo, low), (hi, high)) if b is not None and abs(v) >= abs(b) * (1 - ACTIVE_RTOL)]
+    active = " (active)" if reached else ""
+    if lo is not None and hi is not None and lo == -hi:
+        return f"|{name}| {peak:.3f} of {hi:g} {unit}{active}", bool(reached)
+    box = f"[{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}]"
+    return f"{name} {low:.3f} to {high:.3f} within {box} {unit}{active}", bool(reached)
+
+
+def bounds_summary(stats: dict, bounds: dict | None) -> str | None:
+    """The per-axis peaks of a bounded plan next to its bounds, and which are active (one line), or None.
+
+    Args:
+        stats: a trajectory file's ``stats`` (its ``bounds`` block: ``acceleration_range_m_per_s2``,
+            ``peak_speed_m_per_s``, ``active_rows``).
+        bounds: its ``problem.bounds`` (the effective per-axis boxes, m/s² and m/s).
+    """
+    checked = stats.get("bounds") if isinstance(stats, dict) else None
+    if not bounds or not checked:
+        return None
+    parts, active = [], []
+    (low, high), acceleration = checked["acceleration_range_m_per_s2"], bounds["acceleration"]
+    for axis, name in enumerate(("x''", "y''", "z''")):
+        text, on = _axis_summary(
+            name, low[axis], high[axis], acceleration["lower"][axis], acceleration["upper"][axis], "m/s²"
+        )
+        parts.append(text)
+        active += [name] if on else []
+    velocity = bounds.get("velocity")
+    if velocity:
+        for axis, name in enumerate(("x'", "y'", "z'")):
+            peak = checked["peak_speed_m_per_s"][axis]
+            text, on = _axis_summary(name, -peak, peak, velocity["lower"][axis], velocity["upper"][axis], "m/s")
+            parts.append(text)
+            active += [name] if on else []
+    thrust = bounds.get("thrust")
+    if thrust and thrust.get("max_N") is not None:
+        parts.append(f"thrust {checked['min_thrust_N']:.2f} to {checked['peak_thrust_N']:.2f} N")
+    rows = checked.get("active_rows", 0)
+    which = f"active: {', '.join(active)} ({rows} rows of the QP at a bound)" if active else f"none active ({rows} rows at a bound)"
+    return f"bounds: peak {', '.join(parts)}; {which}"

@@ -305,7 +305,7 @@ def test_default_export_fits_the_firmware_and_splits_at_a_hover_when_one_part_ca
     assert len(parts) == 2
     spline = traj.to_scipy()
     assert firmware_deviation(parts, spline) <= 2e-3
-    for start, rows in parts:
+    for _, rows in parts:
         end = float(rows[:, 0].sum())
         for order in (1, 2):
             for t in (0.0, end):

@@ -15,7 +15,13 @@ import pytest
 
 import jaxcalli.cli as cli
 from jaxcalli.trajectory import read_trajectory, write_trajectory
-from tests.test_export import eval_like_crazyswarm2, read_like_crazyswarm2, small_trajectory
+from tests.test_export import (
+    eval_like_crazyswarm2,
+    firmware_deviation,
+    firmware_parts_read_back,
+    read_like_crazyswarm2,
+    small_trajectory,
+)
 
 
 def _files(d):
@@ -37,22 +43,20 @@ def small_file(tmp_path_factory):
     return path
 
 
+def _outputs(d) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in Path(d).iterdir()}
+
+
 def test_airshow_exports_four_uavs_whose_boards_do_not_overlap(airshow):
     chars = "一马当先"
-    expected = ["show.skyc"] + sorted(
-        f"{c}.{kind}" for c in chars for kind in ("crazyflie.csv", "setpoints.csv", "trajectory.json")
-    )
-    assert _files(airshow) == sorted(expected)
+    files = _outputs(airshow)
+    assert "show.skyc" in files
     boxes = []
     for c in chars:
+        assert {f"{c}.setpoints.csv", f"{c}.trajectory.json"} <= set(files)
         traj = read_trajectory(airshow / f"{c}.trajectory.json")
         table = np.loadtxt(airshow / f"{c}.setpoints.csv", delimiter=",", skiprows=1)
         assert table[-1, 0] == traj.duration
-        data = read_like_crazyswarm2((airshow / f"{c}.crazyflie.csv").read_text())
-        assert data.shape[0] == traj.spans and data[:, 0].sum() == pytest.approx(traj.duration, abs=1e-9)
-        # the Crazyflie file and the setpoints describe the same placed curve
-        for row in table[:: max(1, len(table) // 50)]:
-            np.testing.assert_allclose(eval_like_crazyswarm2(data, row[0]), row[1:4], atol=1e-9)
         boxes.append((table[:, 1:3].min(axis=0), table[:, 1:3].max(axis=0)))
     for i in range(4):
         for j in range(i + 1, 4):
@@ -62,6 +66,29 @@ def test_airshow_exports_four_uavs_whose_boards_do_not_overlap(airshow):
     with zipfile.ZipFile(airshow / "show.skyc") as z:
         drones = json.loads(z.read("show.json"))["swarm"]["drones"]
     assert [d["settings"]["name"] for d in drones] == list(chars)
+
+
+def test_airshow_crazyflie_files_are_what_the_firmware_takes_within_2_mm(airshow):
+    """Every part, read as Crazyswarm2 reads it and evaluated as the firmware does (float32), holds at most 31
+    pieces (4096 B) and follows the placed trajectory (the setpoints, exact to 1e-9 m) within 2 mm."""
+    files = _outputs(airshow)
+    split = []
+    for c in "一马当先":
+        crazyflie = sorted(f for f in files if f.startswith(f"{c}.crazyflie."))
+        assert crazyflie in ([f"{c}.crazyflie.csv"], [f"{c}.crazyflie.json"] + [f"{c}.crazyflie.part{k:02d}.csv" for k in range(1, len(crazyflie))])
+        parts = firmware_parts_read_back(files, c)
+        assert all(rows.shape[0] <= 31 for _, rows in parts)
+        traj = read_trajectory(airshow / f"{c}.trajectory.json")
+        table = np.loadtxt(airshow / f"{c}.setpoints.csv", delimiter=",", skiprows=1)
+        board = traj.to_scipy()
+        origin = table[0, 1:4] - board(0.0)  # boards side by side, yaw 0: a shift, the same for every setpoint
+        np.testing.assert_allclose(board(table[:, 0]) + origin, table[:, 1:4], atol=1e-9)
+        end = parts[-1][0] + parts[-1][1][:, 0].sum()
+        assert end == pytest.approx(traj.duration, abs=1e-9)
+        deviation = firmware_deviation(parts, lambda t, board=board, origin=origin: board(t) + origin)
+        assert deviation <= 2e-3, (c, deviation)
+        split.append(len(parts))
+    assert max(split) > 1  # 当 and 先 need more than one 4 KB part
 
 
 def test_export_subcommand_max_pieces_31_on_yi_meets_2_mm(airshow, tmp_path, capsys):
@@ -96,37 +123,46 @@ def guang(tmp_path_factory):
     return out / "光.trajectory.json"
 
 
-def test_max_pieces_31_on_guang_meets_or_refuses_with_the_smallest(guang, tmp_path, capsys):
+def test_guang_by_default_in_parts_the_firmware_takes_and_the_printed_deviation_is_measured(guang, tmp_path, capsys):
     out = tmp_path / "o"
-    args = ["export", str(guang), "--format", "crazyflie", "--out", str(out)]
-    code = cli.main(args + ["--max-pieces", "31"])
-    captured = capsys.readouterr()
+    assert cli.main(["export", str(guang), "--format", "crazyflie", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    files = _outputs(out)
+    parts = firmware_parts_read_back(files, "光")
+    assert len(parts) > 1 and sorted(files)[0] == "光.crazyflie.json"  # 648 spans: 44 pieces for 2 mm in one part
     traj = read_trajectory(guang)
-    if code == 0:
-        pieces = 31
-    else:
-        assert code == 2 and _files(out) == [] and captured.err.count("\n") == 1
-        found = re.search(r"deviates up to ([0-9.]+) mm .*the smallest --max-pieces that meets it is (\d+)", captured.err)
-        assert found, captured.err
-        assert float(found.group(1)) > 2.0
-        pieces = int(found.group(2))
-        assert 31 < pieces <= 255
-        assert cli.main(args + ["--max-pieces", str(pieces - 1)]) == 2
-        capsys.readouterr()
-        assert cli.main(args + ["--max-pieces", str(pieces)]) == 0
-    printed = capsys.readouterr().out if code != 0 else captured.out
-    reported = float(re.search(r"max deviation from the B-spline ([0-9.]+) mm", printed).group(1)) * 1e-3
-    measured = _dense_deviation(traj, (out / "光.crazyflie.csv").read_text())
-    assert read_like_crazyswarm2((out / "光.crazyflie.csv").read_text()).shape[0] == pieces
-    assert measured <= 2e-3 and reported <= 2e-3
-    assert measured == pytest.approx(reported, abs=2e-6)  # printed to the µm
+    measured = firmware_deviation(parts, traj.to_scipy(), samples=20001)
+    reported = [float(x) * 1e-3 for x in re.findall(r"in float32, as the firmware evaluates it: ([0-9.]+) mm", printed)]
+    assert len(reported) == len(parts) and measured <= 2e-3
+    assert measured == pytest.approx(max(reported), abs=2e-6)  # printed to the µm
+    manifest = json.loads(files["光.crazyflie.json"])
+    assert [p["file"] for p in manifest["parts"]] == [f"光.crazyflie.part{k:02d}.csv" for k in range(1, len(parts) + 1)]
+    # a later export into the same folder that needs fewer files removes the parts it does not write again
+    assert cli.main(["export", str(guang), "--format", "crazyflie", "--memory-bytes", "9000", "--out", str(out), "-q"]) == 0
+    assert _files(out) == ["光.crazyflie.csv"]
+
+
+def test_write_whose_export_cannot_meet_its_tolerance_keeps_the_plan_and_says_what_would(tmp_path, capsys):
+    out = tmp_path / "o"
+    args = ["write", "一", "--no-plot", "--out", str(out), "--export", "crazyflie,setpoints", "--max-pieces", "3"]
+    assert cli.main(args + ["--tolerance-mm", "0.001"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert "一: crazyflie: stroke 1 of 1: the best fit in 3 pieces deviates up to" in err and "the plans are written" in err
+    assert _files(out) == ["一.trajectory.json"]  # the plan, and no export
+    found = re.search(r"--tolerance-mm ([0-9.]+) or (\d+) pieces a part", err)
+    assert found, err
+    again = ["export", str(out / "一.trajectory.json"), "--format", "crazyflie", "--out", str(out), "-q"]
+    assert cli.main(again + ["--max-pieces", "3", "--tolerance-mm", found.group(1)]) == 0
+    assert cli.main(again + ["--max-pieces", found.group(2), "--tolerance-mm", "0.001"]) == 0
+    assert _files(out) == ["一.crazyflie.csv", "一.trajectory.json"]
 
 
 def test_write_split_strokes_and_export_help(guang, tmp_path, capsys):
     out = tmp_path / "o"
     assert cli.main(["export", str(guang), "--format", "crazyflie", "--split-strokes", "--out", str(out), "-q"]) == 0
-    assert _files(out) == [f"光.crazyflie.part{k:02d}.csv" for k in range(1, 7)]  # 光 has six strokes
-    total = sum(read_like_crazyswarm2(f.read_text())[:, 0].sum() for f in sorted(out.iterdir()))
+    assert _files(out) == ["光.crazyflie.json"] + [f"光.crazyflie.part{k:02d}.csv" for k in range(1, 7)]  # six strokes
+    total = sum(read_like_crazyswarm2(f.read_text())[:, 0].sum() for f in sorted(out.glob("*.csv")))
     assert total == pytest.approx(read_trajectory(guang).duration, abs=1e-9)
     assert cli.main(["export", "--help"]) == 0
     text = capsys.readouterr().out
@@ -151,13 +187,14 @@ def test_write_split_strokes_and_export_help(guang, tmp_path, capsys):
         (["--format", "crazyflie", "--origin", "1,2"], "--origin '1,2'"),
         (["--format", "setpoints", "--rate", "0"], "--rate must be a positive"),
         (["--format", "setpoints", "--rate", "-3"], "--rate must be a positive"),
-        (["--format", "crazyflie", "--max-pieces", "0"], "--max-pieces must be an integer >= 1"),
+        (["--format", "crazyflie", "--max-pieces", "0"], "--max-pieces must be an integer from 1 to 255"),
+        (["--format", "crazyflie", "--memory-bytes", "4k"], "--memory-bytes '4k': expected an integer"),
         (["--format", "crazyflie", "--max-pieces", "3.5"], "--max-pieces '3.5': expected an integer"),
-        (["--format", "crazyflie", "--max-pieces", "6", "--tolerance-mm", "0.001"], "the smallest --max-pieces"),
+        (["--format", "crazyflie", "--max-pieces", "6", "--tolerance-mm", "0.001"], "pieces a part (--memory-bytes"),
         (["--format", "setpoints", "--frame", "nwu"], "--frame must be one of enu, ned"),
         (
             ["--format", "crazyflie", "--split-strokes", "--max-pieces", "2"],
-            "two part 01 (stroke 1): --max-pieces 2 is fewer than its contact transitions need",
+            "two: crazyflie: strokes 1, 2 of 2: 2 pieces cannot keep the brush's contact with the board",
         ),
     ],
 )

@@ -78,7 +78,8 @@ def _write_plans(plans, args, log, exports=None) -> int:
         out.commit(log, remove=_stale(names, args) + stale_exports(names, out, exports))
     if failed is not None:  # the plans are kept: say which export failed, what would meet it, how to rerun it
         files = " ".join(str(Path(args.out) / f"{n}.trajectory.json") for n in names)
-        failed.args = (f"{failed} (the plans are written; export them again with: jaxcalli export {files} --format ...)",)
+        again = f"jaxcalli export {files} --format {','.join(exports.formats)} --out {args.out}"
+        failed.args = (f"{failed} (the plans are written; export them again with: {again} and the option that meets it)",)
         raise failed
     return 0
 
@@ -109,7 +110,18 @@ def _plan_and_write(sources, args, *, names=None, labels=None, options=None) -> 
     except JaxcalliError as e:  # the library names option fields; say the flags too
         with_flags(e)
         raise
+    report_bounds(plans, log)
     return _write_plans(plans, args, log, exports)
+
+
+def report_bounds(plans, log) -> None:
+    """For each bounded plan: its per-axis peaks next to the bounds, and which are active."""
+    from ..stats import bounds_summary
+
+    for plan in plans:
+        summary = bounds_summary(plan.trajectory.stats, (plan.trajectory.problem or {}).get("bounds"))
+        if summary is not None:
+            log(f"{plan.name}: {summary}")
 
 
 def run_write(args) -> int:
