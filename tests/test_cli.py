@@ -158,7 +158,7 @@ def test_cli_defaults_are_the_librarys():
         assert cli.plan_options(cli.build_parser().parse_args(command)) == PlanOptions()
 
 
-def test_write_with_an_acceleration_bound_is_the_bounded_optimum(tmp_path):
+def test_write_with_an_acceleration_bound_is_the_bounded_optimum(tmp_path, capsys):
     """`jaxcalli write 光 --max-accel 0.5`: sampled |a_x|, |a_y| <= 0.5 m/s², and re-solving the
     file's stated problem independently (scipy basis, quadrature Gram, clarabel) gives the same
     control points."""
@@ -169,8 +169,11 @@ def test_write_with_an_acceleration_bound_is_the_bounded_optimum(tmp_path):
     from .reference import reference_qp
 
     out = tmp_path / "o"
-    assert cli.main(["write", "光", "--max-accel", "0.5", "--out", str(out), "--no-plot", "-q"]) == 0
+    assert cli.main(["write", "光", "--max-accel", "0.5", "--out", str(out), "--no-plot"]) == 0
     path = out / "光.trajectory.json"
+    # 0.5 m/s² does not bind (peaks about 0.1): the summary says so, per axis, next to the bound
+    (line,) = [x for x in capsys.readouterr().out.splitlines() if x.startswith("光: bounds: ")]
+    assert "of 0.5 m/s²" in line and "(active)" not in line and line.endswith("none active (0 rows at a bound)")
     raw = json.loads(path.read_text(encoding="utf-8"))
     traj = read_trajectory(path)
     t = np.linspace(0, traj.duration, 20001)
@@ -298,3 +301,28 @@ def test_output_names_are_readable_and_stay_in_their_folder(text, name):
     from jaxcalli._files import safe_name
 
     assert safe_name(text) == name
+
+
+def test_bounds_summary_prints_per_axis_peaks_next_to_the_bounds_and_the_active_ones():
+    """A small bounded plan whose y bound binds: the line gives each axis' sampled peak and marks y'' active."""
+    import numpy as np
+
+    import jaxcalli as jc
+    from jaxcalli.stats import bounds_summary
+    from tests.test_export import _POINTS, _TIMES
+
+    p, t = np.array(_POINTS), np.array(_TIMES)
+    free = jc.plan_waypoints(p, t, pen_down=p[:, 2] < 0, spans=60)
+    assert bounds_summary(free.stats, (free.problem or {}).get("bounds")) is None  # no bounds, no line
+    peak = np.abs(free.acceleration(np.linspace(0.0, free.duration, 20001))).max(axis=0)
+    bound = float(0.8 * peak[1])
+    assert peak[0] < bound  # x stays inside, y must be pulled in
+    traj = jc.plan_waypoints(p, t, pen_down=p[:, 2] < 0, spans=60, bounds=jc.BoundSpec(max_accel=bound))
+    line = bounds_summary(traj.stats, traj.problem["bounds"])
+    sampled = np.abs(traj.acceleration(np.linspace(0.0, traj.duration, 20001))).max(axis=0)
+    assert bound * (1 - 1e-6) <= sampled[1] <= bound * (1 + 1e-9)
+    assert f"|y''| {sampled[1]:.3f} of {bound:g} m/s² (active)" in line
+    assert f"|x''| {sampled[0]:.3f} of {bound:g} m/s²," in line and sampled[0] < 0.99 * bound  # inside: not marked
+    assert f"|z''| {sampled[2]:.3f} m/s² (no bound)" in line
+    rows = traj.stats["bounds"]["active_rows"]
+    assert rows > 0 and line.endswith(f"active: y'' ({rows} rows of the QP at a bound)")
