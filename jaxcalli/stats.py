@@ -105,9 +105,7 @@ def bounds_summary(stats: dict, bounds: dict | None) -> str | None:
     parts, active = [], []
     (low, high), acceleration = checked["acceleration_range_m_per_s2"], bounds["acceleration"]
     for axis, name in enumerate(("x''", "y''", "z''")):
-        text, on = _axis_summary(
-            name, low[axis], high[axis], acceleration["lower"][axis], acceleration["upper"][axis], "m/s²"
-        )
+        text, on = _axis_summary(name, low[axis], high[axis], acceleration["lower"][axis], acceleration["upper"][axis], "m/s²")
         parts.append(text)
         active += [name] if on else []
     velocity = bounds.get("velocity")
@@ -121,5 +119,7 @@ def bounds_summary(stats: dict, bounds: dict | None) -> str | None:
     if thrust and thrust.get("max_N") is not None:
         parts.append(f"thrust {checked['min_thrust_N']:.2f} to {checked['peak_thrust_N']:.2f} N")
     rows = checked.get("active_rows", 0)
-    which = f"active: {', '.join(active)} ({rows} rows of the QP at a bound)" if active else f"none active ({rows} rows at a bound)"
+    which = (
+        f"active: {', '.join(active)} ({rows} rows of the QP at a bound)" if active else f"none active ({rows} rows at a bound)"
+    )
     return f"bounds: peak {', '.join(parts)}; {which}"

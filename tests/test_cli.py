@@ -326,3 +326,63 @@ def test_bounds_summary_prints_per_axis_peaks_next_to_the_bounds_and_the_active_
     assert f"|z''| {sampled[2]:.3f} m/s² (no bound)" in line
     rows = traj.stats["bounds"]["active_rows"]
     assert rows > 0 and line.endswith(f"active: y'' ({rows} rows of the QP at a bound)")
+
+
+_REFUSAL = """
+import sys
+import jaxcalli.cli as cli
+code = cli.main(sys.argv[1:])
+print("jax" in sys.modules, code)
+"""
+
+
+@pytest.mark.parametrize(
+    "command, message",
+    [
+        (["--help"], None),
+        (["fly", "{empty}"], "file is empty"),
+        (["export", "{empty}", "--format", "crazyflie"], "file is empty"),
+        (["plan", "{empty}"], "file is empty"),
+        (["fly", "{strokes}"], "a handwriting file: plan it with `jaxcalli plan`"),
+        (["plan", "{trajectory}"], "is a trajectory file"),
+    ],
+)
+def test_refusals_on_reading_and_help_do_not_import_jax(tmp_path, command, message):
+    """A file refused on reading is refused before JAX is imported (so it costs the interpreter and
+    numpy, not the ~2 s of CPU of importing JAX); no wall-clock assert: jax must not be in sys.modules."""
+    empty = tmp_path / "empty.json"
+    empty.write_bytes(b"")
+    strokes = tmp_path / "x.strokes.json"
+    strokes.write_text('{"strokes": [{"points": [[0, 0], [1, 0]]}]}', encoding="utf-8")
+    trajectory = tmp_path / "t.trajectory.json"
+    trajectory.write_text('{"format": "jaxcalli.trajectory", "version": 1}', encoding="utf-8")
+    argv = [a.format(empty=empty, strokes=strokes, trajectory=trajectory) for a in command]
+    argv += [] if command == ["--help"] else ["--out", str(tmp_path / "o")]
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent.parent)}
+    result = subprocess.run([sys.executable, "-c", _REFUSAL, *argv], capture_output=True, text=True, env=env, timeout=120)
+    imported, code = result.stdout.split()[-2:]
+    assert imported == "False", result.stderr
+    if message is None:
+        assert code == "0"
+    else:
+        assert code == "2" and result.stderr.count("\n") == 1 and message in result.stderr, result.stderr
+        assert not (tmp_path / "o").exists()
+
+
+def test_plan_names_a_pad_save_after_it_and_fly_checks_every_file_first(tmp_path, capsys):
+    strokes = tmp_path / "x.strokes.json"  # what the pad saves
+    strokes.write_text('{"strokes": [{"points": [[0.2, 0.5], [0.8, 0.5]]}]}', encoding="utf-8")
+    out = tmp_path / "o"
+    assert cli.main(["plan", str(strokes), "--out", str(out), "--no-plot", "-q"]) == 0
+    assert _files(out) == ["x.trajectory.json"]
+    # plan on a trajectory file points to fly and export
+    assert cli.main(["plan", str(out / "x.trajectory.json"), "--out", str(tmp_path / "p")]) == 2
+    err = capsys.readouterr().err
+    assert "is a trajectory file" in err and "jaxcalli fly " in err and "jaxcalli export " in err
+    # fly: a bad second file is refused before anything flies (and before "flying ...")
+    bad = tmp_path / "bad.trajectory.json"
+    bad.write_text('{"format": "jaxcalli.trajectory", "version": 1}', encoding="utf-8")
+    assert cli.main(["fly", str(out / "x.trajectory.json"), str(bad), "--out", str(tmp_path / "f")]) == 2
+    captured = capsys.readouterr()
+    assert "flying" not in captured.out and "bad.trajectory.json" in captured.err
+    assert _files(tmp_path / "f") == []

@@ -75,7 +75,10 @@ def test_airshow_crazyflie_files_are_what_the_firmware_takes_within_2_mm(airshow
     split = []
     for c in "一马当先":
         crazyflie = sorted(f for f in files if f.startswith(f"{c}.crazyflie."))
-        assert crazyflie in ([f"{c}.crazyflie.csv"], [f"{c}.crazyflie.json"] + [f"{c}.crazyflie.part{k:02d}.csv" for k in range(1, len(crazyflie))])
+        assert crazyflie in (
+            [f"{c}.crazyflie.csv"],
+            [f"{c}.crazyflie.json"] + [f"{c}.crazyflie.part{k:02d}.csv" for k in range(1, len(crazyflie))],
+        )
         parts = firmware_parts_read_back(files, c)
         assert all(rows.shape[0] <= 31 for _, rows in parts)
         traj = read_trajectory(airshow / f"{c}.trajectory.json")

@@ -30,8 +30,9 @@ from .._version import __version__
 from . import commands
 from .arguments import common_parent, flight_parent, plan_options, planning_parent
 
-# Heavy modules (jax, numpy, matplotlib, the planner) are imported inside the functions that need
-# them, after x64 is enabled, so `jaxcalli --help` stays quick (jaxcalli.options is JAX-free).
+# Heavy modules (jax, matplotlib, the planner) are imported inside the functions that need them,
+# after x64 is enabled (cli.runtime.start_jax), so `jaxcalli --help` and a file refused on reading
+# stay quick and never import JAX (jaxcalli.options is JAX-free).
 
 __all__ = ["build_parser", "main", "plan_options"]
 
@@ -63,7 +64,7 @@ def _add_write(sub, parents):
         help="also fly the plans in the simulator (all UAVs at once) and write "
         "NAME.flight.json, NAME.ink.png (the board after writing) and the flight figures",
     )
-    p.set_defaults(func=commands.run_write)
+    p.set_defaults(func=commands.run_write, reads_first=True)
 
 
 def _add_plan(sub, parents):
@@ -90,7 +91,7 @@ def _add_plan(sub, parents):
         help="SVG: take the outline of every shape, also those not painted (no stroke, "
         "hidden, in <defs>); by default only what the SVG draws is read",
     )
-    p.set_defaults(func=commands.run_plan)
+    p.set_defaults(func=commands.run_plan, reads_first=True)
 
 
 def _add_fly(sub, parents):
@@ -104,7 +105,7 @@ def _add_fly(sub, parents):
         "bearing faults), NAME.ink.png and the figures.",
     )
     p.add_argument("files", metavar="TRAJECTORY", nargs="+", help="trajectory files")
-    p.set_defaults(func=commands.run_fly)
+    p.set_defaults(func=commands.run_fly, reads_first=True)
 
 
 def _add_export(sub, parents):
@@ -170,15 +171,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as e:  # --help (0) or a usage error (2), already printed
         return int(e.code or 0)
-    import jax
-
-    jax.config.update("jax_enable_x64", True)  # once, before any JAX work
-    from ..compile_cache import enable_compilation_cache
     from ..errors import JaxcalliError
-
-    enable_compilation_cache()  # ~/.cache/jaxcalli/jax; JAXCALLI_NO_COMPILATION_CACHE=1 turns it off
+    from .runtime import start_jax
 
     try:
+        if not getattr(args, "reads_first", False):
+            start_jax()  # otherwise the command reads its inputs, then starts JAX (fast refusals)
         return args.func(args)
     except JaxcalliError as e:
         print(f"jaxcalli: error: {_one_line(str(e))}", file=sys.stderr)

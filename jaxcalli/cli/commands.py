@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 from .arguments import flight_options, plan_options, with_flags
+from .runtime import check_trajectory_files, start_jax
 
 __all__ = ["run_fly", "run_plan", "run_write"]
 
@@ -99,10 +100,12 @@ def _export(plans, exports, folder: Path, log):
 def _plan_and_write(sources, args, *, names=None, labels=None, options=None) -> int:
     from ..errors import JaxcalliError
     from ..export.cli import export_options
-    from ..pipeline import plan_characters
 
     log = _logger(args)
     exports = export_options(args)  # checked before any planning
+    start_jax()  # the inputs are read: now JAX
+    from ..pipeline import plan_characters
+
     try:
         plans = plan_characters(
             sources, options or plan_options(args), names=names, labels=labels, progress=_progress_printer(log)
@@ -147,18 +150,55 @@ def run_plan(args) -> int:
 
     sources, names, labels = [], [], []
     for f in args.files:
-        chars = load(f, format=args.format, box=args.box, all_shapes=args.svg_all_shapes)  # all read before any planning
-        stem = Path(f).stem
+        chars = _load_handwriting(f, args, load)  # all read before any planning
+        stem = _stem(f)
         sources += chars
         names += [stem if len(chars) == 1 else f"{stem}-{ch.name}" for ch in chars]
         labels += [str(f)] * len(chars)
     return _plan_and_write(sources, args, names=unique_names([safe_name(n) for n in names]), labels=labels)
 
 
+def _stem(path: str) -> str:
+    """The output name of a handwriting file: ``x.strokes.json`` (the pad's save) -> ``x``, ``x.svg`` -> ``x``."""
+    stem = Path(path).stem
+    return stem.removesuffix(".strokes") or stem
+
+
+def _load_handwriting(path: str, args, load):
+    """``load(path)``; a trajectory file given to ``plan`` is refused with where it belongs (fly, export)."""
+    from ..errors import InputError, SourceError
+
+    try:
+        return load(path, format=args.format, box=args.box, all_shapes=args.svg_all_shapes)
+    except SourceError:
+        if _is_trajectory_file(path):
+            raise InputError(
+                f"{path}: is a trajectory file (jaxcalli.trajectory, written by write or plan), not handwriting: "
+                f"fly it with `jaxcalli fly {path}` or export it with `jaxcalli export {path} --format crazyflie`"
+            ) from None
+        raise
+
+
+def _is_trajectory_file(path: str) -> bool:
+    from ..errors import InputError
+
+    try:
+        check_trajectory_files([path])
+    except InputError:
+        return False
+    return True
+
+
 def run_fly(args) -> int:
     from .._files import OutputSet
-    from ..sim import fly_files
 
+    check_trajectory_files(args.files)  # refused before JAX starts
+    start_jax()
+    from ..sim import fly_files
+    from ..trajectory import read_trajectory
+
+    for f in args.files:  # every file checked before anything flies
+        read_trajectory(f)
     log = _logger(args)
     with OutputSet(Path(args.out)) as out:
         log(f"flying {len(args.files)} UAV{'s' if len(args.files) > 1 else ''} ...")

@@ -99,7 +99,7 @@ def add_export_command(sub, common: argparse.ArgumentParser) -> argparse.Argumen
     )
     p.add_argument("files", metavar="TRAJECTORY", nargs="+", help="trajectory files")
     p.add_argument("--format", metavar="FORMAT[,FORMAT]", required=True, help=f"{_FORMATS} (comma-separated)")
-    p.set_defaults(func=run_export)
+    p.set_defaults(func=run_export, reads_first=True)
     return p
 
 
@@ -176,10 +176,14 @@ def _name(path: str) -> str:
 
 def run_export(args) -> int:
     """``jaxcalli export``: read every file first, then build, check and write the exports."""
+    from ..cli.runtime import check_trajectory_files, start_jax
     from ..errors import InputError
-    from ..trajectory import read_trajectory
 
     options = export_options(args, args.format)
+    check_trajectory_files(args.files)  # a file that cannot be read is refused before JAX starts
+    start_jax()
+    from ..trajectory import read_trajectory
+
     trajectories = [read_trajectory(f) for f in args.files]
     names = [_name(f) for f in args.files]
     if len(set(names)) != len(names):

@@ -1,0 +1,54 @@
+"""JAX for the command line, started only when a command needs it: float64 and the compilation cache.
+
+``jaxcalli --help``, a usage error and a file refused on reading never import JAX (about 2 s of
+CPU): :func:`jaxcalli.cli.main` starts it before a command's work unless the command reads its
+inputs first (``set_defaults(reads_first=True)``) and calls :func:`start_jax` itself. The
+refusals on reading that need no JAX are in :func:`check_trajectory_files`.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+
+__all__ = ["check_trajectory_files", "start_jax"]
+
+_started = False
+
+
+def start_jax() -> None:
+    """Enable float64 (once, before any JAX work) and the persistent compilation cache; idempotent."""
+    global _started
+    if _started:
+        return
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    from ..compile_cache import enable_compilation_cache
+
+    enable_compilation_cache()  # ~/.cache/jaxcalli/jax; JAXCALLI_NO_COMPILATION_CACHE=1 turns it off
+    _started = True
+
+
+def check_trajectory_files(paths: Sequence[str]) -> None:
+    """Refuse, without JAX, a trajectory file that cannot be read: missing, a folder, too large, empty,
+    not JSON, or not a ``jaxcalli.trajectory`` file of this version (its fields are checked on reading)."""
+    from ..errors import TrajectoryFileError
+    from ..sources.reader import json_kind, loads_json, preview
+    from ..trajectory_fields import read_limited
+
+    for p in paths:
+        path = Path(p)
+        raw = read_limited(path)
+        if not raw.strip():
+            raise TrajectoryFileError(f"{path}: file is empty (expected a jaxcalli.trajectory JSON file)")
+        try:
+            data = loads_json(raw, str(path), TrajectoryFileError)
+        except json.JSONDecodeError as exc:  # "Extra data" after the document
+            raise TrajectoryFileError(f"{path}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
+        if not isinstance(data, dict):
+            raise TrajectoryFileError(f"{path}: top level: expected an object, got {json_kind(data)}")
+        if data.get("format") != "jaxcalli.trajectory":
+            hint = " (a handwriting file: plan it with `jaxcalli plan`)" if "strokes" in data and "spline" not in data else ""
+            raise TrajectoryFileError(f"{path}: format: expected 'jaxcalli.trajectory', got {preview(data.get('format'))}{hint}")
