@@ -15,13 +15,7 @@ import pytest
 
 import jaxcalli.cli as cli
 from jaxcalli.trajectory import read_trajectory, write_trajectory
-from tests.test_export import (
-    eval_like_crazyswarm2,
-    firmware_deviation,
-    firmware_parts_read_back,
-    read_like_crazyswarm2,
-    small_trajectory,
-)
+from tests.test_export import firmware_deviation, firmware_parts_read_back, read_like_crazyswarm2, small_trajectory
 
 
 def _files(d):
