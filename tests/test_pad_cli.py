@@ -1,5 +1,5 @@
 """``jaxcalli pad`` on the command line: registration, the missing extra, bad arguments, and one
-real run in a subprocess (the URL it prints serves the page; Ctrl+C stops it with code 0)."""
+real run in a subprocess (the URL it prints serves the page; Ctrl+C and SIGTERM stop it cleanly, exit 130 / 143)."""
 
 import os
 import signal
@@ -46,7 +46,10 @@ def test_bad_arguments_exit_2_with_one_line(capsys, tmp_path):
     assert err.count("\n") == 1 and f"cannot listen on 127.0.0.1:{port}" in err and "--port 0" in err
 
 
-def test_a_real_run_prints_a_url_that_serves_the_page_and_stops_on_ctrl_c(tmp_path):
+@pytest.mark.parametrize(
+    "signum, status, said", [(signal.SIGINT, 130, "jaxcalli: interrupted"), (signal.SIGTERM, 143, "jaxcalli: terminated")]
+)
+def test_a_real_run_prints_a_url_that_serves_the_page_and_stops_on_ctrl_c_or_sigterm(tmp_path, signum, status, said):
     httpx = pytest.importorskip("httpx")
     pytest.importorskip("uvicorn")
     code = "import sys; from jaxcalli.cli import main; sys.exit(main(sys.argv[1:]))"
@@ -72,8 +75,11 @@ def test_a_real_run_prints_a_url_that_serves_the_page_and_stops_on_ctrl_c(tmp_pa
                 time.sleep(0.1)
         assert page.status_code == 200 and "jaxcalli pad" in page.text
         assert httpx.post(base + "/api/plan", json={}, timeout=10).status_code == 403  # no token
-        proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=30) == 0
+        proc.send_signal(signum)  # Ctrl+C, or what service managers and `timeout` send
+        assert proc.wait(timeout=30) == status  # a clean stop whose status says it was interrupted
+        out, err = proc.stdout.read(), proc.stderr.read()
+        assert "jaxcalli pad: stopped" in out and err.strip().splitlines() == [said], err
+        assert "Traceback" not in err
     finally:
         if proc.poll() is None:
             proc.kill()

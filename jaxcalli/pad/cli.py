@@ -7,7 +7,7 @@
 
 This module imports only argparse at load time (``jaxcalli --help`` stays quick). The server needs
 the ``pad`` extra (Starlette and uvicorn); without it the command exits with code 2 and one line
-naming the install command. See docs/pad.md.
+naming the install command. Ctrl+C and SIGTERM stop the server cleanly (exit 130 and 143). See docs/pad.md.
 """
 
 from __future__ import annotations
@@ -71,7 +71,8 @@ def _check_installed() -> None:
 
 
 def run_pad(args) -> int:
-    """Run ``jaxcalli pad`` until Ctrl+C; returns the exit code."""
+    """Run ``jaxcalli pad`` until Ctrl+C or SIGTERM (a clean stop, then KeyboardInterrupt or
+    :class:`~jaxcalli.errors.Terminated`: exit status 130 or 143); returns the exit code."""
     _check_installed()
     from ..cli.arguments import plan_options
     from ..errors import InputError
@@ -101,10 +102,16 @@ def run_pad(args) -> int:
         import webbrowser
 
         webbrowser.open(server.url)  # the socket is listening already: the request waits for the server
+    from ..cli.runtime import sigterm_as_interrupt
+
+    stopped: KeyboardInterrupt | None = None
     try:
-        server.serve()
-    except KeyboardInterrupt:  # uvicorn stops gracefully on Ctrl+C, then passes the signal on
-        pass
+        with sigterm_as_interrupt():  # uvicorn stops gracefully on Ctrl+C or SIGTERM, then passes the signal on
+            server.serve()
+    except KeyboardInterrupt as e:  # Ctrl+C, or Terminated (SIGTERM)
+        stopped = e
     if not args.quiet:
         print("jaxcalli pad: stopped", flush=True)
+    if stopped is not None:
+        raise stopped  # the exit status says so: 130 (Ctrl+C) or 143 (SIGTERM)
     return 0
