@@ -1,6 +1,9 @@
-"""Benchmark: the exports of whole characters, and the ``--max-pieces`` refit's figures and timings.
+"""Benchmark: the exports of whole characters, and the Crazyflie refit's figures and timings.
 
-For each trajectory: spans (= exact Crazyflie pieces), the compressed size of the exact pieces,
+For each trajectory: the default Crazyflie export (the firmware's limits: parts of at most 31
+pieces; the parts, their largest deviation as the firmware evaluates them in float32, and the
+wall time of the whole export with its read-back checks), spans (= exact cubic pieces), the
+compressed size of the exact pieces,
 the refit at ``--max-pieces`` (deviation or refusal, wall time including the search for the
 smallest N when it refuses), the smallest N that meets ``--tolerance-mm`` and its deviation and
 time, ``--split-strokes`` (parts, worst deviation, time), and the time of the setpoint (100 Hz)
@@ -103,6 +106,18 @@ def _refit_row(traj, max_pieces: int, tolerance: float) -> dict:
     return row
 
 
+def _default_row(traj, name: str) -> dict:
+    """The default Crazyflie export: parts, worst float32 deviation, wall time."""
+    import re
+
+    said: list[str] = []
+    files, seconds = _timed(lambda: build_exports([traj], [name], ExportOptions(), said.append))
+    found = re.findall(r"as the firmware evaluates it: ([0-9.e-]+) (mm|m)\)", "\n".join(said))
+    worst = max(float(value) * (1.0 if unit == "mm" else 1e3) for value, unit in found)
+    parts = sum(1 for f in files if f.endswith(".csv"))
+    return {"default": f"{parts} part{'s' if parts > 1 else ''}, {worst:.4f} mm", "default_s": seconds}
+
+
 def _refusal(reference, board_z, max_pieces, tolerance):
     try:
         refit(reference, board_z, max_pieces, tolerance)
@@ -127,25 +142,28 @@ def main() -> None:
             "strokes": len(traj.pen),
             "compressed": stats.compressed_bytes,
         }
+        row.update(_default_row(traj, name))
         row.update(_refit_row(traj, args.max_pieces, args.tolerance_mm * 1e-3))
         _, row["setpoints_s"] = _timed(lambda: build_exports([traj], [name], ExportOptions(formats=("setpoints",)), _quiet))
         _, row["skyc_s"] = _timed(lambda: build_exports([traj], [name], ExportOptions(formats=("skyc",)), _quiet))
         rows.append(row)
     n, tol = args.max_pieces, args.tolerance_mm
     lines = [
-        f"# Exports: Crazyflie refit at --max-pieces {n}, --tolerance-mm {tol:g}",
+        f"# Exports: Crazyflie by default (parts that the firmware takes) and refit in one part of {n}, --tolerance-mm {tol:g}",
         "",
         f"`python {' '.join(sys.argv)}` on {platform.processor() or platform.machine()}, "
         f"{platform.python_version()}, numpy {np.__version__}. Times are wall seconds of one run "
         "(a refusal's time includes the search for the smallest N).",
         "",
-        f"| trajectory | duration s | spans (exact pieces) | strokes | exact compressed B | --max-pieces {n} | time s "
+        f"| trajectory | duration s | spans (exact pieces) | strokes | default export: parts of <= 31, float32 deviation "
+        f"| its time s | exact compressed B | one part of {n} | time s "
         f"| smallest N (deviation, time) | --split-strokes | split time s | setpoints s | skyc s |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
-            f"| {r['name']} | {r['duration']:.1f} | {r['spans']} | {r['strokes']} | {r['compressed']:,} | {r['at_n']} "
+            f"| {r['name']} | {r['duration']:.1f} | {r['spans']} | {r['strokes']} | {r['default']} | {r['default_s']:.2f} "
+            f"| {r['compressed']:,} | {r['at_n']} "
             f"| {r['at_n_s']:.2f} | {r['smallest']} | {r['split']} | {r['split_s']:.2f} | {r['setpoints_s']:.2f} "
             f"| {r['skyc_s']:.2f} |"
         )

@@ -141,12 +141,15 @@ def test_guang_by_default_in_parts_the_firmware_takes_and_the_printed_deviation_
 
 def test_write_whose_export_cannot_meet_its_tolerance_keeps_the_plan_and_says_what_would(tmp_path, capsys):
     out = tmp_path / "o"
+    out.mkdir()
+    for stale in ("一.crazyflie.json", "一.crazyflie.part01.csv", "一.setpoints.csv", "一.skyc"):  # an earlier run's
+        (out / stale).write_text("old", encoding="utf-8")
     args = ["write", "一", "--no-plot", "--out", str(out), "--export", "crazyflie,setpoints", "--max-pieces", "3"]
     assert cli.main(args + ["--tolerance-mm", "0.001"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err
     assert "一: crazyflie: stroke 1 of 1: the best fit in 3 pieces deviates up to" in err and "the plans are written" in err
-    assert _files(out) == ["一.trajectory.json"]  # the plan, and no export
+    assert _files(out) == ["一.trajectory.json"]  # the plan, and no export (the old ones would not match it)
     found = re.search(r"--tolerance-mm ([0-9.]+) or (\d+) pieces a part", err)
     assert found, err
     again = ["export", str(out / "一.trajectory.json"), "--format", "crazyflie", "--out", str(out), "-q"]

@@ -151,18 +151,20 @@ def export_trajectories(
 _PATTERNS = {
     "crazyflie": ("{}.crazyflie.csv", "{}.crazyflie.json", "{}.crazyflie.part*.csv"),
     "setpoints": ("{}.setpoints.csv",),
-    "skyc": ("{}.skyc", "show.skyc"),
+    "skyc": ("{}.skyc",),
 }
 
 
 def stale_exports(names: Sequence[str], out, options) -> list[str]:
-    """Export files in ``out.out`` of an earlier run for ``names``, in the formats asked for now, that
-    this run (staged in the :class:`~jaxcalli._files.OutputSet` ``out``) does not write again."""
+    """Export files in ``out.out`` of an earlier run for ``names`` that this run (staged in the
+    :class:`~jaxcalli._files.OutputSet` ``out``) does not write again: they would not match its
+    plans. In the formats of ``options``, or in every format when nothing is exported (None)."""
     folder = Path(out.out)
-    if options is None or not folder.is_dir():
+    if not folder.is_dir():
         return []
+    formats = options.formats if options is not None else tuple(_PATTERNS)
     staged = set(out.staged())
-    found = {p.name for n in names for f in options.formats for pattern in _PATTERNS[f] for p in folder.glob(pattern.format(n))}
+    found = {p.name for n in names for f in formats for pattern in _PATTERNS[f] for p in folder.glob(pattern.format(n))}
     return sorted(found - staged)
 
 
