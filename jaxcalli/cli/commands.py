@@ -76,7 +76,7 @@ def _write_plans(plans, args, log, exports=None) -> int:
             failed = _export(plans, exports, out.tmp, log)
         from ..export.cli import stale_exports
 
-        out.commit(log, remove=_stale(names, args) + stale_exports(names, out, exports))
+        out.commit(log, remove=_stale(names, args) + stale_exports(names, out))  # new plans: no old export matches
     if failed is not None:  # the plans are kept: say which export failed, what would meet it, how to rerun it
         files = " ".join(str(Path(args.out) / f"{n}.trajectory.json") for n in names)
         again = f"jaxcalli export {files} --format {','.join(exports.formats)} --out {args.out}"

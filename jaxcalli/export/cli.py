@@ -155,14 +155,14 @@ _PATTERNS = {
 }
 
 
-def stale_exports(names: Sequence[str], out, options) -> list[str]:
+def stale_exports(names: Sequence[str], out, formats: Sequence[str] | None = None) -> list[str]:
     """Export files in ``out.out`` of an earlier run for ``names`` that this run (staged in the
-    :class:`~jaxcalli._files.OutputSet` ``out``) does not write again: they would not match its
-    plans. In the formats of ``options``, or in every format when nothing is exported (None)."""
+    :class:`~jaxcalli._files.OutputSet` ``out``) does not write again, in ``formats`` (None: all,
+    as after new plans, which no earlier export matches)."""
     folder = Path(out.out)
     if not folder.is_dir():
         return []
-    formats = options.formats if options is not None else tuple(_PATTERNS)
+    formats = tuple(_PATTERNS) if formats is None else formats
     staged = set(out.staged())
     found = {p.name for n in names for f in formats for pattern in _PATTERNS[f] for p in folder.glob(pattern.format(n))}
     return sorted(found - staged)
@@ -195,5 +195,5 @@ def run_export(args) -> int:
     log = (lambda *a: None) if args.quiet else (lambda msg: print(msg, flush=True))
     with OutputSet(Path(args.out)) as out:  # every file built and checked, then published as a set
         export_trajectories(trajectories, names, out.tmp, options, log)
-        out.commit(log, remove=stale_exports(names, out, options))
+        out.commit(log, remove=stale_exports(names, out, options.formats))
     return 0
