@@ -106,7 +106,8 @@ def firmware_parts(
 
 def _strokes_error(board: Pieces, board_z: float, windows, limits: Limits, tolerance: float, aim: float, label: str) -> PartError:
     """Which strokes fit no part, and what would meet them all (a looser tolerance, or more memory)."""
-    failing, deviation, smallest = [], 0.0, 0
+    failing: list[int] = []
+    deviation, smallest = 0.0, 0.0  # smallest: pieces a part would need (inf: none up to 255)
     for k, (t0, t1) in enumerate(windows):
         part = window(board, t0, t1)
         if fit_within(part, board_z, limits.pieces, aim) is not None:
@@ -127,8 +128,9 @@ def _strokes_error(board: Pieces, board_z: float, windows, limits: Limits, toler
     if math.isfinite(deviation):
         advice.append(f"--tolerance-mm {math.ceil((deviation + FLOAT32_ROOM) * 1e4) / 10:g}")
     if math.isfinite(smallest):
-        extra = f" --max-pieces {smallest}" if smallest > limits.max_pieces else ""
-        advice.append(f"{smallest} pieces a part (--memory-bytes {smallest * RAW_PIECE_BYTES}{extra})")
+        need = int(smallest)
+        extra = f" --max-pieces {need}" if need > limits.max_pieces else ""
+        advice.append(f"{need} pieces a part (--memory-bytes {need * RAW_PIECE_BYTES}{extra})")
     fix = " or ".join(advice) if advice else "lower writing speeds (a plan with fewer spans a stroke)"
     message = (
         f"{where}: {got}, more than --tolerance-mm {tolerance * 1e3:g} allows in one part of {limits.describe()}; "
