@@ -180,13 +180,15 @@ def _load_handwriting(path: str, args, load):
 
 
 def _is_trajectory_file(path: str) -> bool:
-    from ..errors import InputError
+    """Whether the file's first 4 KB name the trajectory format (a look, not a parse: it was refused)."""
+    import re
 
     try:
-        check_trajectory_files([path])
-    except InputError:
+        with open(path, "rb") as f:
+            head = f.read(4096)
+    except OSError:
         return False
-    return True
+    return re.search(rb'"format"\s*:\s*"jaxcalli\.trajectory"', head) is not None
 
 
 def run_fly(args) -> int:
