@@ -98,7 +98,7 @@ def test_export_subcommand_max_pieces_31_on_yi_meets_2_mm(airshow, tmp_path, cap
     )
     assert _files(out) == ["一.crazyflie.csv"]
     printed = capsys.readouterr().out
-    assert "31 pieces, 1 upload of 31" in printed
+    assert "31 pieces (4,092 B raw)" in printed
     traj = read_trajectory(airshow / "一.trajectory.json")
     assert _dense_deviation(traj, (out / "一.crazyflie.csv").read_text()) < 2e-3
 

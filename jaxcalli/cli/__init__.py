@@ -1,7 +1,7 @@
 """The ``jaxcalli`` command.
 
     jaxcalli write 光                    # built-in character -> out/光.trajectory.json, out/光.png
-    jaxcalli write 一马当先 --out plans   # one plan per character (马 needs a file, see below)
+    jaxcalli write 一马当先 --out plans   # one plan per character (马: the simplified form is bundled)
     jaxcalli plan drawing.svg pad.json --out plans
     jaxcalli write 光 --fly              # also fly it: out/光.ink.png, out/光.flight.json, figures
     jaxcalli fly out/光.trajectory.json

@@ -23,7 +23,7 @@ from pathlib import Path
 from .._atomic import atomic_write_bytes
 from ..errors import InputError
 from .checks import check_crazyflie, check_setpoints, check_skyc, world_spline
-from .crazyflie import MEMORY_BYTES, PIECES_PER_UPLOAD, RAW_PIECE_BYTES, crazyflie_csv, crazyflie_stats
+from .crazyflie import MEMORY_BYTES, RAW_PIECE_BYTES, crazyflie_csv, crazyflie_stats
 from .parts import Limits, firmware_parts
 from .pieces import evaluate_pieces, spline_pieces
 from .placement import Pose, check_separation, place_side_by_side
@@ -204,14 +204,13 @@ def _manifest(name: str, duration: float, options: ExportOptions, rows: list[dic
 
 
 def _describe(stats) -> str:
-    uploads = f"{stats.uploads} upload{'s' if stats.uploads != 1 else ''} of {PIECES_PER_UPLOAD}"
+    """``31 pieces (4,092 B raw), compressed 1,406 B`` (the compressed format is printed, not written)."""
     compressed = (
-        f"compressed {stats.compressed_bytes:,} B ({math.ceil(stats.compressed_bytes / 4096)} x 4 KB)"
+        f"compressed {stats.compressed_bytes:,} B"
         if stats.compressed_bytes is not None
         else f"compressed: not representable ({stats.compressed_note})"
     )
-    limit = f", more than the {PIECE_LIMIT} one trajectory may have" if stats.pieces > PIECE_LIMIT else ""
-    return f"{stats.pieces} pieces{limit}, {uploads}, {compressed}"
+    return f"{stats.pieces} pieces ({stats.pieces * RAW_PIECE_BYTES:,} B raw), {compressed}"
 
 
 def _length(metres: float) -> str:
