@@ -1,4 +1,5 @@
-"""Checks shared by every public entry point: float64 mode and arrays of finite numbers."""
+"""Checks shared by every public entry point: float64 mode, float64 arrays (promoted once, at the
+entry), finite numbers, durations, ``w_g`` and option names."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import numpy as np
 
 from .errors import InputError, PrecisionError
 
-__all__ = ["X64_HINT", "as_float_array", "require_x64", "rms"]
+__all__ = ["X64_HINT", "as_float_array", "float64", "float64_problem", "require_x64", "rms"]
 
 X64_HINT = "jax.config.update('jax_enable_x64', True)"
 """The one line that turns float64 on (the CLI and ``tests/conftest.py`` run it at start-up)."""
@@ -34,6 +35,36 @@ def as_float_array(value: Any, name: str) -> np.ndarray:
     if not np.all(np.isfinite(array)):
         raise InputError(f"{name} contains NaN or infinite values")
     return array
+
+
+def float64(value: Any, name: str) -> Any:
+    """``value`` as a float64 JAX array, promoted once here: ints, bools, lists and float32 become
+    float64 (traced values too, so it is safe under ``jit``); complex, strings and objects raise an
+    :class:`InputError` naming ``name``. Values are not checked (see :func:`as_float_array`)."""
+    import jax
+    import jax.numpy as jnp
+
+    if isinstance(value, jax.Array):
+        kind = value.dtype.kind
+    else:
+        try:
+            value = np.asarray(value)
+        except (TypeError, ValueError):
+            raise InputError(f"{name} must be an array of numbers, got {type(value).__name__}") from None
+        kind = value.dtype.kind
+    if kind not in "biuf":
+        raise InputError(f"{name} must be real numbers (float64), got an array of dtype {value.dtype}")
+    return value if isinstance(value, jax.Array) and value.dtype == jnp.float64 else jnp.asarray(value, jnp.float64)
+
+
+def float64_problem(problem: Any, name: str = "problem") -> Any:
+    """``problem`` (a :class:`~jaxcalli.objective.MinJerkProblem`) with every field float64
+    (:func:`float64`), or an :class:`InputError` if it is not one (build it with ``make_problem``)."""
+    from .objective import MinJerkProblem
+
+    if not isinstance(problem, MinJerkProblem):
+        raise InputError(f"{name} must be a jaxcalli.MinJerkProblem (from jaxcalli.make_problem), got {type(problem).__name__}")
+    return MinJerkProblem(*(float64(v, f"{name}.{f}") for f, v in zip(problem._fields, problem)))
 
 
 def rms(x: np.ndarray) -> float:

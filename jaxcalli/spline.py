@@ -204,7 +204,7 @@ def basis_matrix(t: ArrayLike, spans: int, duration: ArrayLike, order: int = 0) 
     Returns:
         ``(K, m + 3)`` matrix ``H`` with ``H[k, i] = d^order F_i / dt^order (t_k)``.
     """
-    t = jnp.atleast_1d(jnp.asarray(t))
+    t = jnp.atleast_1d(jnp.asarray(t, dtype=jnp.float64))
     duration = jnp.asarray(duration, dtype=t.dtype)
     index, values = _local_basis(t, spans, duration, order)
     rows = jnp.arange(t.shape[0])[:, None]
@@ -223,10 +223,10 @@ def evaluate(spline: Spline, t: ArrayLike, order: int = 0) -> Array:
     Returns:
         ``(K, d)`` values, in control-point units per second**order.
     """
-    t = jnp.atleast_1d(jnp.asarray(t, dtype=spline.control_points.dtype))
+    t = jnp.atleast_1d(jnp.asarray(t, dtype=jnp.float64))
     duration = jnp.asarray(spline.duration, dtype=t.dtype)
     index, values = _local_basis(t, spline.spans, duration, order)
-    gathered = spline.control_points[index[:, None] + jnp.arange(DEGREE + 1, dtype=index.dtype)[None, :]]  # (K, 4, d)
+    gathered = jnp.asarray(spline.control_points, jnp.float64)[index[:, None] + jnp.arange(DEGREE + 1, dtype=index.dtype)[None, :]]  # (K, 4, d)
     return jnp.einsum("ka,kad->kd", values, gathered)
 
 

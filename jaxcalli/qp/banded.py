@@ -277,10 +277,10 @@ def banded_qp(problem: MinJerkProblem, tables: SplineTables) -> BandedQP:
     rows = index[:, None] + jnp.asarray(a_idx, dtype=index.dtype)[None, :]
     cols = jnp.broadcast_to(jnp.asarray(a_idx - b_idx, dtype=index.dtype)[None, :], rows.shape)
     contrib = wv[:, a_idx] * values[:, b_idx]
-    hwh = jnp.zeros((n, BAND + 1), t.dtype).at[rows, cols].add(contrib)
+    hwh = jnp.zeros((n, BAND + 1), contrib.dtype).at[rows, cols].add(contrib)
     band = 2.0 * (problem.w_g * alpha**5 * tables.gram + hwh)
     q_rows = index[:, None] + jnp.arange(BAND + 1, dtype=index.dtype)[None, :]  # (N, 4)
-    q = jnp.zeros((n, d.shape[1]), t.dtype).at[q_rows].add(-2.0 * wv[:, :, None] * d[:, None, :])
+    q = jnp.zeros((n, d.shape[1]), wv.dtype).at[q_rows].add(-2.0 * wv[:, :, None] * d[:, None, :])
     c = jnp.sum(w[:, None] * d * d)
     i = jnp.arange(n, dtype=tables.spans.dtype)
     n_real = tables.spans + DEGREE

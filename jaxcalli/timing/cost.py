@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
-from .._checks import require_x64
+from .._checks import float64, float64_problem, require_x64
 from ..errors import InputError
 from ..objective import MinJerkProblem
 from ..options import SOLVERS
@@ -46,12 +46,12 @@ __all__ = [
 
 def durations(problem: MinJerkProblem) -> Array:
     """``(N - 1,)`` durations between consecutive waypoints, seconds."""
-    return jnp.diff(problem.times)
+    return jnp.diff(float64(problem.times, "problem.times"))
 
 
 def with_durations(problem: MinJerkProblem, durations: Array) -> MinJerkProblem:
     """``problem`` with waypoint times ``[0, T_1, T_1 + T_2, ...]`` for ``durations`` ``(N - 1,)``."""
-    T = jnp.asarray(durations)
+    T = float64(durations, "durations")
     return problem._replace(times=jnp.concatenate([jnp.zeros((1,), T.dtype), jnp.cumsum(T)]))
 
 
@@ -156,6 +156,7 @@ def segment_cost(
         ``()`` ``f(T)``, without any time cost.
     """
     require_x64("segment_cost")
+    problem = float64_problem(problem)
     spans = spans_for(problem, spans)
     box, velocity = split_bounds(bounds)
     solver = check_solver(solver, spans, box is not None)
@@ -185,7 +186,7 @@ def check_durations(problem: MinJerkProblem, durations: Any) -> Array:
     """``durations`` as an array of the ``N - 1`` segment durations of ``problem``, or an
     :class:`~jaxcalli.errors.InputError` saying what they are; their values are checked (finite,
     > 0) when they are concrete, outside ``jit``."""
-    T = jnp.asarray(durations)
+    T = float64(durations, "durations")
     n = problem.times.shape[0]
     if T.shape != (n - 1,):
         raise InputError(
