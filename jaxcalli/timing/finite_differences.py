@@ -55,7 +55,7 @@ def centred(be: SegmentCost) -> SegmentCost:
     """``be`` with its waypoints moved by minus their mean: the same ``f`` (translation-invariant),
     with control points and waypoints of the size of the character rather than of its place."""
     d = be.problem.waypoints
-    return dataclasses.replace(be, problem=be.problem._replace(waypoints=d - jnp.mean(d, axis=0)))
+    return dataclasses.replace(be, problem=be.problem._replace(waypoints=d - jnp.mean(d, axis=0, keepdims=True)))
 
 
 def fd_value(be: SegmentCost, T: Array) -> Array:
