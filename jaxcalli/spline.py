@@ -61,7 +61,7 @@ class Spline(NamedTuple):
     @property
     def spans(self) -> int:
         """The static number of spans ``m``."""
-        return self.control_points.shape[0] - DEGREE
+        return np.shape(self.control_points)[0] - DEGREE
 
     def knots(self) -> Array:
         """``(m + 7,)`` knot vector in seconds."""
