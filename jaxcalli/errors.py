@@ -18,6 +18,7 @@ __all__ = [
     "PlanCheckError",
     "PrecisionError",
     "BoundsFitWarning",
+    "ConditioningWarning",
 ]
 
 
@@ -60,6 +61,11 @@ class PrecisionError(JaxcalliError):
 class BoundsFitWarning(UserWarning):
     """Bounds pull the pen-down path far from the strokes (:func:`jaxcalli.plan_waypoints`); the
     pipeline's check refuses such plans instead (:class:`PlanCheckError`)."""
+
+
+class ConditioningWarning(UserWarning):
+    """The problem is so stiff (``w_g`` large against the fit weights at this knot spacing) that the
+    QP solvers agree only to about ``eps`` times its stiffness ratio (`jaxcalli._checks.stiffness`)."""
 
 
 class Terminated(KeyboardInterrupt):

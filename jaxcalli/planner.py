@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import qp
-from ._checks import as_float_array, float64_problem, require_x64
+from ._checks import as_float_array, check_choice, check_problem, require_x64
 from .assemble import MinJerkSolution, assemble_trajectory, min_jerk_solution, warn_bounded_fit
 from .bounds import BoundSpec
 from .errors import InputError, SolverError
@@ -118,8 +118,8 @@ def min_jerk_spline(
         on_failure: with ``bounds``: ``"raise"`` or ``"nan"``.
     """
     require_x64("min_jerk_spline")
-    problem = float64_problem(problem)
-    check_span_count(spans)
+    problem = check_problem(problem, check_span_count(spans))
+    check_choice(on_failure, ("raise", "nan"), "on_failure")
     if isinstance(bounds, BoundSpec):
         bounds, velocity = bounds.bounds(), velocity or bounds.has_velocity
     return _wrap(problem, qp.solve(problem, spans, solver=solver, bounds=bounds, velocity=velocity, on_failure=on_failure))

@@ -226,7 +226,9 @@ def evaluate(spline: Spline, t: ArrayLike, order: int = 0) -> Array:
     t = jnp.atleast_1d(jnp.asarray(t, dtype=jnp.float64))
     duration = jnp.asarray(spline.duration, dtype=t.dtype)
     index, values = _local_basis(t, spline.spans, duration, order)
-    gathered = jnp.asarray(spline.control_points, jnp.float64)[index[:, None] + jnp.arange(DEGREE + 1, dtype=index.dtype)[None, :]]  # (K, 4, d)
+    gathered = jnp.asarray(spline.control_points, jnp.float64)[
+        index[:, None] + jnp.arange(DEGREE + 1, dtype=index.dtype)[None, :]
+    ]  # (K, 4, d)
     return jnp.einsum("ka,kad->kd", values, gathered)
 
 

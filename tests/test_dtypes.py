@@ -52,7 +52,9 @@ def test_the_re_segmentation_cost_and_its_gradient(form, points, T):
     cast = FORMS[form]
     np.testing.assert_array_equal(timing.segment_cost(f64, cast(T), SPANS), reference)
     np.testing.assert_array_equal(timing.segment_cost(other, T64, SPANS), reference)
-    np.testing.assert_array_equal(timing.segment_cost(f64, cast(T), SPANS, solver="kkt"), timing.segment_cost(f64, T64, SPANS, solver="kkt"))
+    np.testing.assert_array_equal(
+        timing.segment_cost(f64, cast(T), SPANS, solver="kkt"), timing.segment_cost(f64, T64, SPANS, solver="kkt")
+    )
     grad = timing.segment_cost_grad(f64, T64, SPANS)
     np.testing.assert_array_equal(timing.segment_cost_grad(other, cast(T), SPANS), grad)
     np.testing.assert_array_equal(timing.durations(other), timing.durations(f64))
@@ -102,7 +104,10 @@ def test_integer_times_on_the_banded_path_give_the_float_numbers():
     f = jc.segment_cost(problem, Ti.astype(float), spans)
     assert jc.segment_cost(problem, Ti, spans) == f
     ad = jc.segment_cost_grad(problem, Ti.astype(float), spans)
-    np.testing.assert_array_equal(jc.segment_cost_grad(problem, Ti, spans, gradient="forward"), jc.segment_cost_grad(problem, Ti.astype(float), spans, gradient="forward"))
+    np.testing.assert_array_equal(
+        jc.segment_cost_grad(problem, Ti, spans, gradient="forward"),
+        jc.segment_cost_grad(problem, Ti.astype(float), spans, gradient="forward"),
+    )
     raw = jc.MinJerkProblem(jnp.asarray(wp), jnp.asarray(_times(Ti)), jnp.ones(8), jnp.asarray(jc.DEFAULT_W_G))
     for solver in ("banded", "kkt", "elimination"):
         np.testing.assert_allclose(jc.min_jerk_spline(raw, spans, solver=solver).value, f, rtol=1e-9)

@@ -81,7 +81,9 @@ def test_the_three_fd_forms_give_the_same_numbers():
     problem, spans = _spiral(15, seed=3)
     T = timing.durations(problem)
     ad = timing.segment_cost_grad(problem, T, spans, mode="fixed")
-    forms = {fd: timing.segment_cost_grad(problem, T, spans, gradient="central", mode="fixed", fd=fd) for fd in ("vmap", "map", "loop")}
+    forms = {
+        fd: timing.segment_cost_grad(problem, T, spans, gradient="central", mode="fixed", fd=fd) for fd in ("vmap", "map", "loop")
+    }
     assert _rel(forms["map"], forms["vmap"]) <= 1e-9
     assert _rel(forms["loop"], forms["vmap"]) <= 1e-9
     assert _rel(forms["vmap"], ad) <= 1e-8

@@ -268,7 +268,7 @@ def banded_qp(problem: MinJerkProblem, tables: SplineTables) -> BandedQP:
         :class:`BandedQP` with ``n = m_b + 3`` control points; the first three are pinned to the
         first waypoint, control points ``m .. m + 2`` to the last, the rest past ``m + 3`` to 0.
     """
-    d, t, w = problem.waypoints, problem.times, problem.weights
+    d, w = problem.waypoints, problem.weights
     n = tables.coefficients.shape[0] + DEGREE
     index, values, alpha = waypoint_basis(problem, tables)  # values[k, a] = F_{j+a}(t_k)
     wv = w[:, None] * values

@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
-from .._checks import float64, float64_problem, require_x64
+from .._checks import check_duration_values, check_problem, float64, require_x64
 from ..errors import InputError
 from ..objective import MinJerkProblem
 from ..options import SOLVERS
@@ -156,7 +156,7 @@ def segment_cost(
         ``()`` ``f(T)``, without any time cost.
     """
     require_x64("segment_cost")
-    problem = float64_problem(problem)
+    problem = check_problem(problem, spans)
     spans = spans_for(problem, spans)
     box, velocity = split_bounds(bounds)
     solver = check_solver(solver, spans, box is not None)
@@ -193,12 +193,7 @@ def check_durations(problem: MinJerkProblem, durations: Any) -> Array:
             f"durations must have shape ({n - 1},), the segment durations between the {n} waypoints, got shape "
             f"{T.shape}; from the waypoint times: jaxcalli.durations(problem) or jnp.diff(times)"
         )
-    try:
-        values = np.asarray(T)
-    except (jax.errors.TracerArrayConversionError, jax.errors.ConcretizationTypeError):
-        return T  # traced (under jit, vmap or grad): the shape is checked, the values cannot be
-    if not (np.all(np.isfinite(values)) and np.all(values > 0)):
-        raise InputError(f"durations must be finite and > 0 (seconds), got min {values.min():.4g}")
+    check_duration_values(T)  # traced (under jit, vmap or grad): the shape is checked, the values cannot be
     return T
 
 

@@ -31,7 +31,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._checks import float64_problem, require_x64
+from .._checks import check_duration_values, check_problem, require_x64
 from ..errors import InputError, SolverError
 from ..objective import MinJerkProblem
 from ..options import TimingOptions
@@ -298,7 +298,8 @@ def resegment(
     require_x64("resegment")
     if not isinstance(options, TimingOptions):
         raise InputError(f"options must be a jaxcalli.TimingOptions, got {type(options).__name__}")
-    problem = float64_problem(problem)
+    problem = check_problem(problem, spans)
+    check_duration_values(durations(problem), "the durations of problem.times")
     spans = spans_for(problem, spans)
     options.check(problem.times.shape[0] - 1, float(problem.times[-1]))
     box, velocity = split_bounds(bounds)

@@ -106,9 +106,7 @@ def fd_scale(mask: Array, mode: str) -> Array:
     return jnp.where(count > 1.0, (count - 1.0) / jnp.maximum(count, 1.0), 0.0)
 
 
-def finite_difference(
-    run: Callable, value: Callable, T: Array, mask: Array, method: str, mode: str, h: float | None
-) -> Array:
+def finite_difference(run: Callable, value: Callable, T: Array, mask: Array, method: str, mode: str, h: float | None) -> Array:
     """``(S,)`` forward (``method="forward"``) or central differences of ``value`` at ``T`` on
     :func:`fd_directions`; ``run`` maps ``value`` over the rows of an ``(S, S)`` array (a ``vmap``,
     a ``lax.map`` or a Python loop). ``h``: the step in seconds, default :data:`PAPER_H` forward,

@@ -39,14 +39,14 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array, lax
 
-from .._checks import float64_problem, require_x64
+from .._checks import check_choice, check_problem, require_x64
 from ..errors import InputError
 from ..objective import MinJerkProblem
 from ..options import GRADIENTS, MODES
 from ..spans import spans_for
 from .cost import SegmentCost, check_durations, check_solver, durations, segment_cost_for, split_bounds
 from .finite_differences import FD_FORMS, centred, fd_directions, fd_value, finite_difference
-from .finite_differences import fd_scale as _fd_scale
+from .finite_differences import fd_scale as _fd_scale  # noqa: F401  (the older private name, used by tests)
 
 __all__ = ["FD_FORMS", "GRADIENTS", "MODES", "fd_directions", "gradient", "segment_cost_grad", "segment_stats"]
 
@@ -112,13 +112,11 @@ def segment_cost_grad(
         ``(N - 1,)`` gradient.
     """
     require_x64("segment_cost_grad")
-    problem = float64_problem(problem)
+    problem = check_problem(problem, spans)
     if mode not in MODES:
         raise InputError(f"mode must be 'fixed' (keep the total time) or 'free' (with a time cost k_T), got {mode!r}")
-    if gradient not in GRADIENTS:
-        raise InputError(f"gradient must be one of {GRADIENTS}, got {gradient!r}")
-    if fd not in FD_FORMS:
-        raise InputError(f"fd must be one of {FD_FORMS}, got {fd!r}")
+    check_choice(gradient, GRADIENTS, "gradient")
+    check_choice(fd, FD_FORMS, "fd")
     if batched is not None:
         fd = "vmap" if batched else "map"
     spans = spans_for(problem, spans)
@@ -155,7 +153,7 @@ def segment_stats(problem: MinJerkProblem, spans: int | None = None, *, bounds: 
     The two figures every trajectory file's ``stats`` carries: ``f`` without any time cost, and its
     full gradient with respect to the durations between consecutive waypoints, in order (AD).
     """
-    problem = float64_problem(problem)
+    problem = check_problem(problem, spans)
     spans = spans_for(problem, spans)
     box, velocity = split_bounds(bounds)
     solver = check_solver(solver, spans, box is not None)
