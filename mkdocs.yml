@@ -27,6 +27,7 @@ nav:
 exclude_docs: |
   notes/
   pad_screenshot.py
+  griffe_roles.py
 plugins:
   - search
   - mkdocstrings:
@@ -39,3 +40,5 @@ plugins:
             show_root_heading: true
             members_order: source
             filters: ["!^_"]
+            extensions:
+              - docs/griffe_roles.py
