@@ -15,6 +15,7 @@ import numpy as np
 from .errors import ConditioningWarning, InputError, PrecisionError
 
 __all__ = [
+    "PROBLEM_FIELDS",
     "STIFFNESS_WARN",
     "X64_HINT",
     "as_float_array",
@@ -28,6 +29,9 @@ __all__ = [
     "rms",
     "stiffness",
 ]
+
+PROBLEM_FIELDS = ("waypoints", "times", "weights", "w_g")
+"""The fields of :class:`~jaxcalli.objective.MinJerkProblem` (which imports this module)."""
 
 STIFFNESS_WARN = 1e10
 """Stiffness ratio (:func:`stiffness`) above which a :class:`ConditioningWarning` is issued: there
@@ -83,11 +87,9 @@ def float64(value: Any, name: str) -> Any:
 def float64_problem(problem: Any, name: str = "problem") -> Any:
     """``problem`` (a :class:`~jaxcalli.objective.MinJerkProblem`) with every field float64
     (:func:`float64`), or an :class:`InputError` if it is not one (build it with ``make_problem``)."""
-    from .objective import MinJerkProblem
-
-    if not isinstance(problem, MinJerkProblem):
+    if getattr(problem, "_fields", None) != PROBLEM_FIELDS:  # MinJerkProblem, without importing it here
         raise InputError(f"{name} must be a jaxcalli.MinJerkProblem (from jaxcalli.make_problem), got {type(problem).__name__}")
-    return MinJerkProblem(*(float64(v, f"{name}.{f}") for f, v in zip(problem._fields, problem)))
+    return type(problem)(*(float64(v, f"{name}.{f}") for f, v in zip(problem._fields, problem)))
 
 
 def concrete(value: Any) -> np.ndarray | None:

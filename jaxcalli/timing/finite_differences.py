@@ -24,7 +24,8 @@ from jax import Array
 
 from ..objective import jerk_integral
 from ..qp.banded import BAND, waypoint_basis
-from .cost import SegmentCost, _solved
+from ..status import Status
+from .cost import SegmentCost
 
 __all__ = [
     "FD_FORMS",
@@ -69,7 +70,7 @@ def fd_value(be: SegmentCost, T: Array) -> Array:
     residual = jnp.einsum("ka,kad->kd", values, window - problem.waypoints[:, None, :])
     fit = jnp.sum(problem.weights[:, None] * residual * residual)
     value = problem.w_g * jerk_integral(be.tables.coefficients, sol.x, alpha) + fit
-    return jnp.where(_solved(sol), value, jnp.nan)
+    return jnp.where(jnp.all(sol.status == int(Status.SOLVED)), value, jnp.nan)
 
 
 def central_step(T: Array, mask: Array) -> Array:
