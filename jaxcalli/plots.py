@@ -37,21 +37,51 @@ CJK_FAMILIES = (
 )
 
 
-@functools.lru_cache(maxsize=1)
-def cjk_family() -> str | None:
-    """The name of an installed font family with CJK glyphs (matplotlib's font list), or ``None``.
+#: File names of CJK fonts looked for among the system's font files when matplotlib's cached font
+#: list has none (a font installed after the cache was built, e.g. by ``.ci/run``).
+CJK_FILES = ("wqy-microhei", "wqy-zenhei", "notosanscjk", "notoserifcjk", "sourcehan", "droidsansfallback", "uming", "ukai")
 
-    Nothing global is changed: figures pass it per text (:func:`title_font`). On Debian,
-    ``apt install fonts-noto-cjk`` provides one.
-    """
+
+def _register_cjk_file() -> None:
+    """Add the first system font file named like a CJK font to matplotlib's font list (the cached
+    list predates fonts installed since; adding one font is the only change, and it is idempotent)."""
     from matplotlib import font_manager
 
-    names = sorted({f.name for f in font_manager.fontManager.ttflist})
+    for path in sorted(font_manager.findSystemFonts()):
+        stem = Path(path).name.lower().replace("-", "").replace("_", "")
+        if any(want.replace("-", "") in stem for want in CJK_FILES):
+            try:
+                font_manager.fontManager.addfont(path)
+            except (OSError, RuntimeError, ValueError):  # an unreadable font file: try the next one
+                continue
+            return
+
+
+def _find_cjk(names: list[str]) -> str | None:
     for wanted in CJK_FAMILIES:
         for name in names:
             if name.startswith(wanted):
                 return name
     return None
+
+
+@functools.lru_cache(maxsize=1)
+def cjk_family() -> str | None:
+    """The name of an installed font family with CJK glyphs (matplotlib's font list), or ``None``.
+
+    When matplotlib's cached font list has none, the system's font files are searched once for a
+    CJK font (:data:`CJK_FILES`) and it is added to matplotlib's list; figures pass the family per
+    text (:func:`title_font`), no rcParams change. ``.ci/run`` installs Debian's
+    ``fonts-wqy-microhei`` (1.6 MB, simplified and traditional Chinese and the kanji; Noto CJK is
+    56 MB); ``apt install fonts-wqy-microhei`` or ``fonts-noto-cjk`` provides one by hand.
+    """
+    from matplotlib import font_manager
+
+    found = _find_cjk(sorted({f.name for f in font_manager.fontManager.ttflist}))
+    if found is None:
+        _register_cjk_file()
+        found = _find_cjk(sorted({f.name for f in font_manager.fontManager.ttflist}))
+    return found
 
 
 def display_name(name: str) -> str:

@@ -49,9 +49,17 @@ def tracking_figure(t, ref, resp, quantity: str = "position", contact=None, titl
     return fig
 
 
-def _ink_axes(ax, ink: np.ndarray, grid: BoardGrid, title: str):
+def _ink_axes(ax, ink: np.ndarray, grid: BoardGrid, title: str, square: bool = False):
+    """The ink raster on ``ax`` at true aspect; ``square`` shows a square window around it (a flat
+    character such as 一 then keeps a readable size in a grid of panels)."""
     ax.imshow(ink, cmap="gray_r", vmin=0, vmax=1, extent=grid.extent(), interpolation="nearest")
     ax.set_aspect("equal")
+    if square:
+        left, right, bottom, top = grid.extent()
+        half = 0.5 * max(right - left, top - bottom)
+        cx, cy = 0.5 * (left + right), 0.5 * (bottom + top)
+        ax.set_xlim(cx - half, cx + half)
+        ax.set_ylim(cy - half, cy + half)
     ax.set_title(title, fontsize=9, **title_font())
     ax.set_xlabel("x (m)")
 
@@ -90,7 +98,7 @@ def ink_panel_figure(inks: Sequence[np.ndarray], grids: Sequence[BoardGrid], nam
     for i, ax in enumerate(axes):
         if i < len(inks):
             note = f"\n{notes[i]}" if notes is not None else ""
-            _ink_axes(ax, inks[i], grids[i], f"UAV {i + 1}: {display_name(names[i])}{note}")
+            _ink_axes(ax, inks[i], grids[i], f"UAV {i + 1}: {display_name(names[i])}{note}", square=True)
         else:
             ax.set_axis_off()
     count = min(len(inks), 4)
