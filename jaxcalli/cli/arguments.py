@@ -139,6 +139,11 @@ def _path_group(p: argparse.ArgumentParser, from_defaults: PathOptions) -> None:
         help="split-and-merge threshold: largest distance of the input to the "
         f"turning-point polyline, millimetres on the board (default: {from_defaults.threshold * 1e3:g})",
     )
+    g.add_argument(
+        "--uniform-width",
+        action="store_true",
+        help="one press along every stroke (or the pen pressure's): no width profile from the writing",
+    )
 
 
 def _planner_group(p: argparse.ArgumentParser, from_defaults: PathOptions) -> None:
@@ -268,6 +273,7 @@ def plan_options(args):
         vertical_speed=args.vertical_speed,
         lift_height=args.lift_height,
         threshold=args.threshold * 1e-3,
+        uniform_width=bool(getattr(args, "uniform_width", False)),
     )
     timing = None
     if not args.no_resegment:

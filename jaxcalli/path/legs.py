@@ -36,6 +36,7 @@ from ..errors import InputError
 from ..strokes import Character, Stroke
 from ..turning import DEFAULT_THRESHOLD, split_and_merge
 from .options import PathOptions
+from .press import node_depths, press_profiles, profiled
 from .speed import arc_length, corner_speeds, profile_times
 
 __all__ = ["Waypoints", "build_waypoints", "turning_indices"]
@@ -244,27 +245,23 @@ class _Builder:
         # can be milliseconds apart).
         return np.maximum(dts, 1e-3)
 
-    def along(self, s: Stroke, idx: np.ndarray, tp: np.ndarray, z_write: np.ndarray, k) -> None:
-        """Along the stroke on the board (a dot stays down ``dot_time``)."""
+    def along(self, s: Stroke, idx: np.ndarray, tp: np.ndarray, depth: np.ndarray, k, profile: bool) -> None:
+        """Along the stroke on the board (a dot stays down ``dot_time``), pressed ``depth`` (per
+        stroke point): at every waypoint with a width ``profile``, else at the turning points and
+        linearly between them."""
         o = self.o
+        z_write = o.board_z - depth[idx]
         if idx.shape[0] == 1:
             self.add(tp[0], z_write[0], o.dot_time, o.contact_weight, True, k)
             return
         nodes = self.stroke_nodes(tp, z_write)
         if s.t is None and o.writing_accel > 0:
             nodes = self.refine_slow_parts(nodes)
+        if profile:
+            nodes = nodes._replace(z=list(o.board_z - node_depths(s.points, idx, depth, np.asarray(nodes.xy), nodes.seg)))
         dts = self.stroke_times(s, idx, nodes)
         for xy, z, w, dt in zip(nodes.xy[1:], nodes.z[1:], nodes.w[1:], dts, strict=True):
             self.add(xy, z, float(dt), w, True, k)
-
-
-def _press_heights(s: Stroke, idx: np.ndarray, o: PathOptions) -> np.ndarray:
-    """Tip heights at the turning points: the press depth from the pressure, or the nominal one."""
-    if s.pressure is not None:
-        depth = o.press_min + s.pressure[idx] * (o.press_max - o.press_min)
-    else:
-        depth = np.full(idx.shape[0], o.press_depth)
-    return o.board_z - depth
 
 
 def build_waypoints(board: Character, options: PathOptions = PathOptions(), indices: Sequence | None = None) -> Waypoints:
@@ -286,11 +283,12 @@ def build_waypoints(board: Character, options: PathOptions = PathOptions(), indi
     z_lift = o.board_z + o.lift_height
     windows, turning = [], []
     prev_xy = None
+    depths, profile = press_profiles(board, o), profiled(board, o)
     for k, (s, idx) in enumerate(zip(board.strokes, indices)):
         idx = np.asarray(idx)
         tp = s.points[idx]
         turning.append(tp)
-        z_write = _press_heights(s, idx, o)
+        z_write = o.board_z - depths[k][idx]
         b.transit(prev_xy, tp[0], k)
         # Hover above the stroke: the transit's tracking error dies out before the descent.
         b.hover(tp[0], o.settle_time if prev_xy is None else max(o.settle_time, o.approach_time), k)
@@ -299,7 +297,7 @@ def build_waypoints(board: Character, options: PathOptions = PathOptions(), indi
         t_down = b.now
         if o.settle_time > 0 and idx.shape[0] > 1:  # press, then move
             b.add(tp[0], z_write[0], o.settle_time, o.contact_weight, True, k)
-        b.along(s, idx, tp, z_write, k)
+        b.along(s, idx, tp, depths[k], k, profile)
         if o.settle_time > 0 and idx.shape[0] > 1:  # stop, then lift
             b.add(tp[-1], z_write[-1], o.settle_time, o.contact_weight, True, k)
         t_last = b.now

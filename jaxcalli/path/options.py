@@ -81,6 +81,8 @@ class PathOptions:
         clearance: smallest tip height above the board accepted during a transit, m.
         ink_tolerance: largest accepted distance of the pen-down path to its input stroke, m.
         board_z: height of the board surface, m.
+        uniform_width: no width profile (:mod:`jaxcalli.path.press`): every stroke pressed
+            ``press_depth`` (or by its pressure), as before the profiles.
     """
 
     writing_speed: float = 0.1
@@ -107,8 +109,11 @@ class PathOptions:
     clearance: float = 0.02
     ink_tolerance: float = 0.008
     board_z: float = 0.0
+    uniform_width: bool = False
 
     def __post_init__(self) -> None:
+        if not isinstance(self.uniform_width, bool):
+            raise InputError(f"uniform_width must be True or False, got {self.uniform_width!r}")
         for name in _POSITIVE:
             v = getattr(self, name)
             if not (_number(v) and v > 0):

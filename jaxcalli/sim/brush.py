@@ -27,10 +27,11 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .params import GRAVITY, BrushParams
 
-__all__ = ["Contact", "contact", "footprint_width", "friction_force", "normal_force"]
+__all__ = ["Contact", "contact", "descent_for_width", "footprint_width", "friction_force", "normal_force", "travel_descent"]
 
 
 class Contact(NamedTuple):
@@ -79,3 +80,23 @@ def friction_force(normal, v_xy, b: BrushParams):
     """Coulomb friction (N, (2,)) of the bristles against the horizontal tip velocity ``v_xy``."""
     speed = jnp.sqrt(jnp.sum(v_xy**2) + b.friction_speed**2)
     return -b.friction * normal * v_xy / speed
+
+
+def travel_descent(b: BrushParams) -> float:
+    """The descent (m) at which the shaft reaches the top of the bearing's travel (``d1``): pressing
+    further is a bearing fault."""
+    return float(_breakpoints(b)[2])
+
+
+def descent_for_width(width, b: BrushParams) -> np.ndarray:
+    """The descent ``d`` (m) whose footprint is ``width`` (m): the inverse of
+    ``footprint_width(normal_force(d))`` on ``(0, d1]`` (host NumPy, any shape).
+
+    Widths at or below the bare tip give the touch (0); widths past the one at the end of the
+    bearing's travel give ``d1`` (the caller limits the press further, see :mod:`jaxcalli.path.press`).
+    """
+    weight, d0, d1, _, k_e = _breakpoints(b)
+    w = np.asarray(width, dtype=float)
+    n = np.maximum(w - b.tip_width, 0.0) * b.bristle_stiffness / (2.0 * b.spread)
+    d = np.where(n <= weight, n / b.bristle_stiffness, d0 + (n - weight) / k_e)
+    return np.minimum(d, d1)

@@ -29,6 +29,7 @@ from .metrics import ink_metrics, nominal_width, tracking_metrics
 from .outputs import write_outputs
 from .params import SimParams, default_sim_params
 from .simulate import LATENCY_BUFFER, Flight, Reference, simulate_batch
+from .widths import intended_stroke_widths, width_report
 
 __all__ = [
     "PAPER_LOOP",
@@ -66,19 +67,23 @@ class FlightOptions(NamedTuple):
         tip velocity) to ``a_r,x`` and ``a_r,y``. On by default.
     predict_latency: bring the motion-capture estimate forward by the known mocap latency
         (``p_est + v_est * latency``) before the outer loop uses it. On by default.
+    ground_effect_feedforward: divide the reference's thrust share (``g + a_r,z``) by the ground
+        effect's thrust gain at the *planned* height (the model of :mod:`jaxcalli.sim.vehicle`),
+        so the 0.6 % more thrust at the writing height than at the lift height does not hold the
+        brush 3 mm too high. On by default (issue 22).
     tilt_compensation: place the UAV reference along the planned thrust axis above the tip, so
         the tip (not the UAV) follows the plan when the UAV tilts; off (it does not pay: see
         docs/notes/issue-6.md).
 
-    The three defaults that are on are not in the paper, and none of them changes its outer loop:
-    eq. 8's gains, its poles (eq. 9) and eq. 1-2 stay the paper's. The two feedforwards enter only
-    through ``a_r``, the reference acceleration the ground station already streams: the known
-    force of the brush on the board during *planned* contact. The paper's bearing exists so that
+    The four defaults that are on are not in the paper, and none of them changes its outer loop:
+    eq. 8's gains, its poles (eq. 9) and eq. 1-2 stay the paper's. The three feedforwards enter
+    only through ``a_r``, the reference acceleration the ground station already streams: the known
+    force of the brush on the board during *planned* contact, and the ground effect's thrust gain
+    at the planned height (the simulation's own model: a real vehicle's would be identified). The paper's bearing exists so that
     "contact forces barely reach the airframe"; the one force a bearing cannot keep off is the
     brush's own weight, which the board takes at touchdown (a 0.1 N step that the paper's soft z
     loop answers with an 8 mm offset). The latency prediction is in the estimator, which the paper
-    does not describe. ``FlightOptions(contact_feedforward=False, friction_feedforward=False,
-    predict_latency=False)`` is the paper's loop with nothing added.
+    does not describe. ``PAPER_LOOP`` (all four off) is the paper's loop with nothing added.
     """
 
     rate_hz: float = 200.0
@@ -97,6 +102,7 @@ class FlightOptions(NamedTuple):
     friction_feedforward: bool = True
     predict_latency: bool = True
     tilt_compensation: bool = False
+    ground_effect_feedforward: bool = True
 
 
 class FlightResult(NamedTuple):
@@ -114,7 +120,9 @@ class FlightResult(NamedTuple):
 
 
 #: The paper's outer loop with nothing added (no feedforward of the brush, no latency prediction).
-PAPER_LOOP = FlightOptions(contact_feedforward=False, friction_feedforward=False, predict_latency=False)
+PAPER_LOOP = FlightOptions(
+    contact_feedforward=False, friction_feedforward=False, predict_latency=False, ground_effect_feedforward=False
+)
 
 
 def _require_x64():
@@ -150,6 +158,7 @@ def sim_params(options: FlightOptions = FlightOptions()) -> SimParams:
         contact_feedforward=1.0 if o.contact_feedforward else 0.0,
         friction_feedforward=1.0 if o.friction_feedforward else 0.0,
         tilt_compensation=1.0 if o.tilt_compensation else 0.0,
+        ground_effect_feedforward=1.0 if o.ground_effect_feedforward else 0.0,
         sensing=p.sensing._replace(
             mocap_every=int(round(every)),
             latency_steps=int(round(latency)),
@@ -273,8 +282,10 @@ def fly_trajectories_full(
         if sources is not None:
             m["trajectory"] = str(sources[i])
         m.update(tracking_metrics(flight, p, valid, params))
-        ink_m, ink, ink_ref = ink_metrics(flight, valid, strokes, w_nom, grid, planned)
+        ink_m, ink, ink_ref = ink_metrics(flight, valid, strokes, w_nom, grid, planned, q.stroke_widths)
         m.update(ink_m)
+        m["ink_reference_width"] = "nominal" if q.stroke_widths is None else "intended (the plan's press, per stroke point)"
+        m["width"] = width_report(p[:, 2], planned, np.asarray(flight.width), params.brush)
         m["nominal_descent_mm"] = 1e3 * d_nom
         m["ink_reference"] = q.stroke_source
         m["board"] = {
@@ -310,6 +321,7 @@ class PreparedFlight(NamedTuple):
     stroke_source: str
     envelope: FlightEnvelope
     warnings: tuple[str, ...]
+    stroke_widths: list[np.ndarray] | None = None
 
 
 def prepare_flight(traj, options: FlightOptions, params: SimParams, label: str) -> PreparedFlight:
@@ -346,7 +358,8 @@ def prepare_flight(traj, options: FlightOptions, params: SimParams, label: str) 
         stroke_source = "planned pen-down path (the plan has no input strokes)"
     strokes = [np.asarray(s, dtype=float).reshape(-1, 2) for s in strokes]
     planned_ink_grid(strokes + [p[planned, :2]], options.px_per_mm, label, p[0, :2])
-    return PreparedFlight((p, v, a), t, bz, strokes, stroke_source, envelope, tuple(warnings))
+    widths = intended_stroke_widths(getattr(traj, "problem", None), bz, strokes, params.brush)
+    return PreparedFlight((p, v, a), t, bz, strokes, stroke_source, envelope, tuple(warnings), widths)
 
 
 def _pen_down_polylines(p: np.ndarray, planned: np.ndarray) -> list[np.ndarray]:

@@ -106,17 +106,25 @@ def ink_metrics(
     width_nominal: float,
     grid: BoardGrid,
     planned: np.ndarray | None = None,
+    stroke_widths: Sequence[np.ndarray] | None = None,
 ) -> tuple[dict, np.ndarray, np.ndarray]:
     """(metrics, flown ink, reference ink) on ``grid``; ``strokes`` are the input strokes in metres.
 
     ``planned`` (K,) marks the samples where the plan has the brush on the board (for
-    ``stray_ink_transit_mm2``); without it that key is not computed.
+    ``stray_ink_transit_mm2``); without it that key is not computed. ``stroke_widths`` (one
+    ``(K_i,)`` per stroke, m) draws the reference at the plan's intended widths
+    (:func:`jaxcalli.sim.widths.intended_stroke_widths`) instead of ``width_nominal``.
     """
     valid = np.asarray(valid, dtype=bool)
     tip = np.asarray(flight.tip)[valid]
     width = np.asarray(flight.width)[valid]
     flown = render_path(tip[:, :2], width, grid)
-    ref = render_polylines(strokes, width_nominal, grid)
+    if stroke_widths is None:
+        ref = render_polylines(strokes, width_nominal, grid)
+    else:
+        ref = np.zeros_like(flown)
+        for line, w in zip(strokes, stroke_widths):
+            ref |= render_path(np.asarray(line, dtype=float).reshape(-1, 2), np.asarray(w, dtype=float), grid)
     far_line = distance_to_polylines_m(strokes, grid) > STRAY_DISTANCE
     dist_ref = ndimage.distance_transform_edt(~ref) * grid.pixel if ref.any() else np.full(ref.shape, np.inf)
     inter = np.count_nonzero(flown & ref)

@@ -116,6 +116,7 @@ class SimParams(NamedTuple):
     tilt_compensation: float  # -, 1.0 offsets the UAV reference along the planned thrust axis (not in the paper)
     board_z: float  # m, board surface height
     dt: float  # s, simulation and control step
+    ground_effect_feedforward: float = 0.0  # -, 1.0 scales a_r,z for the ground effect at the planned height (not in the paper)
 
 
 def default_sim_params(rate_hz: float = 200.0, board_z: float = 0.0) -> SimParams:

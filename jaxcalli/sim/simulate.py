@@ -154,6 +154,10 @@ def _step(params: SimParams, carry: _Carry, xs):
     f_plan = _brush.friction_force(n_plan, tip_v[:2], bp)
     a_r = a_r.at[2].add(-params.contact_feedforward * n_plan / vp.mass)
     a_r = a_r.at[:2].add(-params.friction_feedforward * f_plan / vp.mass)
+    # optional (not in the paper): the thrust gain of the ground effect at the planned height
+    # (vehicle.ground_effect_ratio), so that the commanded thrust, multiplied by it, gives a_r
+    gain = dp.ground_effect * (ground_effect_ratio(p_r[2] - params.board_z, vp) - 1.0) + 1.0
+    a_r = a_r.at[2].add(-params.ground_effect_feedforward * (1.0 - 1.0 / gain) * (GRAVITY + a_r[2]))
     a_c = rpt_command(gains, carry.integral, p_r, v_r, a_r, p_c, v_c)
     integral = carry.integral + (p_r - p_c) * dt
     thr_c, phi_c, theta_c = inner_loop_references(a_c, 0.0, GC[0, 2] * GRAVITY)
