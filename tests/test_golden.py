@@ -43,13 +43,17 @@ def _options(mode: str) -> jc.PlanOptions:
     ``vmap``-ed padded one (``executor="vmap"``); the bounded one with proxsuite.
     """
     if mode == "fixed":
-        return jc.PlanOptions(timing=None)
+        return jc.PlanOptions(timing=None, path=UNIFORM)
     if mode == "bounded":
-        return jc.PlanOptions(timing=None, bounds=jc.BoundSpec(max_accel=0.05), solver="proxsuite")
+        return jc.PlanOptions(timing=None, bounds=jc.BoundSpec(max_accel=0.05), solver="proxsuite", path=UNIFORM)
     gradient = jc.TimingOptions(method="gradient")
     if mode == "batch4":
-        return jc.PlanOptions(timing=gradient, executor="vmap")
-    return jc.PlanOptions(timing=gradient, solver="banded")
+        return jc.PlanOptions(timing=gradient, executor="vmap", path=UNIFORM)
+    return jc.PlanOptions(timing=gradient, solver="banded", path=UNIFORM)
+
+
+#: The recordings predate the width profiles (issue 22): one press along every stroke.
+UNIFORM = jc.PathOptions(uniform_width=True)
 
 
 def _source(name: str):

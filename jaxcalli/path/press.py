@@ -18,8 +18,9 @@ Where the profile comes from, per character (:func:`press_profiles`):
 * **neither**, or one width everywhere (KanjiVG and other centre-line fonts, whose SVG gives every
   stroke the same ``stroke-width``): a calligraphic default, :func:`calligraphic_profile`.
 
-``PathOptions.uniform_width`` turns the width profiles off (the nominal depth, or the pressure's
-map where the input has pressure: the behaviour before the profiles).
+The profile sets the depth of every waypoint along the stroke (:func:`node_depths`).
+``PathOptions.uniform_width`` turns the width profiles off: the nominal depth, or the pressure's
+map at the turning points and linear between them (the behaviour before the profiles).
 """
 
 from __future__ import annotations
@@ -89,15 +90,16 @@ def _limits(o: PathOptions, brush: BrushParams) -> tuple[float, float]:
 
 
 def profiled(board: Character, o: PathOptions) -> bool:
-    """Whether ``board`` gets a width profile: not with ``uniform_width``, nor with pressure (the
-    pressure sets the depth at the turning points, linear between them, as before the profiles)."""
-    return not (o.uniform_width or any(s.pressure is not None for s in board.strokes))
+    """Whether ``board``'s strokes are pressed by their profile at every waypoint along them; not
+    with ``uniform_width``, where the depth (nominal, or the pressure's) is set at the turning
+    points and linear between them, as before the profiles."""
+    return not o.uniform_width
 
 
 def press_profiles(board: Character, o: PathOptions, brush: BrushParams = BrushParams()) -> list[np.ndarray]:
     """Press depth (m, ``(K_i,)``, below the board) at every point of every stroke of ``board``
     (a character on the board, metres); see the module doc for the sources."""
-    if not profiled(board, o):
+    if o.uniform_width or any(s.pressure is not None for s in board.strokes):
         return [_uniform(s, o) for s in board.strokes]
     d_lo, d_hi = _limits(o, brush)
     w_lo, w_hi = (float(v) for v in width_of_depth([d_lo, d_hi], brush))

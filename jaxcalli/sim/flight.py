@@ -253,15 +253,20 @@ def fly_trajectories_full(
     options: FlightOptions = FlightOptions(),
     names: Sequence[str] | None = None,
     sources: Sequence[str] | None = None,
+    params: SimParams | None = None,
 ) -> list[FlightResult]:
-    """As :func:`fly_trajectories`, returning :class:`FlightResult` (arrays and ink included)."""
+    """As :func:`fly_trajectories`, returning :class:`FlightResult` (arrays and ink included).
+
+    ``params`` replaces ``sim_params(options)`` (a model off its nominal values, e.g. a stiffer
+    brush or the board ``params.board_z`` metres above where the plan has it)."""
     trajectories = list(trajectories)
     if not trajectories:
         raise InputError("fly_trajectories needs at least one trajectory")
-    params = sim_params(options)
+    model = sim_params(options)  # what the plan assumes: the reference ink and the intended widths
+    params = model if params is None else params
     names = [names[i] if names is not None else (getattr(tr, "name", "") or f"uav{i + 1}") for i, tr in enumerate(trajectories)]
     labels = [str(sources[i]) if sources is not None else str(names[i]) for i in range(len(trajectories))]
-    prepared = [prepare_flight(tr, options, params, label) for tr, label in zip(trajectories, labels)]
+    prepared = [prepare_flight(tr, options, model, label) for tr, label in zip(trajectories, labels)]
     check_batch([q.t.shape[0] for q in prepared])
     flights = fly_references([q.ref for q in prepared], params, seed=int(options.seed))
 
@@ -274,7 +279,7 @@ def fly_trajectories_full(
         p, t, bz, strokes = q.ref[0], q.t, q.board_z, q.strokes
         valid = np.ones(t.shape[0], dtype=bool)
         planned = p[:, 2] <= 0.0
-        d_nom, w_nom = nominal_width(p[:, 2], planned, params)
+        d_nom, w_nom = nominal_width(p[:, 2], planned, model)
         grid, off_board = ink_grid(
             strokes + [p[planned, :2]], flight.tip[flight.width > 0, :2], options.px_per_mm, labels[i], p[0, :2]
         )
@@ -285,7 +290,7 @@ def fly_trajectories_full(
         ink_m, ink, ink_ref = ink_metrics(flight, valid, strokes, w_nom, grid, planned, q.stroke_widths)
         m.update(ink_m)
         m["ink_reference_width"] = "nominal" if q.stroke_widths is None else "intended (the plan's press, per stroke point)"
-        m["width"] = width_report(p[:, 2], planned, np.asarray(flight.width), params.brush)
+        m["width"] = width_report(p[:, 2], planned, np.asarray(flight.width), model.brush)
         m["nominal_descent_mm"] = 1e3 * d_nom
         m["ink_reference"] = q.stroke_source
         m["board"] = {

@@ -114,7 +114,8 @@ def _initial_carry(p0, params: SimParams) -> _Carry:
     # and the z integrator value that makes the controller command exactly that throttle
     ratio = params.disturbance.ground_effect * (ground_effect_ratio(p0[2] - params.board_z, veh_p) - 1.0) + 1.0
     thr0 = veh_p.mass * GRAVITY / (veh_p.thrust_per_throttle * ratio)
-    u_z = (thr0 - thr_hover_ctrl) / GC[0, 2]
+    # less what the ground-effect feedforward adds to a_r at rest there
+    u_z = (thr0 - thr_hover_ctrl) / GC[0, 2] + params.ground_effect_feedforward * (1.0 - 1.0 / ratio) * GRAVITY
     integral0 = jnp.array([0.0, 0.0, u_z / gains.k_int[2]])
     return _Carry(
         veh=VehicleState(p=p0, v=jnp.zeros(3), att=att0, thr=thr0),

@@ -46,11 +46,20 @@ def intended_stroke_widths(problem: dict | None, board_z: float, strokes: Sequen
         return None
     if p.ndim != 2 or p.shape[1] != 3 or down.shape != p.shape[:1] or not down.any() or not strokes:
         return None
+    # the writing waypoints: pressed at least WRITING_DESCENT, and of a vertical leg (one xy) the deepest
     depth = float(board_z) - p[down, 2]
+    xy = p[down, :2]
+    keep = depth >= WRITING_DESCENT
+    if not keep.any():
+        return None
+    depth, xy = depth[keep], xy[keep]
+    order = np.argsort(-depth, kind="stable")
+    _, first = np.unique(np.round(xy[order], 9), axis=0, return_index=True)
+    depth, xy = depth[order][first], xy[order][first]
     if np.ptp(depth) <= 1e-9:
         return None
     width = _width(depth, brush)
-    tree = cKDTree(p[down, :2])
+    tree = cKDTree(xy)
     return [width[tree.query(np.asarray(s, dtype=float).reshape(-1, 2))[1]] for s in strokes]
 
 
