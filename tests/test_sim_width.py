@@ -18,7 +18,6 @@ from jaxcalli.sim.widths import intended_stroke_widths, width_report
 from jaxcalli.sources import builtin_character, load
 from jaxcalli.strokes import Stroke, make_character
 
-
 B = BrushParams()
 DATA = Path(__file__).parent / "data"
 

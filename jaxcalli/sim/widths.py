@@ -38,10 +38,12 @@ def _width(descent, brush: BrushParams) -> np.ndarray:
 def intended_stroke_widths(problem: dict | None, board_z: float, strokes: Sequence[np.ndarray], brush: BrushParams):
     """Intended width (m) at every point of every stroke (a list of ``(K_i,)``), or ``None`` when the
     plan's pen-down waypoints are all pressed to one depth (or ``problem`` has no waypoints)."""
+    if not problem or not isinstance(problem.get("waypoints"), dict):
+        return None
+    wp: dict = problem["waypoints"]
     try:
-        wp = problem["waypoints"] if problem else None
-        p = np.asarray(wp["p"], dtype=float)
-        down = np.asarray(wp["pen_down"], dtype=bool)
+        p = np.asarray(wp["p"], dtype=np.float64)
+        down = np.asarray(wp["pen_down"], dtype=np.bool_)
     except (KeyError, TypeError, ValueError):
         return None
     if p.ndim != 2 or p.shape[1] != 3 or down.shape != p.shape[:1] or not down.any() or not strokes:
