@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 from .arguments import flight_options, plan_options, with_flags
+from .runtime import check_trajectory_files, start_jax
 
 __all__ = ["run_fly", "run_plan", "run_write"]
 
@@ -56,6 +57,8 @@ def _write_plans(plans, args, log, exports=None) -> int:
     from .._files import OutputSet
     from ..trajectory import write_trajectory
 
+    names = [p.name for p in plans]
+    failed = None
     with OutputSet(Path(args.out)) as out:
         for plan in plans:
             write_trajectory(plan.trajectory, out.tmp / f"{plan.name}.trajectory.json")
@@ -67,25 +70,42 @@ def _write_plans(plans, args, log, exports=None) -> int:
             from ..sim import fly_trajectories
 
             log(f"flying {len(plans)} UAV{'s' if len(plans) > 1 else ''} ...")
-            metrics = fly_trajectories(
-                [p.trajectory for p in plans], out.tmp, flight_options(args), names=[p.name for p in plans]
-            )
+            metrics = fly_trajectories([p.trajectory for p in plans], out.tmp, flight_options(args), names=names)
             report_flights(metrics, log)
         if exports is not None:
-            from ..export.cli import export_trajectories
+            failed = _export(plans, exports, out.tmp, log)
+        from ..export.cli import stale_exports
 
-            export_trajectories([p.trajectory for p in plans], [p.name for p in plans], out.tmp, exports, log)
-        out.commit(log, remove=_stale([p.name for p in plans], args))
+        out.commit(log, remove=_stale(names, args) + stale_exports(names, out))  # new plans: no old export matches
+    if failed is not None:  # the plans are kept: say which export failed, what would meet it, how to rerun it
+        files = " ".join(str(Path(args.out) / f"{n}.trajectory.json") for n in names)
+        again = f"jaxcalli export {files} --format {','.join(exports.formats)} --out {args.out}"
+        failed.args = (f"{failed} (the plans are written; export them again with: {again} and the option that meets it)",)
+        raise failed
     return 0
+
+
+def _export(plans, exports, folder: Path, log):
+    """Build and write the exports into ``folder``; the error when one fails (nothing of them written)."""
+    from ..errors import JaxcalliError
+    from ..export.cli import export_trajectories
+
+    try:
+        export_trajectories([p.trajectory for p in plans], [p.name for p in plans], folder, exports, log)
+    except JaxcalliError as e:
+        return e
+    return None
 
 
 def _plan_and_write(sources, args, *, names=None, labels=None, options=None) -> int:
     from ..errors import JaxcalliError
     from ..export.cli import export_options
-    from ..pipeline import plan_characters
 
     log = _logger(args)
     exports = export_options(args)  # checked before any planning
+    start_jax()  # the inputs are read: now JAX
+    from ..pipeline import plan_characters
+
     try:
         plans = plan_characters(
             sources, options or plan_options(args), names=names, labels=labels, progress=_progress_printer(log)
@@ -93,7 +113,18 @@ def _plan_and_write(sources, args, *, names=None, labels=None, options=None) -> 
     except JaxcalliError as e:  # the library names option fields; say the flags too
         with_flags(e)
         raise
+    report_bounds(plans, log)
     return _write_plans(plans, args, log, exports)
+
+
+def report_bounds(plans, log) -> None:
+    """For each bounded plan: its per-axis peaks next to the bounds, and which are active."""
+    from ..stats import bounds_summary
+
+    for plan in plans:
+        summary = bounds_summary(plan.trajectory.stats, (plan.trajectory.problem or {}).get("bounds"))
+        if summary is not None:
+            log(f"{plan.name}: {summary}")
 
 
 def run_write(args) -> int:
@@ -119,18 +150,57 @@ def run_plan(args) -> int:
 
     sources, names, labels = [], [], []
     for f in args.files:
-        chars = load(f, format=args.format, box=args.box, all_shapes=args.svg_all_shapes)  # all read before any planning
-        stem = Path(f).stem
+        chars = _load_handwriting(f, args, load)  # all read before any planning
+        stem = _stem(f)
         sources += chars
         names += [stem if len(chars) == 1 else f"{stem}-{ch.name}" for ch in chars]
         labels += [str(f)] * len(chars)
     return _plan_and_write(sources, args, names=unique_names([safe_name(n) for n in names]), labels=labels)
 
 
+def _stem(path: str) -> str:
+    """The output name of a handwriting file: ``x.strokes.json`` (the pad's save) -> ``x``, ``x.svg`` -> ``x``."""
+    stem = Path(path).stem
+    return stem.removesuffix(".strokes") or stem
+
+
+def _load_handwriting(path: str, args, load):
+    """``load(path)``; a trajectory file given to ``plan`` is refused with where it belongs (fly, export)."""
+    from ..errors import InputError, SourceError
+
+    try:
+        return load(path, format=args.format, box=args.box, all_shapes=args.svg_all_shapes)
+    except SourceError:
+        if _is_trajectory_file(path):
+            raise InputError(
+                f"{path}: is a trajectory file (jaxcalli.trajectory, written by write or plan), not handwriting: "
+                f"fly it with `jaxcalli fly {path}` or export it with `jaxcalli export {path} --format crazyflie`"
+            ) from None
+        raise
+
+
+def _is_trajectory_file(path: str) -> bool:
+    """Whether the file's first 4 KB name the trajectory format (a look, not a parse: it was refused)."""
+    import re
+
+    try:
+        with open(path, "rb") as f:
+            head = f.read(4096)
+    except OSError:
+        return False
+    return re.search(rb'"format"\s*:\s*"jaxcalli\.trajectory"', head) is not None
+
+
 def run_fly(args) -> int:
     from .._files import OutputSet
-    from ..sim import fly_files
 
+    check_trajectory_files(args.files)  # refused before JAX starts
+    start_jax()
+    from ..sim import fly_files
+    from ..trajectory import read_trajectory
+
+    for f in args.files:  # every file checked before anything flies
+        read_trajectory(f)
     log = _logger(args)
     with OutputSet(Path(args.out)) as out:
         log(f"flying {len(args.files)} UAV{'s' if len(args.files) > 1 else ''} ...")

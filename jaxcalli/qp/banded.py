@@ -268,7 +268,7 @@ def banded_qp(problem: MinJerkProblem, tables: SplineTables) -> BandedQP:
         :class:`BandedQP` with ``n = m_b + 3`` control points; the first three are pinned to the
         first waypoint, control points ``m .. m + 2`` to the last, the rest past ``m + 3`` to 0.
     """
-    d, t, w = problem.waypoints, problem.times, problem.weights
+    d, w = problem.waypoints, problem.weights
     n = tables.coefficients.shape[0] + DEGREE
     index, values, alpha = waypoint_basis(problem, tables)  # values[k, a] = F_{j+a}(t_k)
     wv = w[:, None] * values
@@ -277,10 +277,10 @@ def banded_qp(problem: MinJerkProblem, tables: SplineTables) -> BandedQP:
     rows = index[:, None] + jnp.asarray(a_idx, dtype=index.dtype)[None, :]
     cols = jnp.broadcast_to(jnp.asarray(a_idx - b_idx, dtype=index.dtype)[None, :], rows.shape)
     contrib = wv[:, a_idx] * values[:, b_idx]
-    hwh = jnp.zeros((n, BAND + 1), t.dtype).at[rows, cols].add(contrib)
+    hwh = jnp.zeros((n, BAND + 1), contrib.dtype).at[rows, cols].add(contrib)
     band = 2.0 * (problem.w_g * alpha**5 * tables.gram + hwh)
     q_rows = index[:, None] + jnp.arange(BAND + 1, dtype=index.dtype)[None, :]  # (N, 4)
-    q = jnp.zeros((n, d.shape[1]), t.dtype).at[q_rows].add(-2.0 * wv[:, :, None] * d[:, None, :])
+    q = jnp.zeros((n, d.shape[1]), wv.dtype).at[q_rows].add(-2.0 * wv[:, :, None] * d[:, None, :])
     c = jnp.sum(w[:, None] * d * d)
     i = jnp.arange(n, dtype=tables.spans.dtype)
     n_real = tables.spans + DEGREE
