@@ -89,7 +89,9 @@ def _resolve(traj: jc.Trajectory) -> tuple[float, float]:
         dc = max(dc, float(np.max(np.abs(x - c[:, axis]))))
         f_plan += 0.5 * c[:, axis] @ P @ c[:, axis] + q[:, axis] @ c[:, axis]
         f_ref += 0.5 * x @ P @ x + q[:, axis] @ x
-    const = float(np.sum(np.asarray(raw["problem"]["waypoints"]["w"])[:, None] * np.asarray(raw["problem"]["waypoints"]["p"]) ** 2))
+    const = float(
+        np.sum(np.asarray(raw["problem"]["waypoints"]["w"])[:, None] * np.asarray(raw["problem"]["waypoints"]["p"]) ** 2)
+    )
     return dc, (f_plan - f_ref) / (f_ref + const)
 
 

@@ -93,7 +93,7 @@ def planned_message(name: str, traj: Trajectory, chk: PlanCheck, label: str, sec
     transit = f"lowest transit {chk.min_transit_height * 1e3:.0f} mm" if np.isfinite(chk.min_transit_height) else "no transit"
     return (
         f"{name}: {traj.duration:.1f} s ({label}), pen-down path within {chk.ink_error * 1e3:.1f} mm "
-        f"of the strokes, {transit}, peak |a| {traj.stats['peak_acceleration_norm_m_per_s2']:.2f} m/s² ({seconds:.1f} s)"
+        f"of the strokes, {transit}, peak |a| (norm) {traj.stats['peak_acceleration_norm_m_per_s2']:.2f} m/s² ({seconds:.1f} s)"
     )
 
 

@@ -205,7 +205,9 @@ def test_a_time_limit_the_bounds_cannot_meet_is_one_line_and_exit_2(tmp_path, ca
     assert cli.main(["write", "一", "--max-accel", "0.001", "--max-duration", "20", "--out", str(out), "--no-plot", "-q"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "the fastest plan that meets the bounds takes" in err and "planned and checked" in err
-    assert "PlanOptions.max_duration = 20 s" in err and "(command line: --max-duration" in err  # the library's field, the CLI's flag
+    assert (
+        "PlanOptions.max_duration = 20 s" in err and "(command line: --max-duration" in err
+    )  # the library's field, the CLI's flag
     assert _files(out) == []
 
 

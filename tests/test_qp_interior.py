@@ -186,7 +186,9 @@ class Reference:
 
 
 def interior(problem, spans, bounds, velocity=False):
-    return jc.qp.solve(problem, spans, solver="interior", bounds=bounds, velocity=velocity, on_failure="nan")  # status, not an exception
+    return jc.qp.solve(
+        problem, spans, solver="interior", bounds=bounds, velocity=velocity, on_failure="nan"
+    )  # status, not an exception
 
 
 def row_violation(ref, x):

@@ -22,7 +22,7 @@ from jaxcalli.bounds import BoundSpec, scale_to_meet, verify_bounds
 from jaxcalli.errors import InfeasibleError, InputError
 from jaxcalli.path import check_plan
 from jaxcalli.pipeline import Plan, plan_prepared, prepare
-from jaxcalli.plan_step import Step, solve_step
+from jaxcalli.plan_step import Step
 from jaxcalli.spline import Spline
 
 OPTIONS = jc.PlanOptions()
@@ -47,12 +47,7 @@ def _stretched_plan(plan: Plan, k: float):
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(
-    seed=st.integers(0, 2**32 - 1),
-    a=st.floats(1e-4, 1.0),
-    v=st.one_of(st.none(), st.floats(1e-3, 1.0)),
-    thrust=st.booleans(),
-)
+@given(seed=st.integers(0, 2**32 - 1), a=st.floats(1e-4, 1.0), v=st.one_of(st.none(), st.floats(1e-3, 1.0)), thrust=st.booleans())
 def test_scale_to_meet_is_exact_for_acceleration_and_sufficient_for_velocity(seed, a, v, thrust):
     rng = np.random.default_rng(seed)
     m = int(rng.integers(4, 30))
