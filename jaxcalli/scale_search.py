@@ -17,8 +17,11 @@ with the span count fixed:
 3. A scale *plans* when the bounded QP's plan passes :func:`~jaxcalli.path.check_plan` and holds
    every pen-down waypoint within the ink tolerance at its time (``stats["fit_max_pen_down_m"]``:
    the bounds must not distort the writing). The LP is a relaxation of the second test, so no
-   scale below ``k_lo`` plans. The bounded QP is solved and the plan checked at ``max(1, k_lo)`` first, then by bisection (on
-   ``log k``) until the bracket is within :data:`RTOL`; the plan is the fastest that passed. If no
+   scale below ``k_lo`` plans. The bounded QP is solved and the plan checked at ``max(1, k_lo)``
+   first; then, until the bracket is within :data:`RTOL`, at the scale where the pen-down fit
+   error is interpolated to reach the tolerance (in ``log k`` and ``log fit``, just above it and
+   then just below it: two solves close the bracket when the fit decides), with a bisection on
+   ``log k`` after two interpolations or where the check decided. The plan is the fastest that passed. If no
    scale below ``k_up`` passed, ``k_up`` itself is planned (and, should even that fail its check,
    up to :data:`EXTRA` scales above it, :data:`EXTRA_STEP` apart).
 
@@ -70,6 +73,10 @@ class Search(NamedTuple):
         hi: the smallest scale that planned (``k_up`` before one did).
         best: the :class:`~jaxcalli.plan_result.Plan` at ``hi``, or None.
         tried: ``(scale, planned)`` of every solve, in order.
+        tolerance: the pen-down fit tolerance (m); fit_lo, fit_hi: the largest pen-down waypoint
+            error (m) measured at ``lo`` and ``hi`` (at ``k_up`` before a solve there: the unbounded
+            plan's, the same shape), or None where the check, not the fit, decided.
+        interpolated: how many of the last steps in a row were interpolations (:func:`next_scale`).
     """
 
     k_lo: float
@@ -78,6 +85,10 @@ class Search(NamedTuple):
     hi: float
     best: Plan | None = None
     tried: tuple[tuple[float, bool], ...] = ()
+    tolerance: float = 0.0
+    fit_lo: float | None = None
+    fit_hi: float | None = None
+    interpolated: int = 0
 
 
 def scale_bracket(plan: Plan, spec: BoundSpec, ink_tolerance: float) -> tuple[float, float]:
@@ -93,29 +104,52 @@ def scale_bracket(plan: Plan, spec: BoundSpec, ink_tolerance: float) -> tuple[fl
     return min(k_lo, k_up), k_up
 
 
+def _interpolated(s: Search) -> float | None:
+    """The scale where the pen-down fit error reaches the tolerance, interpolated in ``log k`` and
+    ``log fit`` between ``lo`` and ``hi``, a third of :data:`RTOL` above it (then below it, so that
+    two such steps close the bracket), kept inside the bracket; None without the two fits, or after
+    two interpolations in a row (the next step bisects, so that the bracket always halves)."""
+    fl, fh, tol = s.fit_lo, s.fit_hi, s.tolerance
+    if s.interpolated >= 2 or fl is None or fh is None or not (fl > tol >= fh > 0.0):
+        return None
+    a, b = math.log(s.lo), math.log(s.hi)
+    root = a + (math.log(tol) - math.log(fl)) * (b - a) / (math.log(fh) - math.log(fl))
+    eps = math.log1p(RTOL / 3)
+    target = root + eps if s.interpolated == 0 else root - eps
+    if b - a <= 2 * eps:
+        return None
+    return math.exp(min(max(target, a + eps), b - eps))
+
+
 def next_scale(s: Search) -> float | None:
-    """The next scale to solve at, or None when the search is over (see the module doc)."""
+    """The next scale to solve at, or None when the search is over (see the module doc): the first
+    scale, then interpolations on the pen-down fit and bisections until the bracket is within
+    :data:`RTOL`, then ``k_up`` and the scales above it if nothing passed."""
     first = min(max(1.0, s.k_lo), s.k_up)
     if not s.tried:
         return first
     if s.best is not None and s.hi <= first:
         return None
     if s.hi / s.lo > 1 + RTOL:
-        return math.sqrt(s.lo * s.hi)
+        guess = _interpolated(s)
+        return guess if guess is not None else math.sqrt(s.lo * s.hi)
     if s.best is not None:
         return None
     above = sum(1 for k, _ in s.tried if k >= s.k_up)
     return s.k_up * EXTRA_STEP**above if above <= EXTRA else None
 
 
-def record(s: Search, k: float, plan: Plan | None) -> Search:
-    """``s`` after a solve at scale ``k`` that gave ``plan`` (None: it did not plan)."""
+def record(s: Search, k: float, plan: Plan | None, fit: float | None = None) -> Search:
+    """``s`` after a solve at scale ``k`` that gave ``plan`` (None: it did not plan), with ``fit`` the
+    largest pen-down waypoint error it measured when the fit decided (None otherwise)."""
     tried = s.tried + ((k, plan is not None),)
+    guess = _interpolated(s)
+    s = s._replace(tried=tried, interpolated=s.interpolated + 1 if guess is not None and k == guess else 0)
     if plan is not None and (s.best is None or k < s.hi):
-        return s._replace(hi=k, best=plan, tried=tried)
-    if plan is None:
-        return s._replace(lo=max(s.lo, k), tried=tried)
-    return s._replace(tried=tried)
+        return s._replace(hi=k, best=plan, fit_hi=fit)
+    if plan is None and k >= s.lo:
+        return s._replace(lo=k, fit_lo=fit)
+    return s
 
 
 def plan_bounded(
@@ -130,7 +164,8 @@ def plan_bounded(
     for i, outcome in enumerate(unbounded):
         if isinstance(outcome, Plan):
             k_lo, k_up = scale_bracket(outcome, options.bounds, options.path.ink_tolerance)
-            searches[i] = Search(k_lo, k_up, lo=k_lo, hi=k_up)
+            fit = outcome.trajectory.stats.get("fit_max_pen_down_m")
+            searches[i] = Search(k_lo, k_up, lo=k_lo, hi=k_up, tolerance=options.path.ink_tolerance, fit_hi=fit)
             report(ProgressEvent(outcome.name, "bounds", _bracket_message(outcome, k_lo, k_up)))
     while True:
         todo = {i: k for i, s in searches.items() if (k := next_scale(s)) is not None}
@@ -139,12 +174,12 @@ def plan_bounded(
         batch = [_stretched(prepared[i], unbounded[i], k) for i, k in todo.items()]  # type: ignore[arg-type]
         solved = solve_step(batch, Step("bounded", 1.0, False), options, report)
         for (i, k), prep, (result, _) in zip(todo.items(), batch, solved):
-            plan, why = _tried(prep, result, unbounded[i], k, options)  # type: ignore[arg-type]
+            plan, why, fit = _tried(prep, result, unbounded[i], k, options)  # type: ignore[arg-type]
             if why is None and plan is None:  # an error that no scale changes
                 out[i] = PlanFailure(prep.name, prep.label, labelled(result, prep.label))  # type: ignore[arg-type]
                 del searches[i]
                 continue
-            searches[i] = record(searches[i], k, plan)
+            searches[i] = record(searches[i], k, plan, fit)
             report(ProgressEvent(prep.name, "bounds", f"{prep.name}: {k:.4g}x the unbounded times {why or 'plans'}"))
     seconds = time.perf_counter() - t0
     for i, s in searches.items():
@@ -158,25 +193,26 @@ def _stretched(prep: Prepared, plan: Plan, k: float) -> Prepared:
     return prep._replace(waypoints=wp.retimed(wp.times * k), spans=plan.trajectory.spans)
 
 
-def _tried(prep: Prepared, result, unbounded: Plan, k: float, options: PlanOptions) -> tuple[Plan | None, str | None]:
-    """``(plan, None)`` when scale ``k`` planned; ``(None, why)`` when it did not; ``(None, None)`` for
-    an error that no scale would change (e.g. bad input)."""
+def _tried(
+    prep: Prepared, result, unbounded: Plan, k: float, options: PlanOptions
+) -> tuple[Plan | None, str | None, float | None]:
+    """``(plan, None, fit)`` when scale ``k`` planned; ``(None, why, fit or None)`` when it did not;
+    ``(None, None, None)`` for an error that no scale would change (e.g. bad input). ``fit``: the
+    largest pen-down waypoint error (m) when the check passed (the fit decided)."""
     if isinstance(result, (SolverError, InfeasibleError)):
-        return None, f"does not plan ({' '.join(str(result).split())})"
+        return None, f"does not plan ({' '.join(str(result).split())})", None
     if isinstance(result, JaxcalliError):
-        return None, None
+        return None, None, None
     assert isinstance(result, Trajectory)
     step = Step(str(unbounded.trajectory.stats.get("times", "path times")), _scale_of(unbounded) * k, False)
     plan, chk = check_step(prep, result, step, options, sample_step=2e-3 * max(k, 1.0))  # the same samples per metre
     if plan is None:
-        return None, f"fails its check ({chk.messages[0]})"
+        return None, f"fails its check ({chk.messages[0]})", None
     fit = float(result.stats.get("fit_max_pen_down_m", 0.0))
     if fit > options.path.ink_tolerance:
-        return (
-            None,
-            f"pulls a pen-down waypoint {fit * 1e3:.1f} mm off its place (tolerance {options.path.ink_tolerance * 1e3:.1f} mm)",
-        )
-    return plan, None
+        why = f"pulls a pen-down waypoint {fit * 1e3:.1f} mm off its place (tolerance {options.path.ink_tolerance * 1e3:.1f} mm)"
+        return None, why, fit
+    return plan, None, fit
 
 
 def _scale_of(plan: Plan) -> float:
