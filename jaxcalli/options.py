@@ -71,8 +71,9 @@ EXECUTORS = ("auto", "vmap", "loop", "threads")
 MODES = ("fixed", "free")
 """Re-segmentation modes: total time kept, or free with a time cost ``k_T``."""
 
-METHODS = ("lbfgs", "gradient")
-"""Re-segmentation optimisers: projected L-BFGS (default), the paper's projected gradient descent."""
+METHODS = ("lbfgs", "gradient", "newton")
+"""Re-segmentation optimisers: projected L-BFGS (default), the paper's projected gradient descent,
+projected L-BFGS with a Newton end game on the exact Hessian."""
 GRADIENTS = ("ad", "envelope", "forward", "central")
 
 
@@ -125,10 +126,13 @@ class TimingOptions:
         trial: ``"gradient"``: first trial step, ``"bb"`` (Barzilai-Borwein) or ``"grow"``.
         nonmonotone: ``"gradient"``: Armijo's reference is the largest of the last
             ``nonmonotone`` objective values (1: the classical monotone test, as in the paper).
-        memory: ``"lbfgs"``: curvature pairs kept.
+        memory: ``"lbfgs"``, ``"newton"``: curvature pairs kept.
+        newton_after: ``"newton"``: L-BFGS iterations with an unchanged set of durations at the
+            floor before the Newton steps on the exact Hessian start (:mod:`jaxcalli.timing.newton`).
+        newton_start: ``"newton"``: the KKT residual below which the Newton steps may start.
 
     Static fields (``mode``, ``method``, ``max_iter``, ``window``, ``gradient``, ``h``,
-    ``max_backtracks``, ``trial``, ``nonmonotone``, ``memory``) compile a new program when
+    ``max_backtracks``, ``trial``, ``nonmonotone``, ``memory``, ``newton_after``) compile a new program when
     changed; the numbers are traced.
     """
 
@@ -151,6 +155,8 @@ class TimingOptions:
     trial: str = _static("bb")
     nonmonotone: int = _static(1)
     memory: int = _static(10)
+    newton_after: int = _static(5)
+    newton_start: float = 1e-3
 
     def __post_init__(self) -> None:
         # Only Python values are checked: JAX rebuilds the object with traced leaves under jit.
@@ -159,14 +165,14 @@ class TimingOptions:
         if self.method not in METHODS:
             raise InputError(f"method must be one of {METHODS}, got {self.method!r}")
         if self.gradient is None:
-            object.__setattr__(self, "gradient", "envelope" if self.method == "lbfgs" else "ad")
+            object.__setattr__(self, "gradient", "ad" if self.method == "gradient" else "envelope")
         if self.gradient not in GRADIENTS:
             raise InputError(f"gradient must be one of {GRADIENTS}, got {self.gradient!r}")
         if self.trial not in ("bb", "grow"):
             raise InputError(f"trial must be 'bb' or 'grow', got {self.trial!r}")
-        _check_positive(self, ("min_segment_time", "tol", "rtol", "gtol", "armijo", "first_step"))
-        if self.method == "lbfgs" and self.gradient not in ("ad", "envelope"):
-            raise InputError(f"method='lbfgs' takes gradient='ad' or 'envelope', got {self.gradient!r} (use method='gradient')")
+        _check_positive(self, ("min_segment_time", "tol", "rtol", "gtol", "armijo", "first_step", "newton_start"))
+        if self.method != "gradient" and self.gradient not in ("ad", "envelope"):
+            raise InputError(f"method={self.method!r} takes gradient='ad' or 'envelope', got {self.gradient!r} (use method='gradient')")
         if _is_number(self.k_T) and not (math.isfinite(self.k_T) and self.k_T >= 0):
             raise InputError(f"k_T must be a number >= 0 (time cost in m^2/s), got {self.k_T!r}")
         if self.mode == "free" and _is_number(self.k_T) and self.k_T == 0:
@@ -175,7 +181,7 @@ class TimingOptions:
             raise InputError(f"shrink must be in (0, 1), got {self.shrink!r}")
         if _is_number(self.grow) and not self.grow >= 1:
             raise InputError(f"grow must be >= 1, got {self.grow!r}")
-        for name in ("max_iter", "window", "max_backtracks", "nonmonotone", "memory"):
+        for name in ("max_iter", "window", "max_backtracks", "nonmonotone", "memory", "newton_after"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise InputError(f"{name} must be an integer >= 1, got {v!r}")

@@ -39,7 +39,7 @@ from ..qp import QPSolver, banded, get_solver
 from ..qp.band_rows import band_rows
 from ..spans import spans_for
 from ..status import Status
-from . import descent, lbfgs
+from . import descent, lbfgs, newton
 from .cost import SegmentCost, durations, solver_pair, split_bounds, with_durations
 from .result import ResegmentResult
 
@@ -63,7 +63,7 @@ Progress = Callable[[int, float, float, float], None]
 """``progress(iteration, objective, stationarity, step)``, called on the host between chunks (arrays,
 one entry per batch entry)."""
 
-OPTIMISERS = {"lbfgs": lbfgs, "gradient": descent}
+OPTIMISERS = {"lbfgs": lbfgs, "gradient": descent, "newton": newton}
 """``options.method`` -> the module with ``init(be, T0, mask, o)``, ``advance(be, state, mask, o, stop)``
 and ``finish(state, mask, o)``."""
 

@@ -25,6 +25,7 @@ progress, one compiled program) and :func:`finish`.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import NamedTuple
 
 import jax
@@ -36,7 +37,7 @@ from ..status import Status
 from .cost import SegmentCost
 from .result import ResegmentResult
 
-__all__ = ["LbfgsState", "advance", "finish", "init", "kkt_residual", "project_plane"]
+__all__ = ["Direction", "LbfgsState", "advance", "finish", "init", "iterate", "kkt_residual", "objective", "project_plane", "reduced"]
 
 _FLOOR_RTOL = 1e-10  # a duration within this (relative) of the floor is at the floor
 
@@ -135,7 +136,7 @@ def _project(y, st: LbfgsState, o: TimingOptions):
     return project_plane(y, st.scale, st.lower, st.mask, st.total)
 
 
-def _objective(be: SegmentCost, o: TimingOptions):
+def objective(be: SegmentCost, o: TimingOptions):
     """``value_and_grad(T)`` of ``F(T) = f(T) (+ k_T sum T)`` in the durations."""
     k_T = o.k_T if o.mode == "free" else 0.0
 
@@ -153,7 +154,7 @@ def _objective(be: SegmentCost, o: TimingOptions):
     return value_and_grad
 
 
-def _reduced(st_u, g, st: LbfgsState, o: TimingOptions):
+def reduced(st_u, g, st: LbfgsState, o: TimingOptions):
     """Free set ``(S,)`` and the reduced gradient (zero on the active set, on the plane's tangent)."""
     floor = st.mask & (st_u <= st.lower * (1.0 + _FLOOR_RTOL))
     a = st.scale
@@ -262,12 +263,19 @@ class _Search(NamedTuple):
     k: Array
 
 
-def _iterate(be: SegmentCost, st: LbfgsState, o: TimingOptions) -> LbfgsState:
+Direction = Callable[[LbfgsState, Array, Array, TimingOptions], tuple[Array, Array]]
+"""``direction(state, free, r, options) -> (d, retry)``: a descent direction ``(S,)`` for the reduced
+gradient ``r`` on the free entries, and whether a failed line search along it may be retried from
+the plain gradient (curvature information was used); :func:`_direction` is L-BFGS's."""
+
+
+def iterate(be: SegmentCost, st: LbfgsState, o: TimingOptions, direction: Direction | None = None) -> LbfgsState:
+    """One iteration: the active set, a direction (L-BFGS's, or ``direction``), the projected arc search."""
     maskf = st.mask.astype(st.u.dtype)
-    value_and_grad = _objective(be, o)
+    value_and_grad = objective(be, o)
     first = ~jnp.isfinite(st.F)  # the start is not evaluated yet: this pass does it (iteration 0)
-    free, r = _reduced(st.u, st.g, st, o)
-    d, used_pairs = _direction(st, free, r, o)
+    free, r = reduced(st.u, st.g, st, o)
+    d, used_pairs = (direction or _direction)(st, free, r, o)
     d = jnp.where(first, 0.0, d)
 
     def trial(s):
@@ -331,7 +339,7 @@ def advance(be: SegmentCost, st: LbfgsState, mask: Array, o: TimingOptions, stop
     def cond(s: LbfgsState):
         return (s.status == int(Status.RUNNING)) & (s.it < o.max_iter) & (s.it < stop)
 
-    return lax.while_loop(cond, lambda s: _iterate(be, s, o), st)
+    return lax.while_loop(cond, lambda s: iterate(be, s, o), st)
 
 
 def finish(st: LbfgsState, mask: Array, o: TimingOptions) -> ResegmentResult:

@@ -1,0 +1,161 @@
+"""Projected L-BFGS with a Newton end game on the exact Hessian (``method="newton"``).
+
+Two phases, each a ``lax.while_loop`` (so that under ``vmap`` the Hessian is only computed in the
+iterations of the second phase, never as the unused branch of a select):
+
+* **finding the active set**: projected L-BFGS iterations (:func:`~jaxcalli.timing.lbfgs.iterate`)
+  until the set of free durations (those not held at the floor ``T_min``) has stayed the same for
+  ``newton_after`` iterations in a row;
+* **Newton end game**: the exact Hessian ``H = d^2 f / dT^2`` by forward-over-reverse AD
+  (``jax.jacfwd`` of the AD gradient: the QP solve is differentiated implicitly, so each of its
+  ``S`` columns is a pair of banded sweeps with the factor already computed), and the Newton step
+  of the equality-constrained quadratic model on the free durations,
+
+      [[H_ff, a_f], [a_f^T, 0]] [d_f; lambda] = [-g_f; 0]     (fixed total time, a = T_0)
+
+  (free total time: ``H_ff d_f = -g_f``), the held durations not moving. The step is searched
+  along the projection arc with Armijo's test, exactly as L-BFGS's steps (so every accepted step
+  decreases the objective, and durations may still reach or leave the floor). A step that is not
+  a descent direction (``H`` not positive definite on the tangent space) is replaced by the
+  L-BFGS direction; a Newton step whose line search fails sends the loop back to the first
+  phase.
+
+The gradient is that of ``options.gradient`` (the envelope formula by default); the Hessian is
+always AD's. ``evaluations`` counts a Hessian as one evaluation. Why the two phases: projected
+Newton from the start changes the active set a few durations at a time and ends in a worse local
+minimum on 光 (issue 21); the end game after the active set has settled converges quadratically.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax import Array, lax
+
+from ..options import TimingOptions
+from ..status import Status
+from . import lbfgs
+from .cost import SegmentCost
+from .lbfgs import LbfgsState
+from .result import ResegmentResult
+
+__all__ = ["NewtonState", "advance", "finish", "hessian", "init", "newton_direction"]
+
+
+class NewtonState(NamedTuple):
+    """State of the Newton re-timing (a pytree; with a batch axis under ``vmap``).
+
+    Attributes:
+        inner: the :class:`~jaxcalli.timing.lbfgs.LbfgsState` (iterate, gradient, curvature pairs,
+            histories).
+        free_prev: ``(S,)`` bool, the free set of the last iteration.
+        stable: ``()`` iterations in a row with the same free set.
+        hessians: ``()`` Hessians computed.
+    """
+
+    inner: LbfgsState
+    free_prev: Array
+    stable: Array
+    hessians: Array
+
+    @property
+    def it(self) -> Array:
+        return self.inner.it
+
+    @property
+    def F(self) -> Array:
+        return self.inner.F
+
+    @property
+    def status(self) -> Array:
+        return self.inner.status
+
+    @property
+    def history_measure(self) -> Array:
+        return self.inner.history_measure
+
+    @property
+    def history_step(self) -> Array:
+        return self.inner.history_step
+
+
+def hessian(be: SegmentCost, T: Array) -> Array:
+    """``(S, S)`` the exact Hessian ``d^2 f / dT^2`` at durations ``T`` (m^2/s^2), forward over reverse AD."""
+    return jax.jacfwd(jax.grad(lambda T_: be.objective(T_, be.solve(T_))))(T)
+
+
+def newton_direction(H: Array, g: Array, free: Array, a: Array, mode: str) -> Array:
+    """``(S,)`` the minimiser ``d`` of ``g . d + d . H d / 2`` with ``d = 0`` off ``free`` and, for
+    ``mode="fixed"``, ``a . d = 0`` (a dense solve of the bordered system; NaN if it is singular)."""
+    S = g.shape[0]
+    both = free[:, None] & free[None, :]
+    Hf = jnp.where(both, H, 0.0) + jnp.diag(jnp.where(free, 0.0, 1.0))
+    border = jnp.where(free, a, 0.0) if mode == "fixed" else jnp.zeros_like(a)
+    corner = jnp.asarray(0.0 if mode == "fixed" else 1.0, g.dtype)
+    M = jnp.block([[Hf, border[:, None]], [border[None, :], corner[None, None]]])
+    rhs = jnp.concatenate([-jnp.where(free, g, 0.0), jnp.zeros((1,), g.dtype)])
+    return jnp.where(free, jnp.linalg.solve(M, rhs)[:S], 0.0)
+
+
+def init(be: SegmentCost, T0: Array, mask: Array, o: TimingOptions) -> NewtonState:
+    """L-BFGS's start (:func:`~jaxcalli.timing.lbfgs.init`), no free set seen yet."""
+    st = lbfgs.init(be, T0, mask, o)
+    return NewtonState(st, jnp.zeros_like(st.mask), jnp.asarray(0), jnp.asarray(0))
+
+
+def _free(st: LbfgsState, o: TimingOptions) -> Array:
+    return lbfgs.reduced(st.u, st.g, st, o)[0]
+
+
+def _quasi_newton(be: SegmentCost, ns: NewtonState, o: TimingOptions) -> NewtonState:
+    st = lbfgs.iterate(be, ns.inner, o)
+    free = _free(st, o)
+    same = jnp.all(free == ns.free_prev) & jnp.isfinite(ns.inner.F)
+    return NewtonState(st, free, jnp.where(same, ns.stable + 1, 0), ns.hessians)
+
+
+def _newton(be: SegmentCost, ns: NewtonState, o: TimingOptions) -> NewtonState:
+    st = ns.inner
+    H = st.scale[:, None] * hessian(be, st.scale * st.u) * st.scale[None, :]  # in u = T / T_0
+
+    def direction(st: LbfgsState, free, r, o: TimingOptions):
+        d = newton_direction(H, st.g, free, st.scale, o.mode)
+        ok = jnp.all(jnp.isfinite(d)) & (jnp.sum(d * r) < 0) & (d @ H @ d > 0)
+        fallback, _ = lbfgs._direction(st, free, r, o)
+        return jnp.where(ok, d, fallback), jnp.asarray(True)
+
+    new = lbfgs.iterate(be, st, o, direction)
+    accepted = jnp.any(new.u != st.u)
+    free = _free(new, o)
+    stable = jnp.where(accepted & jnp.all(free == ns.free_prev), ns.stable + 1, 0)
+    return NewtonState(new, free, stable, ns.hessians + 1)
+
+
+def advance(be: SegmentCost, ns: NewtonState, mask: Array, o: TimingOptions, stop: Array) -> NewtonState:
+    """Iterate until a stopping test fires, ``max_iter``, or ``stop`` iterations in all (traced)."""
+
+    def running(s: NewtonState):
+        return (s.inner.status == int(Status.RUNNING)) & (s.inner.it < o.max_iter) & (s.inner.it < stop)
+
+    def ready(s: NewtonState):
+        return (s.stable >= o.newton_after) & (s.inner.residual <= o.newton_start)
+
+    def settling(s: NewtonState):
+        return running(s) & ~ready(s)
+
+    def settled(s: NewtonState):
+        return running(s) & ready(s)
+
+    def both(s: NewtonState):
+        s = lax.while_loop(settling, lambda s: _quasi_newton(be, s, o), s)
+        return lax.while_loop(settled, lambda s: _newton(be, s, o), s)
+
+    return lax.while_loop(running, both, ns)
+
+
+def finish(ns: NewtonState, mask: Array, o: TimingOptions) -> ResegmentResult:
+    """L-BFGS's result at the last iterate, a Hessian counted as one evaluation."""
+    result = lbfgs.finish(ns.inner, mask, o)
+    return result._replace(evaluations=result.evaluations + ns.hessians)
