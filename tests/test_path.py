@@ -172,3 +172,19 @@ def test_check_plan_catches_a_bad_plan():
     traj = plan_waypoints(squeezed.points, squeezed.times, squeezed.weights, squeezed.pen_down, w_g=1e-3)
     chk = check_plan(traj, b, squeezed, o)
     assert not chk.ok and chk.messages
+
+
+@pytest.mark.parametrize("accel", [0.0, None])
+def test_a_stroke_starting_where_the_last_ended_keeps_times_increasing(accel):
+    """The transit between them has length 0: it still takes min_move_time (it once took 0 s and
+    repeated a waypoint time, failing 院 and 郡)."""
+    o = PathOptions() if accel is None else PathOptions(transit_accel=accel)
+    wp = build_waypoints(_board([[(0.1, 0.1), (0.5, 0.5)], [(0.5, 0.5), (0.9, 0.2)]]), o)
+    dt = np.diff(wp.times)
+    assert np.all(dt > 0), dt.min()
+
+
+@pytest.mark.parametrize("char", ["院", "郡"])
+def test_kanji_with_coincident_stroke_ends_have_increasing_times(char):
+    wp = build_waypoints(layout_character(builtin_character(char)), PathOptions())
+    assert np.all(np.diff(wp.times) > 0), np.diff(wp.times).min()

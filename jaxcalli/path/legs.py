@@ -130,7 +130,11 @@ class _Builder:
         n = max(1, int(np.ceil(d / o.transit_spacing)))
         if o.transit_accel > 0:  # from rest to rest: speed up and brake at transit_accel
             dts = profile_times(d * np.arange(n + 1) / n, np.full(n + 1, o.transit_speed), o.transit_speed, o.transit_accel)
-            dts *= max(1.0, o.min_move_time / max(float(dts.sum()), 1e-12))
+            # At least min_move_time, as without transit_accel: a stroke that starts where the last
+            # one ended has d = 0, and its one zero-time leg would repeat the last waypoint's time.
+            total = float(dts.sum())
+            dts = dts * (o.min_move_time / total) if 0 < total < o.min_move_time else dts
+            dts = dts if total > 0 else np.full(n, o.min_move_time / n)
         else:
             dts = np.full(n, self.move_time(d, o.transit_speed) / n)
         for j in range(1, n):

@@ -1,0 +1,95 @@
+"""Benchmark: Newton re-timing (``method="newton"``) against projected L-BFGS (issue 21).
+
+For 光, 成, 永 and ``tests/data/tablet.json``, fixed and free total time, the re-timing alone
+(:func:`jaxcalli.timing.resegment` on the problem of the path's own times, default options but
+``method``, ``tol``, ``newton_start`` and ``max_iter = 1000``): iterations, evaluations (QP solves
+of the line searches; a Newton run adds one per Hessian), Hessians, the final KKT residual, the
+objective and the warm time (median of repeats, compiled once before).
+
+Rows: L-BFGS to the old default ``tol = 1e-3``; L-BFGS to ``1e-6`` (its best: the lowest cost it
+reaches in 1000 iterations); Newton to ``1e-6`` starting its end game at KKT ``1e-3`` and ``1e-2``.
+
+    python benchmarks/bench_newton.py            # about 10 minutes on 2 cores
+    python benchmarks/bench_newton.py --quick    # 光 fixed only (table under results/quick/)
+
+Wall-clock figures on a shared machine: compare rows of one run, not runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import _bench  # noqa: E402
+import numpy as np  # noqa: E402
+
+import jaxcalli as jc  # noqa: E402
+from jaxcalli import planner, timing  # noqa: E402
+from jaxcalli.pipeline import prepare  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = Path(__file__).parent / "results" / "newton.md"
+TABLET = ROOT / "tests" / "data" / "tablet.json"
+RUNS = (
+    ("L-BFGS, tol 1e-3", dict(method="lbfgs", tol=1e-3)),
+    ("L-BFGS, tol 1e-6", dict(method="lbfgs", tol=1e-6)),
+    ("Newton from KKT 1e-3, tol 1e-6", dict(method="newton", tol=1e-6, newton_start=1e-3)),
+    ("Newton from KKT 1e-2, tol 1e-6", dict(method="newton", tol=1e-6, newton_start=1e-2)),
+)
+
+
+def _problem(source):
+    options = jc.PlanOptions()
+    prep = prepare(source, options)
+    wp = prep.waypoints
+    return planner.make_problem(wp.points, wp.times, wp.weights, w_g=options.w_g, spans=prep.spans)[0], prep.spans
+
+
+def rows_for(source, mode, repeats) -> list:
+    problem, spans = _problem(source)
+    label = Path(source).name if "/" in str(source) else source
+    rows, best = [], np.inf
+    for name, settings in RUNS:
+        options = jc.TimingOptions(mode=mode, max_iter=1000, **settings)
+        run = lambda o=options: timing.resegment(problem, spans, o)
+        r = run()
+        seconds = _bench.measure(run, repeats=repeats, warmup=0).median
+        it = int(r.iterations)
+        kkt = float(np.asarray(r.history_grad_norm)[it])
+        objective = float(r.objective)
+        best = min(best, objective) if name.startswith("L-BFGS") else best
+        rows.append([label, mode, len(r.durations), name, it, int(r.evaluations), f"{kkt:.2e}", objective, f"{1e3 * seconds:.0f}"])
+    for row in rows:
+        row[7] = f"{row[7]:.9e} ({row[7] / best - 1:+.1e})"
+    return rows
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    _bench.add_output_args(parser, RESULTS, "光 fixed only")
+    args = parser.parse_args(argv)
+    sources = ["光"] if args.quick else ["光", "成", "永", str(TABLET)]
+    modes = ["fixed"] if args.quick else ["fixed", "free"]
+    rows = []
+    for source in sources:
+        for mode in modes:
+            rows += rows_for(source, mode, 2 if args.quick else 3)
+            print(_bench.table(HEADER, rows[-len(RUNS) :]), flush=True)
+    text = (
+        f"# Newton re-timing (issue 21)\n\n`python benchmarks/bench_newton.py{' --quick' if args.quick else ''}` on "
+        f"{_bench.machine()}. Re-timing alone, warm; cost relative to the lowest L-BFGS cost of the source and mode. "
+        "Wall-clock figures on a shared machine: compare rows of one run.\n\n" + _bench.table(HEADER, rows) + "\n"
+    )
+    _bench.write_text(_bench.output_path(args, RESULTS), text)
+    return 0
+
+
+HEADER = ["source", "mode", "durations", "method", "iterations", "evaluations", "KKT", "objective (vs L-BFGS best)", "ms warm"]
+
+if __name__ == "__main__":
+    sys.exit(main())
