@@ -208,6 +208,31 @@ def test_a_character_failing_to_load_in_a_batch_costs_only_itself(tmp_path, monk
     assert latest(tmp_path / "out")["b"]["error"] == "b: unreadable"
 
 
+def test_a_real_planning_failure_in_a_bucket_leaves_the_others_planned(tmp_path, monkeypatch):
+    """No planner faked: the path of ``c`` (62 waypoints, the others 59: one bucket, one batch)
+    gets two waypoints with one time, the defect that failed 郡 and six of its bucket-mates."""
+    import jaxcalli.pipeline as pipeline
+
+    real = pipeline.build_waypoints
+
+    def repeated_time(board, options):
+        wp = real(board, options)
+        if len(wp.times) != 62:
+            return wp
+        times = wp.times.copy()
+        times[30] = times[29]
+        return wp._replace(times=times)
+
+    monkeypatch.setattr(pipeline, "build_waypoints", repeated_time)
+    listing = stroke_files(tmp_path / "in", ["a", "b", "c", "d"], longer=["c"])
+    s = _run(listing, tmp_path / "out", SHORT_RESEGMENT, batch_size=4)
+    assert s.planned == 3 and s.failed == {"InputError": 1}
+    recs = latest(tmp_path / "out")
+    assert len({tuple(r["bucket"]) for r in recs.values()}) == 1  # c was in the others' bucket
+    assert all(recs[k]["status"] == "done" and recs[k]["stats"]["resegment"]["batched"] for k in "abd")
+    assert recs["c"]["error"].split(": ")[0].endswith("c.json") and "times[30]" in recs["c"]["error"], recs["c"]["error"]
+
+
 def test_the_batched_program_compiles_once_per_bucket(tmp_path):
     names = [f"k{i}" for i in range(6)]
     listing = stroke_files(tmp_path / "in", names, longer=names[3:])  # two sizes of one bucket
