@@ -6,10 +6,10 @@ iterations of the second phase, never as the unused branch of a select):
 * **finding the active set**: projected L-BFGS iterations (:func:`~jaxcalli.timing.lbfgs.iterate`)
   until the set of free durations (those not held at the floor ``T_min``) has stayed the same for
   ``newton_after`` iterations in a row;
-* **Newton end game**: the exact Hessian ``H = d^2 f / dT^2`` by forward-over-reverse AD
-  (``jax.jacfwd`` of the AD gradient: the QP solve is differentiated implicitly, so each of its
-  ``S`` columns is a pair of banded sweeps with the factor already computed), and the Newton step
-  of the equality-constrained quadratic model on the free durations,
+* **Newton end game**: the exact Hessian ``H = d^2 f / dT^2`` (:func:`~jaxcalli.timing.hessian.hessian`:
+  the structured form, one banded solve with ``3 N`` right-hand sides; forward-over-reverse AD
+  with bounds), and the Newton step of the equality-constrained quadratic model on the free
+  durations,
 
       [[H_ff, a_f], [a_f^T, 0]] [d_f; lambda] = [-g_f; 0]     (fixed total time, a = T_0)
 
@@ -20,8 +20,7 @@ iterations of the second phase, never as the unused branch of a select):
   L-BFGS direction; a Newton step whose line search fails sends the loop back to the first
   phase.
 
-The gradient is that of ``options.gradient`` (the envelope formula by default); the Hessian is
-always AD's. ``evaluations`` counts a Hessian as one evaluation. Why the two phases: projected
+The gradient is that of ``options.gradient`` (the envelope formula by default). ``evaluations`` counts a Hessian as one evaluation. Why the two phases: projected
 Newton from the start changes the active set a few durations at a time and ends in a worse local
 minimum on 光 (issue 21); the end game after the active set has settled converges quadratically.
 """
@@ -38,10 +37,11 @@ from ..options import TimingOptions
 from ..status import Status
 from . import lbfgs
 from .cost import SegmentCost
+from .hessian import hessian
 from .lbfgs import LbfgsState
 from .result import ResegmentResult
 
-__all__ = ["NewtonState", "advance", "finish", "hessian", "init", "newton_direction"]
+__all__ = ["NewtonState", "advance", "finish", "init", "newton_direction"]
 
 
 class NewtonState(NamedTuple):
@@ -81,11 +81,6 @@ class NewtonState(NamedTuple):
         return self.inner.history_step
 
 
-def hessian(be: SegmentCost, T: Array) -> Array:
-    """``(S, S)`` the exact Hessian ``d^2 f / dT^2`` at durations ``T`` (m^2/s^2), forward over reverse AD."""
-    return jax.jacfwd(jax.grad(lambda T_: be.objective(T_, be.solve(T_))))(T)
-
-
 def newton_direction(H: Array, g: Array, free: Array, a: Array, mode: str) -> Array:
     """``(S,)`` the minimiser ``d`` of ``g . d + d . H d / 2`` with ``d = 0`` off ``free`` and, for
     ``mode="fixed"``, ``a . d = 0`` (a dense solve of the bordered system; NaN if it is singular)."""
@@ -118,7 +113,7 @@ def _quasi_newton(be: SegmentCost, ns: NewtonState, o: TimingOptions) -> NewtonS
 
 def _newton(be: SegmentCost, ns: NewtonState, o: TimingOptions) -> NewtonState:
     st = ns.inner
-    H = st.scale[:, None] * hessian(be, st.scale * st.u) * st.scale[None, :]  # in u = T / T_0
+    H = st.scale[:, None] * hessian(be, st.scale * st.u, st.mask.astype(st.u.dtype)) * st.scale[None, :]  # in u = T / T_0
 
     def direction(st: LbfgsState, free, r, o: TimingOptions):
         d = newton_direction(H, st.g, free, st.scale, o.mode)

@@ -1,0 +1,93 @@
+"""The exact Hessian of the re-timing cost ``f(T)``: structured (banded solves) or by AD.
+
+:func:`ad_hessian` is ``jax.jacfwd`` of the AD gradient (forward over reverse): exact for every QP
+solver, the bounded ones included, at the price of ``S`` tangent solves through the whole
+assembly. :func:`structured_hessian` uses the structure of the equality QP (issue 21). Hold the
+knot spacing (the spline's duration) fixed; then ``G(t) = min_x Phi(x, t)`` over the free control
+points, with ``Phi = w_g x^T Gram x + sum_k w_k |b(t_k)^T X_k - p_k|^2``, and
+
+    d^2 G / dt^2 = diag(D) - C^T P^{-1} C,
+
+``D_k = 2 w_k (|v_k|^2 + e_k . a_k)`` (residual ``e``, spline velocity ``v`` and acceleration ``a``
+at ``t_k``), ``P`` the banded QP matrix and ``C`` one ``4 x 3`` block per waypoint,
+``C_k = 2 w_k (b'_k e_k^T + b_k v_k^T)``: one banded solve with ``3 N`` right-hand sides and a
+gather. ``G`` equals ``f`` on the plane ``sum T = const`` through ``T``, so the two Hessians agree
+on its tangent space; the one direction off it (``v`` = the real segments' indicator) comes from a
+single AD Hessian-vector product ``h = H v``, and with ``Pi = I - v w^T / (w^T v)`` (``w = v``),
+
+    H = Pi^T H_G Pi + (w h^T Pi + Pi^T h w^T) / (w^T v) + w w^T (v^T h) / (w^T v)^2.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from jax import Array, lax
+
+from ..qp import banded
+from ..spline import locate
+from .cost import SegmentCost
+
+__all__ = ["ad_hessian", "hessian", "structured_hessian"]
+
+
+def _f(be: SegmentCost):
+    return lambda T: be.objective(T, be.solve(T))
+
+
+def ad_hessian(be: SegmentCost, T: Array) -> Array:
+    """``(S, S)`` ``d^2 f / dT^2`` at durations ``T`` (m^2/s^2) by forward-over-reverse AD."""
+    return jax.jacfwd(jax.grad(_f(be)))(T)
+
+
+def _knot_fixed_hessian(be: SegmentCost, T: Array) -> Array:
+    """``(N, N)`` ``d^2 G / dt^2`` in the waypoint times, the spline's duration held (module doc)."""
+    problem, tables = be.timed(T), be.tables
+    t, total = problem.times, problem.times[-1]
+    spans = tables.spans.astype(t.dtype)
+    x = be.solve(T).x  # (n, 3)
+    data = banded.banded_qp(problem, tables)
+    factor = banded.band_cholesky(banded.pinned_system(data)[0])
+
+    def basis(t_):
+        index, r, _ = locate(t_, spans, total)
+        powers = jnp.stack([jnp.ones_like(r), r, r * r, r * r * r], axis=-1)
+        return jnp.einsum("kap,kp->ka", tables.coefficients[index], powers)
+
+    ones = jnp.ones_like(t)  # row k depends on t_k alone: one tangent gives every derivative
+    b, db = jax.jvp(basis, (t,), (ones,))
+    d2b = jax.jvp(lambda t_: jax.jvp(basis, (t_,), (ones,))[1], (t,), (ones,))[1]
+    rows = locate(t, spans, total)[0][:, None] + jnp.arange(banded.BAND + 1, dtype=jnp.int32)[None, :]  # (N, 4)
+    window = x[rows]  # (N, 4, 3)
+    e = jnp.einsum("ka,kad->kd", b, window) - problem.waypoints
+    v, acc = jnp.einsum("ka,kad->kd", db, window), jnp.einsum("ka,kad->kd", d2b, window)
+    w = problem.weights
+    D = 2.0 * w * (jnp.sum(v * v, axis=1) + jnp.sum(e * acc, axis=1))
+    Ck = 2.0 * w[:, None, None] * (db[:, :, None] * e[:, None, :] + b[:, :, None] * v[:, None, :])  # (N, 4, 3)
+    Ck = jnp.where(data.pinned[rows][:, :, None], 0.0, Ck)
+    N, n = t.shape[0], x.shape[0]
+    C = jnp.zeros((n, N, 3), t.dtype).at[rows, jnp.arange(N)[:, None]].add(Ck)
+    X = banded.band_solve(factor, C.reshape(n, 3 * N)).reshape(n, N, 3)
+    return jnp.diag(D) - jnp.einsum("kjc,kjlc->kl", Ck, X[rows])
+
+
+def structured_hessian(be: SegmentCost, T: Array, mask: Array) -> Array:
+    """``(S, S)`` ``d^2 f / dT^2`` at durations ``T`` by the structured form (equality QP only;
+    ``mask``: the real segments, zero rows and columns elsewhere)."""
+    A = _knot_fixed_hessian(be, T)[1:, 1:]  # t_j = T_0 + ... + T_{j-1}: drop t_0 = 0
+    HG = lax.cumsum(lax.cumsum(A, axis=0, reverse=True), axis=1, reverse=True)
+    m = jnp.asarray(mask, T.dtype)
+    h = jax.jvp(jax.grad(_f(be)), (T,), (m,))[1] * m
+    n = jnp.sum(m)
+    Gm = HG @ m  # Pi = I - m m^T / n, applied as rank-one updates: O(S^2)
+    PiHPi = HG - (jnp.outer(Gm, m) + jnp.outer(m, Gm)) / n + jnp.outer(m, m) * (m @ Gm) / (n * n)
+    hPi = h - m * (h @ m) / n
+    H = PiHPi + (jnp.outer(m, hPi) + jnp.outer(hPi, m)) / n + jnp.outer(m, m) * (m @ h) / (n * n)
+    return H * m[:, None] * m[None, :]
+
+
+def hessian(be: SegmentCost, T: Array, mask: Array) -> Array:
+    """``(S, S)`` the exact Hessian: structured for the equality QP, AD with bounds."""
+    if be.bounds is not None:
+        return ad_hessian(be, T) * (mask[:, None] * mask[None, :])
+    return structured_hessian(be, T, mask)
