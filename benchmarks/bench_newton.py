@@ -7,7 +7,8 @@ of the line searches; a Newton run adds one per Hessian), Hessians, the final KK
 objective and the warm time (median of repeats, compiled once before).
 
 Rows: L-BFGS to the old default ``tol = 1e-3``; L-BFGS to ``1e-6`` (its best: the lowest cost it
-reaches in 1000 iterations); Newton to ``1e-6`` starting its end game at KKT ``1e-3`` and ``1e-2``.
+reaches in 1000 iterations); Newton to ``1e-6`` starting its end game at KKT ``1e-1`` (the default
+``newton_start``) and ``1e-3``.
 
     python benchmarks/bench_newton.py            # about 10 minutes on 2 cores
     python benchmarks/bench_newton.py --quick    # 光 fixed only (table under results/quick/)
@@ -38,8 +39,8 @@ TABLET = ROOT / "tests" / "data" / "tablet.json"
 RUNS = (
     ("L-BFGS, tol 1e-3", dict(method="lbfgs", tol=1e-3)),
     ("L-BFGS, tol 1e-6", dict(method="lbfgs", tol=1e-6)),
+    ("Newton from KKT 1e-1 (default), tol 1e-6", dict(method="newton", tol=1e-6)),
     ("Newton from KKT 1e-3, tol 1e-6", dict(method="newton", tol=1e-6, newton_start=1e-3)),
-    ("Newton from KKT 1e-2, tol 1e-6", dict(method="newton", tol=1e-6, newton_start=1e-2)),
 )
 
 

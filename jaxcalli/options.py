@@ -156,7 +156,7 @@ class TimingOptions:
     nonmonotone: int = _static(1)
     memory: int = _static(10)
     newton_after: int = _static(5)
-    newton_start: float = 1e-3
+    newton_start: float = 0.1
 
     def __post_init__(self) -> None:
         # Only Python values are checked: JAX rebuilds the object with traced leaves under jit.

@@ -1,0 +1,129 @@
+"""Newton re-timing (``method="newton"``): the exact Hessian, convergence, and batches."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxcalli import batched, planner, timing
+from jaxcalli.bounds import BoundSpec
+from jaxcalli.errors import InputError
+from jaxcalli.timing.cost import segment_cost_for
+from jaxcalli.timing.hessian import ad_hessian, hessian, structured_hessian
+from jaxcalli.timing.newton import newton_direction
+
+SPANS = 14
+
+
+def _problem(n=8, seed=5, spans=SPANS):
+    rng = np.random.default_rng(seed)
+    p = np.cumsum(rng.normal(scale=0.1, size=(n, 3)), axis=0)
+    t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.4, 1.2, n - 1))])
+    w = rng.uniform(0.5, 2.0, n)
+    return planner.make_problem(p, t, w, spans=spans)[0]
+
+
+@pytest.fixture(scope="module")
+def problem():
+    return _problem()
+
+
+def _central_fd_hessian(be, T, h=1e-5):
+    """Columns ``(g(T + h e_i) - g(T - h e_i)) / 2h`` of the AD gradient ``g``."""
+    g = jax.jit(jax.grad(lambda T_: be.objective(T_, be.solve(T_))))
+    cols = [(g(T.at[i].add(h)) - g(T.at[i].add(-h))) / (2 * h) for i in range(T.shape[0])]
+    return np.stack([np.asarray(c) for c in cols], axis=1)
+
+
+def test_structured_and_ad_hessians_match_central_differences_of_the_gradient(problem):
+    be = segment_cost_for(problem, SPANS)
+    T = timing.durations(problem)
+    fd = _central_fd_hessian(be, T)
+    ad = np.asarray(ad_hessian(be, T))
+    st = np.asarray(structured_hessian(be, T, jnp.ones_like(T)))
+    scale = np.abs(fd).max()
+    assert np.abs(ad - fd).max() <= 1e-6 * scale
+    assert np.abs(st - fd).max() <= 1e-6 * scale
+    assert np.abs(st - ad).max() <= 1e-10 * scale  # the same matrix, two ways
+    assert np.abs(st - st.T).max() <= 1e-12 * scale
+
+
+def test_bounded_hessian_is_ads_and_matches_central_differences(problem):
+    spec = BoundSpec(max_accel=0.3, max_accel_z=0.3)
+    be = segment_cost_for(problem, SPANS, "interior", spec.bounds(), spec.has_velocity)
+    T = timing.durations(problem)
+    assert int(np.abs(np.asarray(be.solve(T).active)).sum()) > 0  # the bounds bite
+    H = np.asarray(hessian(be, T, jnp.ones_like(T)))
+    fd = _central_fd_hessian(be, T, h=1e-6)
+    assert np.abs(H - fd).max() <= 1e-4 * np.abs(fd).max()
+
+
+def test_newton_direction_solves_the_bordered_system():
+    rng = np.random.default_rng(0)
+    A = rng.normal(size=(6, 6))
+    H, g, a = jnp.asarray(A @ A.T + np.eye(6)), jnp.asarray(rng.normal(size=6)), jnp.asarray(rng.uniform(0.5, 2, 6))
+    free = jnp.asarray([True, True, False, True, True, True])
+    d = newton_direction(H, g, free, a, "fixed")
+    f = np.asarray(free)
+    assert float(d[2]) == 0.0 and abs(float(a @ d)) <= 1e-12
+    r = np.asarray(H @ d + g)[f]  # H_ff d_f + g_f = -lambda a_f
+    lam = -r[0] / float(a[0])
+    np.testing.assert_allclose(r, -lam * np.asarray(a)[f], rtol=0, atol=1e-10)
+    d_free = newton_direction(H, g, free, a, "free")
+    np.testing.assert_allclose(np.asarray(H @ d_free + g)[f], 0.0, rtol=0, atol=1e-10)
+
+
+def _kkt(r, options):
+    return float(
+        timing.kkt_residual(r.durations, r.grad, np.ones_like(r.durations), options.mode, options.min_segment_time, options.k_T)
+    )
+
+
+@pytest.mark.parametrize("mode", timing.MODES)
+@pytest.mark.parametrize("t_min", [0.05, 0.6])
+def test_newton_converges_to_1e_6_at_no_higher_cost_than_lbfgs(problem, mode, t_min):
+    newton = timing.TimingOptions(mode=mode, method="newton", tol=1e-6, min_segment_time=t_min)
+    r = timing.resegment(problem, SPANS, newton)
+    assert r.converged and _kkt(r, newton) <= 1e-6
+    if t_min == 0.6 and mode == "fixed":
+        assert np.any(np.asarray(r.durations) <= t_min * (1 + 1e-10))  # the floor is active
+    assert np.all(np.asarray(r.durations) >= t_min * (1 - 1e-12))
+    if mode == "fixed":
+        assert abs(float(np.sum(r.durations)) - float(np.sum(timing.durations(problem)))) <= 1e-12 * 10
+    for tol in (1e-3, 1e-6):
+        ref = timing.resegment(problem, SPANS, newton.replace(method="lbfgs", tol=tol))
+        assert float(r.objective) <= float(ref.objective) * (1 + 1e-12)
+    final = timing.segment_cost(problem, r.durations, SPANS)
+    assert abs(float(final) - float(r.value)) <= 1e-12 * float(r.value)
+
+
+def test_newton_takes_fewer_iterations_than_lbfgs_to_1e_6(problem):
+    o = timing.TimingOptions(method="newton", tol=1e-6)
+    r = timing.resegment(problem, SPANS, o)
+    ref = timing.resegment(problem, SPANS, o.replace(method="lbfgs"))
+    assert int(r.iterations) < int(ref.iterations) or not ref.converged
+
+
+def test_padded_vmapped_batch_equals_the_single_plans():
+    pairs = []
+    for n, seed in ((7, 1), (5, 2), (7, 3)):
+        rng = np.random.default_rng(seed)
+        p = np.cumsum(rng.normal(scale=0.1, size=(n, 3)), axis=0)
+        t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.3, 1.5, n - 1))])
+        pairs.append(planner.make_problem(p, t, rng.uniform(0.5, 2.0, n)))
+    o = timing.TimingOptions(method="newton", tol=1e-6)
+    plans = batched.plan_batch([p for p, _ in pairs], [s for _, s in pairs], options=o, executor="vmap")
+    for (problem, s), plan in zip(pairs, plans):
+        ref = timing.resegment(problem, s, o)
+        assert ref.converged and int(plan.timing.status) == int(ref.status)
+        np.testing.assert_allclose(plan.timing.durations, ref.durations, rtol=0, atol=1e-7)
+        assert abs(float(plan.timing.objective) - float(ref.objective)) <= 1e-12 * float(ref.objective)
+
+
+def test_newton_options_are_checked():
+    with pytest.raises(InputError, match="newton_after"):
+        timing.TimingOptions(method="newton", newton_after=0)
+    with pytest.raises(InputError, match="newton_start"):
+        timing.TimingOptions(method="newton", newton_start=-1.0)
+    with pytest.raises(InputError, match="gradient"):
+        timing.TimingOptions(method="newton", gradient="central")
