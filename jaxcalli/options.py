@@ -31,6 +31,7 @@ __all__ = [
     "DEFAULT_MIN_SEGMENT_TIME",
     "DEFAULT_W_G",
     "LayoutOptions",
+    "NEWTON_MAX_SEGMENTS",
     "PathOptions",
     "PlanOptions",
     "SOLVERS",
@@ -70,6 +71,10 @@ EXECUTORS = ("auto", "vmap", "loop", "threads")
 
 MODES = ("fixed", "free")
 """Re-segmentation modes: total time kept, or free with a time cost ``k_T``."""
+
+NEWTON_MAX_SEGMENTS = 2000
+"""Most durations ``method="newton"`` takes: its Hessian is a dense ``(S, S)`` matrix (32 MB at
+2000, with ``P^{-1} C`` three times that); longer paths take ``"lbfgs"``."""
 
 METHODS = ("lbfgs", "gradient", "newton")
 """Re-segmentation optimisers: projected L-BFGS (default), the paper's projected gradient descent,
@@ -190,6 +195,11 @@ class TimingOptions:
 
     def check(self, segments: int, total: float) -> None:
         """Raise :class:`InputError` if these options cannot work for ``segments`` durations summing to ``total`` s."""
+        if self.method == "newton" and segments > NEWTON_MAX_SEGMENTS:
+            raise InputError(
+                f"method='newton' takes at most {NEWTON_MAX_SEGMENTS} segment durations (a dense Hessian), this path has "
+                f"{segments}: use method='lbfgs'"
+            )
         if self.mode == "fixed" and total <= segments * self.min_segment_time:
             raise InputError(
                 f"the total time {total:g} s cannot hold {segments} segments of at least min_segment_time = "

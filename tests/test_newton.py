@@ -8,6 +8,7 @@ import pytest
 from jaxcalli import batched, planner, timing
 from jaxcalli.bounds import BoundSpec
 from jaxcalli.errors import InputError
+from jaxcalli.options import NEWTON_MAX_SEGMENTS
 from jaxcalli.timing.cost import segment_cost_for
 from jaxcalli.timing.hessian import ad_hessian, hessian, structured_hessian
 from jaxcalli.timing.newton import newton_direction
@@ -127,3 +128,7 @@ def test_newton_options_are_checked():
         timing.TimingOptions(method="newton", newton_start=-1.0)
     with pytest.raises(InputError, match="gradient"):
         timing.TimingOptions(method="newton", gradient="central")
+    o = timing.TimingOptions(method="newton")
+    o.check(NEWTON_MAX_SEGMENTS, 1e4)
+    with pytest.raises(InputError, match="method='lbfgs'"):
+        o.check(NEWTON_MAX_SEGMENTS + 1, 1e4)

@@ -4,6 +4,9 @@
 * :mod:`~jaxcalli.timing.gradients`: ``df/dT`` by AD, the envelope theorem, forward and central differences;
 * :mod:`~jaxcalli.timing.projection`: the feasible durations (``T_i >= T_min``, total time kept or not);
 * :mod:`~jaxcalli.timing.descent`: scaled projected gradient descent with Armijo backtracking;
+* :mod:`~jaxcalli.timing.lbfgs`: projected L-BFGS (the default optimiser);
+* :mod:`~jaxcalli.timing.newton`: projected L-BFGS until the active set settles, then Newton steps
+  on the exact Hessian (:mod:`~jaxcalli.timing.hessian`: structured banded form, or AD);
 * :mod:`~jaxcalli.timing.driver`: :func:`resegment_batch`, the one driver (padded batches, progress,
   bounds), and :func:`resegment`, a batch of one.
 
@@ -20,6 +23,7 @@ from ..spans import default_spans
 from .cost import SegmentCost, durations, segment_cost, segment_cost_for, with_durations
 from .driver import PROGRESS_EVERY, resegment
 from .gradients import fd_directions, segment_cost_grad, segment_stats
+from .hessian import ad_hessian, structured_hessian
 from .lbfgs import kkt_residual
 from .projection import project
 from .result import ResegmentResult
@@ -33,6 +37,7 @@ __all__ = [
     "ResegmentResult",
     "TimingOptions",
     "SegmentCost",
+    "ad_hessian",
     "default_spans",
     "durations",
     "fd_directions",
@@ -43,5 +48,6 @@ __all__ = [
     "segment_cost_for",
     "segment_cost_grad",
     "segment_stats",
+    "structured_hessian",
     "with_durations",
 ]

@@ -16,6 +16,9 @@ on its tangent space; the one direction off it (``v`` = the real segments' indic
 single AD Hessian-vector product ``h = H v``, and with ``Pi = I - v w^T / (w^T v)`` (``w = v``),
 
     H = Pi^T H_G Pi + (w h^T Pi + Pi^T h w^T) / (w^T v) + w w^T (v^T h) / (w^T v)^2.
+
+Memory: ``P^{-1} C`` is ``(n, N, 3)`` and ``H`` dense ``(S, S)``, so the Newton method is limited to
+:data:`~jaxcalli.options.NEWTON_MAX_SEGMENTS` durations (:meth:`~jaxcalli.TimingOptions.check`).
 """
 
 from __future__ import annotations
@@ -67,8 +70,9 @@ def _knot_fixed_hessian(be: SegmentCost, T: Array) -> Array:
     Ck = jnp.where(data.pinned[rows][:, :, None], 0.0, Ck)
     N, n = t.shape[0], x.shape[0]
     C = jnp.zeros((n, N, 3), t.dtype).at[rows, jnp.arange(N)[:, None]].add(Ck)
-    X = banded.band_solve(factor, C.reshape(n, 3 * N)).reshape(n, N, 3)
-    return jnp.diag(D) - jnp.einsum("kjc,kjlc->kl", Ck, X[rows])
+    X = banded.band_solve(factor, C.reshape(n, 3 * N)).reshape(n, N, 3)  # P^{-1} C
+    M = sum(jnp.einsum("kc,klc->kl", Ck[:, j], X[rows[:, j]]) for j in range(banded.BAND + 1))  # C^T P^{-1} C
+    return jnp.diag(D) - M
 
 
 def structured_hessian(be: SegmentCost, T: Array, mask: Array) -> Array:
