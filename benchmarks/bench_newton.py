@@ -64,7 +64,9 @@ def rows_for(source, mode, repeats) -> list:
         kkt = float(np.asarray(r.history_grad_norm)[it])
         objective = float(r.objective)
         best = min(best, objective) if name.startswith("L-BFGS") else best
-        rows.append([label, mode, len(r.durations), name, it, int(r.evaluations), f"{kkt:.2e}", objective, f"{1e3 * seconds:.0f}"])
+        rows.append(
+            [label, mode, len(r.durations), name, it, int(r.evaluations), f"{kkt:.2e}", objective, f"{1e3 * seconds:.0f}"]
+        )
     for row in rows:
         row[7] = f"{row[7]:.9e} ({row[7] / best - 1:+.1e})"
     return rows

@@ -177,7 +177,9 @@ class TimingOptions:
             raise InputError(f"trial must be 'bb' or 'grow', got {self.trial!r}")
         _check_positive(self, ("min_segment_time", "tol", "rtol", "gtol", "armijo", "first_step", "newton_start"))
         if self.method != "gradient" and self.gradient not in ("ad", "envelope"):
-            raise InputError(f"method={self.method!r} takes gradient='ad' or 'envelope', got {self.gradient!r} (use method='gradient')")
+            raise InputError(
+                f"method={self.method!r} takes gradient='ad' or 'envelope', got {self.gradient!r} (use method='gradient')"
+            )
         if _is_number(self.k_T) and not (math.isfinite(self.k_T) and self.k_T >= 0):
             raise InputError(f"k_T must be a number >= 0 (time cost in m^2/s), got {self.k_T!r}")
         if self.mode == "free" and _is_number(self.k_T) and self.k_T == 0:

@@ -37,7 +37,18 @@ from ..status import Status
 from .cost import SegmentCost
 from .result import ResegmentResult
 
-__all__ = ["Direction", "LbfgsState", "advance", "finish", "init", "iterate", "kkt_residual", "objective", "project_plane", "reduced"]
+__all__ = [
+    "Direction",
+    "LbfgsState",
+    "advance",
+    "finish",
+    "init",
+    "iterate",
+    "kkt_residual",
+    "objective",
+    "project_plane",
+    "reduced",
+]
 
 _FLOOR_RTOL = 1e-10  # a duration within this (relative) of the floor is at the floor
 
