@@ -47,6 +47,7 @@ __all__ = [
     "kkt_residual",
     "objective",
     "project_plane",
+    "quasi_newton_direction",
     "reduced",
 ]
 
@@ -190,7 +191,7 @@ def _tangent(v, free, a, mode):
     return v - af * (jnp.sum(af * v, axis=-1, keepdims=True) / jnp.maximum(jnp.sum(af * af, axis=-1, keepdims=True), 1e-300))
 
 
-def _direction(st: LbfgsState, free, r, o: TimingOptions):
+def quasi_newton_direction(st: LbfgsState, free, r, o: TimingOptions):
     """``(d, used_pairs)``: ``d = -H r`` with the L-BFGS inverse Hessian of the pairs projected onto
     the tangent space, in the compact form of Byrd, Nocedal and Schnabel (1994):
 
@@ -277,7 +278,7 @@ class _Search(NamedTuple):
 Direction = Callable[[LbfgsState, Array, Array, TimingOptions], tuple[Array, Array]]
 """``direction(state, free, r, options) -> (d, retry)``: a descent direction ``(S,)`` for the reduced
 gradient ``r`` on the free entries, and whether a failed line search along it may be retried from
-the plain gradient (curvature information was used); :func:`_direction` is L-BFGS's."""
+the plain gradient (curvature information was used); :func:`quasi_newton_direction` is L-BFGS's."""
 
 
 def iterate(be: SegmentCost, st: LbfgsState, o: TimingOptions, direction: Direction | None = None) -> LbfgsState:
@@ -286,7 +287,7 @@ def iterate(be: SegmentCost, st: LbfgsState, o: TimingOptions, direction: Direct
     value_and_grad = objective(be, o)
     first = ~jnp.isfinite(st.F)  # the start is not evaluated yet: this pass does it (iteration 0)
     free, r = reduced(st.u, st.g, st, o)
-    d, used_pairs = (direction or _direction)(st, free, r, o)
+    d, used_pairs = (direction or quasi_newton_direction)(st, free, r, o)
     d = jnp.where(first, 0.0, d)
 
     def trial(s):

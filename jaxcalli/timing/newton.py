@@ -117,7 +117,7 @@ def _newton(be: SegmentCost, ns: NewtonState, o: TimingOptions) -> NewtonState:
     def direction(st: LbfgsState, free, r, o: TimingOptions):
         d = newton_direction(H, st.g, free, st.scale, o.mode)
         ok = jnp.all(jnp.isfinite(d)) & (jnp.sum(d * r) < 0) & (d @ H @ d > 0)
-        fallback, _ = lbfgs._direction(st, free, r, o)
+        fallback, _ = lbfgs.quasi_newton_direction(st, free, r, o)
         return jnp.where(ok, d, fallback), jnp.asarray(True)
 
     new = lbfgs.iterate(be, st, o, direction)
