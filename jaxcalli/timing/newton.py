@@ -13,7 +13,8 @@ iterations of the second phase, never as the unused branch of a select):
 
       [[H_ff, a_f], [a_f^T, 0]] [d_f; lambda] = [-g_f; 0]     (fixed total time, a = T_0)
 
-  (free total time: ``H_ff d_f = -g_f``), the held durations not moving. The step is searched
+  (free total time: ``H_ff d_f = -g_f``; solved by a Cholesky factorisation of ``H_ff``), the
+  held durations not moving. The step is searched
   along the projection arc with Armijo's test, exactly as L-BFGS's steps (so every accepted step
   decreases the objective, and durations may still reach or leave the floor). A step that is not
   a descent direction (``H`` not positive definite on the tangent space) is replaced by the
@@ -29,7 +30,9 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
+import jax.scipy.linalg
 from jax import Array, lax
 
 from ..options import TimingOptions
@@ -82,15 +85,16 @@ class NewtonState(NamedTuple):
 
 def newton_direction(H: Array, g: Array, free: Array, a: Array, mode: str) -> Array:
     """``(S,)`` the minimiser ``d`` of ``g . d + d . H d / 2`` with ``d = 0`` off ``free`` and, for
-    ``mode="fixed"``, ``a . d = 0`` (a dense solve of the bordered system; NaN if it is singular)."""
-    S = g.shape[0]
+    ``mode="fixed"``, ``a . d = 0``: with the Cholesky factor of ``H_ff``, ``y_g = H_ff^-1 g_f``,
+    ``y_a = H_ff^-1 a_f`` and ``d = -(y_g - lambda y_a)``, ``lambda = a . y_g / a . y_a`` (the
+    bordered system's solution). NaN where ``H_ff`` is not positive definite."""
     both = free[:, None] & free[None, :]
     Hf = jnp.where(both, H, 0.0) + jnp.diag(jnp.where(free, 0.0, 1.0))
-    border = jnp.where(free, a, 0.0) if mode == "fixed" else jnp.zeros_like(a)
-    corner = jnp.asarray(0.0 if mode == "fixed" else 1.0, g.dtype)
-    M = jnp.block([[Hf, border[:, None]], [border[None, :], corner[None, None]]])
-    rhs = jnp.concatenate([-jnp.where(free, g, 0.0), jnp.zeros((1,), g.dtype)])
-    return jnp.where(free, jnp.linalg.solve(M, rhs)[:S], 0.0)
+    af = jnp.where(free, a, 0.0)
+    factor = jax.scipy.linalg.cho_factor(Hf, lower=True)
+    y = jax.scipy.linalg.cho_solve(factor, jnp.stack([jnp.where(free, g, 0.0), af], axis=1))
+    lam = jnp.sum(af * y[:, 0]) / jnp.sum(af * y[:, 1]) if mode == "fixed" else 0.0
+    return jnp.where(free, -(y[:, 0] - lam * y[:, 1]), 0.0)
 
 
 def init(be: SegmentCost, T0: Array, mask: Array, o: TimingOptions) -> NewtonState:
