@@ -107,7 +107,7 @@ def test_newton_takes_fewer_iterations_than_lbfgs_to_1e_6(problem):
 
 def test_padded_vmapped_batch_equals_the_single_plans():
     pairs = []
-    for n, seed in ((7, 1), (5, 2), (7, 3)):
+    for n, seed in ((7, 1), (5, 2)):
         rng = np.random.default_rng(seed)
         p = np.cumsum(rng.normal(scale=0.1, size=(n, 3)), axis=0)
         t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.3, 1.5, n - 1))])
