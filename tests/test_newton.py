@@ -105,6 +105,18 @@ def test_newton_takes_fewer_iterations_than_lbfgs_to_1e_6(problem):
     assert int(r.iterations) < int(ref.iterations) or not ref.converged
 
 
+def test_bounded_newton_converges_at_no_higher_cost_than_lbfgs(problem):
+    """Bounds active: the bounded phase runs Newton on the piecewise smooth f_b, with AD's Hessian."""
+    spec = BoundSpec(max_accel=0.3, max_accel_z=0.3)
+    o = timing.TimingOptions(mode="fixed", min_segment_time=0.2, method="newton", tol=1e-6)
+    r = timing.resegment(problem, SPANS, o, bounds=spec)
+    ref = timing.resegment(problem, SPANS, o.replace(method="lbfgs"), bounds=spec)
+    assert r.converged and _kkt(r, o) <= 1e-6
+    assert float(r.value) <= float(ref.value) * (1 + 1e-12) and float(r.value) < float(r.initial_value)
+    final = timing.segment_cost(problem, r.durations, SPANS, bounds=spec)
+    assert abs(float(final) - float(r.value)) <= 1e-9 * float(r.value)
+
+
 def test_padded_vmapped_batch_equals_the_single_plans():
     pairs = []
     for n, seed in ((7, 1), (5, 2)):
