@@ -110,8 +110,9 @@ class TimingOptions:
         k_T: time cost in m^2/s (``mode="free"`` only), default :data:`DEFAULT_K_T`.
         min_segment_time: shortest duration between consecutive waypoints, s.
         max_iter: iteration cap.
-        tol: ``"lbfgs"`` stops when the KKT residual (:func:`jaxcalli.timing.kkt_residual`,
-            relative) is at most this.
+        tol: ``"lbfgs"`` and ``"newton"`` stop when the KKT residual
+            (:func:`jaxcalli.timing.kkt_residual`, relative) is at most this; default (None):
+            1e-3 for ``"lbfgs"``, 1e-6 for ``"newton"``.
         rtol: stop when the objective fell by less than ``rtol`` (relative) per iteration, on
             average over the last ``window`` iterations (``"lbfgs"``: a stall guard).
         window: iterations averaged by the ``rtol`` test.
@@ -146,7 +147,7 @@ class TimingOptions:
     k_T: float = DEFAULT_K_T
     min_segment_time: float = DEFAULT_MIN_SEGMENT_TIME
     max_iter: int = _static(500)
-    tol: float = 1e-3
+    tol: float = None  # type: ignore[assignment]  # None: the method's default, set in __post_init__
     rtol: float = 1e-5
     window: int = _static(5)
     gtol: float = 1e-6
@@ -169,6 +170,8 @@ class TimingOptions:
             raise InputError(f"mode must be 'fixed' (keep the total time) or 'free' (with a time cost k_T), got {self.mode!r}")
         if self.method not in METHODS:
             raise InputError(f"method must be one of {METHODS}, got {self.method!r}")
+        if self.tol is None:
+            object.__setattr__(self, "tol", 1e-6 if self.method == "newton" else 1e-3)
         if self.gradient is None:
             object.__setattr__(self, "gradient", "ad" if self.method == "gradient" else "envelope")
         if self.gradient not in GRADIENTS:
