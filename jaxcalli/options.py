@@ -31,6 +31,7 @@ __all__ = [
     "DEFAULT_MIN_SEGMENT_TIME",
     "DEFAULT_W_G",
     "LayoutOptions",
+    "NEWTON_MAX_SEGMENTS",
     "PathOptions",
     "PlanOptions",
     "SOLVERS",
@@ -71,8 +72,13 @@ EXECUTORS = ("auto", "vmap", "loop", "threads")
 MODES = ("fixed", "free")
 """Re-segmentation modes: total time kept, or free with a time cost ``k_T``."""
 
-METHODS = ("lbfgs", "gradient")
-"""Re-segmentation optimisers: projected L-BFGS (default), the paper's projected gradient descent."""
+NEWTON_MAX_SEGMENTS = 2000
+"""Most durations ``method="newton"`` takes: its Hessian is a dense ``(S, S)`` matrix (32 MB at
+2000, with ``P^{-1} C`` three times that); longer paths take ``"lbfgs"``."""
+
+METHODS = ("lbfgs", "gradient", "newton")
+"""Re-segmentation optimisers: projected L-BFGS (default), the paper's projected gradient descent,
+projected L-BFGS with a Newton end game on the exact Hessian."""
 GRADIENTS = ("ad", "envelope", "forward", "central")
 
 
@@ -104,8 +110,9 @@ class TimingOptions:
         k_T: time cost in m^2/s (``mode="free"`` only), default :data:`DEFAULT_K_T`.
         min_segment_time: shortest duration between consecutive waypoints, s.
         max_iter: iteration cap.
-        tol: ``"lbfgs"`` stops when the KKT residual (:func:`jaxcalli.timing.kkt_residual`,
-            relative) is at most this.
+        tol: ``"lbfgs"`` and ``"newton"`` stop when the KKT residual
+            (:func:`jaxcalli.timing.kkt_residual`, relative) is at most this; default (None):
+            1e-3 for ``"lbfgs"``, 1e-6 for ``"newton"``.
         rtol: stop when the objective fell by less than ``rtol`` (relative) per iteration, on
             average over the last ``window`` iterations (``"lbfgs"``: a stall guard).
         window: iterations averaged by the ``rtol`` test.
@@ -125,10 +132,13 @@ class TimingOptions:
         trial: ``"gradient"``: first trial step, ``"bb"`` (Barzilai-Borwein) or ``"grow"``.
         nonmonotone: ``"gradient"``: Armijo's reference is the largest of the last
             ``nonmonotone`` objective values (1: the classical monotone test, as in the paper).
-        memory: ``"lbfgs"``: curvature pairs kept.
+        memory: ``"lbfgs"``, ``"newton"``: curvature pairs kept.
+        newton_after: ``"newton"``: L-BFGS iterations with an unchanged set of durations at the
+            floor before the Newton steps on the exact Hessian start (:mod:`jaxcalli.timing.newton`).
+        newton_start: ``"newton"``: the KKT residual below which the Newton steps may start.
 
     Static fields (``mode``, ``method``, ``max_iter``, ``window``, ``gradient``, ``h``,
-    ``max_backtracks``, ``trial``, ``nonmonotone``, ``memory``) compile a new program when
+    ``max_backtracks``, ``trial``, ``nonmonotone``, ``memory``, ``newton_after``) compile a new program when
     changed; the numbers are traced.
     """
 
@@ -137,7 +147,7 @@ class TimingOptions:
     k_T: float = DEFAULT_K_T
     min_segment_time: float = DEFAULT_MIN_SEGMENT_TIME
     max_iter: int = _static(500)
-    tol: float = 1e-3
+    tol: float = None  # type: ignore[assignment]  # None: the method's default, set in __post_init__
     rtol: float = 1e-5
     window: int = _static(5)
     gtol: float = 1e-6
@@ -151,6 +161,8 @@ class TimingOptions:
     trial: str = _static("bb")
     nonmonotone: int = _static(1)
     memory: int = _static(10)
+    newton_after: int = _static(5)
+    newton_start: float = 0.1
 
     def __post_init__(self) -> None:
         # Only Python values are checked: JAX rebuilds the object with traced leaves under jit.
@@ -158,15 +170,19 @@ class TimingOptions:
             raise InputError(f"mode must be 'fixed' (keep the total time) or 'free' (with a time cost k_T), got {self.mode!r}")
         if self.method not in METHODS:
             raise InputError(f"method must be one of {METHODS}, got {self.method!r}")
+        if self.tol is None:
+            object.__setattr__(self, "tol", 1e-6 if self.method == "newton" else 1e-3)
         if self.gradient is None:
-            object.__setattr__(self, "gradient", "envelope" if self.method == "lbfgs" else "ad")
+            object.__setattr__(self, "gradient", "ad" if self.method == "gradient" else "envelope")
         if self.gradient not in GRADIENTS:
             raise InputError(f"gradient must be one of {GRADIENTS}, got {self.gradient!r}")
         if self.trial not in ("bb", "grow"):
             raise InputError(f"trial must be 'bb' or 'grow', got {self.trial!r}")
-        _check_positive(self, ("min_segment_time", "tol", "rtol", "gtol", "armijo", "first_step"))
-        if self.method == "lbfgs" and self.gradient not in ("ad", "envelope"):
-            raise InputError(f"method='lbfgs' takes gradient='ad' or 'envelope', got {self.gradient!r} (use method='gradient')")
+        _check_positive(self, ("min_segment_time", "tol", "rtol", "gtol", "armijo", "first_step", "newton_start"))
+        if self.method != "gradient" and self.gradient not in ("ad", "envelope"):
+            raise InputError(
+                f"method={self.method!r} takes gradient='ad' or 'envelope', got {self.gradient!r} (use method='gradient')"
+            )
         if _is_number(self.k_T) and not (math.isfinite(self.k_T) and self.k_T >= 0):
             raise InputError(f"k_T must be a number >= 0 (time cost in m^2/s), got {self.k_T!r}")
         if self.mode == "free" and _is_number(self.k_T) and self.k_T == 0:
@@ -175,7 +191,7 @@ class TimingOptions:
             raise InputError(f"shrink must be in (0, 1), got {self.shrink!r}")
         if _is_number(self.grow) and not self.grow >= 1:
             raise InputError(f"grow must be >= 1, got {self.grow!r}")
-        for name in ("max_iter", "window", "max_backtracks", "nonmonotone", "memory"):
+        for name in ("max_iter", "window", "max_backtracks", "nonmonotone", "memory", "newton_after"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise InputError(f"{name} must be an integer >= 1, got {v!r}")
@@ -184,6 +200,11 @@ class TimingOptions:
 
     def check(self, segments: int, total: float) -> None:
         """Raise :class:`InputError` if these options cannot work for ``segments`` durations summing to ``total`` s."""
+        if self.method == "newton" and segments > NEWTON_MAX_SEGMENTS:
+            raise InputError(
+                f"method='newton' takes at most {NEWTON_MAX_SEGMENTS} segment durations (a dense Hessian), this path has "
+                f"{segments}: use method='lbfgs'"
+            )
         if self.mode == "fixed" and total <= segments * self.min_segment_time:
             raise InputError(
                 f"the total time {total:g} s cannot hold {segments} segments of at least min_segment_time = "
