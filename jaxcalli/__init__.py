@@ -26,7 +26,7 @@ from .status import Status as Status
 #: public name -> module (relative to the package) that defines it
 _EXPORTS = {
     # the pipeline in one call
-    "Plan": "pipeline",
+    "Plan": "plan_result",
     "PlanOptions": "options",
     "ProgressEvent": "plan_step",
     "plan_character": "pipeline",
@@ -141,9 +141,9 @@ if _typing.TYPE_CHECKING:  # for type checkers and IDEs: the same names (tests/t
     from .path import Waypoints as Waypoints
     from .path import build_waypoints as build_waypoints
     from .path import check_plan as check_plan
-    from .pipeline import Plan as Plan
     from .pipeline import plan_character as plan_character
     from .pipeline import plan_characters as plan_characters
+    from .plan_result import Plan as Plan
     from .plan_step import ProgressEvent as ProgressEvent
     from .planner import make_problem as make_problem
     from .planner import min_jerk_spline as min_jerk_spline

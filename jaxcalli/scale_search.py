@@ -39,6 +39,8 @@ import time
 from collections.abc import Sequence
 from typing import NamedTuple
 
+import jax.numpy as jnp
+
 from .bounds import BoundSpec, scale_to_meet
 from .errors import InfeasibleError, JaxcalliError, PlanCheckError, SolverError
 from .objective import MinJerkProblem
@@ -98,7 +100,9 @@ def scale_bracket(plan: Plan, spec: BoundSpec, ink_tolerance: float) -> tuple[fl
     if need <= 1.0:
         return 1.0, 1.0
     wp = plan.waypoints
-    problem = MinJerkProblem(waypoints=wp.points, times=wp.times, weights=wp.weights, w_g=0.0)
+    problem = MinJerkProblem(
+        waypoints=jnp.asarray(wp.points), times=jnp.asarray(wp.times), weights=jnp.asarray(wp.weights), w_g=jnp.asarray(0.0)
+    )
     k_lo = shortest_scale(problem, spec, traj.spans, Fit(wp.pen_down, ink_tolerance))
     k_up = need * (1 + MARGIN)
     return min(k_lo, k_up), k_up

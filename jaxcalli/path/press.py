@@ -25,12 +25,15 @@ map at the turning points and linear between them (the behaviour before the prof
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from ..sim.brush import descent_for_width, footprint_width, normal_force, travel_descent
-from ..sim.params import BrushParams
 from ..strokes import Character, Stroke
 from .options import PathOptions
+
+if TYPE_CHECKING:  # the brush model imports JAX: loaded when a profile is computed, not with the path
+    from ..sim.params import BrushParams
 
 __all__ = ["calligraphic_profile", "node_depths", "press_profiles", "profiled", "width_of_depth"]
 
@@ -42,8 +45,18 @@ FLAT_WIDTH = 0.01  # -, source widths that all lie within this share of their me
 RAMP_MIN, RAMP_MAX = 0.04, 0.12  # m, ... kept in this range (at 0.1 m/s, 0.4 to 1.2 s: the z loop can follow)
 
 
-def width_of_depth(depth, brush: BrushParams = BrushParams()) -> np.ndarray:
-    """Footprint width (m) of the brush pressed ``depth`` (m) below the board (host NumPy)."""
+def _brush(brush: BrushParams | None) -> BrushParams:
+    from ..sim.params import BrushParams
+
+    return BrushParams() if brush is None else brush
+
+
+def width_of_depth(depth, brush: BrushParams | None = None) -> np.ndarray:
+    """Footprint width (m) of the brush pressed ``depth`` (m) below the board (host NumPy; default
+    brush: :class:`~jaxcalli.sim.params.BrushParams`)."""
+    from ..sim.brush import footprint_width, normal_force
+
+    brush = _brush(brush)
     return np.asarray(footprint_width(normal_force(np.asarray(depth, dtype=float), brush), brush), dtype=float)
 
 
@@ -85,6 +98,8 @@ def calligraphic_profile(points: np.ndarray, nominal: float, lo: float) -> np.nd
 
 
 def _limits(o: PathOptions, brush: BrushParams) -> tuple[float, float]:
+    from ..sim.brush import travel_descent
+
     deepest = min(o.press_max, travel_descent(brush))
     return o.press_min, deepest
 
@@ -96,9 +111,13 @@ def profiled(board: Character, o: PathOptions) -> bool:
     return not o.uniform_width
 
 
-def press_profiles(board: Character, o: PathOptions, brush: BrushParams = BrushParams()) -> list[np.ndarray]:
+def press_profiles(board: Character, o: PathOptions, brush: BrushParams | None = None) -> list[np.ndarray]:
     """Press depth (m, ``(K_i,)``, below the board) at every point of every stroke of ``board``
-    (a character on the board, metres); see the module doc for the sources."""
+    (a character on the board, metres); see the module doc for the sources (default brush:
+    :class:`~jaxcalli.sim.params.BrushParams`)."""
+    from ..sim.brush import descent_for_width
+
+    brush = _brush(brush)
     if o.uniform_width or any(s.pressure is not None for s in board.strokes):
         return [_uniform(s, o) for s in board.strokes]
     d_lo, d_hi = _limits(o, brush)
