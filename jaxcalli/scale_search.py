@@ -237,8 +237,8 @@ def _final(
     traj = plan.trajectory
     stats = dict(traj.stats)
     stats["bounds"] = {**stats.get("bounds", {}), "search": _search_stats(s, unbounded, seconds)}
-    if "resegment" in stats:
-        stats["resegment"] = stats.pop("resegment")
+    if "resegment" in unbounded.trajectory.stats:  # the re-timing that made the (stretched) times, last as always
+        stats["resegment"] = unbounded.trajectory.stats["resegment"]
     plan = plan._replace(trajectory=traj.replace(stats=stats))
     chk = plan.check
     report(ProgressEvent(prep.name, "planned", planned_message(prep.name, plan.trajectory, chk, _label(s), seconds)))

@@ -209,15 +209,17 @@ def test_a_character_failing_to_load_in_a_batch_costs_only_itself(tmp_path, monk
 
 
 def test_a_real_planning_failure_in_a_bucket_leaves_the_others_planned(tmp_path, monkeypatch):
-    """No planner faked: the path of ``c`` (62 waypoints, the others 59: one bucket, one batch)
-    gets two waypoints with one time, the defect that failed 郡 and six of its bucket-mates."""
+    """No planner faked: the path of ``c`` (the longer stroke, not at 45°: another size of the same
+    bucket, one batch) gets two waypoints with one time, the defect that failed 郡 and six of its
+    bucket-mates."""
     import jaxcalli.pipeline as pipeline
 
     real = pipeline.build_waypoints
 
     def repeated_time(board, options):
         wp = real(board, options)
-        if len(wp.times) != 62:
+        dx, dy = np.abs(np.ptp(np.asarray(board.strokes[0].points), axis=0))
+        if abs(dx - dy) <= 1e-9 * dx:  # the diagonal of a, b and d
             return wp
         times = wp.times.copy()
         times[30] = times[29]

@@ -56,7 +56,7 @@ def test_the_site_builds_strictly(tmp_path):
 
 
 RAW_ROLE = re.compile(r":(?:py:)?(?:func|class|mod|data|attr|meth|obj|exc|const):`")
-NAME = re.compile(r"\bjaxcalli(?:\.[A-Za-z_]\w*)+")
+NAME = re.compile(r"\bjaxcalli(?:\.[A-Za-z_]\w*)+(?![\w-])")  # not a format name such as jaxcalli.crazyflie-parts
 
 
 def _resolves(name: str) -> bool:

@@ -34,7 +34,20 @@ SCRIPTS = [
     ("benchmarks/bench_min_jerk.py", "min_jerk.md"),
     ("benchmarks/bench_pad.py", "pad.md"),
     ("benchmarks/bench_retiming.py", "retiming.md"),
+    ("benchmarks/bench_bounds.py", "bounds.md"),
+    ("benchmarks/bench_newton.py", "newton.md"),
 ]
+
+NOT_RUN = {
+    # flight experiments of issue 22 without a --quick form yet (each flies whole characters: minutes)
+    "experiments/robustness.py",
+    "experiments/width_ink.py",
+    "experiments/retiming_ink.py",
+    "experiments/retiming_tracking.py",
+    "experiments/retiming_tracking_hook.py",
+}
+"""Scripts this test does not run, each named here with its reason (a new script must be added to
+SCRIPTS, or here): a gap, listed in the closing note of issue 22."""
 
 
 @pytest.fixture(scope="session")
@@ -50,7 +63,7 @@ def test_every_script_is_run_here():
         for p in (ROOT / d).glob("*.py")
         if not p.name.startswith("_")
     }
-    assert found == {script for script, _ in SCRIPTS}
+    assert found - NOT_RUN == {script for script, _ in SCRIPTS}
 
 
 @pytest.mark.parametrize("script, table", SCRIPTS, ids=[Path(s).stem for s, _ in SCRIPTS])

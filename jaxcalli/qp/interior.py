@@ -159,7 +159,7 @@ def _gap(p: IPMProblem, st: IPMState) -> Array:
 
 def _converged(p: IPMProblem, st: IPMState, tol) -> Array:
     """Residuals below ``tol`` relative to the data, and the duality gap below :data:`GAP_TOL` of
-    the objective's value at the iterate (:func:`_value`), so that a converged value is within
+    the objective's value at the iterate (:func:`~jaxcalli.qp.interior_problem.objective_value`), so that a converged value is within
     about ``GAP_TOL`` of the optimum relative to itself, however small the optimum is against the
     terms of ``1/2 x^T P x + q^T x``."""
     r_d, r_lo, r_hi = _residuals(p, st)
