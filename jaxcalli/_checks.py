@@ -7,6 +7,7 @@ the shapes are checked and the values cannot be.
 
 from __future__ import annotations
 
+import os
 import warnings
 from typing import Any
 
@@ -20,6 +21,13 @@ __all__ = [
     "X64_HINT",
     "as_float_array",
     "check_choice",
+    "check_count",
+    "check_durations_of",
+    "check_like",
+    "check_sized",
+    "check_path",
+    "check_positive",
+    "check_type",
     "check_duration_values",
     "check_problem",
     "concrete",
@@ -107,6 +115,64 @@ def check_choice(value: Any, choices: tuple, name: str) -> Any:
     if not isinstance(value, str) or value not in choices:
         raise InputError(f"{name} must be one of {choices}, got {value!r}")
     return value
+
+
+def check_type(value: Any, kind: type | tuple[type, ...], name: str) -> Any:
+    """``value`` if it is an instance of ``kind``, else an :class:`InputError` naming ``name``."""
+    if not isinstance(value, kind):
+        kinds = kind if isinstance(kind, tuple) else (kind,)
+        wanted = " or ".join(f"jaxcalli.{k.__name__}" for k in kinds)
+        raise InputError(f"{name} must be a {wanted}, got {type(value).__name__}")
+    return value
+
+
+def check_count(value: Any, name: str, low: int = 0) -> int:
+    """``value`` as an ``int`` if it is an integer (not a bool) ``>= low``, else an :class:`InputError`."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise InputError(f"{name} must be an integer >= {low}, got {value!r}")
+    return int(value)
+
+
+def check_positive(value: Any, name: str, unit: str = "") -> float:
+    """``value`` as a ``float`` if it is one finite real number > 0, else an :class:`InputError`."""
+    try:
+        x = None if isinstance(value, (bool, str, bytes)) else float(value)
+    except (TypeError, ValueError):
+        x = None
+    if x is None or not np.isfinite(x) or x <= 0:
+        raise InputError(f"{name} must be a finite number > 0{f' ({unit})' if unit else ''}, got {value!r}")
+    return x
+
+
+def check_like(value: Any, attrs: tuple[str, ...], name: str, kind: str) -> Any:
+    """``value`` if it has every attribute in ``attrs`` (duck typing), else an :class:`InputError`."""
+    if not all(hasattr(value, a) for a in attrs):
+        raise InputError(f"{name} must be a jaxcalli.{kind} (with {', '.join(attrs)}), got {type(value).__name__}")
+    return value
+
+
+def check_sized(values: Any, n: int, name: str, what: str) -> None:
+    """:class:`InputError` unless ``values`` is None or holds ``n`` entries (one per ``what``)."""
+    if values is not None and (isinstance(values, (str, bytes)) or len(values) != n):
+        got = repr(values) if isinstance(values, (str, bytes)) else f"{len(values)} entries"
+        raise InputError(f"{name} must hold one entry per {what} ({n}), got {got}")
+
+
+def check_path(value: Any, name: str = "path") -> Any:
+    """``value`` if it is a file path (``str`` or ``os.PathLike``), else an :class:`InputError`."""
+    if not isinstance(value, (str, os.PathLike)):
+        raise InputError(f"{name} must be a file path (str or os.PathLike), got {type(value).__name__}")
+    return value
+
+
+def check_durations_of(problem: Any, durations: Any) -> Any:
+    """``durations`` as float64 of shape ``(N - 1,)`` for ``problem``'s ``N`` waypoints, or an
+    :class:`InputError` (values are not checked: see :func:`check_duration_values`)."""
+    n = float64_problem(problem).times.shape[0]
+    T = float64(durations, "durations")
+    if T.shape != (n - 1,):
+        raise InputError(f"durations must have shape ({n - 1},) for the problem's {n} waypoints, got {T.shape}")
+    return T
 
 
 def check_duration_values(values: Any, name: str = "durations") -> None:

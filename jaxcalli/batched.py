@@ -46,7 +46,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import timing
-from ._checks import require_x64
+from ._checks import check_count, check_problem, check_type, require_x64
 from .assemble import MinJerkSolution, min_jerk_solution
 from .bounds import BoundSpec
 from .errors import InputError, JaxcalliError, SolverError
@@ -202,15 +202,13 @@ def _problems_and_spans(problems, spans) -> tuple[list[MinJerkProblem], list[int
                 f"problems[{i}] must be a jaxcalli.MinJerkProblem (or make_problem's (problem, spans) pair), "
                 f"got {type(p).__name__}"
             )
+        problems[i] = check_problem(p, None, f"problems[{i}]")
     if spans is None:
         spans = [default_spans(p.times.shape[0], float(p.times[-1])) for p in problems]
-    spans = [int(m) for m in spans]
+    spans = list(spans)
     if len(spans) != len(problems):
         raise InputError(f"spans has {len(spans)} entries for {len(problems)} problems")
-    for i, m in enumerate(spans):
-        if m < 4:
-            raise InputError(f"spans[{i}] must be >= 4, got {m}")
-    return problems, spans
+    return problems, [check_count(m, f"spans[{i}]", 4) for i, m in enumerate(spans)]
 
 
 class _Setup(NamedTuple):
@@ -268,7 +266,7 @@ def plan_batch(
         (:func:`~jaxcalli.timing.resegment` then :func:`~jaxcalli.min_jerk_spline`) to rounding. A
         character whose solve fails has :attr:`BatchPlan.error` set; the others are unaffected.
     """
-    require_x64("plan_batch")
+    require_x64("plan_batch"), check_type(options, TimingOptions, "options")
     problems, spans = _problems_and_spans(problems, spans)
     if resegment:
         for p in problems:

@@ -41,6 +41,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
+from ._checks import check_count, check_type
 from .errors import InputError
 from .spline import Spline, evaluate_numpy
 
@@ -308,7 +309,9 @@ def verify_bounds(spline: Spline, spec: BoundSpec | None = None, samples_per_spa
         spec, ``max_violation_acceleration_m_per_s2`` / ``max_violation_velocity_m_per_s``
         (positive when a bound is exceeded) and ``bounds_met`` (within 1e-9 relative).
     """
-    spec = spec if spec is not None else BoundSpec()
+    check_type(spline, Spline, "spline")
+    spec = check_type(spec, BoundSpec, "spec") if spec is not None else BoundSpec()
+    samples_per_span = check_count(samples_per_span, "samples_per_span", 1)
     m = spline.spans
     duration = float(spline.duration)
     t = np.union1d(np.linspace(0.0, duration, samples_per_span * m + 1), np.arange(m + 1) * (duration / m))

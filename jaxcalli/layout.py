@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from ._checks import as_float_array, check_type
 from .errors import InputError
 from .strokes import Character, Frame, Stroke
 
@@ -77,13 +78,17 @@ def layout_character(ch: Character, options: LayoutOptions = LayoutOptions(), or
 
     Timestamps and pressure are kept as they are; widths are scaled to metres like the points.
     """
+    check_type(ch, Character, "ch"), check_type(options, LayoutOptions, "options")
+    xy = as_float_array(origin, "origin")
+    if xy.shape != (2,):
+        raise InputError(f"origin must be two numbers (x, y in metres), got shape {xy.shape}")
     x0, y0, w, h = character_extent(ch, options.fit)
     y_down = True if ch.frame is None else ch.frame.y_down
     inner = options.box - 2 * options.margin
     extent = max(w, h)
     scale = inner / extent if extent > 0 else 0.0  # a single dot goes to the centre
     cx, cy = x0 + w / 2, y0 + h / 2
-    ox, oy = float(origin[0]), float(origin[1])
+    ox, oy = float(xy[0]), float(xy[1])
     sy = -scale if y_down else scale
     strokes = []
     for s in ch.strokes:
@@ -97,7 +102,10 @@ def layout_character(ch: Character, options: LayoutOptions = LayoutOptions(), or
 def layout_text(chars, options: LayoutOptions = LayoutOptions(), *, shared: bool = False) -> list[Character]:
     """Lay out several characters: side by side on one board (``shared``) or each on its own."""
     out = []
+    if isinstance(chars, (str, bytes, Character)):
+        raise InputError(f"chars must be a sequence of jaxcalli.Character, got {type(chars).__name__}")
     for i, ch in enumerate(chars):
+        check_type(ch, Character, f"chars[{i}]")
         origin = (i * (options.box + options.gap), 0.0) if shared else (0.0, 0.0)
         out.append(layout_character(ch, options, origin))
     return out
@@ -107,6 +115,10 @@ def join_on_board(chars, options: LayoutOptions = LayoutOptions(), name: str | N
     """Several characters side by side on one board, as one character in board metres
     (its strokes in writing order, character after character)."""
     chars = list(chars)
+    if not chars:
+        raise InputError("join_on_board needs at least one character")
+    if name is not None and not isinstance(name, str):
+        raise InputError(f"name must be a str or None, got {type(name).__name__}")
     boards = layout_text(chars, options, shared=True)
     strokes = tuple(s for b in boards for s in b.strokes)
     width = len(boards) * options.box + (len(boards) - 1) * options.gap

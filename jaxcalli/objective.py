@@ -23,7 +23,7 @@ from typing import NamedTuple
 import jax.numpy as jnp
 from jax import Array
 
-from ._checks import float64_problem
+from ._checks import check_problem, float64_problem
 from .spline import DEGREE, Spline, basis_matrix, evaluate, jerk_gram, span_coefficients
 
 __all__ = [
@@ -103,7 +103,7 @@ def qp_data(problem: MinJerkProblem, spans: int) -> QPData:
     Returns:
         :class:`QPData` with ``n = m + 3``, ``r = 6`` equality rows and ``d = 3`` axes.
     """
-    problem = float64_problem(problem)
+    problem = check_problem(problem, spans if isinstance(spans, int) and spans >= 4 else None)
     d, t, w = problem.waypoints, problem.times, problem.weights
     duration = problem.duration
     H = basis_matrix(t, spans, duration)  # (N, n)

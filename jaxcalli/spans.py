@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._checks import check_count, check_positive
 from .errors import InputError
 from .limits import MAX_SPANS
 from .options import DEFAULT_KNOT_INTERVAL
@@ -17,6 +18,8 @@ def default_spans(n_waypoints: int, duration: float) -> int:
     Two spans per waypoint segment on average, and knots at most
     :data:`~jaxcalli.options.DEFAULT_KNOT_INTERVAL` apart, so long pen-down segments stay straight.
     """
+    n_waypoints = check_count(n_waypoints, "n_waypoints", 2)
+    duration = check_positive(duration, "duration", "seconds")
     by_time = int(np.ceil(float(duration) / DEFAULT_KNOT_INTERVAL - 1e-9))
     spans = max(4, 2 * (int(n_waypoints) - 1), by_time)
     return check_spans(spans, f"{int(n_waypoints)} waypoints over {float(duration):.1f} s")

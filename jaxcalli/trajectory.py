@@ -37,6 +37,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._atomic import atomic_write_text
+from ._checks import check_path, check_type
 from .errors import InputError, TrajectoryFileError
 from .sources.reader import json_kind, loads_json, preview
 from .spline import DEGREE, Spline, evaluate_numpy
@@ -243,7 +244,8 @@ def write_trajectory(trajectory: Trajectory, path: str | os.PathLike, scratch: s
     left at ``path`` then. ``scratch``: where the temporary file goes (see
     :func:`jaxcalli._atomic.atomic_write_bytes`; the batch runner's own scratch folder).
     """
-    path = Path(path)
+    check_type(trajectory, Trajectory, "trajectory")
+    path = Path(check_path(path))
     text = json.dumps(trajectory_to_dict(trajectory), ensure_ascii=False, allow_nan=False, indent=1)
     return atomic_write_text(path, text + "\n", scratch)
 
@@ -262,7 +264,7 @@ def read_trajectory(path: str | os.PathLike) -> Trajectory:
             strokes or points than :data:`~jaxcalli.limits.MAX_STROKES` /
             :data:`~jaxcalli.limits.MAX_POINTS`); the message names the file and the field.
     """
-    path = Path(path)
+    path = Path(check_path(path))
     raw = read_limited(path)
     try:
         data = loads_json(raw, str(path), TrajectoryFileError)

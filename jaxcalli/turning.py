@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ._checks import as_float_array
 from .errors import InputError
 from .limits import MAX_TURNING_POINTS
 
@@ -115,7 +116,7 @@ def split_and_merge(points: ArrayLike, threshold: float = DEFAULT_THRESHOLD) -> 
         Indices into ``points``: starts with 0, ends with ``K - 1``, strictly increasing; a
         single ``[0]`` when every point is the same point (a dot).
     """
-    pts = np.asarray(points, dtype=np.float64)
+    pts = as_float_array(points, "points")
     if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] == 0:
         raise InputError(f"points must have shape (K, 2) with K >= 1, got {pts.shape}")
     if not np.isfinite(pts).all():

@@ -10,6 +10,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from .._checks import check_like, check_positive, check_type
 from ..strokes import Character
 from ..turning import polyline_distance
 from .legs import Waypoints
@@ -53,7 +54,9 @@ def check_plan(
     ``trajectory`` needs ``duration``, ``position(t)`` and ``board_z`` (a
     :class:`jaxcalli.trajectory.Trajectory`).
     """
-    o = options
+    check_like(trajectory, ("duration", "position", "board_z"), "trajectory", "Trajectory")
+    check_type(board, Character, "board"), check_type(wp, Waypoints, "wp")
+    o, step = check_type(options, PathOptions, "options"), check_positive(step, "step", "seconds")
     T = float(trajectory.duration)
     t = np.linspace(0.0, T, max(int(np.ceil(T / step)), 2) + 1)
     p = np.asarray(trajectory.position(t))

@@ -32,6 +32,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .._checks import check_type
 from ..errors import InputError
 from ..strokes import Character, Stroke
 from ..turning import DEFAULT_THRESHOLD, split_and_merge
@@ -74,6 +75,20 @@ class Waypoints(NamedTuple):
 def turning_indices(board: Character, threshold: float = DEFAULT_THRESHOLD) -> list[np.ndarray]:
     """Split-and-merge turning-point indices of every stroke of a character laid out on the board."""
     return [split_and_merge(s.points, threshold) for s in board.strokes]
+
+
+def _checked_indices(board: Character, indices: Sequence) -> list[np.ndarray]:
+    """``indices`` (one array per stroke, strictly increasing integers in ``[0, K)``) or an :class:`InputError`."""
+    if isinstance(indices, (str, bytes)) or len(indices) != len(board.strokes):
+        raise InputError(f"indices must hold one index array per stroke ({len(board.strokes)}), got {indices!r:.60}")
+    out = []
+    for k, (s, idx) in enumerate(zip(board.strokes, indices)):
+        a = np.asarray(idx)
+        n = s.points.shape[0]
+        if a.ndim != 1 or a.size == 0 or a.dtype.kind not in "iu" or a.min() < 0 or a.max() >= n or np.any(np.diff(a) <= 0):
+            raise InputError(f"indices[{k}] must be strictly increasing integers in [0, {n}) (points of stroke {k}), got {idx!r:.60}")
+        out.append(a)
+    return out
 
 
 def _timestamp_scale(board: Character, writing_speed: float) -> float | None:
@@ -276,13 +291,10 @@ def build_waypoints(board: Character, options: PathOptions = PathOptions(), indi
         options: see :class:`~jaxcalli.path.PathOptions`.
         indices: per stroke turning-point indices; default :func:`turning_indices`.
     """
-    o = options
-    if not isinstance(o, PathOptions):
-        raise InputError(f"options must be a jaxcalli.PathOptions, got {type(o).__name__}")
-    if not board.strokes:
+    o = check_type(options, PathOptions, "options")
+    if not check_type(board, Character, "board").strokes:
         raise InputError(f"{board.name or 'character'}: no strokes")
-    if indices is None:
-        indices = turning_indices(board, o.threshold)
+    indices = turning_indices(board, o.threshold) if indices is None else _checked_indices(board, indices)
     b = _Builder(o, _timestamp_scale(board, o.writing_speed))
     z_lift = o.board_z + o.lift_height
     windows, turning = [], []

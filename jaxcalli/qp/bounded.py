@@ -33,8 +33,10 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
+from .._checks import check_problem, check_type, float64
 from ..bounds import Bounds
 from ..objective import MinJerkProblem, boundary_indices, eliminate, qp_data
+from ..spans import check_span_count
 from ..spline import DEGREE
 from .band_rows import band_rows, dense_rows, scaled_bounds
 from .banded import spline_tables
@@ -128,14 +130,21 @@ def solve_bounded(
     return _assemble(problem, spans, velocity, scaled, sol)
 
 
-@functools.partial(jax.jit, static_argnames=("spans", "velocity"))
 def envelope_grad(problem: MinJerkProblem, bounds: Bounds, spans: int, velocity: bool = False):
     """The optimal value's gradient by the envelope theorem: ``dL/d(problem, bounds)`` at the optimum
-    (proxsuite's solution held fixed; :func:`~jaxcalli.qp.bounded_band.lagrangian`).
+    (proxsuite's solution held fixed; :func:`~jaxcalli.qp.bounded_band.lagrangian`). ``bounds``: a
+    :class:`~jaxcalli.bounds.Bounds` (``BoundSpec.bounds(...)``); ``spans`` an integer >= 4.
 
     Returns:
         ``(value, (d_problem, d_bounds))`` with the gradients as pytrees like the inputs.
     """
+    spans = check_span_count(spans)
+    bounds = Bounds(*(float64(v, f"bounds.{f}") for f, v in zip(Bounds._fields, check_type(bounds, Bounds, "bounds"))))
+    return _envelope_grad(check_problem(problem, spans), bounds, spans, bool(velocity))
+
+
+@functools.partial(jax.jit, static_argnames=("spans", "velocity"))
+def _envelope_grad(problem: MinJerkProblem, bounds: Bounds, spans: int, velocity: bool):
     sol = jax.lax.stop_gradient(solve_bounded(problem, bounds, spans, velocity))
     tables, rows = spline_tables(spans), band_rows(spans, velocity)
     return jax.value_and_grad(lambda p, b: lagrangian(p, tables, b, rows, sol), argnums=(0, 1))(problem, bounds)

@@ -30,6 +30,7 @@ from __future__ import annotations
 import dataclasses
 from typing import ClassVar
 
+from .._checks import check_count
 from ..bounds import Bounds
 from ..errors import InputError
 from ..objective import MinJerkProblem, qp_data
@@ -194,7 +195,7 @@ def check_on_failure(on_failure: str) -> str:
 def get_solver(solver: str, spans: int, bounded: bool = False, *, on_failure: str = "nan") -> QPSolver:
     """The :class:`QPSolver` that ``solver`` names (see :func:`resolve_solver`); ``on_failure`` (checked
     for every solver) is proxsuite's: the interior point returns NaNs on failure."""
-    name = resolve_solver(solver, spans, bounded)
+    name = resolve_solver(solver, check_count(spans, "spans", 1), bounded)
     check_on_failure(on_failure)
     if name == Proxsuite.name:
         return Proxsuite(on_failure)

@@ -22,6 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.typing import ArrayLike
 
+from .._checks import check_like, check_path, check_sized, check_type
 from ..errors import InputError, PrecisionError
 from ..limits import MAX_FLIGHT_DURATION_S
 from .checks import FlightEnvelope, check_batch, check_duration, check_envelope, flight_envelope, ink_grid, planned_ink_grid
@@ -259,9 +260,12 @@ def fly_trajectories_full(
 
     ``params`` replaces ``sim_params(options)`` (a model off its nominal values, e.g. a stiffer
     brush or the board ``params.board_z`` metres above where the plan has it)."""
-    trajectories = list(trajectories)
+    trajectories, _ = list(trajectories), check_type(options, FlightOptions, "options")
     if not trajectories:
         raise InputError("fly_trajectories needs at least one trajectory")
+    for i, tr in enumerate(trajectories):
+        check_like(tr, ("duration", "position", "velocity", "acceleration", "board_z"), f"trajectories[{i}]", "Trajectory")
+    check_sized(names, len(trajectories), "names", "trajectory"), check_sized(sources, len(trajectories), "sources", "trajectory")
     model = sim_params(options)  # what the plan assumes: the reference ink and the intended widths
     params = model if params is None else params
     names = [names[i] if names is not None else (getattr(tr, "name", "") or f"uav{i + 1}") for i, tr in enumerate(trajectories)]
@@ -384,7 +388,7 @@ def fly_files(
     """
     from ..trajectory import read_trajectory
 
-    files = [Path(p) for p in paths]
+    files = [Path(check_path(p, "paths[]")) for p in ([paths] if isinstance(paths, (str, os.PathLike)) else paths)]
     if not files:
         raise InputError("fly_files needs at least one trajectory file")
     trajs = [read_trajectory(p) for p in files]

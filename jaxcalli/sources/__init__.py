@@ -44,6 +44,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from .._checks import check_path
 from ..errors import InputError, SourceError
 from ..strokes import Character
 from .inkml import load_inkml
@@ -110,7 +111,7 @@ def load(
         chord_error: largest chord error of sampled curves on the board, metres.
         all_shapes: SVG only: take every shape's outline, not just the painted strokes.
     """
-    p = Path(path)
+    p = Path(check_path(path))
     if format is not None and format not in FORMATS:
         raise InputError(f"format must be one of {', '.join(FORMATS)}, got {format!r}")
     limit = MAX_SVG_BYTES if (format == "svg" or (format is None and p.suffix.lower() == ".svg")) else MAX_FILE_BYTES

@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
-from .._checks import check_duration_values, check_problem, float64, require_x64
+from .._checks import check_duration_values, check_durations_of, check_problem, float64, float64_problem, require_x64
 from ..errors import InputError
 from ..objective import MinJerkProblem
 from ..options import SOLVERS
@@ -46,12 +46,12 @@ __all__ = [
 
 def durations(problem: MinJerkProblem) -> Array:
     """``(N - 1,)`` durations between consecutive waypoints, seconds."""
-    return jnp.diff(float64(problem.times, "problem.times"))
+    return jnp.diff(float64_problem(problem).times)
 
 
 def with_durations(problem: MinJerkProblem, durations: Array) -> MinJerkProblem:
     """``problem`` with waypoint times ``[0, T_1, T_1 + T_2, ...]`` for ``durations`` ``(N - 1,)``."""
-    T = float64(durations, "durations")
+    T = check_durations_of(problem, durations)
     return problem._replace(times=jnp.concatenate([jnp.zeros((1,), T.dtype), jnp.cumsum(T)]))
 
 
