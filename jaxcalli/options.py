@@ -93,7 +93,7 @@ def _is_number(v: Any) -> bool:
 def _check_positive(obj: Any, names: tuple[str, ...], what: str = "a positive number") -> None:
     for name in names:
         v = getattr(obj, name)
-        if _is_number(v) and not (math.isfinite(v) and v > 0):
+        if isinstance(v, (str, bytes, bool)) or _is_number(v) and not (math.isfinite(v) and v > 0):
             raise InputError(f"{name} must be {what}, got {v!r}")
 
 

@@ -271,7 +271,10 @@ def plan_waypoints(
     qp.resolve_solver(solver, spans, spec is not None)  # a bad solver fails before any solve
     solver_name = check_solver(solver, spans, spec is not None)  # the one plan_batch uses
     flags = _flags(pen_down, problem.times.shape[0])
-    board_z = float(as_float_array(board_z, "board_z"))
+    z = as_float_array(board_z, "board_z")
+    if z.shape != ():
+        raise InputError(f"board_z must be one number (metres), got shape {z.shape}")
+    board_z = float(z)
     stroke_arrays = _strokes(strokes)
     plan = _plan_one(problem, spans, spec, solver, resegment, progress)
     resegment_block = None

@@ -15,6 +15,7 @@ import os
 
 import numpy as np
 
+from .._checks import check_positive
 from ..errors import InputError, SourceError
 from ..strokes import MAX_POINTS, MAX_STROKES, Character, Frame, Stroke, make_character
 from .reader import MAX_SVG_BYTES, open_source, reraise
@@ -204,8 +205,7 @@ def load_svg(
     import svgelements as se
 
     source, name, label = open_source(source, name, label, "SVG", MAX_SVG_BYTES)
-    if not (box > 0 and chord_error > 0):
-        raise InputError(f"box ({box}) and chord_error ({chord_error}) must be positive")
+    box, chord_error = check_positive(box, "box", "metres"), check_positive(chord_error, "chord_error", "metres")
     # Infinite or huge coordinates make svgelements' arithmetic overflow; the results are
     # checked (finite extents, finite points), so its floating-point warnings are not wanted.
     with np.errstate(all="ignore"):
