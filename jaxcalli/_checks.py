@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from ._numbers import as_float_array, check_count, check_positive, check_type
 from .errors import ConditioningWarning, InputError, PrecisionError
 
 __all__ = [
@@ -61,17 +62,6 @@ def require_x64(what: str = "jaxcalli") -> None:
         )
 
 
-def as_float_array(value: Any, name: str) -> np.ndarray:
-    """``value`` as a float64 numpy array of finite numbers, or :class:`InputError` naming ``name``."""
-    try:
-        array = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be an array of numbers, got {type(value).__name__}") from None
-    if not np.all(np.isfinite(array)):
-        raise InputError(f"{name} contains NaN or infinite values")
-    return array
-
-
 def float64(value: Any, name: str) -> Any:
     """``value`` as a float64 JAX array, promoted once here: ints, bools, lists and float32 become
     float64 (traced values too, so it is safe under ``jit``); complex, strings and objects raise an
@@ -117,33 +107,6 @@ def check_choice(value: Any, choices: tuple, name: str) -> Any:
     return value
 
 
-def check_type(value: Any, kind: type | tuple[type, ...], name: str) -> Any:
-    """``value`` if it is an instance of ``kind``, else an :class:`InputError` naming ``name``."""
-    if not isinstance(value, kind):
-        kinds = kind if isinstance(kind, tuple) else (kind,)
-        wanted = " or ".join(f"jaxcalli.{k.__name__}" for k in kinds)
-        raise InputError(f"{name} must be a {wanted}, got {type(value).__name__}")
-    return value
-
-
-def check_count(value: Any, name: str, low: int = 0) -> int:
-    """``value`` as an ``int`` if it is an integer (not a bool) ``>= low``, else an :class:`InputError`."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-        raise InputError(f"{name} must be an integer >= {low}, got {value!r}")
-    return int(value)
-
-
-def check_positive(value: Any, name: str, unit: str = "") -> float:
-    """``value`` as a ``float`` if it is one finite real number > 0, else an :class:`InputError`."""
-    try:
-        x = None if isinstance(value, (bool, str, bytes)) else float(value)
-    except (TypeError, ValueError):
-        x = None
-    if x is None or not np.isfinite(x) or x <= 0:
-        raise InputError(f"{name} must be a finite number > 0{f' ({unit})' if unit else ''}, got {value!r}")
-    return x
-
-
 def check_like(value: Any, attrs: tuple[str, ...], name: str, kind: str) -> Any:
     """``value`` if it has every attribute in ``attrs`` (duck typing), else an :class:`InputError`."""
     if not all(hasattr(value, a) for a in attrs):
@@ -151,11 +114,12 @@ def check_like(value: Any, attrs: tuple[str, ...], name: str, kind: str) -> Any:
     return value
 
 
-def check_sized(values: Any, n: int, name: str, what: str) -> None:
-    """:class:`InputError` unless ``values`` is None or holds ``n`` entries (one per ``what``)."""
+def check_sized(values: Any, n: int, name: str, what: str) -> Any:
+    """``values`` if it is None or holds ``n`` entries (one per ``what``), else an :class:`InputError`."""
     if values is not None and (isinstance(values, (str, bytes)) or len(values) != n):
         got = repr(values) if isinstance(values, (str, bytes)) else f"{len(values)} entries"
         raise InputError(f"{name} must hold one entry per {what} ({n}), got {got}")
+    return values
 
 
 def check_path(value: Any, name: str = "path") -> Any:

@@ -41,7 +41,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
-from ._checks import check_count, check_type
+from ._numbers import check_count, check_type
 from .errors import InputError
 from .spline import Spline, evaluate_numpy
 

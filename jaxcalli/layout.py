@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import as_float_array, check_type
+from ._numbers import as_float_array, check_type
 from .errors import InputError
 from .strokes import Character, Frame, Stroke
 

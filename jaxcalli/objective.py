@@ -23,7 +23,7 @@ from typing import NamedTuple
 import jax.numpy as jnp
 from jax import Array
 
-from ._checks import check_problem, float64_problem
+from ._checks import check_problem
 from .spline import DEGREE, Spline, basis_matrix, evaluate, jerk_gram, span_coefficients
 
 __all__ = [

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._checks import check_count, check_positive
+from ._numbers import check_count, check_positive
 from .errors import InputError
 from .limits import MAX_SPANS
 from .options import DEFAULT_KNOT_INTERVAL

@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._checks import as_float_array
+from ._numbers import as_float_array
 from .errors import InputError
 from .limits import MAX_TURNING_POINTS
 

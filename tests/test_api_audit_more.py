@@ -256,7 +256,10 @@ def test_plan_batch(problem, junk, spans):
 
 
 @AUDIT
-@given(junk=st.sampled_from(["x", [1, 2], {"a": 1}, object()]), keyword=st.sampled_from(["spans", "w_g", "board_z", "solver", "bounds", "resegment"]))
+@given(
+    junk=st.sampled_from(["x", [1, 2], {"a": 1}, object()]),
+    keyword=st.sampled_from(["spans", "w_g", "board_z", "solver", "bounds", "resegment"]),
+)
 def test_plan_waypoints_names_the_keyword(problem, junk, keyword):
     with pytest.raises(jc.InputError, match=keyword):
         jc.plan_waypoints(np.asarray(problem.waypoints), np.asarray(problem.times), **{keyword: junk})

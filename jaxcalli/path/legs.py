@@ -86,7 +86,9 @@ def _checked_indices(board: Character, indices: Sequence) -> list[np.ndarray]:
         a = np.asarray(idx)
         n = s.points.shape[0]
         if a.ndim != 1 or a.size == 0 or a.dtype.kind not in "iu" or a.min() < 0 or a.max() >= n or np.any(np.diff(a) <= 0):
-            raise InputError(f"indices[{k}] must be strictly increasing integers in [0, {n}) (points of stroke {k}), got {idx!r:.60}")
+            raise InputError(
+                f"indices[{k}] must be strictly increasing integers in [0, {n}) (points of stroke {k}), got {idx!r:.60}"
+            )
         out.append(a)
     return out
 

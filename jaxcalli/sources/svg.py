@@ -16,7 +16,7 @@ import os
 import numpy as np
 
 from .._checks import check_positive
-from ..errors import InputError, SourceError
+from ..errors import SourceError
 from ..strokes import MAX_POINTS, MAX_STROKES, Character, Frame, Stroke, make_character
 from .reader import MAX_SVG_BYTES, open_source, reraise
 from .svg_tree import check_references, hide_unrendered, parse_tree, to_bytes
