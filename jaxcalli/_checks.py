@@ -7,11 +7,13 @@ the shapes are checked and the values cannot be.
 
 from __future__ import annotations
 
+import os
 import warnings
 from typing import Any
 
 import numpy as np
 
+from ._numbers import as_float_array, check_count, check_positive, check_type
 from .errors import ConditioningWarning, InputError, PrecisionError
 
 __all__ = [
@@ -20,6 +22,13 @@ __all__ = [
     "X64_HINT",
     "as_float_array",
     "check_choice",
+    "check_count",
+    "check_durations_of",
+    "check_like",
+    "check_sized",
+    "check_path",
+    "check_positive",
+    "check_type",
     "check_duration_values",
     "check_problem",
     "concrete",
@@ -51,17 +60,6 @@ def require_x64(what: str = "jaxcalli") -> None:
             f"{what} plans in float64: call {X64_HINT} once at start-up, before any JAX "
             "computation (the jaxcalli CLI does this itself)"
         )
-
-
-def as_float_array(value: Any, name: str) -> np.ndarray:
-    """``value`` as a float64 numpy array of finite numbers, or :class:`InputError` naming ``name``."""
-    try:
-        array = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be an array of numbers, got {type(value).__name__}") from None
-    if not np.all(np.isfinite(array)):
-        raise InputError(f"{name} contains NaN or infinite values")
-    return array
 
 
 def float64(value: Any, name: str) -> Any:
@@ -107,6 +105,38 @@ def check_choice(value: Any, choices: tuple, name: str) -> Any:
     if not isinstance(value, str) or value not in choices:
         raise InputError(f"{name} must be one of {choices}, got {value!r}")
     return value
+
+
+def check_like(value: Any, attrs: tuple[str, ...], name: str, kind: str) -> Any:
+    """``value`` if it has every attribute in ``attrs`` (duck typing), else an :class:`InputError`."""
+    if not all(hasattr(value, a) for a in attrs):
+        raise InputError(f"{name} must be a jaxcalli.{kind} (with {', '.join(attrs)}), got {type(value).__name__}")
+    return value
+
+
+def check_sized(values: Any, n: int, name: str, what: str) -> Any:
+    """``values`` if it is None or holds ``n`` entries (one per ``what``), else an :class:`InputError`."""
+    if values is not None and (isinstance(values, (str, bytes)) or len(values) != n):
+        got = repr(values) if isinstance(values, (str, bytes)) else f"{len(values)} entries"
+        raise InputError(f"{name} must hold one entry per {what} ({n}), got {got}")
+    return values
+
+
+def check_path(value: Any, name: str = "path") -> Any:
+    """``value`` if it is a file path (``str`` or ``os.PathLike``), else an :class:`InputError`."""
+    if not isinstance(value, (str, os.PathLike)):
+        raise InputError(f"{name} must be a file path (str or os.PathLike), got {type(value).__name__}")
+    return value
+
+
+def check_durations_of(problem: Any, durations: Any) -> Any:
+    """``durations`` as float64 of shape ``(N - 1,)`` for ``problem``'s ``N`` waypoints, or an
+    :class:`InputError` (values are not checked: see :func:`check_duration_values`)."""
+    n = float64_problem(problem).times.shape[0]
+    T = float64(durations, "durations")
+    if T.shape != (n - 1,):
+        raise InputError(f"durations must have shape ({n - 1},) for the problem's {n} waypoints, got {T.shape}")
+    return T
 
 
 def check_duration_values(values: Any, name: str = "durations") -> None:
