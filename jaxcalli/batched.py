@@ -59,7 +59,7 @@ from .qp.solution import solution_error
 from .spans import default_spans
 from .status import Status
 from .timing.cost import SegmentCost, solver_pair, split_bounds
-from .timing.driver import Batch, Progress, over_batch, resegment_batch, unbatch
+from .timing.driver import Batch, Progress, check_pen_down, over_batch, resegment_batch, unbatch
 
 __all__ = ["BUCKETS", "EXECUTORS", "BatchPlan", "bucket", "choose_executor", "plan_batch"]
 
@@ -131,8 +131,8 @@ class _Final(NamedTuple):
     grad: Any
 
 
-def _final_one(problem, tables, mask, bounds, rows, T, solver, with_grad: bool) -> _Final:
-    be = SegmentCost(problem, tables, solver, bounds, rows)
+def _final_one(problem, tables, mask, bounds, rows, segments, T, solver, with_grad: bool) -> _Final:
+    be = SegmentCost(problem, tables, solver, bounds, rows)  # f alone: the tracking term is the re-timing's
     timed = be.timed(T)
     if with_grad:  # df/dT by AD through the same solve (one solve, not two)
         (_, sol), grad = jax.value_and_grad(be.cost_and_solution, has_aux=True)(T)
@@ -148,7 +148,7 @@ def _final_one(problem, tables, mask, bounds, rows, T, solver, with_grad: bool) 
 @functools.partial(jax.jit, static_argnames=("solver", "with_grad"))
 def _final_jit(batch: Batch, T, solver, with_grad):
     one = functools.partial(_final_one, solver=solver, with_grad=with_grad)
-    return over_batch(one, (0, 0, 0, 0, 0, 0), batch.padded)(*batch.fields(), T)
+    return over_batch(one, (0, 0, 0, 0, 0, 0, 0), batch.padded)(*batch.fields(), T)
 
 
 EXECUTORS = OPTION_EXECUTORS
@@ -223,6 +223,7 @@ class _Setup(NamedTuple):
     bounds: Any
     velocity: bool
     buckets: Sequence[int]
+    pen_down: Any = None
 
     @property
     def final(self) -> QPSolver:
@@ -241,6 +242,7 @@ def plan_batch(
     devices: Sequence[jax.Device] | None = None,
     progress: Progress | None = None,
     executor: str = "auto",
+    pen_down: Sequence[Any] | None = None,
 ) -> list[BatchPlan]:
     """Plan several characters (minimum jerk, with re-segmentation by default) in one call.
 
@@ -262,6 +264,9 @@ def plan_batch(
             host every :data:`~jaxcalli.timing.PROGRESS_EVERY` iterations, with one value per
             padded batch entry (arrays).
         executor: one of :data:`EXECUTORS` (the choice is logged on the ``jaxcalli`` logger).
+        pen_down: optional ``(N,)`` booleans per problem, True where the waypoint has the brush on
+            the board: the segments of the re-timing's tracking term (``options.tracking_weight``
+            > 0, :mod:`jaxcalli.timing.tracking`); None: every segment counts.
 
     Returns:
         One :class:`BatchPlan` per problem, in order; each equals its unbatched plan
@@ -270,13 +275,14 @@ def plan_batch(
     """
     require_x64("plan_batch")
     problems, spans = _problems_and_spans(problems, spans)
+    flags = _pen_down(pen_down, problems)
     if resegment:
         for p in problems:
             options.check(p.times.shape[0] - 1, float(p.times[-1]))
     box, velocity = split_bounds(bounds)
     equality, bounded = solver_pair(solver, max(spans), box is not None)
     buckets = tuple(buckets) if _pads(equality, bounded) else ()
-    setup = _Setup(resegment, options, equality, bounded, box, velocity, buckets)
+    setup = _Setup(resegment, options, equality, bounded, box, velocity, buckets, flags)
     devices = list(jax.local_devices() if devices is None else devices)
     name = choose_executor(executor, len(problems), devices, bool(buckets) or _same_size(problems, spans))
     logger.info(
@@ -291,12 +297,22 @@ def plan_batch(
         return _plan_vmapped(problems, spans, setup, devices, progress)
 
     def one(i):
-        return _plan_vmapped([problems[i]], [spans[i]], setup, devices[:1], progress)[0]
+        return _plan_vmapped([problems[i]], [spans[i]], setup._replace(pen_down=[flags[i]]), devices[:1], progress)[0]
 
     if name == "loop" or len(problems) == 1:
         return [one(i) for i in range(len(problems))]
     with ThreadPoolExecutor(max_workers=min(len(problems), os.cpu_count() or 1)) as pool:
         return list(pool.map(one, range(len(problems))))
+
+
+def _pen_down(pen_down, problems) -> list[np.ndarray]:
+    """Per problem its ``(N,)`` pen-down flags (all True when ``pen_down`` is None), checked."""
+    if pen_down is None:
+        return [np.ones(p.times.shape[0], bool) for p in problems]
+    pen_down = list(pen_down)
+    if len(pen_down) != len(problems):
+        raise InputError(f"pen_down has {len(pen_down)} entries for {len(problems)} problems")
+    return [check_pen_down(f, p.times.shape[0], f"pen_down[{i}]") for i, (f, p) in enumerate(zip(pen_down, problems))]
 
 
 def _same_size(problems, spans) -> bool:
@@ -351,12 +367,24 @@ def _stack(problems, spans, setup: _Setup, devices: int) -> Batch:
         spans=np.asarray(spans_all, np.int32), coefficients=np.stack([c for c, _ in tabs]), gram=np.stack([g for _, g in tabs])
     )
     masks = np.stack([np.arange(n_pad - 1) < n - 1 for n in sizes]).astype(np.float64)
+    tracked = setup.resegment and float(np.asarray(setup.options.tracking_weight)) > 0
+    segments = _segments(setup.pen_down, n_pad, extra) if tracked else None  # weight 0: today's batch
     if setup.bounds is None:
-        return Batch(stacked, tables, masks, padded=bool(setup.buckets))
+        return Batch(stacked, tables, masks, segments=segments, padded=bool(setup.buckets))
     bounds = jax.tree_util.tree_map(lambda a: np.broadcast_to(np.asarray(a), (b_pad,) + np.shape(a)), setup.bounds)
     rows = [band_rows(m, setup.velocity, m_pad, numpy=True) for m in spans_all]
     rows = jax.tree_util.tree_map(lambda *a: np.stack(a), *rows)
-    return Batch(stacked, tables, masks, bounds, rows, padded=bool(setup.buckets))
+    return Batch(stacked, tables, masks, bounds, rows, segments, padded=bool(setup.buckets))
+
+
+def _segments(pen_down, n_pad: int, extra: int) -> np.ndarray | None:
+    """``(B, n_pad - 1)`` pen-down segment masks (0 on padded segments), None without flags."""
+    if pen_down is None:
+        return None
+    flags = [np.asarray(f, bool) for f in pen_down]
+    flags = flags + [flags[0]] * extra
+    down = [np.concatenate([f, np.zeros(n_pad - f.shape[0], bool)]) for f in flags]
+    return np.stack([(d[:-1] & d[1:]).astype(np.float64) for d in down])
 
 
 def _unpad(final: _Final, grad, result, rows_kind, i: int, problem: MinJerkProblem, m: int) -> BatchPlan:

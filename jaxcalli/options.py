@@ -136,6 +136,9 @@ class TimingOptions:
         newton_after: ``"newton"``: L-BFGS iterations with an unchanged set of durations at the
             floor before the Newton steps on the exact Hessian start (:mod:`jaxcalli.timing.newton`).
         newton_start: ``"newton"``: the KKT residual below which the Newton steps may start.
+        tracking_weight: ``w`` (1/s, >= 0) of the predicted-tracking-error term: the re-timing
+            minimises ``f + w P`` (:mod:`jaxcalli.timing.tracking`, ``P`` the predicted tip swing
+            over the pen-down segments, m^2 s); 0 (default): ``f`` alone, today's plans bit for bit.
 
     Static fields (``mode``, ``method``, ``max_iter``, ``window``, ``gradient``, ``h``,
     ``max_backtracks``, ``trial``, ``nonmonotone``, ``memory``, ``newton_after``) compile a new program when
@@ -163,6 +166,7 @@ class TimingOptions:
     memory: int = _static(10)
     newton_after: int = _static(5)
     newton_start: float = 0.1
+    tracking_weight: float = 0.0
 
     def __post_init__(self) -> None:
         # Only Python values are checked: JAX rebuilds the object with traced leaves under jit.
@@ -187,6 +191,12 @@ class TimingOptions:
             raise InputError(f"k_T must be a number >= 0 (time cost in m^2/s), got {self.k_T!r}")
         if self.mode == "free" and _is_number(self.k_T) and self.k_T == 0:
             raise InputError("mode='free' needs k_T > 0: without a time cost f decreases for ever as the total time grows")
+        if isinstance(self.tracking_weight, (str, bool)) or self.tracking_weight is None:
+            raise InputError(f"tracking_weight must be a number >= 0 (1/s), got {self.tracking_weight!r}")
+        if _is_number(self.tracking_weight) and not (math.isfinite(self.tracking_weight) and self.tracking_weight >= 0):
+            raise InputError(
+                f"tracking_weight must be a number >= 0 (1/s; 0 turns the tracking term off), got {self.tracking_weight!r}"
+            )
         if _is_number(self.shrink) and not 0 < self.shrink < 1:
             raise InputError(f"shrink must be in (0, 1), got {self.shrink!r}")
         if _is_number(self.grow) and not self.grow >= 1:

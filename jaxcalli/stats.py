@@ -64,7 +64,10 @@ def resegment_stats(result, options: TimingOptions, initial_duration: float) -> 
     residual = kkt_residual(
         jnp.asarray(durations), jnp.asarray(grad), jnp.ones(durations.shape, bool), options.mode, options.min_segment_time, k_T
     )
-    return {
+    tracking = {}
+    if float(options.tracking_weight) > 0:  # files of weight 0 stay as they were
+        tracking = {"tracking_weight_per_s": float(options.tracking_weight), "tracking_term": float(result.tracking)}
+    return tracking | {
         "mode": options.mode,
         "method": options.method,
         "gradient": options.gradient,

@@ -183,6 +183,14 @@ def _planner_group(p: argparse.ArgumentParser, from_defaults: PathOptions) -> No
         "or gradient (the paper's projected gradient descent, the baseline) (default: lbfgs)",
     )
     g.add_argument(
+        "--tracking-weight",
+        type=nonnegative,
+        default=0.0,
+        metavar="W",
+        help="weight (1/s) of the predicted tip error (the brush's swing with the tilt, over the "
+        "pen-down segments) in the re-segmentation's cost (default: 0, off)",
+    )
+    g.add_argument(
         "--executor",
         choices=EXECUTORS,
         default="auto",
@@ -285,7 +293,12 @@ def plan_options(args):
     )
     timing = None
     if not args.no_resegment:
-        timing = TimingOptions(mode="free" if args.free_time else "fixed", k_T=args.time_cost, method=args.retime_method)
+        timing = TimingOptions(
+            mode="free" if args.free_time else "fixed",
+            k_T=args.time_cost,
+            method=args.retime_method,
+            tracking_weight=float(getattr(args, "tracking_weight", 0.0)),
+        )
     bounds = None
     if any(v is not None for v in (args.max_accel, args.max_accel_z, args.max_thrust, args.min_thrust)):
         from ..bounds import BoundSpec

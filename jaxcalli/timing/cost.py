@@ -67,6 +67,11 @@ class SegmentCost:
         solver: the QP solver (:func:`~jaxcalli.qp.get_solver`).
         bounds, rows: optional :class:`~jaxcalli.bounds.Bounds` and their rows
             (:func:`~jaxcalli.qp.band_rows.band_rows`): ``f`` is then the bounded QP's optimal value.
+        segments: optional ``(N - 1,)`` pen-down segment mask
+            (:func:`~jaxcalli.timing.tracking.pen_down_segments`, 0 on padded segments): the cost
+            is then ``f + tracking_weight * P`` (:mod:`jaxcalli.timing.tracking`, ``P`` differentiable
+            through the solve); None (default): ``f`` alone.
+        tracking_weight: ``w`` (1/s, traced: a new weight does not compile again), used with ``segments``.
     """
 
     problem: MinJerkProblem
@@ -74,6 +79,21 @@ class SegmentCost:
     solver: QPSolver
     bounds: Any = None
     rows: Any = None
+    segments: Any = None
+    tracking_weight: Any = 0.0
+
+    @property
+    def tracked(self) -> bool:
+        """Whether the cost carries the tracking term (static: ``segments`` given)."""
+        return self.segments is not None
+
+    def tracking(self, T: Array, sol: QPSolution) -> Array:
+        """``w P`` (m^2) at durations ``T`` and solution ``sol`` (0 without ``segments``)."""
+        if self.segments is None:
+            return jnp.zeros((), T.dtype)
+        from .tracking import tip_error_tables
+
+        return self.tracking_weight * tip_error_tables(sol.x, self.timed(T).times, self.tables, self.segments)
 
     def timed(self, T: Array) -> MinJerkProblem:
         """The problem with waypoint times from durations ``T``."""
@@ -88,18 +108,25 @@ class SegmentCost:
         return self.cost_and_solution(T)[0]
 
     def cost_and_solution(self, T: Array) -> tuple[Array, QPSolution]:
-        """``(f(T), the solution it came from)``: for ``jax.value_and_grad(..., has_aux=True)``, one solve."""
+        """``(f(T), the solution it came from)``: for ``jax.value_and_grad(..., has_aux=True)``, one
+        solve; with ``segments``, ``f(T) + w P(T)``."""
         sol = self.solve(T)
-        return jnp.where(_solved(sol), sol.value, jnp.nan), sol
+        value = sol.value + self.tracking(T, sol) if self.tracked else sol.value
+        return jnp.where(_solved(sol), value, jnp.nan), sol
 
     def objective(self, T: Array, sol: QPSolution) -> Array:
         """``f`` at ``sol`` as a sum of squares (:func:`~jaxcalli.qp.banded.objective_at`): accurate to
-        rounding relative to ``f``, differentiable through the solve; NaN where the solve failed."""
+        rounding relative to ``f``, differentiable through the solve; NaN where the solve failed.
+        With ``segments``, ``f + w P``."""
         value = banded.objective_at(self.timed(T), self.tables, sol.x)
+        if self.tracked:
+            value = value + self.tracking(T, sol)
         return jnp.where(_solved(sol), value, jnp.nan)
 
     def lagrangian(self, T: Array, sol: QPSolution) -> Array:
-        """The Lagrangian in ``T`` at the fixed solution ``sol`` (its gradient is ``df/dT``: the envelope theorem)."""
+        """The Lagrangian in ``T`` at the fixed solution ``sol`` (its gradient is ``df/dT``: the envelope
+        theorem). Of ``f`` alone: ``P`` is no QP value, its gradient needs the solve's derivative
+        (the optimisers use AD when the cost is :attr:`tracked`)."""
         value = lagrangian(self.timed(T), self.tables, self.bounds, self.rows, sol)
         return jnp.where(_solved(sol), value, jnp.nan)
 

@@ -42,6 +42,7 @@ from ..status import Status
 from . import descent, lbfgs, newton
 from .cost import SegmentCost, durations, solver_pair, split_bounds, with_durations
 from .result import ResegmentResult
+from .tracking import pen_down_segments
 
 __all__ = [
     "OPTIMISERS",
@@ -71,7 +72,7 @@ _BANDED = get_solver("banded", 4)
 
 
 @functools.partial(
-    jax.tree_util.register_dataclass, data_fields=["problems", "tables", "masks", "bounds", "rows"], meta_fields=["padded"]
+    jax.tree_util.register_dataclass, data_fields=["problems", "tables", "masks", "bounds", "rows", "segments"], meta_fields=["padded"]
 )
 @dataclasses.dataclass(frozen=True)
 class Batch:
@@ -85,6 +86,9 @@ class Batch:
         bounds: optional :class:`~jaxcalli.bounds.Bounds` with fields ``(B, 3)``.
         rows: the bound rows (:func:`~jaxcalli.qp.band_rows.band_rows`) with fields ``(B, r_b, ...)``
             when ``bounds`` is given.
+        segments: optional ``(B, N_b - 1)`` float64 pen-down segment masks
+            (:func:`~jaxcalli.timing.tracking.pen_down_segments`, 0 on padded segments): the
+            re-timing cost carries the tracking term when ``options.tracking_weight`` > 0.
         padded: whether the problems are padded to size buckets (then every batch, of one too, runs
             ``vmap``-ed, as one program per bucket); an unpadded batch of one runs unbatched
             (:func:`over_batch`).
@@ -95,31 +99,49 @@ class Batch:
     masks: Any
     bounds: Any = None
     rows: Any = None
+    segments: Any = None
     padded: bool = True
 
     def fields(self) -> tuple:
-        """``(problems, tables, masks, bounds, rows)``: the per-problem arguments, in order."""
-        return self.problems, self.tables, self.masks, self.bounds, self.rows
+        """``(problems, tables, masks, bounds, rows, segments)``: the per-problem arguments, in order."""
+        return self.problems, self.tables, self.masks, self.bounds, self.rows, self.segments
 
     def replace(self, **changes) -> Batch:
         return dataclasses.replace(self, **changes)
 
 
-def batch_of_one(problem: MinJerkProblem, spans: int, bounds: Any = None, velocity: bool = False) -> Batch:
-    """``problem`` on its own spline as a :class:`Batch` of one (no padding)."""
+def batch_of_one(
+    problem: MinJerkProblem, spans: int, bounds: Any = None, velocity: bool = False, pen_down: Any = None
+) -> Batch:
+    """``problem`` on its own spline as a :class:`Batch` of one (no padding); ``pen_down``: optional
+    ``(N,)`` flags of its waypoints (the segments of the tracking term)."""
     add = lambda tree: jax.tree_util.tree_map(lambda a: jnp.asarray(a)[None], tree)
     rows = band_rows(spans, velocity) if bounds is not None else None
     masks = jnp.ones((1, problem.times.shape[0] - 1))
-    return Batch(add(problem), add(banded.spline_tables(spans)), masks, add(bounds), add(rows), padded=False)
+    segments = None if pen_down is None else pen_down_segments(check_pen_down(pen_down, problem.times.shape[0]))[None]
+    return Batch(add(problem), add(banded.spline_tables(spans)), masks, add(bounds), add(rows), segments, padded=False)
 
 
-def _start_one(problem, tables, mask, bounds, rows, options, solver):
+def check_pen_down(pen_down: Any, n: int, name: str = "pen_down") -> np.ndarray:
+    """``pen_down`` as ``(n,)`` booleans, or an :class:`InputError` naming ``name`` and what it must be."""
+    flags = np.asarray(pen_down)
+    if flags.shape != (n,) or not (flags.dtype == bool or np.issubdtype(flags.dtype, np.integer)):
+        raise InputError(f"{name} must be {n} booleans (one per waypoint), got shape {flags.shape} of {flags.dtype}")
+    return flags.astype(bool)
+
+
+def _cost(problem, tables, bounds, rows, segments, options, solver) -> SegmentCost:
+    return SegmentCost(problem, tables, solver, bounds, rows, segments, options.tracking_weight)
+
+
+def _start_one(problem, tables, mask, bounds, rows, segments, options, solver):
     T0 = durations(problem) * mask
-    return OPTIMISERS[options.method].init(SegmentCost(problem, tables, solver, bounds, rows), T0, mask, options)
+    be = _cost(problem, tables, bounds, rows, segments, options, solver)
+    return OPTIMISERS[options.method].init(be, T0, mask, options)
 
 
-def _continue_one(problem, tables, mask, bounds, rows, options, state, stop, solver):
-    be = SegmentCost(problem, tables, solver, bounds, rows)
+def _continue_one(problem, tables, mask, bounds, rows, segments, options, state, stop, solver):
+    be = _cost(problem, tables, bounds, rows, segments, options, solver)
     return OPTIMISERS[options.method].advance(be, state, mask, options, stop)
 
 
@@ -141,12 +163,12 @@ def over_batch(fn: Callable, in_axes: tuple, vectorise: bool = True) -> Callable
 
 @functools.partial(jax.jit, static_argnames=("solver",))
 def _start_jit(batch: Batch, options, solver):
-    return over_batch(_start_one, (0, 0, 0, 0, 0, None, None), batch.padded)(*batch.fields(), options, solver)
+    return over_batch(_start_one, (0, 0, 0, 0, 0, 0, None, None), batch.padded)(*batch.fields(), options, solver)
 
 
 @functools.partial(jax.jit, static_argnames=("solver",))
 def _continue_jit(batch: Batch, options, state, stop, solver):
-    run = over_batch(_continue_one, (0, 0, 0, 0, 0, None, 0, None, None), batch.padded)
+    run = over_batch(_continue_one, (0, 0, 0, 0, 0, 0, None, 0, None, None), batch.padded)
     return run(*batch.fields(), options, state, stop, solver)
 
 
@@ -210,16 +232,44 @@ def resegment_batch(
     given; ``equality`` the equality phase's (banded by default; a dense one only for unpadded tables). Histories of a bounded run hold both
     phases (``2 (max_iter + 1)`` entries, NaN-padded).
     """
+    tracked = batch.segments is not None and float(np.asarray(options.tracking_weight)) > 0
+    if not tracked:  # weight 0: today's program and arithmetic, bit for bit
+        batch = batch.replace(segments=None)
     first = _optimise(batch.replace(bounds=None, rows=None), options, equality, progress)
     if batch.bounds is None:
-        return first
+        return _split(first, batch, options, equality) if tracked else first
     if solver is None or not solver.takes_bounds:
         raise InputError("resegment_batch: bounds need a bounded QP solver ('interior' or 'proxsuite')")
     f_start, ok_start, _ = jax.device_get(_bounded_check_jit(batch, durations(batch.problems) * batch.masks, solver))
     f_end, ok_end, active = jax.device_get(_bounded_check_jit(batch, first.durations, solver))
     retimed = batch.replace(problems=jax.vmap(with_durations)(batch.problems, jnp.asarray(first.durations)))
     second = _optimise(retimed, options, solver, progress) if np.any(active > 0) else None
-    return _combine(first, second, f_start, f_end, ok_start & ok_end, active, options)
+    result = _combine(first, second, f_start, f_end, ok_start & ok_end, active, options)
+    return _split(result, batch, options, solver) if tracked else result
+
+
+@functools.partial(jax.jit, static_argnames=("solver",))
+def _split_jit(batch: Batch, T, weight, solver):
+    """``(f, w P)`` per problem at durations ``T`` ``(B, S)``: the QP value and the tracking term."""
+
+    def one(problem, tables, bounds, rows, segments, T):
+        be = SegmentCost(problem, tables, solver, bounds, rows, segments, weight)
+        sol = be.solve(T)
+        return sol.value, be.tracking(T, sol)
+
+    b = batch
+    return over_batch(one, (0, 0, 0, 0, 0, 0), b.padded)(b.problems, b.tables, b.bounds, b.rows, b.segments, T)
+
+
+def _split(result: ResegmentResult, batch: Batch, options: TimingOptions, solver: QPSolver) -> ResegmentResult:
+    """``result`` of a tracked run with ``value`` and ``initial_value`` the QP's ``f`` alone and the
+    term ``w P`` at the final durations in ``tracking`` (``objective``: ``f + w P (+ k_T sum T)``)."""
+    weight = options.tracking_weight
+    f_end, p_end = jax.device_get(_split_jit(batch, jnp.asarray(result.durations), weight, solver))
+    f_start, _ = jax.device_get(_split_jit(batch, jnp.asarray(result.initial_durations), weight, solver))
+    k_T = options.k_T if options.mode == "free" else 0.0
+    objective = f_end + p_end + k_T * np.sum(np.asarray(result.durations), axis=-1)
+    return result._replace(value=f_end, initial_value=f_start, objective=objective, tracking=p_end)
 
 
 def _combine(
@@ -262,6 +312,7 @@ def resegment(
     bounds: Any = None,
     solver: str = "banded",
     progress: Progress | None = None,
+    pen_down: Any = None,
 ) -> ResegmentResult:
     """Re-segment the waypoint times of ``problem`` by descent on ``f`` (paper sec. 5.4).
 
@@ -287,6 +338,9 @@ def resegment(
             for ``f_b``; or a bounded one (``"interior"``, ``"proxsuite"``) for ``f_b``, banded for ``f``.
         progress: optional ``progress(iteration, objective, stationarity, step)`` called on the
             host every :data:`PROGRESS_EVERY` iterations (no recompilation).
+        pen_down: optional ``(N,)`` booleans, True where the waypoint has the brush on the board:
+            the segments of the tracking term (``options.tracking_weight`` > 0); None: every
+            segment counts.
 
     Returns:
         :class:`~jaxcalli.timing.ResegmentResult`; ``with_durations(problem, result.durations)``
@@ -305,7 +359,10 @@ def resegment(
     box, velocity = split_bounds(bounds)
     equality, bounded = solver_pair(solver, spans, box is not None)
     one_progress = None if progress is None else (lambda *report: progress(*(np.asarray(a)[0] for a in report)))
-    result = resegment_batch(batch_of_one(problem, spans, box, velocity), options, bounded, one_progress, equality)
+    n = problem.times.shape[0]
+    flags = np.ones(n, bool) if pen_down is None else check_pen_down(pen_down, n)
+    batch = batch_of_one(problem, spans, box, velocity, flags)
+    result = resegment_batch(batch, options, bounded, one_progress, equality)
     one = unbatch(result, 0, problem.times.shape[0] - 1)
     if int(one.status) == int(Status.SOLVER_FAILED):
         raise SolverError(

@@ -70,6 +70,8 @@ def fd_value(be: SegmentCost, T: Array) -> Array:
     residual = jnp.einsum("ka,kad->kd", values, window - problem.waypoints[:, None, :])
     fit = jnp.sum(problem.weights[:, None] * residual * residual)
     value = problem.w_g * jerk_integral(be.tables.coefficients, sol.x, alpha) + fit
+    if be.tracked:  # + w P (translation-invariant: an acceleration integral)
+        value = value + be.tracking(T, sol)
     return jnp.where(jnp.all(sol.status == int(Status.SOLVED)), value, jnp.nan)
 
 

@@ -91,7 +91,7 @@ def structured_hessian(be: SegmentCost, T: Array, mask: Array) -> Array:
 
 
 def hessian(be: SegmentCost, T: Array, mask: Array) -> Array:
-    """``(S, S)`` the exact Hessian: structured for the equality QP, AD with bounds."""
-    if be.bounds is not None:
+    """``(S, S)`` the exact Hessian: structured for the equality QP, AD with bounds or the tracking term."""
+    if be.bounds is not None or be.tracked:
         return ad_hessian(be, T) * (mask[:, None] * mask[None, :])
     return structured_hessian(be, T, mask)

@@ -32,6 +32,9 @@ class ResegmentResult(NamedTuple):
         history_grad_norm: ``(max_iter + 1,)`` the stationarity measure of the stopping test per
             iteration, NaN after.
         history_step: ``(max_iter + 1,)`` accepted step size per iteration (entry 0: NaN).
+        tracking: ``()`` the tracking term ``w P`` at the final durations (m^2,
+            :mod:`jaxcalli.timing.tracking`); 0 when ``TimingOptions.tracking_weight`` is 0. With
+            it, ``value`` is still ``f`` alone, ``objective`` and ``grad`` those of ``f + w P``.
     """
 
     durations: Array
@@ -46,6 +49,7 @@ class ResegmentResult(NamedTuple):
     history_value: Array
     history_grad_norm: Array
     history_step: Array
+    tracking: Array = 0.0  # type: ignore[assignment]
 
     @property
     def converged(self) -> Array:
