@@ -1,0 +1,97 @@
+"""The library's re-timing with the tracking term, flown: 光 and 成 at weights 0, 3, 10, 30 (issue 22, item 2).
+
+    python experiments/retiming_tracking_hook.py [--out experiments/results] [--chars 光成] [--weights 0,3,10,30]
+
+Each character is planned by :func:`jaxcalli.plan_character` (default ``PlanOptions``, total time
+kept) with ``TimingOptions(tracking_weight=w)``, the re-segmentation minimising ``f + w P``
+(:mod:`jaxcalli.timing.tracking`) over the pen-down segments, and at the path's own times
+(``--no-resegment``) for reference; all plans are flown together (one batched simulation, default
+``FlightOptions``). Writes ``retiming_tracking_hook.md``: IoU, RMS position and tip error in
+contact, duration, planning time, ``f`` and ``w P`` of the plan.
+
+The pipeline (``jaxcalli.plan_step``) does not hand the pen-down flags to ``plan_batch`` yet (without
+them every segment counts); this script passes them by wrapping ``jaxcalli.batched.plan_batch``
+for each character, with the flags of its ``--no-resegment`` plan (the waypoints do not depend on
+the timing).
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import sys
+import time
+from pathlib import Path
+
+import _common as c
+import jax
+import numpy as np
+
+import jaxcalli as jc
+from jaxcalli import batched
+from jaxcalli.sim import FlightOptions, fly_trajectories_full
+
+PLAN_BATCH = batched.plan_batch
+
+
+def _plan(ch: str, timing, pen_down) -> tuple:
+    """``(trajectory, planning seconds)`` of ``ch``, the re-timing given ``pen_down``."""
+    batched.plan_batch = functools.partial(PLAN_BATCH, pen_down=None if pen_down is None else [pen_down])
+    try:
+        t0 = time.perf_counter()
+        traj = jc.plan_character(ch, c.OPTIONS.replace(timing=timing)).trajectory
+        return traj, time.perf_counter() - t0
+    finally:
+        batched.plan_batch = PLAN_BATCH
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=str(Path(__file__).parent / "results"))
+    ap.add_argument("--chars", default="光成")
+    ap.add_argument("--weights", default="0,3,10,30")
+    args = ap.parse_args(argv)
+    weights = [float(w) for w in args.weights.split(",")]
+    plans, rows = [], []
+    for ch in args.chars:
+        fixed, secs = _plan(ch, None, None)
+        plans.append(fixed)
+        rows.append((ch, "path's own times (--no-resegment)", secs))
+        flags = np.asarray(fixed.problem["waypoints"]["pen_down"], bool)
+        for w in weights:
+            traj, secs = _plan(ch, jc.TimingOptions(tracking_weight=w), flags)
+            plans.append(traj)
+            rows.append((ch, f"re-segmented, tracking_weight {w:g}" + (" (default)" if w == 0 else ""), secs))
+            print(ch, w, f"{secs:.0f} s", flush=True)
+    results = fly_trajectories_full(plans, None, FlightOptions(figures=False), names=[f"{r[0]}{i}" for i, r in enumerate(rows)])
+    lines = [
+        "# The re-timing's tracking term, flown (issue 22, item 2)",
+        "",
+        f"Produced by `python experiments/retiming_tracking_hook.py --chars {args.chars} --weights {args.weights}` "
+        f"({jax.devices()[0].platform}, jax {jax.__version__}); default `PlanOptions` but the timing (total time kept, "
+        "L-BFGS), default `FlightOptions`, seed 0. `f`: the plan's QP value (`stats.segment_cost`); `w P`: the "
+        "tracking term at the final durations (`stats.resegment.tracking_term`). Planning times are wall clock on a "
+        "shared 2-core machine, compilation included for the first plan of each kind (weight 0: the default "
+        "program; the first weight > 0 compiles the tracked one, later weights reuse it: the weight is traced).",
+        "",
+        "| char | plan | duration (s) | IoU | RMS pos contact (mm) | RMS tip xy contact (mm) | f (m^2) | w P (m^2) | planning (s) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for (ch, label, secs), tr, r in zip(rows, plans, results):
+        m = r.metrics
+        reseg = tr.stats.get("resegment", {})
+        term = reseg.get("tracking_term")
+        lines.append(
+            f"| {ch} | {label} | {tr.duration:.1f} | {m['ink_iou']:.3f} | {m['rms_position_error_contact_mm']:.2f} | "
+            f"{m['rms_tip_error_contact_mm']:.2f} | {tr.stats['segment_cost']:.4g} | "
+            f"{'-' if term is None else f'{term:.3g}'} | {secs:.0f} |"
+        )
+        print(lines[-1], flush=True)
+    out = Path(args.out) / "retiming_tracking_hook.md"
+    out.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

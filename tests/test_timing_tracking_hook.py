@@ -1,0 +1,126 @@
+"""The tracking term in the library's re-timing (issue 22, item 2): TimingOptions.tracking_weight."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxcalli import batched as batch
+from jaxcalli import planner, timing
+from jaxcalli.errors import InputError
+from jaxcalli.qp import banded
+from jaxcalli.timing import lbfgs
+from jaxcalli.timing.cost import segment_cost_for
+from jaxcalli.timing.tracking import pen_down_segments, predicted_tip_error, tip_error_tables
+
+jax.config.update("jax_enable_x64", True)
+
+OPTIONS = timing.TimingOptions(mode="fixed", max_iter=30)
+
+
+def _problem(n=9, seed=0):
+    rng = np.random.default_rng(seed)
+    p = np.cumsum(rng.normal(scale=0.1, size=(n, 3)), axis=0)
+    t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.3, 1.5, n - 1))])
+    problem, spans = planner.make_problem(p, t, rng.uniform(0.5, 2.0, n))
+    down = np.ones(n, bool)
+    down[[0, n // 2, n - 1]] = False
+    return problem, spans, down
+
+
+def test_tables_form_equals_the_static_form_padded_or_not():
+    problem, spans, down = _problem()
+    be = segment_cost_for(problem, spans)
+    T = jnp.diff(problem.times)
+    x = be.solve(T).x
+    seg = pen_down_segments(down)
+    ref = float(predicted_tip_error(x, problem.times, spans, seg))
+    assert float(tip_error_tables(x, problem.times, be.tables, seg)) == pytest.approx(ref, rel=1e-12)
+    # padded tables (a batch's): spans traced, control points beyond m + 3 pinned to 0, segments 0-padded
+    pad_c, pad_g = banded.tables_numpy(spans, spans + 7)
+    tables = banded.SplineTables(jnp.asarray(spans, jnp.int32), jnp.asarray(pad_c), jnp.asarray(pad_g))
+    xp = jnp.concatenate([x, jnp.zeros((7, 3))])
+    tp = jnp.concatenate([problem.times, jnp.full(4, problem.times[-1])])
+    sp = jnp.concatenate([seg, jnp.zeros(4)])
+    assert float(jax.jit(tip_error_tables)(xp, tp, tables, sp)) == pytest.approx(ref, rel=1e-12)
+
+
+def test_weight_must_be_a_number_at_least_zero():
+    for bad in (-1.0, float("nan"), float("inf"), "1", True, None):
+        with pytest.raises(InputError, match="tracking_weight"):
+            timing.TimingOptions(tracking_weight=bad)
+    assert timing.TimingOptions().tracking_weight == 0.0
+
+
+def test_weight_zero_is_todays_re_timing_exactly():
+    problem, spans, down = _problem()
+    today = timing.resegment(problem, spans, OPTIONS)
+    with_flags = timing.resegment(problem, spans, OPTIONS.replace(tracking_weight=0.0), pen_down=down)
+    np.testing.assert_array_equal(with_flags.durations, today.durations)
+    assert float(with_flags.value) == float(today.value) and float(with_flags.tracking) == 0.0
+    plans = batch.plan_batch([problem], [spans], options=OPTIONS, pen_down=[down], executor="vmap")
+    plain = batch.plan_batch([problem], [spans], options=OPTIONS, executor="vmap")
+    np.testing.assert_array_equal(plans[0].timing.durations, plain[0].timing.durations)
+    assert plans[0].segment_cost == plain[0].segment_cost
+
+
+@pytest.mark.parametrize("gradient", ["envelope", "ad"])
+def test_tracked_gradient_matches_central_differences(gradient):
+    problem, spans, down = _problem()
+    be = dataclasses.replace(segment_cost_for(problem, spans), segments=pen_down_segments(down), tracking_weight=30.0)
+    T = jnp.diff(problem.times)
+    o = timing.TimingOptions(gradient=gradient)
+    value_and_grad = jax.jit(lambda T_: lbfgs.objective(be, o)(T_, jnp.ones_like(T_)))
+    F, g = value_and_grad(T)
+    cost = jax.jit(be.cost)
+    plain = float(segment_cost_for(problem, spans).cost(T))
+    assert float(F) == pytest.approx(float(cost(T)), rel=1e-9) and float(F) > plain  # the term is in
+    h = 1e-5
+    for i in range(T.shape[0]):
+        e = jnp.zeros_like(T).at[i].set(h)
+        fd = (float(cost(T + e)) - float(cost(T - e))) / (2 * h)
+        assert float(g[i]) == pytest.approx(fd, rel=1e-5, abs=1e-9), i
+
+
+def test_tracked_re_timing_lowers_the_term_and_reports_f_alone():
+    problem, spans, down = _problem()
+    o = OPTIONS.replace(tracking_weight=30.0)
+    plain = timing.resegment(problem, spans, OPTIONS)
+    tracked = timing.resegment(problem, spans, o, pen_down=down)
+    seg = pen_down_segments(down)
+
+    def term(T):
+        be = segment_cost_for(problem, spans)
+        return 30.0 * float(tip_error_tables(be.solve(T).x, timing.with_durations(problem, T).times, be.tables, seg))
+
+    T1 = jnp.asarray(tracked.durations)
+    assert float(tracked.tracking) == pytest.approx(term(T1), rel=1e-9)
+    assert float(tracked.tracking) < term(jnp.asarray(plain.durations))
+    f1 = float(timing.segment_cost(problem, T1, spans))
+    assert float(tracked.value) == pytest.approx(f1, rel=1e-9)  # the QP value, not f + w P
+    assert float(tracked.objective) == pytest.approx(f1 + float(tracked.tracking), rel=1e-9)
+    assert np.sum(T1) == pytest.approx(float(problem.times[-1]), rel=1e-12)
+
+
+def test_vmapped_batch_equals_singles_with_the_term_on():
+    pairs = [_problem(n, seed) for n, seed in ((9, 0), (7, 1), (11, 2))]
+    o = OPTIONS.replace(tracking_weight=10.0)
+    plans = batch.plan_batch(
+        [p for p, _, _ in pairs], [m for _, m, _ in pairs], options=o, pen_down=[d for _, _, d in pairs], executor="vmap"
+    )
+    for (problem, spans, down), plan in zip(pairs, plans):
+        ref = timing.resegment(problem, spans, o, pen_down=down)
+        assert int(plan.timing.iterations) == int(ref.iterations) > 0
+        np.testing.assert_allclose(plan.timing.durations, ref.durations, rtol=0, atol=1e-9)
+        assert abs(float(plan.timing.tracking) - float(ref.tracking)) <= 1e-9 * float(ref.tracking)
+        assert abs(plan.segment_cost - float(ref.value)) <= 1e-9 * float(ref.value)
+
+
+def test_bad_pen_down():
+    problem, spans, down = _problem()
+    with pytest.raises(InputError, match="pen_down"):
+        timing.resegment(problem, spans, OPTIONS, pen_down=down[:-1])
+    with pytest.raises(InputError, match=r"pen_down has 2 entries"):
+        batch.plan_batch([problem], [spans], options=OPTIONS, pen_down=[down, down])
