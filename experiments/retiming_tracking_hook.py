@@ -1,6 +1,7 @@
 """The library's re-timing with the tracking term, flown: 光 and 成 at weights 0, 3, 10, 30 (issue 22, item 2).
 
     python experiments/retiming_tracking_hook.py [--out experiments/results] [--chars 光成] [--weights 0,3,10,30]
+        [--every-segment 10]
 
 Each character is planned by :func:`jaxcalli.plan_character` (default ``PlanOptions``, total time
 kept) with ``TimingOptions(tracking_weight=w)``, the re-segmentation minimising ``f + w P``
@@ -12,7 +13,8 @@ contact, duration, planning time, ``f`` and ``w P`` of the plan.
 The pipeline (``jaxcalli.plan_step``) does not hand the pen-down flags to ``plan_batch`` yet (without
 them every segment counts); this script passes them by wrapping ``jaxcalli.batched.plan_batch``
 for each character, with the flags of its ``--no-resegment`` plan (the waypoints do not depend on
-the timing).
+the timing); ``--every-segment w`` adds a plan at weight ``w`` without the flags, as
+``jaxcalli write --tracking-weight w`` plans today.
 """
 
 from __future__ import annotations
@@ -50,6 +52,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(Path(__file__).parent / "results"))
     ap.add_argument("--chars", default="光成")
     ap.add_argument("--weights", default="0,3,10,30")
+    ap.add_argument("--every-segment", type=float, default=10.0, help="also this weight without pen-down flags")
     args = ap.parse_args(argv)
     weights = [float(w) for w in args.weights.split(",")]
     plans, rows = [], []
@@ -63,11 +66,16 @@ def main(argv=None) -> int:
             plans.append(traj)
             rows.append((ch, f"re-segmented, tracking_weight {w:g}" + (" (default)" if w == 0 else ""), secs))
             print(ch, w, f"{secs:.0f} s", flush=True)
+        if args.every_segment is not None:  # what --tracking-weight does today: plan_step passes no flags
+            w = args.every_segment
+            traj, secs = _plan(ch, jc.TimingOptions(tracking_weight=w), None)
+            plans.append(traj)
+            rows.append((ch, f"re-segmented, tracking_weight {w:g}, every segment (no pen-down flags)", secs))
     results = fly_trajectories_full(plans, None, FlightOptions(figures=False), names=[f"{r[0]}{i}" for i, r in enumerate(rows)])
     lines = [
         "# The re-timing's tracking term, flown (issue 22, item 2)",
         "",
-        f"Produced by `python experiments/retiming_tracking_hook.py --chars {args.chars} --weights {args.weights}` "
+        f"Produced by `python experiments/retiming_tracking_hook.py --chars {args.chars} --weights {args.weights} --every-segment {args.every_segment:g}` "
         f"({jax.devices()[0].platform}, jax {jax.__version__}); default `PlanOptions` but the timing (total time kept, "
         "L-BFGS), default `FlightOptions`, seed 0. `f`: the plan's QP value (`stats.segment_cost`); `w P`: the "
         "tracking term at the final durations (`stats.resegment.tracking_term`). Planning times are wall clock on a "

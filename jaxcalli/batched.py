@@ -59,7 +59,8 @@ from .qp.solution import solution_error
 from .spans import default_spans
 from .status import Status
 from .timing.cost import SegmentCost, solver_pair, split_bounds
-from .timing.driver import Batch, Progress, check_pen_down, over_batch, resegment_batch, unbatch
+from .timing.driver import Batch, Progress, over_batch, resegment_batch, unbatch
+from .timing.tracking import padded_segments, pen_down_flags
 
 __all__ = ["BUCKETS", "EXECUTORS", "BatchPlan", "bucket", "choose_executor", "plan_batch"]
 
@@ -275,7 +276,7 @@ def plan_batch(
     """
     require_x64("plan_batch")
     problems, spans = _problems_and_spans(problems, spans)
-    flags = _pen_down(pen_down, problems)
+    flags = pen_down_flags(pen_down, [p.times.shape[0] for p in problems])
     if resegment:
         for p in problems:
             options.check(p.times.shape[0] - 1, float(p.times[-1]))
@@ -303,16 +304,6 @@ def plan_batch(
         return [one(i) for i in range(len(problems))]
     with ThreadPoolExecutor(max_workers=min(len(problems), os.cpu_count() or 1)) as pool:
         return list(pool.map(one, range(len(problems))))
-
-
-def _pen_down(pen_down, problems) -> list[np.ndarray]:
-    """Per problem its ``(N,)`` pen-down flags (all True when ``pen_down`` is None), checked."""
-    if pen_down is None:
-        return [np.ones(p.times.shape[0], bool) for p in problems]
-    pen_down = list(pen_down)
-    if len(pen_down) != len(problems):
-        raise InputError(f"pen_down has {len(pen_down)} entries for {len(problems)} problems")
-    return [check_pen_down(f, p.times.shape[0], f"pen_down[{i}]") for i, (f, p) in enumerate(zip(pen_down, problems))]
 
 
 def _same_size(problems, spans) -> bool:
@@ -368,23 +359,13 @@ def _stack(problems, spans, setup: _Setup, devices: int) -> Batch:
     )
     masks = np.stack([np.arange(n_pad - 1) < n - 1 for n in sizes]).astype(np.float64)
     tracked = setup.resegment and float(np.asarray(setup.options.tracking_weight)) > 0
-    segments = _segments(setup.pen_down, n_pad, extra) if tracked else None  # weight 0: today's batch
+    segments = padded_segments(setup.pen_down, n_pad, extra) if tracked else None  # weight 0: today's batch
     if setup.bounds is None:
         return Batch(stacked, tables, masks, segments=segments, padded=bool(setup.buckets))
     bounds = jax.tree_util.tree_map(lambda a: np.broadcast_to(np.asarray(a), (b_pad,) + np.shape(a)), setup.bounds)
     rows = [band_rows(m, setup.velocity, m_pad, numpy=True) for m in spans_all]
     rows = jax.tree_util.tree_map(lambda *a: np.stack(a), *rows)
     return Batch(stacked, tables, masks, bounds, rows, segments, padded=bool(setup.buckets))
-
-
-def _segments(pen_down, n_pad: int, extra: int) -> np.ndarray | None:
-    """``(B, n_pad - 1)`` pen-down segment masks (0 on padded segments), None without flags."""
-    if pen_down is None:
-        return None
-    flags = [np.asarray(f, bool) for f in pen_down]
-    flags = flags + [flags[0]] * extra
-    down = [np.concatenate([f, np.zeros(n_pad - f.shape[0], bool)]) for f in flags]
-    return np.stack([(d[:-1] & d[1:]).astype(np.float64) for d in down])
 
 
 def _unpad(final: _Final, grad, result, rows_kind, i: int, problem: MinJerkProblem, m: int) -> BatchPlan:

@@ -42,7 +42,7 @@ from ..status import Status
 from . import descent, lbfgs, newton
 from .cost import SegmentCost, durations, solver_pair, split_bounds, with_durations
 from .result import ResegmentResult
-from .tracking import pen_down_segments
+from .tracking import check_pen_down, pen_down_segments
 
 __all__ = [
     "OPTIMISERS",
@@ -72,7 +72,9 @@ _BANDED = get_solver("banded", 4)
 
 
 @functools.partial(
-    jax.tree_util.register_dataclass, data_fields=["problems", "tables", "masks", "bounds", "rows", "segments"], meta_fields=["padded"]
+    jax.tree_util.register_dataclass,
+    data_fields=["problems", "tables", "masks", "bounds", "rows", "segments"],
+    meta_fields=["padded"],
 )
 @dataclasses.dataclass(frozen=True)
 class Batch:
@@ -110,9 +112,7 @@ class Batch:
         return dataclasses.replace(self, **changes)
 
 
-def batch_of_one(
-    problem: MinJerkProblem, spans: int, bounds: Any = None, velocity: bool = False, pen_down: Any = None
-) -> Batch:
+def batch_of_one(problem: MinJerkProblem, spans: int, bounds: Any = None, velocity: bool = False, pen_down: Any = None) -> Batch:
     """``problem`` on its own spline as a :class:`Batch` of one (no padding); ``pen_down``: optional
     ``(N,)`` flags of its waypoints (the segments of the tracking term)."""
     add = lambda tree: jax.tree_util.tree_map(lambda a: jnp.asarray(a)[None], tree)
@@ -120,14 +120,6 @@ def batch_of_one(
     masks = jnp.ones((1, problem.times.shape[0] - 1))
     segments = None if pen_down is None else pen_down_segments(check_pen_down(pen_down, problem.times.shape[0]))[None]
     return Batch(add(problem), add(banded.spline_tables(spans)), masks, add(bounds), add(rows), segments, padded=False)
-
-
-def check_pen_down(pen_down: Any, n: int, name: str = "pen_down") -> np.ndarray:
-    """``pen_down`` as ``(n,)`` booleans, or an :class:`InputError` naming ``name`` and what it must be."""
-    flags = np.asarray(pen_down)
-    if flags.shape != (n,) or not (flags.dtype == bool or np.issubdtype(flags.dtype, np.integer)):
-        raise InputError(f"{name} must be {n} booleans (one per waypoint), got shape {flags.shape} of {flags.dtype}")
-    return flags.astype(bool)
 
 
 def _cost(problem, tables, bounds, rows, segments, options, solver) -> SegmentCost:

@@ -22,19 +22,26 @@ minimises it offline with SciPy, ``experiments/retiming_tracking_hook.py`` throu
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax import Array
 
+from ..errors import InputError
 from ..spline import basis_matrix, locate
 
-if TYPE_CHECKING:
-    from ..qp.banded import SplineTables
-    from .cost import SegmentCost
-
-__all__ = ["TIP_SWING", "pen_down_segments", "predicted_tip_error", "tip_error_tables", "tracking_cost"]
+__all__ = [
+    "TIP_SWING",
+    "check_pen_down",
+    "padded_segments",
+    "pen_down_flags",
+    "pen_down_segments",
+    "predicted_tip_error",
+    "tip_error_tables",
+    "tracking_cost",
+]
 
 TIP_SWING = 0.30 / 9.81  # s^2, brush length over g: tip offset (m) per m/s^2 of the plan's acceleration
 
@@ -63,7 +70,7 @@ def _sample_times(times: Array, samples: int) -> tuple[Array, Array]:
     return (times[:-1, None] + s[None, :] * T[:, None]).ravel(), T
 
 
-def tip_error_tables(x: Array, times: Array, tables: SplineTables, segments: Array, samples: int = 4) -> Array:
+def tip_error_tables(x: Array, times: Array, tables: Any, segments: Array, samples: int = 4) -> Array:
     """``P`` (m^2 s) as :func:`predicted_tip_error`, on spline ``tables``
     (:func:`~jaxcalli.qp.banded.spline_tables`, possibly padded: the span count may be traced).
 
@@ -86,11 +93,39 @@ def tip_error_tables(x: Array, times: Array, tables: SplineTables, segments: Arr
     return TIP_SWING**2 * jnp.sum(segments * per)
 
 
-def tracking_cost(be: SegmentCost, T: Array, segments: Array, weight: float, spans: int, samples: int = 4) -> Array:
-    """``f(T) + weight * P(T)`` for the unpadded ``spans``-span problem of ``be``: the re-timing cost
-    with the predicted tip error (NaN where the solve failed)."""
-    from .cost import with_durations
-
+def tracking_cost(be: Any, T: Array, segments: Array, weight: float, spans: int, samples: int = 4) -> Array:
+    """``f(T) + weight * P(T)`` for the unpadded ``spans``-span problem of ``be`` (a
+    :class:`~jaxcalli.timing.cost.SegmentCost` without ``segments``): the re-timing cost with the
+    predicted tip error (NaN where the solve failed)."""
     f, sol = be.cost_and_solution(T)
-    times = with_durations(be.problem, T).times
+    times = be.timed(T).times
     return f + weight * predicted_tip_error(sol.x, times, spans, segments, samples)
+
+
+def check_pen_down(pen_down: Any, n: int, name: str = "pen_down") -> np.ndarray:
+    """``pen_down`` as ``(n,)`` booleans, or an :class:`InputError` naming ``name`` and what it must be."""
+    flags = np.asarray(pen_down)
+    if flags.shape != (n,) or not (flags.dtype == bool or np.issubdtype(flags.dtype, np.integer)):
+        raise InputError(f"{name} must be {n} booleans (one per waypoint), got shape {flags.shape} of {flags.dtype}")
+    return flags.astype(bool)
+
+
+def pen_down_flags(pen_down: Any, sizes: list[int]) -> list[np.ndarray]:
+    """Per problem of ``sizes`` waypoints its ``(N,)`` pen-down flags (all True when ``pen_down`` is
+    None: every segment counts), checked."""
+    if pen_down is None:
+        return [np.ones(n, bool) for n in sizes]
+    pen_down = list(pen_down)
+    if len(pen_down) != len(sizes):
+        raise InputError(f"pen_down has {len(pen_down)} entries for {len(sizes)} problems")
+    return [check_pen_down(f, n, f"pen_down[{i}]") for i, (f, n) in enumerate(zip(pen_down, sizes))]
+
+
+def padded_segments(pen_down: list, n_pad: int, extra: int) -> np.ndarray:
+    """``(B, n_pad - 1)`` pen-down segment masks of a padded batch (host): each problem's flags
+    ``(N_i,)`` padded with pen-up waypoints to ``n_pad``, and ``extra`` copies of the first for the
+    padded batch entries."""
+    flags = [np.asarray(f, bool) for f in pen_down]
+    flags = flags + [flags[0]] * extra
+    down = [np.concatenate([f, np.zeros(n_pad - f.shape[0], bool)]) for f in flags]
+    return np.stack([(d[:-1] & d[1:]).astype(np.float64) for d in down])
