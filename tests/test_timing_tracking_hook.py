@@ -124,3 +124,13 @@ def test_bad_pen_down():
         timing.resegment(problem, spans, OPTIONS, pen_down=down[:-1])
     with pytest.raises(InputError, match=r"pen_down has 2 entries"):
         batch.plan_batch([problem], [spans], options=OPTIONS, pen_down=[down, down])
+
+
+def test_command_line_option():
+    from jaxcalli import cli
+
+    args = cli.build_parser().parse_args(["write", "一", "--tracking-weight", "10"])
+    assert cli.plan_options(args).timing.tracking_weight == 10.0
+    assert cli.plan_options(cli.build_parser().parse_args(["write", "一"])).timing.tracking_weight == 0.0
+    with pytest.raises(SystemExit):
+        cli.build_parser().parse_args(["write", "一", "--tracking-weight", "-1"])

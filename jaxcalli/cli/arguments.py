@@ -187,8 +187,8 @@ def _planner_group(p: argparse.ArgumentParser, from_defaults: PathOptions) -> No
         type=nonnegative,
         default=0.0,
         metavar="W",
-        help="weight (1/s) of the predicted tip error (the brush's swing with the tilt, over the "
-        "pen-down segments) in the re-segmentation's cost (default: 0, off)",
+        help="weight (1/s) of the predicted tip error (the brush's swing with the tilt) in the "
+        "re-segmentation's cost (default: 0, off)",
     )
     g.add_argument(
         "--executor",
