@@ -60,6 +60,7 @@ from .spans import default_spans
 from .status import Status
 from .timing.cost import SegmentCost, solver_pair, split_bounds
 from .timing.driver import Batch, Progress, over_batch, resegment_batch, unbatch
+from .timing.tracking import padded_segments, pen_down_flags
 
 __all__ = ["BUCKETS", "EXECUTORS", "BatchPlan", "bucket", "choose_executor", "plan_batch"]
 
@@ -131,8 +132,8 @@ class _Final(NamedTuple):
     grad: Any
 
 
-def _final_one(problem, tables, mask, bounds, rows, T, solver, with_grad: bool) -> _Final:
-    be = SegmentCost(problem, tables, solver, bounds, rows)
+def _final_one(problem, tables, mask, bounds, rows, segments, T, solver, with_grad: bool) -> _Final:
+    be = SegmentCost(problem, tables, solver, bounds, rows)  # f alone: the tracking term is the re-timing's
     timed = be.timed(T)
     if with_grad:  # df/dT by AD through the same solve (one solve, not two)
         (_, sol), grad = jax.value_and_grad(be.cost_and_solution, has_aux=True)(T)
@@ -148,7 +149,7 @@ def _final_one(problem, tables, mask, bounds, rows, T, solver, with_grad: bool) 
 @functools.partial(jax.jit, static_argnames=("solver", "with_grad"))
 def _final_jit(batch: Batch, T, solver, with_grad):
     one = functools.partial(_final_one, solver=solver, with_grad=with_grad)
-    return over_batch(one, (0, 0, 0, 0, 0, 0), batch.padded)(*batch.fields(), T)
+    return over_batch(one, (0, 0, 0, 0, 0, 0, 0), batch.padded)(*batch.fields(), T)
 
 
 EXECUTORS = OPTION_EXECUTORS
@@ -221,6 +222,7 @@ class _Setup(NamedTuple):
     bounds: Any
     velocity: bool
     buckets: Sequence[int]
+    pen_down: Any = None
 
     @property
     def final(self) -> QPSolver:
@@ -239,6 +241,7 @@ def plan_batch(
     devices: Sequence[jax.Device] | None = None,
     progress: Progress | None = None,
     executor: str = "auto",
+    pen_down: Sequence[Any] | None = None,
 ) -> list[BatchPlan]:
     """Plan several characters (minimum jerk, with re-segmentation by default) in one call.
 
@@ -260,6 +263,9 @@ def plan_batch(
             host every :data:`~jaxcalli.timing.PROGRESS_EVERY` iterations, with one value per
             padded batch entry (arrays).
         executor: one of :data:`EXECUTORS` (the choice is logged on the ``jaxcalli`` logger).
+        pen_down: optional ``(N,)`` booleans per problem, True where the waypoint has the brush on
+            the board: the segments of the re-timing's tracking term (``options.tracking_weight``
+            > 0, :mod:`jaxcalli.timing.tracking`); None: every segment counts.
 
     Returns:
         One :class:`BatchPlan` per problem, in order; each equals its unbatched plan
@@ -268,13 +274,14 @@ def plan_batch(
     """
     require_x64("plan_batch"), check_type(options, TimingOptions, "options")
     problems, spans = _problems_and_spans(problems, spans)
+    flags = pen_down_flags(pen_down, [p.times.shape[0] for p in problems])
     if resegment:
         for p in problems:
             options.check(p.times.shape[0] - 1, float(p.times[-1]))
     box, velocity = split_bounds(bounds)
     equality, bounded = solver_pair(solver, max(spans), box is not None)
     buckets = tuple(buckets) if _pads(equality, bounded) else ()
-    setup = _Setup(resegment, options, equality, bounded, box, velocity, buckets)
+    setup = _Setup(resegment, options, equality, bounded, box, velocity, buckets, flags)
     devices = list(jax.local_devices() if devices is None else devices)
     name = choose_executor(executor, len(problems), devices, bool(buckets) or _same_size(problems, spans))
     logger.info(
@@ -289,7 +296,7 @@ def plan_batch(
         return _plan_vmapped(problems, spans, setup, devices, progress)
 
     def one(i):
-        return _plan_vmapped([problems[i]], [spans[i]], setup, devices[:1], progress)[0]
+        return _plan_vmapped([problems[i]], [spans[i]], setup._replace(pen_down=[flags[i]]), devices[:1], progress)[0]
 
     if name == "loop" or len(problems) == 1:
         return [one(i) for i in range(len(problems))]
@@ -349,12 +356,14 @@ def _stack(problems, spans, setup: _Setup, devices: int) -> Batch:
         spans=np.asarray(spans_all, np.int32), coefficients=np.stack([c for c, _ in tabs]), gram=np.stack([g for _, g in tabs])
     )
     masks = np.stack([np.arange(n_pad - 1) < n - 1 for n in sizes]).astype(np.float64)
+    tracked = setup.resegment and float(np.asarray(setup.options.tracking_weight)) > 0
+    segments = padded_segments(setup.pen_down, n_pad, extra) if tracked else None  # weight 0: today's batch
     if setup.bounds is None:
-        return Batch(stacked, tables, masks, padded=bool(setup.buckets))
+        return Batch(stacked, tables, masks, segments=segments, padded=bool(setup.buckets))
     bounds = jax.tree_util.tree_map(lambda a: np.broadcast_to(np.asarray(a), (b_pad,) + np.shape(a)), setup.bounds)
     rows = [band_rows(m, setup.velocity, m_pad, numpy=True) for m in spans_all]
     rows = jax.tree_util.tree_map(lambda *a: np.stack(a), *rows)
-    return Batch(stacked, tables, masks, bounds, rows, padded=bool(setup.buckets))
+    return Batch(stacked, tables, masks, bounds, rows, segments, padded=bool(setup.buckets))
 
 
 def _unpad(final: _Final, grad, result, rows_kind, i: int, problem: MinJerkProblem, m: int) -> BatchPlan:
