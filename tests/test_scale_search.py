@@ -229,3 +229,19 @@ def test_interior_point_reaches_proxsuite_on_a_stretched_character(one):
     np.testing.assert_allclose(np.asarray(a.spline.control_points), np.asarray(b.spline.control_points), rtol=0, atol=1e-9)
     assert float(a.value) <= float(b.value) * (1 + 1e-9)
     assert max(np.asarray(a.iterations)) <= 20
+
+
+def test_shortest_feasible_duration_checks_its_arguments():
+    problem, spans = _curve()
+    spec = BoundSpec(max_accel=0.01)
+    assert jc.shortest_feasible_duration(problem, spec, spans) > 3.0
+    for args, name in (
+        ((problem, spec, 0), "spans"),
+        ((problem, None, spans), "spec"),
+        ((problem, spec, spans, -1.0), "rtol"),
+        ((problem, spec, spans, float("nan")), "rtol"),
+        ((problem._replace(w_g=jnp.asarray(-1.0)), spec, spans), "w_g"),
+        (("not a problem", spec, spans), "problem"),
+    ):
+        with pytest.raises(InputError, match=name):
+            jc.shortest_feasible_duration(*args)

@@ -193,7 +193,21 @@ def shortest_scale(
 def shortest_feasible_duration(problem: MinJerkProblem, spec: BoundSpec | Bounds, spans: int, rtol: float = 1e-6) -> float:
     """Shortest total time ``c * T`` at which the bounds alone can be met, scaling all waypoint times by ``c``
     (:func:`shortest_scale` without a fit: the rest-to-rest time, a lower bound on the time that
-    writes the character). Host function (numpy + HiGHS), rounded up by ``rtol``."""
+    writes the character). Host function (numpy + HiGHS), rounded up by ``rtol``.
+
+    Raises:
+        InputError: ``problem`` is not a valid problem (:func:`jaxcalli._checks.check_problem`),
+            ``spec`` not a :class:`~jaxcalli.BoundSpec` (or its ``Bounds``), ``spans`` not an
+            integer >= 4, or ``rtol`` not a finite number > 0.
+    """
+    from .._checks import check_problem
+    from .._numbers import check_positive, check_type
+    from ..spans import check_span_count
+
+    spans = check_span_count(spans)
+    problem = check_problem(problem, spans)
+    check_type(spec, (BoundSpec, Bounds), "spec")
+    rtol = check_positive(rtol, "rtol")
     return shortest_scale(problem, spec, spans, rtol=rtol) * float(problem.duration)
 
 
