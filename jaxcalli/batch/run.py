@@ -11,17 +11,15 @@ ever says ``done`` for characters whose files are complete), and rerunning resum
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
-import signal
-import threading
 import time
 from collections import Counter
 from collections.abc import Sequence
 from typing import Any
 
-from ..errors import InputError, Terminated
+from .._signals import sigterm_as_interrupt
+from ..errors import InputError
 from ..options import PlanOptions
 from .manifest import Manifest, options_hash, utc_now
 from .progress import BatchSummary, Reporter, summary_lines
@@ -84,7 +82,7 @@ def run(
     t0 = time.perf_counter()
     items = parse_spec(spec, box=options.layout.box if options.layout is not None else 1.0)
     executor = _executor(client, workers)
-    with Manifest.open(out) as manifest, _sigterm_as_interrupt():
+    with Manifest.open(out) as manifest, sigterm_as_interrupt():
         state = _RunState(manifest, options, png, report)
         todo = state.triage(items, retry_failed)
         report(
@@ -113,25 +111,6 @@ def run(
     if failure is not None:
         raise failure
     return summary
-
-
-@contextlib.contextmanager
-def _sigterm_as_interrupt():
-    """While a run plans, SIGTERM raises :class:`~jaxcalli.errors.Terminated` (a KeyboardInterrupt), so
-    that it stops as cleanly as Ctrl-C: summary, end record, lock released. Only in the main thread
-    (where Python delivers signals); the previous handler is put back after."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def stop(signum, frame):
-        raise Terminated("terminated by SIGTERM")
-
-    previous = signal.signal(signal.SIGTERM, stop)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def _check_counts(batch_size: Any, workers: Any) -> None:

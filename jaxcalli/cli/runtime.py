@@ -8,12 +8,11 @@ refusals on reading that need no JAX are in :func:`check_trajectory_files`.
 
 from __future__ import annotations
 
-import contextlib
 import json
-import signal
-import threading
 from collections.abc import Sequence
 from pathlib import Path
+
+from .._signals import sigterm_as_interrupt  # re-exported: the pad's and batch's clean stop
 
 __all__ = ["check_trajectory_files", "sigterm_as_interrupt", "start_jax"]
 
@@ -55,23 +54,3 @@ def check_trajectory_files(paths: Sequence[str]) -> None:
         if data.get("format") != "jaxcalli.trajectory":
             hint = " (a handwriting file: plan it with `jaxcalli plan`)" if "strokes" in data and "spline" not in data else ""
             raise TrajectoryFileError(f"{path}: format: expected 'jaxcalli.trajectory', got {preview(data.get('format'))}{hint}")
-
-
-@contextlib.contextmanager
-def sigterm_as_interrupt():
-    """Within it, SIGTERM (service managers, ``timeout``, ``kill``) raises :class:`~jaxcalli.errors.Terminated`,
-    a KeyboardInterrupt, so a command stops as cleanly as on Ctrl-C and :func:`jaxcalli.cli.main`
-    exits 143. Only in the main thread (where Python delivers signals); the previous handler is put back."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    from ..errors import Terminated
-
-    def stop(signum, frame):
-        raise Terminated("terminated by SIGTERM")
-
-    previous = signal.signal(signal.SIGTERM, stop)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
