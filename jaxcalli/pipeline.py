@@ -306,8 +306,6 @@ def _outcome(
         if isinstance(result, SolverError) and nxt is not None:  # near the feasibility threshold: slower has room
             report(ProgressEvent(prep.name, "retry", _retry_message(prep.name, str(result), nxt)))
             return None
-        if isinstance(result, InfeasibleError):
-            result = _infeasible(result, float(prep.waypoints.times[-1]) * step.slow, options)
         return PlanFailure(prep.name, prep.label, labelled(result, prep.label))
     plan, chk = check_step(prep, result, step, options)
     if plan is not None:
@@ -322,17 +320,3 @@ def _outcome(
 def _retry_message(name: str, why: str, nxt: Step) -> str:
     again = "at the path's own times" if nxt.slow == 1.0 else f"{nxt.slow:g}x slower"
     return f"{name}: {why}; planning again {again}"
-
-
-def _infeasible(e: InfeasibleError, duration: float, options: PlanOptions) -> InfeasibleError:
-    """``e`` with how much slower to write: the path's speeds that reach the shortest feasible time (m/s)."""
-    if e.min_duration is None:
-        return e
-    factor = e.min_duration / duration
-    p = options.path
-    e.args = (
-        f"{e}; write {factor:.3g}x slower (PathOptions.writing_speed = {p.writing_speed / factor:.3g} m/s, "
-        f"PathOptions.transit_speed = {p.transit_speed / factor:.3g} m/s, PathOptions.vertical_speed = "
-        f"{p.vertical_speed / factor:.3g} m/s) or loosen the bounds (PlanOptions.bounds)",
-    )
-    return e
