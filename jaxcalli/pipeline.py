@@ -118,7 +118,7 @@ def plan_character(
 
     Raises:
         SourceError / InputError: the source cannot be read, or an option is wrong.
-        InfeasibleError: the bounds cannot be met; the message says the shortest time and speeds.
+        InfeasibleError: the plan is longer than ``options.max_duration``; the message names the time it needs.
         PlanCheckError: no attempt passes :func:`~jaxcalli.path.check_plan`.
     """
     require_x64("plan_character")
