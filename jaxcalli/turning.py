@@ -57,14 +57,28 @@ def polyline_distance(p: np.ndarray, poly: np.ndarray) -> np.ndarray:
         return segment_distance(p, poly[0], poly[0])
     if poly.shape[0] > _LONG_POLYLINE:
         return _nearby_segments(p, poly)
-    out = np.full(p.shape[0], np.inf)
-    for i in range(poly.shape[0] - 1):
-        out = np.minimum(out, segment_distance(p, poly[i], poly[i + 1]))
-    return out
+    return _every_segment(p, poly)
 
 
-_LONG_POLYLINE = 512  # vertices; shorter polylines loop over their segments
+_LONG_POLYLINE = 512  # vertices; shorter polylines measure every segment
 _PAIRS = 2**22  # (point, segment) pairs measured at once
+_BLOCK = 2**16  # (point, segment) pairs of one block of :func:`_every_segment` (cache-sized)
+
+
+def _every_segment(p: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """:func:`polyline_distance` to every segment of ``poly`` ``(M, 2)``, ``M >= 2``: the points in
+    blocks, each block against all segments at once (:func:`segment_distance`'s formula; a
+    segment of length 0 measures the distance to its point)."""
+    a, ab = poly[:-1], np.diff(poly, axis=0)  # (M - 1, 2)
+    den = np.einsum("ij,ij->i", ab, ab)
+    inv = np.where(den > 0, 1.0 / np.where(den > 0, den, 1.0), 0.0)
+    out = np.empty(p.shape[0])
+    rows = max(1, _BLOCK // a.shape[0])
+    for k in range(0, p.shape[0], rows):
+        ap = p[k : k + rows, None, :] - a[None]  # (k, M - 1, 2)
+        s = np.clip((ap[..., 0] * ab[:, 0] + ap[..., 1] * ab[:, 1]) * inv, 0.0, 1.0)
+        out[k : k + rows] = np.hypot(ap[..., 0] - s * ab[:, 0], ap[..., 1] - s * ab[:, 1]).min(axis=1)
+    return out
 
 
 def _nearby_segments(p: np.ndarray, poly: np.ndarray) -> np.ndarray:

@@ -5,6 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from jaxcalli import turning
 from jaxcalli.errors import InputError
 from jaxcalli.turning import polyline_distance, segment_distance, split_and_merge
 
@@ -85,3 +86,17 @@ def test_bad_arguments():
         split_and_merge(np.zeros((0, 2)))
     with pytest.raises(InputError, match="finite"):
         split_and_merge(np.array([[0, np.nan]]))
+
+
+@pytest.mark.parametrize("vertices", [2, 7, 600])  # 600: past the k-d tree threshold
+def test_polyline_distance_is_the_nearest_segment(vertices, monkeypatch):
+    """Every point's distance is the least over the segments, each by :func:`segment_distance`,
+    with zero-length segments (repeated vertices) among them, across more than one block."""
+    monkeypatch.setattr(turning, "_BLOCK", 60)  # blocks of 10 points for 6 segments
+    rng = np.random.default_rng(vertices)
+    poly = np.cumsum(rng.normal(scale=0.01, size=(vertices, 2)), axis=0)
+    poly[1:vertices:3] = poly[0 : vertices - 1 : 3]  # repeats
+    p = poly[rng.integers(0, vertices, 300)] + rng.normal(scale=0.02, size=(300, 2))
+    p = np.concatenate([p, poly[:2]])  # on the polyline: distance 0
+    expected = np.min([segment_distance(p, poly[i], poly[i + 1]) for i in range(vertices - 1)], axis=0)
+    np.testing.assert_allclose(polyline_distance(p, poly), expected, rtol=1e-12, atol=1e-15)
