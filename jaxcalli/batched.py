@@ -205,7 +205,7 @@ def _problems_and_spans(problems, spans) -> tuple[list[MinJerkProblem], list[int
             )
         problems[i] = check_problem(p, None, f"problems[{i}]")
     if spans is None:
-        spans = [default_spans(p.times.shape[0], float(p.times[-1])) for p in problems]
+        spans = [default_spans(p.times.shape[0], float(np.asarray(p.times)[-1])) for p in problems]
     spans = list(spans)
     if len(spans) != len(problems):
         raise InputError(f"spans has {len(spans)} entries for {len(problems)} problems")
@@ -277,7 +277,7 @@ def plan_batch(
     flags = pen_down_flags(pen_down, [p.times.shape[0] for p in problems])
     if resegment:
         for p in problems:
-            options.check(p.times.shape[0] - 1, float(p.times[-1]))
+            options.check(p.times.shape[0] - 1, float(np.asarray(p.times)[-1]))
     box, velocity = split_bounds(bounds)
     equality, bounded = solver_pair(solver, max(spans), box is not None)
     buckets = tuple(buckets) if _pads(equality, bounded) else ()

@@ -54,13 +54,12 @@ def spans_for(problem, spans: int | None) -> int:
     (needs concrete times)."""
     if spans is not None:
         return check_span_count(spans)
-    import jax
+    from ._checks import concrete
 
-    try:
-        duration = float(problem.times[-1])
-    except (jax.errors.ConcretizationTypeError, TypeError):
+    times = concrete(problem.times)  # on the host: no eager JAX slice
+    if times is None:
         raise InputError(
             "spans is needed when problem.times is traced (under jit or vmap): pass spans= "
             "(e.g. the plan's spans, jaxcalli.default_spans(N, T) by default)"
-        ) from None
-    return default_spans(problem.times.shape[0], duration)
+        )
+    return default_spans(times.shape[0], float(times[-1]))
