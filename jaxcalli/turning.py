@@ -62,23 +62,47 @@ def polyline_distance(p: np.ndarray, poly: np.ndarray) -> np.ndarray:
 
 _LONG_POLYLINE = 512  # vertices; shorter polylines measure every segment
 _PAIRS = 2**22  # (point, segment) pairs measured at once
-_BLOCK = 2**16  # (point, segment) pairs of one block of :func:`_every_segment` (cache-sized)
+_GROUP = 32  # consecutive points that share one list of candidate segments in :func:`_every_segment`
+
+
+def _segment_table(poly: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(a, ab, 1 / |ab|^2)`` of the segments of ``poly`` ``(M, 2)`` (0 for a zero-length one)."""
+    a, ab = poly[:-1], np.diff(poly, axis=0)
+    den = np.einsum("ij,ij->i", ab, ab)
+    return a, ab, np.where(den > 0, 1.0 / np.where(den > 0, den, 1.0), 0.0)
+
+
+def _to_segments(q: np.ndarray, a: np.ndarray, ab: np.ndarray, inv: np.ndarray) -> np.ndarray:
+    """Distances ``(..., J)`` of the points ``q`` ``(..., 2)`` to the segments ``(J, 2)`` (or, with
+    a leading axis matching ``q``'s, to one segment each): :func:`segment_distance`'s formula."""
+    ap0, ap1 = q[..., 0] - a[..., 0], q[..., 1] - a[..., 1]
+    s = np.clip((ap0 * ab[..., 0] + ap1 * ab[..., 1]) * inv, 0.0, 1.0)
+    return np.hypot(ap0 - s * ab[..., 0], ap1 - s * ab[..., 1])
 
 
 def _every_segment(p: np.ndarray, poly: np.ndarray) -> np.ndarray:
-    """:func:`polyline_distance` to every segment of ``poly`` ``(M, 2)``, ``M >= 2``: the points in
-    blocks, each block against all segments at once (:func:`segment_distance`'s formula; a
-    segment of length 0 measures the distance to its point)."""
-    a, ab = poly[:-1], np.diff(poly, axis=0)  # (M - 1, 2)
-    den = np.einsum("ij,ij->i", ab, ab)
-    inv = np.where(den > 0, 1.0 / np.where(den > 0, den, 1.0), 0.0)
-    out = np.empty(p.shape[0])
-    rows = max(1, _BLOCK // a.shape[0])
-    for k in range(0, p.shape[0], rows):
-        ap = p[k : k + rows, None, :] - a[None]  # (k, M - 1, 2)
-        s = np.clip((ap[..., 0] * ab[:, 0] + ap[..., 1] * ab[:, 1]) * inv, 0.0, 1.0)
-        out[k : k + rows] = np.hypot(ap[..., 0] - s * ab[:, 0], ap[..., 1] - s * ab[:, 1]).min(axis=1)
-    return out
+    """:func:`polyline_distance` for ``poly`` ``(M, 2)``, ``M >= 2``, exactly, without measuring
+    every (point, segment) pair: the points go in groups of :data:`_GROUP` consecutive ones (a
+    brush path moves little between samples), each group inside a circle of centre ``c`` and radius
+    ``r``. Distance to a set is 1-Lipschitz, so a segment ``j`` with ``d(c, j) - r`` above
+    ``min_j d(c, j) + r`` is farther from every point of the group than the nearest segment of
+    ``c``, and is not measured; the others are, by :func:`segment_distance`'s formula."""
+    a, ab, inv = _segment_table(poly)
+    K, G = p.shape[0], _GROUP
+    n = -(-K // G)
+    groups = np.concatenate([p, np.repeat(p[-1:], n * G - K, axis=0)]).reshape(n, G, 2)
+    c = 0.5 * (groups.max(axis=1) + groups.min(axis=1))  # (n, 2)
+    r = np.hypot(groups[..., 0] - c[:, None, 0], groups[..., 1] - c[:, None, 1]).max(axis=1)
+    dc = _to_segments(c[:, None, :], a, ab, inv)  # (n, M - 1)
+    reach = dc.min(axis=1) + r
+    keep = dc - r[:, None] <= reach[:, None] * (1 + 1e-9) + 1e-15  # slack for rounding
+    out = np.empty((n, G))
+    step = max(1, _PAIRS // (G * a.shape[0]))
+    for g0 in range(0, n, step):
+        b, j = np.nonzero(keep[g0 : g0 + step])  # sorted by group; every group keeps its nearest
+        d = _to_segments(groups[g0 + b], a[j, None], ab[j, None], inv[j, None])  # (pairs, G)
+        out[g0 : g0 + step] = np.minimum.reduceat(d, np.flatnonzero(np.r_[True, b[1:] != b[:-1]]), axis=0)
+    return out.reshape(-1)[:K]
 
 
 def _nearby_segments(p: np.ndarray, poly: np.ndarray) -> np.ndarray:

@@ -92,7 +92,7 @@ def test_bad_arguments():
 def test_polyline_distance_is_the_nearest_segment(vertices, monkeypatch):
     """Every point's distance is the least over the segments, each by :func:`segment_distance`,
     with zero-length segments (repeated vertices) among them, across more than one block."""
-    monkeypatch.setattr(turning, "_BLOCK", 60)  # blocks of 10 points for 6 segments
+    monkeypatch.setattr(turning, "_PAIRS", 2 * 32 * (vertices - 1))  # two groups of points at a time
     rng = np.random.default_rng(vertices)
     poly = np.cumsum(rng.normal(scale=0.01, size=(vertices, 2)), axis=0)
     poly[1:vertices:3] = poly[0 : vertices - 1 : 3]  # repeats
