@@ -7,6 +7,8 @@ accelerates, cruises and brakes. All NumPy, on the host.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = ["arc_length", "corner_speeds", "profile_times", "ramp_time"]
@@ -47,11 +49,24 @@ def profile_times(s: np.ndarray, vcap: np.ndarray, vmax, a: float) -> np.ndarray
     v[1:] = np.minimum(v[1:], vseg)
     v[:-1] = np.minimum(v[:-1], vseg)
     v[0] = v[-1] = 0.0
-    for i in range(1, v.shape[0]):
-        v[i] = min(v[i], np.sqrt(v[i - 1] ** 2 + 2.0 * a * d[i - 1]))
-    for i in range(v.shape[0] - 2, -1, -1):
-        v[i] = min(v[i], np.sqrt(v[i + 1] ** 2 + 2.0 * a * d[i]))
-    return np.array([ramp_time(float(d[i]), float(v[i]), float(v[i + 1]), float(vseg[i]), a) for i in range(d.shape[0])])
+    vs, reach = v.tolist(), (2.0 * a * d).tolist()  # the passes on Python floats: the same IEEE operations
+    for i in range(1, len(vs)):
+        vs[i] = min(vs[i], math.sqrt(vs[i - 1] ** 2 + reach[i - 1]))
+    for i in range(len(vs) - 2, -1, -1):
+        vs[i] = min(vs[i], math.sqrt(vs[i + 1] ** 2 + reach[i]))
+    v = np.asarray(vs)
+    return _ramp_times(d, v[:-1], v[1:], vseg, a)
+
+
+def _ramp_times(d: np.ndarray, v0: np.ndarray, v1: np.ndarray, vmax: np.ndarray, a: float) -> np.ndarray:
+    """:func:`ramp_time` of every segment at once (the same operations, elementwise)."""
+    peak2 = a * d + 0.5 * (v0 * v0 + v1 * v1)
+    meet = peak2 <= vmax * vmax
+    ramp = (2.0 * np.sqrt(np.where(meet, peak2, 0.0)) - v0 - v1) / a
+    cruise = d - (2.0 * vmax * vmax - v0 * v0 - v1 * v1) / (2.0 * a)
+    with np.errstate(divide="ignore", invalid="ignore"):  # vmax = inf only where the ramps meet
+        flat = (2.0 * vmax - v0 - v1) / a + cruise / vmax
+    return np.where(d <= 0.0, 0.0, np.where(meet, ramp, flat))
 
 
 def corner_speeds(tp: np.ndarray, vmax: float, a: float, cut: float) -> np.ndarray:
@@ -62,15 +77,15 @@ def corner_speeds(tp: np.ndarray, vmax: float, a: float, cut: float) -> np.ndarr
     ``theta``. On a polyline that follows a curve of radius ``R`` within ``cut`` this gives about
     ``sqrt(a R)``, the speed at which the curve itself is taken at ``a``.
     """
-    v = np.full(tp.shape[0], vmax)
-    for j in range(1, tp.shape[0] - 1):
-        u, w = tp[j] - tp[j - 1], tp[j + 1] - tp[j]
-        nu, nw = float(np.hypot(*u)), float(np.hypot(*w))
-        if nu <= 0 or nw <= 0:
-            continue
-        c = float(np.clip(np.dot(u, w) / (nu * nw), -1.0, 1.0))
-        half = 0.5 * np.arccos(c)
-        sec1 = 1.0 / max(np.cos(half), 1e-9) - 1.0
-        if sec1 > 0:
-            v[j] = min(vmax, np.sqrt(a * cut / sec1))
+    v = np.full(tp.shape[0], float(vmax))
+    if tp.shape[0] < 3:
+        return v
+    u, w = tp[1:-1] - tp[:-2], tp[2:] - tp[1:-1]
+    nu, nw = np.hypot(u[:, 0], u[:, 1]), np.hypot(w[:, 0], w[:, 1])
+    turn = (nu > 0) & (nw > 0)
+    dot = u[:, 0] * w[:, 0] + u[:, 1] * w[:, 1]
+    c = np.clip(dot / np.where(turn, nu * nw, 1.0), -1.0, 1.0)
+    sec1 = 1.0 / np.maximum(np.cos(0.5 * np.arccos(c)), 1e-9) - 1.0
+    cap = turn & (sec1 > 0)
+    v[1:-1] = np.where(cap, np.minimum(vmax, np.sqrt(a * cut / np.where(cap, sec1, 1.0))), v[1:-1])
     return v
