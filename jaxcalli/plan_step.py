@@ -119,7 +119,9 @@ def solve_step(
 
 def _plan_batch(problems: list, batch: list[Prepared], step: Step, options: PlanOptions, report: ProgressCallback):
     """``(plan_batch's results, seconds)``; a re-segmentation of several characters is reported
-    as it starts and as it ends (also when it raises)."""
+    as it starts and as it ends (also when it raises). Each character's pen-down flags go with it:
+    the re-timing's tracking term (``TimingOptions.tracking_weight`` > 0) counts only the segments
+    with the brush on the board (at weight 0 they are not used)."""
     from .batched import BUCKETS, plan_batch
 
     many = step.resegment and len(batch) > 1
@@ -137,6 +139,7 @@ def _plan_batch(problems: list, batch: list[Prepared], step: Step, options: Plan
             buckets=BUCKETS if is_batched(options) else (),
             executor=options.executor,
             progress=_iteration_reporter("batch" if len(batch) > 1 else batch[0].name, report),
+            pen_down=[np.asarray(p.waypoints.pen_down) for p in batch],
         )
         seconds = time.perf_counter() - t0
         done = f"re-segmented {len(batch)} characters ({seconds:.1f} s)"

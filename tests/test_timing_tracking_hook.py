@@ -7,6 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import jaxcalli as jc
 from jaxcalli import batched as batch
 from jaxcalli import planner, timing
 from jaxcalli.errors import InputError
@@ -134,3 +135,28 @@ def test_command_line_option():
     assert cli.plan_options(cli.build_parser().parse_args(["write", "一"])).timing.tracking_weight == 0.0
     with pytest.raises(SystemExit):
         cli.build_parser().parse_args(["write", "一", "--tracking-weight", "-1"])
+
+
+def test_the_pipeline_hands_each_characters_pen_down_flags_to_plan_batch(monkeypatch):
+    """plan_step._plan_batch passes every character's own flags (pen-up transits included), in order."""
+    from jaxcalli import pipeline, plan_step
+
+    seen = {}
+
+    def record(problems, spans, **kw):
+        seen.update(kw, problems=problems)
+        return ["plan"] * len(problems)
+
+    monkeypatch.setattr(batch, "plan_batch", record)
+    options = jc.PlanOptions(timing=OPTIONS.replace(tracking_weight=10.0))
+    prepared = [pipeline.prepare(ch, options) for ch in "一十"]
+    problems = [object(), object()]
+    step = plan_step.schedule(options)[0]
+    results, _ = plan_step._plan_batch(problems, prepared, step, options, lambda event: None)
+    assert results == ["plan", "plan"] and seen["problems"] == problems
+    assert len(seen["pen_down"]) == 2
+    for flags, prep in zip(seen["pen_down"], prepared):
+        down = np.asarray(prep.waypoints.pen_down, bool)
+        assert flags.shape == down.shape and np.array_equal(flags, down)
+        assert down.any() and not down.all()  # transits in the air: the mask is not every segment
+    assert seen["pen_down"][0].shape != seen["pen_down"][1].shape
