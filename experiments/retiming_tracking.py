@@ -1,6 +1,6 @@
 """Re-timing with a predicted-tracking-error term (issue 22, item 2): f(T) + w P(T), flown.
 
-    python experiments/retiming_tracking.py [--out experiments/results] [--chars 光] [--weights 0,1,10]
+    python experiments/retiming_tracking.py [--chars 光] [--weights 0,1,10] [--max-iter 200] [--quick] [--out DIR]
 
 For each character: the path's times (``--no-resegment``), the default re-segmentation, and the
 re-segmentation of ``f(T) + w P(T)`` (:mod:`jaxcalli.timing.tracking`: ``P`` is the predicted tip
@@ -8,7 +8,8 @@ offset of the tilt, squared and integrated over the pen-down segments) for each 
 total time kept, minimised here by SciPy's SLSQP (``sum T = total``, ``T >= 0.05 s``) with the JAX
 gradient; each plan is then solved with :func:`jaxcalli.plan_waypoints` at its times and all are
 flown in one batched simulation. ``w = 0`` is this optimiser on the default cost (a check against
-the library's own re-segmentation). Writes ``retiming_tracking.md``.
+the library's own re-segmentation). Writes ``retiming_tracking.md``. ``--quick``: the quick
+character, ``w = 10``, 20 SLSQP iterations.
 """
 
 from __future__ import annotations
@@ -16,7 +17,6 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 
 import _common as c
 import jax
@@ -30,6 +30,8 @@ from jaxcalli.options import DEFAULT_MIN_SEGMENT_TIME
 from jaxcalli.sim import FlightOptions, fly_trajectories_full
 from jaxcalli.timing.cost import segment_cost_for
 from jaxcalli.timing.tracking import pen_down_segments, predicted_tip_error, tracking_cost
+
+QUICK = f"--chars {c.QUICK_CHARACTER} --weights 10 --max-iter 20"
 
 
 def retime(plan, weight: float, max_iter: int = 200):
@@ -81,10 +83,13 @@ def solve_at(plan, times, name):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=str(Path(__file__).parent / "results"))
     ap.add_argument("--chars", default="光")
     ap.add_argument("--weights", default="0,1,10")
+    ap.add_argument("--max-iter", type=int, default=200, help="SLSQP iterations at most")
+    c.bench.add_output_args(ap, c.RESULTS, QUICK)
     args = ap.parse_args(argv)
+    if args.quick:
+        args.chars, args.weights, args.max_iter = c.QUICK_CHARACTER, "10", 20
     weights = [float(w) for w in args.weights.split(",")]
     trajs, rows = [], []
     for ch in args.chars:
@@ -95,7 +100,7 @@ def main(argv=None) -> int:
         trajs.append(jc.plan_character(ch, c.OPTIONS).trajectory)
         rows.append((ch, "library re-segmentation (default)", time.perf_counter() - t0, "-"))
         for w in weights:
-            times, secs, p, nit = retime(base, w)
+            times, secs, p, nit = retime(base, w, args.max_iter)
             trajs.append(solve_at(base, times, f"{ch}-w{w:g}"))
             rows.append((ch, f"f + {w:g} P (SLSQP, {nit} it.)", secs, f"{1e6 * p:.1f}"))
             print(rows[-1], flush=True)
@@ -103,7 +108,7 @@ def main(argv=None) -> int:
     lines = [
         "# Re-timing with a predicted-tracking-error term (issue 22)",
         "",
-        f"Produced by `python experiments/retiming_tracking.py --chars {args.chars} --weights {args.weights}` "
+        f"Produced by `python experiments/retiming_tracking.py --chars {args.chars} --weights {args.weights} --max-iter {args.max_iter}` "
         f"({jax.devices()[0].platform}, jax {jax.__version__}); default `PlanOptions` (width profile on), total "
         "time kept, default `FlightOptions`, seed 0. P: the predicted tip swing (L/g)^2 * integral of |a_xy|^2 over "
         "the pen-down segments (mm^2 s). Planning time: the optimiser alone (SLSQP), or the library's whole plan.",
@@ -117,8 +122,7 @@ def main(argv=None) -> int:
             f"| {ch} | {label} | {tr.duration:.1f} | {p} | {m['ink_iou']:.3f} | {m['rms_position_error_contact_mm']:.2f} | "
             f"{m['rms_tip_error_contact_mm']:.2f} | {secs:.0f} |"
         )
-    out = Path(args.out) / "retiming_tracking.md"
-    out.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    c.write(c.bench.output_path(args, c.RESULTS), "retiming_tracking.md", "\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0
 

@@ -1,7 +1,7 @@
 """The library's re-timing with the tracking term, flown: 光 and 成 at weights 0, 3, 10, 30 (issue 22, item 2).
 
-    python experiments/retiming_tracking_hook.py [--out experiments/results] [--chars 光成] [--weights 0,3,10,30]
-        [--every-segment 10]
+    python experiments/retiming_tracking_hook.py [--chars 光成] [--weights 0,3,10,30] [--every-segment 10]
+        [--quick] [--out DIR]
 
 Each character is planned by :func:`jaxcalli.plan_character` (default ``PlanOptions``, total time
 kept) with ``TimingOptions(tracking_weight=w)``, the re-segmentation minimising ``f + w P``
@@ -10,35 +10,37 @@ kept) with ``TimingOptions(tracking_weight=w)``, the re-segmentation minimising 
 ``FlightOptions``). Writes ``retiming_tracking_hook.md``: IoU, RMS position and tip error in
 contact, duration, planning time, ``f`` and ``w P`` of the plan.
 
-The pipeline (``jaxcalli.plan_step``) does not hand the pen-down flags to ``plan_batch`` yet (without
-them every segment counts); this script passes them by wrapping ``jaxcalli.batched.plan_batch``
-for each character, with the flags of its ``--no-resegment`` plan (the waypoints do not depend on
-the timing); ``--every-segment w`` adds a plan at weight ``w`` without the flags, as
-``jaxcalli write --tracking-weight w`` plans today.
+The pipeline (``jaxcalli.plan_step``) hands each character's pen-down flags to ``plan_batch``;
+``--every-segment w`` adds a plan at weight ``w`` without them (every segment counts, as
+``jaxcalli write --tracking-weight w`` planned before the flags were passed), by wrapping
+``jaxcalli.batched.plan_batch``. ``--quick``: the quick character at ``w = 10``, no every-segment plan.
 """
 
 from __future__ import annotations
 
 import argparse
-import functools
 import sys
 import time
-from pathlib import Path
 
 import _common as c
 import jax
-import numpy as np
 
 import jaxcalli as jc
 from jaxcalli import batched
 from jaxcalli.sim import FlightOptions, fly_trajectories_full
 
 PLAN_BATCH = batched.plan_batch
+QUICK = f"--chars {c.QUICK_CHARACTER} --weights 10, no --every-segment"
 
 
-def _plan(ch: str, timing, pen_down) -> tuple:
-    """``(trajectory, planning seconds)`` of ``ch``, the re-timing given ``pen_down``."""
-    batched.plan_batch = functools.partial(PLAN_BATCH, pen_down=None if pen_down is None else [pen_down])
+def _every_segment(*args, **kwargs):
+    """``plan_batch`` without the pen-down flags the pipeline passes: every segment counts."""
+    return PLAN_BATCH(*args, **{**kwargs, "pen_down": None})
+
+
+def _plan(ch: str, timing, every_segment: bool = False) -> tuple:
+    """``(trajectory, planning seconds)`` of ``ch`` (the tracking term over every segment if ``every_segment``)."""
+    batched.plan_batch = _every_segment if every_segment else PLAN_BATCH
     try:
         t0 = time.perf_counter()
         traj = jc.plan_character(ch, c.OPTIONS.replace(timing=timing)).trajectory
@@ -49,33 +51,34 @@ def _plan(ch: str, timing, pen_down) -> tuple:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=str(Path(__file__).parent / "results"))
     ap.add_argument("--chars", default="光成")
     ap.add_argument("--weights", default="0,3,10,30")
     ap.add_argument("--every-segment", type=float, default=10.0, help="also this weight without pen-down flags")
+    c.bench.add_output_args(ap, c.RESULTS, QUICK)
     args = ap.parse_args(argv)
+    if args.quick:
+        args.chars, args.weights, args.every_segment = c.QUICK_CHARACTER, "10", None
     weights = [float(w) for w in args.weights.split(",")]
     plans, rows = [], []
     for ch in args.chars:
-        fixed, secs = _plan(ch, None, None)
+        fixed, secs = _plan(ch, None)
         plans.append(fixed)
         rows.append((ch, "path's own times (--no-resegment)", secs))
-        flags = np.asarray(fixed.problem["waypoints"]["pen_down"], bool)
         for w in weights:
-            traj, secs = _plan(ch, jc.TimingOptions(tracking_weight=w), flags)
+            traj, secs = _plan(ch, jc.TimingOptions(tracking_weight=w))
             plans.append(traj)
             rows.append((ch, f"re-segmented, tracking_weight {w:g}" + (" (default)" if w == 0 else ""), secs))
             print(ch, w, f"{secs:.0f} s", flush=True)
-        if args.every_segment is not None:  # what --tracking-weight does today: plan_step passes no flags
+        if args.every_segment is not None:  # the tracking term without the pen-down flags
             w = args.every_segment
-            traj, secs = _plan(ch, jc.TimingOptions(tracking_weight=w), None)
+            traj, secs = _plan(ch, jc.TimingOptions(tracking_weight=w), every_segment=True)
             plans.append(traj)
             rows.append((ch, f"re-segmented, tracking_weight {w:g}, every segment (no pen-down flags)", secs))
     results = fly_trajectories_full(plans, None, FlightOptions(figures=False), names=[f"{r[0]}{i}" for i, r in enumerate(rows)])
     lines = [
         "# The re-timing's tracking term, flown (issue 22, item 2)",
         "",
-        f"Produced by `python experiments/retiming_tracking_hook.py --chars {args.chars} --weights {args.weights} --every-segment {args.every_segment:g}` "
+        f"Produced by `python experiments/retiming_tracking_hook.py --chars {args.chars} --weights {args.weights}{'' if args.every_segment is None else f' --every-segment {args.every_segment:g}'}` "
         f"({jax.devices()[0].platform}, jax {jax.__version__}); default `PlanOptions` but the timing (total time kept, "
         "L-BFGS), default `FlightOptions`, seed 0. `f`: the plan's QP value (`stats.segment_cost`); `w P`: the "
         "tracking term at the final durations (`stats.resegment.tracking_term`). Planning times are wall clock on a "
@@ -95,9 +98,7 @@ def main(argv=None) -> int:
             f"{'-' if term is None else f'{term:.3g}'} | {secs:.0f} |"
         )
         print(lines[-1], flush=True)
-    out = Path(args.out) / "retiming_tracking_hook.md"
-    out.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    print(f"wrote {out}")
+    c.write(c.bench.output_path(args, c.RESULTS), "retiming_tracking_hook.md", "\n".join(lines) + "\n")
     return 0
 
 

@@ -1,6 +1,6 @@
 """What the writing survives: 光 flown under disturbances and model errors (issue 22, item 3).
 
-    python experiments/robustness.py [--out experiments/results] [--chars 光]
+    python experiments/robustness.py [--chars 光] [--quick] [--out DIR]
 
 Each row flies the default plan (``jaxcalli write`` defaults) and a slower plan (half the writing
 speed, the plan one would choose for a disturbed flight) in one batched simulation: gusts of
@@ -8,7 +8,8 @@ speed, the plan one would choose for a disturbed flight) in one batched simulati
 ink rate (the footprint's spread per millimetre of compression) off by +-30 % from what the plan
 assumes, and the board 5 mm closer to or farther from the UAV than planned. Writes
 ``robustness.md``: IoU, RMS position error in contact, stray ink from transits and beyond the
-reference, bearing faults, per plan.
+reference, bearing faults, per plan. ``--quick``: the quick character, its default plan, nominal
+and gusts of 0.05 m/s^2 only.
 """
 
 from __future__ import annotations
@@ -16,7 +17,6 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 
 import _common as c
 import jax
@@ -25,6 +25,8 @@ import jaxcalli as jc
 from jaxcalli.sim import FlightOptions, fly_trajectories_full, sim_params
 
 D = FlightOptions(figures=False)
+QUICK = f"--chars {c.QUICK_CHARACTER}, the default plan, nominal and gusts 0.05 m/s^2"
+SPEEDS = (("default", 1.0), ("slow", 0.5))
 
 
 def scenarios():
@@ -48,13 +50,16 @@ def scenarios():
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=str(Path(__file__).parent / "results"))
     ap.add_argument("--chars", default="光")
+    c.bench.add_output_args(ap, c.RESULTS, QUICK)
     args = ap.parse_args(argv)
+    cases, speeds = scenarios(), SPEEDS
+    if args.quick:
+        args.chars, cases, speeds = c.QUICK_CHARACTER, [cases[0], cases[2]], SPEEDS[:1]
     plans, labels = [], []
     t0 = time.perf_counter()
     for ch in args.chars:
-        for label, speed in (("default", 1.0), ("slow", 0.5)):
+        for label, speed in speeds:
             o = c.OPTIONS.replace(path=c.OPTIONS.path.replace(writing_speed=c.OPTIONS.path.writing_speed * speed))
             plans.append(jc.plan_character(ch, o).trajectory)
             labels.append(f"{ch} {label}")
@@ -62,7 +67,7 @@ def main(argv=None) -> int:
     lines = [
         "# What the writing survives (issue 22)",
         "",
-        f"Produced by `python experiments/robustness.py --chars {args.chars}` ({jax.devices()[0].platform}, jax {jax.__version__}). "
+        f"Produced by `python experiments/robustness.py --chars {args.chars}{' --quick' * args.quick}` ({jax.devices()[0].platform}, jax {jax.__version__}). "
         "Plans as `jaxcalli write` makes them (width profile on, re-segmented); 'slow' is the same at half the writing "
         f"speed. Flight options the defaults (`FlightOptions()`), seed 0. Planning took {plan_s:.0f} s.",
         "",
@@ -70,7 +75,7 @@ def main(argv=None) -> int:
         "| stray beyond reference (mm^2) | bearing faults |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
-    for name, opt, params in scenarios():
+    for name, opt, params in cases:
         t1 = time.perf_counter()
         results = fly_trajectories_full(plans, None, opt, names=labels, params=params)
         for lab, tr, r in zip(labels, plans, results):
@@ -81,9 +86,7 @@ def main(argv=None) -> int:
                 f"{m['bearing_faults']} |"
             )
         print(lines[-1], f"({time.perf_counter() - t1:.0f} s)", flush=True)
-    out = Path(args.out) / "robustness.md"
-    out.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    print(f"wrote {out}")
+    c.write(c.bench.output_path(args, c.RESULTS), "robustness.md", "\n".join(lines) + "\n")
     return 0
 
 

@@ -1,13 +1,14 @@
 """Width from the writing, flown (issue 22, item 1): the flown width against the intended one.
 
-    python experiments/width_ink.py [--out experiments/results]
+    python experiments/width_ink.py [--quick] [--out DIR]
 
 Plans with the default options (width profile on): 光 (KanjiVG, the calligraphic default profile),
 the Make Me a Hanzi test character 马 (``tests/data/ma.json``, widths from its outlines) and the
 pressure-carrying tablet file ``tests/data/tablet.json``, plus 光 with ``--uniform-width``; flies
 them in one batched simulation (default ``FlightOptions``) and writes ``width_ink.md`` (per
 stroke: intended and flown width range, correlation along the stroke, mean error) and
-``width_ink.png`` (the four inks).
+``width_ink.png`` (the four inks). ``--quick``: the quick character with and without
+``--uniform-width``.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ CASES = [
     ("马 (Make Me a Hanzi)", DATA / "ma.json", False),
     ("tablet.json (pressure)", DATA / "tablet.json", False),
 ]
+QUICK_CASES = [(c.QUICK_CHARACTER, c.QUICK_CHARACTER, False), (f"{c.QUICK_CHARACTER} --uniform-width", c.QUICK_CHARACTER, True)]
 
 
 def _fmt(x):
@@ -38,18 +40,19 @@ def _fmt(x):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=str(Path(__file__).parent / "results"))
+    c.bench.add_output_args(ap, c.RESULTS, f"{c.QUICK_CHARACTER} with and without --uniform-width")
     args = ap.parse_args(argv)
+    cases = QUICK_CASES if args.quick else CASES
     plans = []
-    for _, src, uniform in CASES:
+    for _, src, uniform in cases:
         o = c.OPTIONS.replace(path=c.OPTIONS.path.replace(uniform_width=uniform))
         plans.append(jc.plan_character(src, o).trajectory)
-    names = [n for n, _, _ in CASES]
+    names = [n for n, _, _ in cases]
     results = fly_trajectories_full(plans, None, FlightOptions(figures=False), names=names)
     lines = [
         "# Width from the writing, flown (issue 22)",
         "",
-        f"Produced by `python experiments/width_ink.py` ({jax.devices()[0].platform}, jax {jax.__version__}); default "
+        f"Produced by `python experiments/width_ink.py{' --quick' * args.quick}` ({jax.devices()[0].platform}, jax {jax.__version__}); default "
         "`PlanOptions` (re-segmented), default `FlightOptions`, seed 0. Per stroke, over the samples where the plan "
         "presses at least 3 mm (touchdown and lift left out): the intended width (the brush model at the planned tip "
         "height) and the flown one (the simulated brush), min-max in mm, the correlation along the stroke and the "
@@ -66,8 +69,8 @@ def main(argv=None) -> int:
                 head + f"| {k + 1} | {s['intended_mm'][1]:.1f}-{s['intended_mm'][2]:.1f} | {s['flown_mm'][1]:.1f}-"
                 f"{s['flown_mm'][2]:.1f} | {_fmt(s['correlation'])} | {s['mean_error_mm']:.2f} | {s['mean_abs_error_mm']:.2f} |"
             )
-    out = Path(args.out)
-    (out / "width_ink.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    out = c.bench.output_path(args, c.RESULTS)
+    c.write(out, "width_ink.md", "\n".join(lines) + "\n")
     notes = [f"IoU {r.metrics['ink_iou']:.2f}, width error {r.metrics['width']['mean_abs_error_mm']:.2f} mm" for r in results]
     fig = ink_panel_figure([r.ink for r in results], [r.grid for r in results], names, notes)
     (out / "width_ink.png").write_bytes(figure_png(fig, dpi=80))
