@@ -29,6 +29,7 @@ from jaxcalli.limits import MAX_FLIGHT_SAMPLES
 from jaxcalli.sim import FlightOptions, fly_trajectories_full
 
 FLIGHT = FlightOptions(figures=False)
+PROBES = 3  # extra flights of the first plan, at other places in the batch: the mocap noise's own spread
 QUICK = f"--chars {c.QUICK_CHARACTER} --weights 10 --free-weights 10"
 
 
@@ -135,8 +136,11 @@ def main(argv=None) -> int:
     floats = [[float(x) for x in s.split(",") if x] for s in (args.weights, args.free_weights, args.k_t)]
     rows = plan_all(args.chars.split(","), timings(*floats))
     t0 = time.perf_counter()
-    per_plan, summary = tables(rows, fly(rows))
+    metrics = fly(rows + [rows[0]] * PROBES)
     fly_s = time.perf_counter() - t0
+    per_plan, summary = tables(rows, metrics[: len(rows)])
+    same = [metrics[0]] + metrics[len(rows) :]
+    iou, rms = ([m[k] for m in same] for k in ("ink_iou", "rms_position_error_contact_mm"))
     command = f"--chars {args.chars} --weights {args.weights} --free-weights {args.free_weights} --k-t {args.k_t}"
     text = f"""# Re-timing and the ink (issue 22)
 
@@ -155,6 +159,9 @@ Per plan, over the characters: the worst IoU, the worst RMS, the longest duratio
 number of targets missed.
 
 {c.bench.table(["plan", "worst IoU", "worst RMS (mm)", "duration / path's", "misses"], summary)}
+
+Noise floor: the first plan ({rows[0].char}, {rows[0].label}) flown {1 + PROBES} times, at different places in the
+batch (each its own motion-capture noise): IoU {min(iou):.3f}-{max(iou):.3f}, RMS {min(rms):.2f}-{max(rms):.2f} mm.
 """
     c.write(c.bench.output_path(args, c.RESULTS), "retiming_ink.md", text)
     print(text)

@@ -40,13 +40,14 @@ def _options(mode: str) -> jc.PlanOptions:
     The re-segmented files came from the gradient method (``method="gradient"``; 500 iterations that
     do not converge, so rounding-level changes grow) run on each character's own, unpadded banded
     problem (``solver="banded"``; ``"auto"`` now pads to size buckets) or, for the batch, on the
-    ``vmap``-ed padded one (``executor="vmap"``); the bounded one with proxsuite.
+    ``vmap``-ed padded one (``executor="vmap"``); the bounded one with proxsuite. The recordings
+    predate the re-timing's tracking term (issue 22): ``tracking_weight=0``, ``f`` alone.
     """
     if mode == "fixed":
         return jc.PlanOptions(timing=None, path=UNIFORM)
     if mode == "bounded":
         return jc.PlanOptions(timing=None, bounds=jc.BoundSpec(max_accel=0.05), solver="proxsuite", path=UNIFORM)
-    gradient = jc.TimingOptions(method="gradient")
+    gradient = jc.TimingOptions(method="gradient", tracking_weight=0.0)
     if mode == "batch4":
         return jc.PlanOptions(timing=gradient, executor="vmap", path=UNIFORM)
     return jc.PlanOptions(timing=gradient, solver="banded", path=UNIFORM)

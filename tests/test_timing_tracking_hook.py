@@ -132,7 +132,8 @@ def test_command_line_option():
 
     args = cli.build_parser().parse_args(["write", "一", "--tracking-weight", "10"])
     assert cli.plan_options(args).timing.tracking_weight == 10.0
-    assert cli.plan_options(cli.build_parser().parse_args(["write", "一"])).timing.tracking_weight == 0.0
+    default = cli.plan_options(cli.build_parser().parse_args(["write", "一"])).timing.tracking_weight
+    assert default == jc.TimingOptions().tracking_weight  # the command line's default is the library's
     with pytest.raises(SystemExit):
         cli.build_parser().parse_args(["write", "一", "--tracking-weight", "-1"])
 
