@@ -1,17 +1,18 @@
 """Does re-timing improve the ink? The plans of ``jaxcalli write``, with the tracking term, flown (issue 22, item 2).
 
-    python experiments/retiming_ink.py [--chars 光,成,一马当先] [--weights 0,3,10,30] [--free-weights 0,10]
-        [--k-t 1e-4] [--quick] [--out DIR]
+    python experiments/retiming_ink.py [--chars 光,成,一马当先] [--weights 0,3,10,30,100]
+        [--free 0:1e-4,10:2e-4,30:4e-4,100:8e-4] [--quick] [--out DIR]
 
 Each group of ``--chars`` is planned as ``jaxcalli write GROUP`` plans it (一马当先: four UAVs, one
 batched call): at the path's own times (``--no-resegment``); re-segmented with the total time kept
 at each tracking weight ``w`` of ``--weights`` (``TimingOptions(tracking_weight=w)``, ``jaxcalli
 write --tracking-weight w``; 0 is the library's default today); re-segmented with free total time
-(``--free-time``) at each weight of ``--free-weights`` and time cost of ``--k-t``. Every plan has the
+(``--free-time``) at each pair ``w:k_T`` of ``--free`` (weight and time cost). Every plan has the
 default width profile; all are flown in one batched simulation (default ``FlightOptions``, seed 0).
 Writes ``retiming_ink.md``: per plan duration, IoU, RMS position and tip error in contact, planning
 time (first plan of its kind, compilation included, and the same plan again, warm) and the
-targets of issue 22 it misses; then per timing the worst character.
+targets of issue 22 it misses; then per timing the worst character, and the spread of one plan
+flown at other places of the batch (the motion-capture noise differs by place).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from jaxcalli.sim import FlightOptions, fly_trajectories_full
 
 FLIGHT = FlightOptions(figures=False)
 PROBES = 3  # extra flights of the first plan, at other places in the batch: the mocap noise's own spread
-QUICK = f"--chars {c.QUICK_CHARACTER} --weights 10 --free-weights 10"
+QUICK = f"--chars {c.QUICK_CHARACTER} --weights 10 --free 10:2e-4"
 
 
 class Row(NamedTuple):
@@ -45,15 +46,11 @@ class Row(NamedTuple):
     group: int
 
 
-def timings(weights, free_weights, k_ts) -> list[tuple[str, jc.TimingOptions | None]]:
-    """``(label, TimingOptions or None)`` of every plan of a character."""
+def timings(weights: list[float], free: list[tuple[float, float]]) -> list[tuple[str, jc.TimingOptions | None]]:
+    """``(label, TimingOptions or None)`` of every plan of a character (``free``: ``(w, k_T)`` pairs)."""
     out: list[tuple[str, jc.TimingOptions | None]] = [("path's own times (--no-resegment)", None)]
     out += [(f"total time kept, w = {w:g}", jc.TimingOptions(tracking_weight=w)) for w in weights]
-    out += [
-        (f"free time, k_T = {k:g}, w = {w:g}", jc.TimingOptions(mode="free", k_T=k, tracking_weight=w))
-        for w in free_weights
-        for k in k_ts
-    ]
+    out += [(f"free time, k_T = {k:g}, w = {w:g}", jc.TimingOptions(mode="free", k_T=k, tracking_weight=w)) for w, k in free]
     return out
 
 
@@ -126,22 +123,22 @@ def tables(rows: list[Row], metrics: list[dict]) -> tuple[list[list], list[list]
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--chars", default="光,成,一马当先", help="groups of characters, comma-separated")
-    ap.add_argument("--weights", default="0,3,10,30")
-    ap.add_argument("--free-weights", default="0,10")
-    ap.add_argument("--k-t", default="1e-4")
+    ap.add_argument("--weights", default="0,3,10,30,100", help="tracking weights, total time kept")
+    ap.add_argument("--free", default="0:1e-4,10:2e-4,30:4e-4,100:8e-4", help="free time: w:k_T pairs")
     c.bench.add_output_args(ap, c.RESULTS, QUICK)
     args = ap.parse_args(argv)
     if args.quick:
-        args.chars, args.weights, args.free_weights = c.QUICK_CHARACTER, "10", "10"
-    floats = [[float(x) for x in s.split(",") if x] for s in (args.weights, args.free_weights, args.k_t)]
-    rows = plan_all(args.chars.split(","), timings(*floats))
+        args.chars, args.weights, args.free = c.QUICK_CHARACTER, "10", "10:2e-4"
+    weights = [float(x) for x in args.weights.split(",") if x]
+    free = [(float(w), float(k)) for w, k in (p.split(":") for p in args.free.split(",") if p)]
+    rows = plan_all(args.chars.split(","), timings(weights, free))
     t0 = time.perf_counter()
     metrics = fly(rows + [rows[0]] * PROBES)
     fly_s = time.perf_counter() - t0
     per_plan, summary = tables(rows, metrics[: len(rows)])
     same = [metrics[0]] + metrics[len(rows) :]
     iou, rms = ([m[k] for m in same] for k in ("ink_iou", "rms_position_error_contact_mm"))
-    command = f"--chars {args.chars} --weights {args.weights} --free-weights {args.free_weights} --k-t {args.k_t}"
+    command = f"--chars {args.chars} --weights {args.weights} --free {args.free}"
     text = f"""# Re-timing and the ink (issue 22)
 
 Produced by `nice -n 10 python experiments/retiming_ink.py {command}` ({jax.devices()[0].platform}; {c.MACHINE}),
