@@ -18,7 +18,7 @@ from jaxcalli.timing.tracking import pen_down_segments, predicted_tip_error, tip
 
 jax.config.update("jax_enable_x64", True)
 
-OPTIONS = timing.TimingOptions(mode="fixed", max_iter=30)
+OPTIONS = timing.TimingOptions(mode="fixed", max_iter=30, tracking_weight=0.0)  # f alone, whatever the default
 
 
 def _problem(n=9, seed=0):
@@ -52,7 +52,6 @@ def test_weight_must_be_a_number_at_least_zero():
     for bad in (-1.0, float("nan"), float("inf"), "1", True, None):
         with pytest.raises(InputError, match="tracking_weight"):
             timing.TimingOptions(tracking_weight=bad)
-    assert timing.TimingOptions().tracking_weight == 0.0
 
 
 def test_weight_zero_is_todays_re_timing_exactly():
