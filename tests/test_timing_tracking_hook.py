@@ -7,6 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import jaxcalli as jc
 from jaxcalli import batched as batch
 from jaxcalli import planner, timing
 from jaxcalli.errors import InputError
@@ -17,7 +18,7 @@ from jaxcalli.timing.tracking import pen_down_segments, predicted_tip_error, tip
 
 jax.config.update("jax_enable_x64", True)
 
-OPTIONS = timing.TimingOptions(mode="fixed", max_iter=30)
+OPTIONS = timing.TimingOptions(mode="fixed", max_iter=30, tracking_weight=0.0)  # f alone, whatever the default
 
 
 def _problem(n=9, seed=0):
@@ -51,7 +52,6 @@ def test_weight_must_be_a_number_at_least_zero():
     for bad in (-1.0, float("nan"), float("inf"), "1", True, None):
         with pytest.raises(InputError, match="tracking_weight"):
             timing.TimingOptions(tracking_weight=bad)
-    assert timing.TimingOptions().tracking_weight == 0.0
 
 
 def test_weight_zero_is_todays_re_timing_exactly():
@@ -131,6 +131,32 @@ def test_command_line_option():
 
     args = cli.build_parser().parse_args(["write", "一", "--tracking-weight", "10"])
     assert cli.plan_options(args).timing.tracking_weight == 10.0
-    assert cli.plan_options(cli.build_parser().parse_args(["write", "一"])).timing.tracking_weight == 0.0
+    default = cli.plan_options(cli.build_parser().parse_args(["write", "一"])).timing.tracking_weight
+    assert default == jc.TimingOptions().tracking_weight  # the command line's default is the library's
     with pytest.raises(SystemExit):
         cli.build_parser().parse_args(["write", "一", "--tracking-weight", "-1"])
+
+
+def test_the_pipeline_hands_each_characters_pen_down_flags_to_plan_batch(monkeypatch):
+    """plan_step._plan_batch passes every character's own flags (pen-up transits included), in order."""
+    from jaxcalli import pipeline, plan_step
+
+    seen = {}
+
+    def record(problems, spans, **kw):
+        seen.update(kw, problems=problems)
+        return ["plan"] * len(problems)
+
+    monkeypatch.setattr(batch, "plan_batch", record)
+    options = jc.PlanOptions(timing=OPTIONS.replace(tracking_weight=10.0))
+    prepared = [pipeline.prepare(ch, options) for ch in "一十"]
+    problems = [object(), object()]
+    step = plan_step.schedule(options)[0]
+    results, _ = plan_step._plan_batch(problems, prepared, step, options, lambda event: None)
+    assert results == ["plan", "plan"] and seen["problems"] == problems
+    assert len(seen["pen_down"]) == 2
+    for flags, prep in zip(seen["pen_down"], prepared):
+        down = np.asarray(prep.waypoints.pen_down, bool)
+        assert flags.shape == down.shape and np.array_equal(flags, down)
+        assert down.any() and not down.all()  # transits in the air: the mask is not every segment
+    assert seen["pen_down"][0].shape != seen["pen_down"][1].shape
