@@ -1,6 +1,14 @@
 """Finite differences fair to FD (issue 23, item 2): central FD within 1e-8 of AD at N = 320, the FD
-error independent of where the board is, and the three forms (vmap, map, loop) the same numbers."""
+error independent of where the board is, and the three forms (vmap, map, loop) the same numbers.
 
+Compiling dominates here (each gradient program takes seconds to compile and milliseconds to run,
+at N = 8 as at N = 320), so every test but the issue-8 case runs on the one N = 320 spiral: the
+programs of one (shape, gradient, mode) are compiled once and shared by the tests that use them.
+"""
+
+import functools
+
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -41,8 +49,8 @@ def test_central_fd_is_within_1e8_of_ad_at_320(big, mode):
     assert _rel(timing.segment_cost_grad(problem, T, spans, gradient="envelope", mode=mode), ad) <= 1e-10
 
 
-def test_fd_error_does_not_depend_on_where_the_board_is():
-    problem, spans = _spiral(80, seed=1)
+def test_fd_error_does_not_depend_on_where_the_board_is(big):
+    problem, spans = big
     T = timing.durations(problem)
     ad = timing.segment_cost_grad(problem, T, spans)
     errors = {}
@@ -65,20 +73,26 @@ def test_the_issue_8_point_case_moved_by_100_m():
     assert _rel(jc.segment_cost_grad(problem, T, spans, gradient="forward"), ad) <= 1e-5
 
 
+@functools.partial(jax.jit, static_argnames="spans")
+def _values(problem, T, spans):
+    """``(fd_value of the centred problem, objective as a sum of squares)`` at ``T``, in one program."""
+    be = segment_cost_for(problem, spans)
+    return fd_value(centred(be), T), be.objective(T, be.solve(T))
+
+
 def test_fd_value_is_f_and_translation_invariant(big):
     problem, spans = big
     T = timing.durations(problem)
     f = float(timing.segment_cost(problem, T, spans))
-    be = segment_cost_for(problem, spans)
-    stable = float(be.objective(T, be.solve(T)))  # the same f as a sum of squares
-    assert abs(float(fd_value(centred(be), T)) - stable) <= 1e-13 * stable
+    fair, stable = (float(v) for v in _values(problem, T, spans))  # stable: the same f as a sum of squares
+    assert abs(fair - stable) <= 1e-13 * stable
     assert abs(stable - f) <= 1e-9 * f  # segment_cost's value carries the rounding of sum w |d|^2
-    moved = segment_cost_for(problem._replace(waypoints=problem.waypoints + 100.0), spans)
-    assert abs(float(fd_value(centred(moved), T)) - stable) <= 1e-12 * stable
+    moved, _ = _values(problem._replace(waypoints=problem.waypoints + 100.0), T, spans)
+    assert abs(float(moved) - stable) <= 1e-12 * stable
 
 
-def test_the_three_fd_forms_give_the_same_numbers():
-    problem, spans = _spiral(15, seed=3)
+def test_the_three_fd_forms_give_the_same_numbers(big):
+    problem, spans = big
     T = timing.durations(problem)
     ad = timing.segment_cost_grad(problem, T, spans, mode="fixed")
     forms = {
