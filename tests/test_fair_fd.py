@@ -2,8 +2,9 @@
 error independent of where the board is, and the three forms (vmap, map, loop) the same numbers.
 
 Compiling dominates here (each gradient program takes seconds to compile and milliseconds to run,
-at N = 8 as at N = 320), so every test but the issue-8 case runs on the one N = 320 spiral: the
-programs of one (shape, gradient, mode) are compiled once and shared by the tests that use them.
+at N = 8 as at N = 320), so the tests run on two problems, the N = 320 spiral and issue 8's eight
+points, and the programs of one (shape, gradient, mode) are compiled once and shared by the tests
+that use them.
 """
 
 import functools
@@ -62,12 +63,19 @@ def test_fd_error_does_not_depend_on_where_the_board_is(big):
     assert errors[100.0][1] <= 1e-5 and abs(errors[100.0][1] - forward) <= 0.2 * forward  # O(h), h = 1e-6
 
 
-def test_the_issue_8_point_case_moved_by_100_m():
-    """Before: forward 0.47 and central 0.07 off AD once the board was moved by 100 m."""
+@pytest.fixture(scope="module")
+def issue8():
+    """Issue 8's eight points moved by 100 m, and their durations."""
     rng = np.random.default_rng(0)
     wp = np.c_[rng.uniform(0, 1, (8, 2)), np.zeros(8)] + 100.0
     T = np.array([1.0, 2, 2, 1, 2, 1, 2])
     problem, spans = jc.make_problem(wp, np.concatenate([[0.0], np.cumsum(T)]))
+    return problem, spans, T
+
+
+def test_the_issue_8_point_case_moved_by_100_m(issue8):
+    """Before: forward 0.47 and central 0.07 off AD once the board was moved by 100 m."""
+    problem, spans, T = issue8
     ad = jc.segment_cost_grad(problem, T, spans)
     assert _rel(jc.segment_cost_grad(problem, T, spans, gradient="central"), ad) <= 1e-8
     assert _rel(jc.segment_cost_grad(problem, T, spans, gradient="forward"), ad) <= 1e-5
@@ -91,17 +99,16 @@ def test_fd_value_is_f_and_translation_invariant(big):
     assert abs(float(moved) - stable) <= 1e-12 * stable
 
 
-def test_the_three_fd_forms_give_the_same_numbers(big):
-    problem, spans = big
-    T = timing.durations(problem)
-    ad = timing.segment_cost_grad(problem, T, spans, mode="fixed")
-    forms = {
-        fd: timing.segment_cost_grad(problem, T, spans, gradient="central", mode="fixed", fd=fd) for fd in ("vmap", "map", "loop")
-    }
+def test_the_three_fd_forms_give_the_same_numbers(issue8):
+    """On the issue-8 problem in free mode (its AD and vmap programs are the issue-8 test's): the forms
+    differ only in how they run the solves; the fixed-mode directions are the N = 320 test's."""
+    problem, spans, T = issue8
+    ad = timing.segment_cost_grad(problem, T, spans)
+    forms = {fd: timing.segment_cost_grad(problem, T, spans, gradient="central", fd=fd) for fd in ("vmap", "map", "loop")}
     assert _rel(forms["map"], forms["vmap"]) <= 1e-9
     assert _rel(forms["loop"], forms["vmap"]) <= 1e-9
     assert _rel(forms["vmap"], ad) <= 1e-8
-    legacy = timing.segment_cost_grad(problem, T, spans, gradient="central", mode="fixed", batched=False)
+    legacy = timing.segment_cost_grad(problem, T, spans, gradient="central", batched=False)
     np.testing.assert_array_equal(legacy, forms["map"])
 
 
