@@ -89,8 +89,8 @@ def test_no_active_bound_equals_the_closed_form():
     np.testing.assert_allclose(sol.spline.control_points, ref.spline.control_points, atol=1e-12)
     np.testing.assert_allclose(sol.value, ref.value, rtol=1e-12)
     np.testing.assert_allclose(sol.multipliers, ref.multipliers, atol=1e-9)
-    grad = jax.grad(lambda t: min_jerk_bounded(PROBLEM._replace(times=t), loose, SPANS).value)(PROBLEM.times)
-    grad_ref = jax.grad(lambda t: min_jerk_spline(PROBLEM._replace(times=t), SPANS).value)(PROBLEM.times)
+    grad = jax.jit(jax.grad(lambda t: min_jerk_bounded(PROBLEM._replace(times=t), loose, SPANS).value))(PROBLEM.times)
+    grad_ref = jax.jit(jax.grad(lambda t: min_jerk_spline(PROBLEM._replace(times=t), SPANS).value))(PROBLEM.times)
     np.testing.assert_allclose(grad, grad_ref, atol=1e-10)
 
 
@@ -246,7 +246,7 @@ def test_short_segments_stay_accurate():
         G, h = np.vstack([L, -L]) / alpha2, np.concatenate([hi, -lo]) / alpha2
         ref = qpsolvers.solve_qp(P / sigma, q / sigma, G=G, h=h, A=A, b=b, solver="quadprog")
         np.testing.assert_allclose(sol.spline.control_points[:, axis], ref, atol=1e-8)
-    g_t = jax.grad(lambda t: min_jerk_bounded(short._replace(times=t), bounds, SPANS).value)(short.times)
+    g_t = jax.jit(jax.grad(lambda t: min_jerk_bounded(short._replace(times=t), bounds, SPANS).value))(short.times)
     # stretch the total time and move the inner times (the jerk term, ~T^-5, dominates the value)
     direction = short.times / short.duration + jnp.asarray(np.r_[0.0, 1.0, -0.5, 0.3, 0.2, 0.0])
     direction = direction / jnp.linalg.norm(direction)
