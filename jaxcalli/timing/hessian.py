@@ -75,11 +75,18 @@ def _knot_fixed_hessian(be: SegmentCost, T: Array) -> Array:
     return jnp.diag(D) - M
 
 
+def _suffix_sums(a: Array, axis: int) -> Array:
+    """``out[i] = sum_{k >= i} a[k]`` along ``axis``, as an associative scan: ``lax.cumsum`` on the CPU
+    is a reduce-window that XLA fuses with its producer (the whole ``C^T P^{-1} C`` recomputed per
+    window, 2.3 times slower on 光, issue 21)."""
+    return lax.associative_scan(jnp.add, a, reverse=True, axis=axis)
+
+
 def structured_hessian(be: SegmentCost, T: Array, mask: Array) -> Array:
     """``(S, S)`` ``d^2 f / dT^2`` at durations ``T`` by the structured form (equality QP only;
     ``mask``: the real segments, zero rows and columns elsewhere)."""
     A = _knot_fixed_hessian(be, T)[1:, 1:]  # t_j = T_0 + ... + T_{j-1}: drop t_0 = 0
-    HG = lax.cumsum(lax.cumsum(A, axis=0, reverse=True), axis=1, reverse=True)
+    HG = _suffix_sums(_suffix_sums(A, 0), 1)
     m = jnp.asarray(mask, T.dtype)
     h = jax.jvp(jax.grad(_f(be)), (T,), (m,))[1] * m
     n = jnp.sum(m)
