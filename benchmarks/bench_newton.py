@@ -13,12 +13,19 @@ reaches in 1000 iterations); Newton to ``1e-6`` starting its end game at KKT ``1
     python benchmarks/bench_newton.py            # about 10 minutes on 2 cores
     python benchmarks/bench_newton.py --quick    # 光 fixed only (table under results/quick/)
 
+A second table times the two pieces of a Newton step on each source's start (warm, jitted): the
+structured Hessian (:func:`jaxcalli.timing.structured_hessian`) and the dense Cholesky solve of the
+Newton direction. The dense solve goes through jaxlib's LAPACK (scipy's OpenBLAS): with OpenBLAS's
+own threads on a loaded 2-core machine it is up to 40 times slower than with
+``OPENBLAS_NUM_THREADS=1`` (issue 21), so the header records that variable.
+
 Wall-clock figures on a shared machine: compare rows of one run, not runs.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -27,11 +34,14 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import _bench  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxcalli as jc  # noqa: E402
 from jaxcalli import planner, timing  # noqa: E402
 from jaxcalli.pipeline import prepare  # noqa: E402
+from jaxcalli.timing.cost import segment_cost_for  # noqa: E402
+from jaxcalli.timing.newton import newton_direction  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = Path(__file__).parent / "results" / "newton.md"
@@ -72,12 +82,29 @@ def rows_for(source, mode, repeats) -> list:
     return rows
 
 
+def step_row(source, repeats) -> list:
+    """``[source, durations, ms per structured Hessian, ms per dense Newton direction]`` at the start."""
+    problem, spans = _problem(source)
+    T = timing.durations(problem)
+    mask = jnp.ones_like(T)
+    hess = jax.jit(lambda T_: timing.structured_hessian(segment_cost_for(problem, spans), T_, mask))
+    H = hess(T)
+    H = H + (1e-9 - float(jnp.min(jnp.linalg.eigvalsh(H)))) * jnp.eye(T.shape[0])  # positive definite
+    direction = jax.jit(lambda H_: newton_direction(H_, T, mask > 0, T, "fixed"))
+    h = _bench.measure(hess, T, repeats=repeats).median
+    d = _bench.measure(direction, H, repeats=repeats).median
+    label = Path(source).name if "/" in str(source) else source
+    return [label, int(T.shape[0]), f"{1e3 * h:.1f}", f"{1e3 * d:.1f}"]
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     _bench.add_output_args(parser, RESULTS, "光 fixed only")
     args = parser.parse_args(argv)
     sources = ["光"] if args.quick else ["光", "成", "永", str(TABLET)]
     modes = ["fixed"] if args.quick else ["fixed", "free"]
+    steps = [step_row(source, 5 if args.quick else 10) for source in sources]
+    print(_bench.table(STEP_HEADER, steps), flush=True)
     rows = []
     for source in sources:
         for mode in modes:
@@ -85,13 +112,16 @@ def main(argv=None) -> int:
             print(_bench.table(HEADER, rows[-len(RUNS) :]), flush=True)
     text = (
         f"# Newton re-timing (issue 21)\n\n`python benchmarks/bench_newton.py{' --quick' if args.quick else ''}` on "
-        f"{_bench.machine()}. Re-timing alone, warm; cost relative to the lowest L-BFGS cost of the source and mode. "
-        "Wall-clock figures on a shared machine: compare rows of one run.\n\n" + _bench.table(HEADER, rows) + "\n"
+        f"{_bench.machine()}, OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}. Re-timing alone, "
+        "warm; cost relative to the lowest L-BFGS cost of the source and mode. Wall-clock figures on a shared machine: "
+        "compare rows of one run.\n\n" + _bench.table(HEADER, rows) + "\n\nOne Newton step's pieces at the start "
+        "(warm, median):\n\n" + _bench.table(STEP_HEADER, steps) + "\n"
     )
     _bench.write_text(_bench.output_path(args, RESULTS), text)
     return 0
 
 
+STEP_HEADER = ["source", "durations", "ms per structured Hessian", "ms per dense Newton direction"]
 HEADER = ["source", "mode", "durations", "method", "iterations", "evaluations", "KKT", "objective (vs L-BFGS best)", "ms warm"]
 
 if __name__ == "__main__":

@@ -1,4 +1,10 @@
-"""Newton re-timing (``method="newton"``): the exact Hessian, convergence, and batches."""
+"""Newton re-timing (``method="newton"``): the exact Hessian, convergence, and batches.
+
+Small and fast (issue 21): tiny problems (5 to 6 waypoints, 8 spans), every Hessian compared under
+``jax.jit`` (eager AD through the solvers' loops is slow), and each compiled re-timing program
+reused by the tests of its problem shape. The large-character figures are in
+``benchmarks/bench_newton.py``.
+"""
 
 import jax
 import jax.numpy as jnp
@@ -9,14 +15,16 @@ from jaxcalli import batched, planner, timing
 from jaxcalli.bounds import BoundSpec
 from jaxcalli.errors import InputError
 from jaxcalli.options import NEWTON_MAX_SEGMENTS
-from jaxcalli.timing.cost import segment_cost_for
+from jaxcalli.qp import banded, get_solver
+from jaxcalli.timing.cost import SegmentCost, segment_cost_for
 from jaxcalli.timing.hessian import ad_hessian, hessian, structured_hessian
 from jaxcalli.timing.newton import newton_direction
+from jaxcalli.timing.tracking import pen_down_segments
 
-SPANS = 14
+SPANS = 8
 
 
-def _problem(n=8, seed=5, spans=SPANS):
+def _problem(n=6, seed=5, spans=SPANS):
     rng = np.random.default_rng(seed)
     p = np.cumsum(rng.normal(scale=0.1, size=(n, 3)), axis=0)
     t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.4, 1.2, n - 1))])
@@ -29,19 +37,19 @@ def problem():
     return _problem()
 
 
-def _central_fd_hessian(be, T, h=1e-5):
-    """Columns ``(g(T + h e_i) - g(T - h e_i)) / 2h`` of the AD gradient ``g``."""
-    g = jax.jit(jax.grad(lambda T_: be.objective(T_, be.solve(T_))))
-    cols = [(g(T.at[i].add(h)) - g(T.at[i].add(-h))) / (2 * h) for i in range(T.shape[0])]
-    return np.stack([np.asarray(c) for c in cols], axis=1)
+def _central_fd_hessian(be, T, h):
+    """Columns ``(g(T + h e_i) - g(T - h e_i)) / 2h`` of the AD gradient ``g`` (one compiled program)."""
+    g = jax.jit(jax.vmap(jax.grad(lambda T_: be.objective(T_, be.solve(T_)))))
+    E = h * np.eye(T.shape[0])
+    return np.asarray(g(T[None, :] + E) - g(T[None, :] - E)).T / (2 * h)
 
 
 def test_structured_and_ad_hessians_match_central_differences_of_the_gradient(problem):
     be = segment_cost_for(problem, SPANS)
     T = timing.durations(problem)
-    fd = _central_fd_hessian(be, T)
-    ad = np.asarray(ad_hessian(be, T))
-    st = np.asarray(structured_hessian(be, T, jnp.ones_like(T)))
+    fd = _central_fd_hessian(be, T, 1e-5)
+    ad = np.asarray(jax.jit(lambda T_: ad_hessian(be, T_))(T))
+    st = np.asarray(jax.jit(lambda T_: structured_hessian(be, T_, jnp.ones_like(T_)))(T))
     scale = np.abs(fd).max()
     assert np.abs(ad - fd).max() <= 1e-6 * scale
     assert np.abs(st - fd).max() <= 1e-6 * scale
@@ -49,14 +57,14 @@ def test_structured_and_ad_hessians_match_central_differences_of_the_gradient(pr
     assert np.abs(st - st.T).max() <= 1e-12 * scale
 
 
-def test_bounded_hessian_is_ads_and_matches_central_differences(problem):
-    spec = BoundSpec(max_accel=0.3, max_accel_z=0.3)
-    be = segment_cost_for(problem, SPANS, "interior", spec.bounds(), spec.has_velocity)
+def test_tracked_hessian_is_ads_and_matches_central_differences(problem):
+    """With the tracking term (weight 10) the Hessian is AD's (forward over reverse through the solve)."""
     T = timing.durations(problem)
-    assert int(np.abs(np.asarray(be.solve(T).active)).sum()) > 0  # the bounds bite
-    H = np.asarray(hessian(be, T, jnp.ones_like(T)))
-    fd = _central_fd_hessian(be, T, h=1e-6)
-    assert np.abs(H - fd).max() <= 1e-4 * np.abs(fd).max()
+    segments = pen_down_segments(np.asarray([True, True, True, False, True, True]))
+    be = SegmentCost(problem, banded.spline_tables(SPANS), get_solver("banded", SPANS), segments=segments, tracking_weight=10.0)
+    H = np.asarray(jax.jit(lambda T_: hessian(be, T_, jnp.ones_like(T_)))(T))
+    fd = _central_fd_hessian(be, T, 1e-5)
+    assert np.abs(H - fd).max() <= 1e-6 * np.abs(fd).max()
 
 
 def test_newton_direction_solves_the_bordered_system():
@@ -81,32 +89,39 @@ def _kkt(r, options):
 
 
 @pytest.mark.parametrize("mode", timing.MODES)
-@pytest.mark.parametrize("t_min", [0.05, 0.6])
-def test_newton_converges_to_1e_6_at_no_higher_cost_than_lbfgs(problem, mode, t_min):
-    newton = timing.TimingOptions(mode=mode, method="newton", tol=1e-6, min_segment_time=t_min)
-    r = timing.resegment(problem, SPANS, newton)
-    assert r.converged and _kkt(r, newton) <= 1e-6
-    if t_min == 0.6 and mode == "fixed":
-        assert np.any(np.asarray(r.durations) <= t_min * (1 + 1e-10))  # the floor is active
-    assert np.all(np.asarray(r.durations) >= t_min * (1 - 1e-12))
-    if mode == "fixed":
-        assert abs(float(np.sum(r.durations)) - float(np.sum(timing.durations(problem)))) <= 1e-12 * 10
-    for tol in (1e-3, 1e-6):
-        ref = timing.resegment(problem, SPANS, newton.replace(method="lbfgs", tol=tol))
-        assert float(r.objective) <= float(ref.objective) * (1 + 1e-12)
-    final = timing.segment_cost(problem, r.durations, SPANS)
-    assert abs(float(final) - float(r.value)) <= 1e-12 * float(r.value)
+def test_newton_converges_to_1e_6_at_no_higher_cost_than_lbfgs(problem, mode):
+    """Floor inactive (0.05 s) and active (0.6 s): one compiled program per mode (``t_min`` is traced)."""
+    for t_min in (0.05, 0.6):
+        newton = timing.TimingOptions(mode=mode, method="newton", tol=1e-6, min_segment_time=t_min)
+        r = timing.resegment(problem, SPANS, newton)
+        assert r.converged and _kkt(r, newton) <= 1e-6
+        if t_min == 0.6 and mode == "fixed":
+            assert np.any(np.asarray(r.durations) <= t_min * (1 + 1e-10))  # the floor is active
+        assert np.all(np.asarray(r.durations) >= t_min * (1 - 1e-12))
+        if mode == "fixed":
+            assert abs(float(np.sum(r.durations)) - float(np.sum(timing.durations(problem)))) <= 1e-12 * 10
+        for tol in (1e-3, 1e-6):
+            ref = timing.resegment(problem, SPANS, newton.replace(method="lbfgs", tol=tol))
+            assert float(r.objective) <= float(ref.objective) * (1 + 1e-12)
+            if tol == 1e-6 and t_min == 0.05:
+                assert int(r.iterations) < int(ref.iterations) or not ref.converged
+        final = timing.segment_cost(problem, r.durations, SPANS)
+        assert abs(float(final) - float(r.value)) <= 1e-12 * float(r.value)
 
 
-def test_newton_takes_fewer_iterations_than_lbfgs_to_1e_6(problem):
-    o = timing.TimingOptions(method="newton", tol=1e-6)
-    r = timing.resegment(problem, SPANS, o)
-    ref = timing.resegment(problem, SPANS, o.replace(method="lbfgs"))
-    assert int(r.iterations) < int(ref.iterations) or not ref.converged
+def test_tracked_newton_at_weight_10_converges_at_no_higher_cost_than_lbfgs(problem):
+    """The tracking term (AD Hessian through the solve) with ``tracking_weight = 10``."""
+    pen_down = np.asarray([True, True, True, False, True, True])
+    o = timing.TimingOptions(method="newton", tol=1e-6, tracking_weight=10.0)
+    r = timing.resegment(problem, SPANS, o, pen_down=pen_down)
+    ref = timing.resegment(problem, SPANS, o.replace(method="lbfgs"), pen_down=pen_down)
+    assert r.converged and _kkt(r, o) <= 1e-6 and float(r.tracking) > 0
+    assert float(r.objective) <= float(ref.objective) * (1 + 1e-12)
 
 
-def test_bounded_newton_converges_at_no_higher_cost_than_lbfgs(problem):
+def test_bounded_newton_converges_at_no_higher_cost_than_lbfgs():
     """Bounds active: the bounded phase runs Newton on the piecewise smooth f_b, with AD's Hessian."""
+    problem = _problem(n=5, seed=5)
     spec = BoundSpec(max_accel=0.3, max_accel_z=0.3)
     o = timing.TimingOptions(mode="fixed", min_segment_time=0.2, method="newton", tol=1e-6)
     r = timing.resegment(problem, SPANS, o, bounds=spec)
@@ -117,17 +132,14 @@ def test_bounded_newton_converges_at_no_higher_cost_than_lbfgs(problem):
     assert abs(float(final) - float(r.value)) <= 1e-9 * float(r.value)
 
 
-def test_padded_vmapped_batch_equals_the_single_plans():
-    pairs = []
-    for n, seed in ((7, 1), (5, 2)):
-        rng = np.random.default_rng(seed)
-        p = np.cumsum(rng.normal(scale=0.1, size=(n, 3)), axis=0)
-        t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.3, 1.5, n - 1))])
-        pairs.append(planner.make_problem(p, t, rng.uniform(0.5, 2.0, n)))
+def test_padded_vmapped_batch_equals_the_single_plans(problem):
+    """Two problems of 6 and 5 waypoints padded into one ``vmap``-ed program, against the singles."""
+    small = _problem(n=5, seed=2)
+    pairs = [(problem, SPANS), (small, SPANS)]
     o = timing.TimingOptions(method="newton", tol=1e-6)
     plans = batched.plan_batch([p for p, _ in pairs], [s for _, s in pairs], options=o, executor="vmap")
-    for (problem, s), plan in zip(pairs, plans):
-        ref = timing.resegment(problem, s, o)
+    for (prob, s), plan in zip(pairs, plans):
+        ref = timing.resegment(prob, s, o)
         assert ref.converged and int(plan.timing.status) == int(ref.status)
         np.testing.assert_allclose(plan.timing.durations, ref.durations, rtol=0, atol=1e-7)
         assert abs(float(plan.timing.objective) - float(ref.objective)) <= 1e-12 * float(ref.objective)
