@@ -43,7 +43,11 @@ from .hessian import hessian
 from .lbfgs import LbfgsState
 from .result import ResegmentResult
 
-__all__ = ["NewtonState", "advance", "finish", "init", "newton_direction"]
+__all__ = ["NewtonState", "advance", "finish", "init", "levenberg_direction", "newton_direction"]
+
+_SHIFTS = 12
+"""Most Cholesky factorisations per Newton step: the plain one, then shifts ``H_ff + delta I``
+growing tenfold (Levenberg) until the step is a descent direction."""
 
 
 class NewtonState(NamedTuple):
@@ -83,6 +87,29 @@ class NewtonState(NamedTuple):
         return self.inner.history_step
 
 
+def levenberg_direction(H: Array, g: Array, free: Array, a: Array, mode: str, r: Array) -> Array:
+    """``(S,)`` :func:`newton_direction` of ``H``, or where that is no descent direction for the
+    reduced gradient ``r`` (``H_ff`` not positive definite: f is not convex there), of
+    ``H + delta I`` with ``delta`` from ``1e-8 max |diag H_ff|`` up tenfold (at most
+    :data:`_SHIFTS` factorisations); NaN if none is."""
+    diag = jnp.max(jnp.where(free, jnp.abs(jnp.diagonal(H)), 0.0))
+    eye = jnp.eye(H.shape[0], dtype=H.dtype)
+
+    def descent(d):
+        return jnp.all(jnp.isfinite(d)) & (jnp.sum(d * r) < 0) & (d @ H @ d > 0)
+
+    def cond(c):
+        k, _, d = c
+        return (k < _SHIFTS) & ~(descent(d) | ((k > 1) & jnp.all(jnp.isfinite(d)) & (jnp.sum(d * r) < 0)))
+
+    def body(c):
+        k, delta, _ = c
+        return k + 1, delta * 10.0, newton_direction(H + delta * eye, g, free, a, mode)
+
+    d0 = newton_direction(H, g, free, a, mode)
+    return lax.while_loop(cond, body, (jnp.asarray(1), 1e-8 * diag, d0))[2]
+
+
 def newton_direction(H: Array, g: Array, free: Array, a: Array, mode: str) -> Array:
     """``(S,)`` the minimiser ``d`` of ``g . d + d . H d / 2`` with ``d = 0`` off ``free`` and, for
     ``mode="fixed"``, ``a . d = 0``: with the Cholesky factor of ``H_ff``, ``y_g = H_ff^-1 g_f``,
@@ -119,8 +146,8 @@ def _newton(be: SegmentCost, ns: NewtonState, o: TimingOptions) -> NewtonState:
     H = st.scale[:, None] * hessian(be, st.scale * st.u, st.mask.astype(st.u.dtype)) * st.scale[None, :]  # in u = T / T_0
 
     def direction(st: LbfgsState, free, r, o: TimingOptions):
-        d = newton_direction(H, st.g, free, st.scale, o.mode)
-        ok = jnp.all(jnp.isfinite(d)) & (jnp.sum(d * r) < 0) & (d @ H @ d > 0)
+        d = levenberg_direction(H, st.g, free, st.scale, o.mode, r)
+        ok = jnp.all(jnp.isfinite(d)) & (jnp.sum(d * r) < 0)
         fallback, _ = lbfgs.quasi_newton_direction(st, free, r, o)
         return jnp.where(ok, d, fallback), jnp.asarray(True)
 
