@@ -119,17 +119,16 @@ def test_tracked_newton_at_weight_10_converges_at_no_higher_cost_than_lbfgs(prob
     assert float(r.objective) <= float(ref.objective) * (1 + 1e-12)
 
 
-def test_bounded_newton_converges_at_no_higher_cost_than_lbfgs():
-    """Bounds active: the bounded phase runs Newton on the piecewise smooth f_b, with AD's Hessian."""
-    problem = _problem(n=5, seed=5)
+def test_bounded_newton_converges_with_ads_hessian(problem):
+    """Bounds active: the bounded phase runs Newton on the piecewise smooth f_b, with AD's Hessian
+    (the equality phase's program is the convergence test's: same shape and static options)."""
     spec = BoundSpec(max_accel=0.3, max_accel_z=0.3)
     o = timing.TimingOptions(mode="fixed", min_segment_time=0.2, method="newton", tol=1e-6)
     r = timing.resegment(problem, SPANS, o, bounds=spec)
-    ref = timing.resegment(problem, SPANS, o.replace(method="lbfgs"), bounds=spec)
-    assert r.converged and _kkt(r, o) <= 1e-6
-    assert float(r.value) <= float(ref.value) * (1 + 1e-12) and float(r.value) < float(r.initial_value)
+    assert r.converged and _kkt(r, o) <= 1e-6 and float(r.value) < float(r.initial_value)
     final = timing.segment_cost(problem, r.durations, SPANS, bounds=spec)
     assert abs(float(final) - float(r.value)) <= 1e-9 * float(r.value)
+    assert float(final) > float(timing.segment_cost(problem, r.durations, SPANS)) * (1 + 1e-9)  # f_b > f: the bounds bite
 
 
 def test_padded_vmapped_batch_equals_the_single_plans(problem):

@@ -16,10 +16,12 @@ iterations of the second phase, never as the unused branch of a select):
   (free total time: ``H_ff d_f = -g_f``; solved by a Cholesky factorisation of ``H_ff``), the
   held durations not moving. The step is searched
   along the projection arc with Armijo's test, exactly as L-BFGS's steps (so every accepted step
-  decreases the objective, and durations may still reach or leave the floor). A step that is not
-  a descent direction (``H`` not positive definite on the tangent space) is replaced by the
-  L-BFGS direction; a Newton step whose line search fails sends the loop back to the first
-  phase.
+  decreases the objective, and durations may still reach or leave the floor). Where ``H_ff`` is
+  not positive definite (f is not convex there) the step is that of ``H_ff + delta I``, ``delta``
+  grown tenfold until the step is a descent direction (:func:`levenberg_direction`; on 光, fixed
+  time: 225 iterations in all instead of 248 with the L-BFGS direction there, issue 21); only if
+  no shift gives one is the L-BFGS direction taken. A Newton step whose line search fails sends
+  the loop back to the first phase.
 
 The gradient is that of ``options.gradient`` (the envelope formula by default). ``evaluations`` counts a Hessian as one evaluation. Why the two phases: projected
 Newton from the start changes the active set a few durations at a time and ends in a worse local
