@@ -9,6 +9,11 @@ run of the suite compiles little; a fresh clone (CI) starts empty. With ``-p no:
 is a temporary folder for the session; a ``JAX_COMPILATION_CACHE_DIR`` already set is used as it is.
 It is set through JAX's own environment variables, so subprocesses inherit it; the CLI's per-user
 cache (jaxcalli.compile_cache) stays off, and tests never write to $HOME.
+
+OpenBLAS (scipy's, which jaxlib's CPU LAPACK calls: Cholesky, eigenvalues) runs on one thread
+(``OPENBLAS_NUM_THREADS=1``, set before NumPy is first imported): with two pytest-xdist workers on
+two cores its own threads only fight XLA's (issue 21 measured 30 Newton directions of 光 in 2173 ms
+with the default threads, 58 ms with one). Its results are the same.
 """
 
 import os
@@ -17,6 +22,7 @@ import tempfile
 from pathlib import Path
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("JAXCALLI_NO_COMPILATION_CACHE", "1")
 
 import jax

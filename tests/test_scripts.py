@@ -39,7 +39,8 @@ SCRIPTS = [
 ]
 
 NOT_RUN = {
-    # flight experiments of issue 22 without a --quick form yet (each flies whole characters: minutes)
+    # flight experiments of issue 22: their --quick forms fly 一 but take 20-120 s each (compiling the
+    # flight and the tracked re-timing), too long for the suite; run them by hand (issue 22's note)
     "experiments/robustness.py",
     "experiments/width_ink.py",
     "experiments/retiming_ink.py",
