@@ -54,12 +54,13 @@ def spans_for(problem, spans: int | None) -> int:
     (needs concrete times)."""
     if spans is not None:
         return check_span_count(spans)
-    from ._checks import concrete
+    import jax
 
-    times = concrete(problem.times)  # on the host: no eager JAX slice
-    if times is None:
+    try:
+        times = np.asarray(problem.times)  # on the host: no eager JAX slice
+    except (jax.errors.TracerArrayConversionError, jax.errors.ConcretizationTypeError):
         raise InputError(
             "spans is needed when problem.times is traced (under jit or vmap): pass spans= "
             "(e.g. the plan's spans, jaxcalli.default_spans(N, T) by default)"
-        )
+        ) from None
     return default_spans(times.shape[0], float(times[-1]))
