@@ -116,6 +116,7 @@ def _nearby_segments(p: np.ndarray, poly: np.ndarray) -> np.ndarray:
     d_vertex, _ = tree.query(p)
     longest = float(np.max(np.linalg.norm(np.diff(poly, axis=0), axis=1)))
     out = d_vertex.copy()
+    a, ab, inv = _segment_table(poly)
     last = poly.shape[0] - 2
     for k0 in range(0, p.shape[0], 1024):
         near = tree.query_ball_point(p[k0 : k0 + 1024], d_vertex[k0 : k0 + 1024] + longest)
@@ -125,12 +126,7 @@ def _nearby_segments(p: np.ndarray, poly: np.ndarray) -> np.ndarray:
         pts, seg = pts[ok], seg[ok]
         for c in range(0, pts.size, _PAIRS):
             q, i = pts[c : c + _PAIRS], seg[c : c + _PAIRS]
-            a, ab = poly[i], poly[i + 1] - poly[i]
-            ap = p[q] - a
-            den = np.einsum("ij,ij->i", ab, ab)
-            s = np.clip(np.einsum("ij,ij->i", ap, ab) / np.where(den > 0, den, 1.0), 0.0, 1.0)
-            dist = np.hypot(*(ap - s[:, None] * ab).T)
-            np.minimum.at(out, q, dist)
+            np.minimum.at(out, q, _to_segments(p[q], a[i], ab[i], inv[i]))
     return out
 
 
