@@ -26,14 +26,8 @@ def ramp_time(d: float, v0: float, v1: float, vmax: float, a: float) -> float:
 
     Needs ``|v1^2 - v0^2| <= 2 a d`` (the node speeds of :func:`profile_times` satisfy it).
     """
-    if d <= 0.0:
-        return 0.0
-    peak2 = a * d + 0.5 * (v0 * v0 + v1 * v1)  # speed^2 where the accelerating and braking parts meet
-    if peak2 <= vmax * vmax:
-        vp = np.sqrt(peak2)
-        return (2.0 * vp - v0 - v1) / a
-    cruise = d - (2.0 * vmax * vmax - v0 * v0 - v1 * v1) / (2.0 * a)
-    return (2.0 * vmax - v0 - v1) / a + cruise / vmax
+    one = lambda x: np.asarray([x], dtype=np.float64)
+    return float(_ramp_times(one(d), one(v0), one(v1), one(vmax), a)[0])
 
 
 def profile_times(s: np.ndarray, vcap: np.ndarray, vmax, a: float) -> np.ndarray:
@@ -59,8 +53,9 @@ def profile_times(s: np.ndarray, vcap: np.ndarray, vmax, a: float) -> np.ndarray
 
 
 def _ramp_times(d: np.ndarray, v0: np.ndarray, v1: np.ndarray, vmax: np.ndarray, a: float) -> np.ndarray:
-    """:func:`ramp_time` of every segment at once (the same operations, elementwise)."""
-    peak2 = a * d + 0.5 * (v0 * v0 + v1 * v1)
+    """:func:`ramp_time` of every segment at once: accelerate and brake where the two parts meet
+    below ``vmax``, else accelerate, cruise at ``vmax`` and brake."""
+    peak2 = a * d + 0.5 * (v0 * v0 + v1 * v1)  # speed^2 where the accelerating and braking parts meet
     meet = peak2 <= vmax * vmax
     ramp = (2.0 * np.sqrt(np.where(meet, peak2, 0.0)) - v0 - v1) / a
     cruise = d - (2.0 * vmax * vmax - v0 * v0 - v1 * v1) / (2.0 * a)
