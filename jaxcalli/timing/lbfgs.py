@@ -51,8 +51,7 @@ __all__ = [
     "reduced",
 ]
 
-FLOOR_RTOL = 1e-10
-"""A duration within this (relative) of the floor is at the floor."""
+_FLOOR_RTOL = 1e-10  # a duration within this (relative) of the floor is at the floor
 
 
 class LbfgsState(NamedTuple):
@@ -100,7 +99,7 @@ def kkt_residual(durations: Array, grad: Array, mask: Array, mode: str, t_min, k
     gradient would raise.
     """
     mask = jnp.asarray(mask, bool)
-    floor = mask & (durations <= t_min * (1.0 + FLOOR_RTOL))
+    floor = mask & (durations <= t_min * (1.0 + _FLOOR_RTOL))
     free = mask & ~floor
     if mode == "fixed":
         mu = jnp.nanmedian(jnp.where(free, grad, jnp.nan))
@@ -169,7 +168,7 @@ def objective(be: SegmentCost, o: TimingOptions):
 
 def reduced(st_u, g, st: LbfgsState, o: TimingOptions):
     """Free set ``(S,)`` and the reduced gradient (zero on the active set, on the plane's tangent)."""
-    floor = st.mask & (st_u <= st.lower * (1.0 + FLOOR_RTOL))
+    floor = st.mask & (st_u <= st.lower * (1.0 + _FLOOR_RTOL))
     a = st.scale
     if o.mode == "free":
         free = st.mask & ~(floor & (g > 0))
