@@ -12,6 +12,7 @@ manifest, resuming, and running on Dask. (Several characters in one ``vmap``-ed 
 
 from .manifest import MANIFEST, Manifest, options_hash, read_manifest
 from .progress import BatchSummary
+from .report import FolderReport, folder_report, report_markdown
 from .run import run
 from .spec import KANJIVG_ALL, Item, builtin_characters, parse_spec
 
@@ -19,11 +20,14 @@ __all__ = [
     "KANJIVG_ALL",
     "MANIFEST",
     "BatchSummary",
+    "FolderReport",
     "Item",
     "Manifest",
     "builtin_characters",
+    "folder_report",
     "options_hash",
     "parse_spec",
     "read_manifest",
+    "report_markdown",
     "run",
 ]

@@ -4,6 +4,7 @@
     jaxcalli batch chars.txt --out plans --png --workers 2
     jaxcalli batch --kanjivg all --out kanjivg --dask local
     jaxcalli batch --kanjivg all --out kanjivg --scheduler tcp://10.0.0.5:8786
+    jaxcalli batch --report --out kanjivg
 
 Only argparse is imported at load time (``jaxcalli --help`` stays quick).
 """
@@ -43,6 +44,12 @@ def add_batch_command(sub, planning: argparse.ArgumentParser) -> argparse.Argume
     g = p.add_argument_group("output")
     g.add_argument("--out", metavar="DIR", required=True, help="output folder (created; resumed when it has a manifest)")
     g.add_argument("--png", action="store_true", help="also write each character's picture, KEY.png")
+    g.add_argument(
+        "--report",
+        action="store_true",
+        help="plan nothing: print the --out folder's report (planned, failures with their messages, seconds, "
+        "the worst ink error and KKT residual) as Markdown",
+    )
     g.add_argument("--retry-failed", action="store_true", help="try again characters that failed twice before with these options")
     g.add_argument("-q", "--quiet", action="store_true", help="print only errors")
     g.add_argument("--debug", action="store_true", help="show a traceback on internal errors")
@@ -81,6 +88,11 @@ def run_batch(args) -> int:
     from .run import run
     from .spec import KANJIVG_ALL
 
+    if args.report:
+        from .report import folder_report, report_markdown
+
+        print(report_markdown(folder_report(args.out)), end="")
+        return 0
     if (args.spec is None) == (args.kanjivg is None):
         raise InputError("give either SPEC (a text or a list file) or --kanjivg all, not both or neither")
     if args.dask is not None and args.scheduler is not None:

@@ -31,6 +31,8 @@ class BatchSummary(NamedTuple):
             processes; ``repeated_compiles``: how many (bucket, process) pairs compiled more than once.
         per_character_compiles: ``(count, seconds)`` compiled in the per-character stages.
         workers: the processes that planned.
+        worst_ink: ``(ink error m, label)`` of this run's plan farthest from its strokes; None if none.
+        worst_kkt: ``(KKT residual, label)`` of this run's re-timing farthest from optimal; None if none.
     """
 
     out: str
@@ -45,6 +47,8 @@ class BatchSummary(NamedTuple):
     repeated_compiles: int = 0
     per_character_compiles: tuple[int, float] = (0, 0.0)
     workers: int = 0
+    worst_ink: tuple[float, str] | None = None
+    worst_kkt: tuple[float, str] | None = None
 
     @property
     def n_failed(self) -> int:
@@ -63,6 +67,9 @@ def summary_lines(s: BatchSummary) -> list[str]:
         f"{s.skipped} skipped (already planned), {s.skipped_failed} skipped (failed before) of {s.total}; "
         f"{s.wall_s:.1f} s, {s.rate:.3g} characters/s"
     ]
+    if s.worst_ink is not None:
+        kkt = "" if s.worst_kkt is None else f", largest re-timing KKT residual {s.worst_kkt[0]:.1e} ({s.worst_kkt[1]})"
+        lines.append(f"worst plans: largest ink error {s.worst_ink[0] * 1e3:.2f} mm ({s.worst_ink[1]}){kkt}")
     for reason, n in sorted(s.failed.items(), key=lambda kv: -kv[1]):
         lines.append(f"  failed: {n} x {reason} (see {s.out}/manifest.jsonl)")
     n, secs = s.batched_compiles

@@ -23,6 +23,7 @@ from ..errors import InputError
 from ..options import PlanOptions
 from .manifest import Manifest, options_hash, utc_now
 from .progress import BatchSummary, Reporter, summary_lines
+from .report import worst
 from .spec import Item, parse_spec
 from .tasks import CharResult, Entry, SizeResult, TaskResult, plan_task, size_task
 
@@ -165,6 +166,8 @@ class _RunState:
         self.per_character = [0, 0.0]
         self.compiled: Counter = Counter()  # (worker, bucket) -> tasks that compiled the batched program
         self.workers: set[str] = set()
+        self.worst_ink: tuple[float, str] | None = None  # (ink error m, label) of this run's plans
+        self.worst_kkt: tuple[float, str] | None = None  # (KKT residual, label)
 
     def files(self, key: str) -> list[str]:
         return [f"{key}.trajectory.json"] + ([f"{key}.png"] if self.png else [])
@@ -207,8 +210,11 @@ class _RunState:
             self.fail(key, type(e).__name__, " ".join(str(e).split()), **extra)
             return
         files = self.files(key)
-        self.manifest.append(self._record(key, "done", files=files, stats=_scalars(result.trajectory.stats), **extra))
+        record = self._record(key, "done", files=files, stats=_scalars(result.trajectory.stats), **extra)
+        self.manifest.append(record)
         self.planned += 1
+        self.worst_ink = worst([record], "ink_error_m", than=self.worst_ink)
+        self.worst_kkt = worst([record], "resegment", "kkt_residual", than=self.worst_kkt)
 
     def _record(self, key: str, status: str, **fields) -> dict:
         return {
@@ -250,6 +256,8 @@ class _RunState:
             sum(1 for v in self.compiled.values() if v > 1),
             (self.per_character[0], self.per_character[1]),
             len(self.workers),
+            self.worst_ink,
+            self.worst_kkt,
         )
 
 
