@@ -27,6 +27,7 @@ a fast descent makes the smoothing spline overshoot the press and bounce off the
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from typing import NamedTuple
 
@@ -104,13 +105,61 @@ def _timestamp_scale(board: Character, writing_speed: float) -> float | None:
 
 
 class _StrokeNodes(NamedTuple):
-    """Waypoints along one stroke (before timing): positions, heights, weights, turning segment, speed caps."""
+    """``K`` waypoints along one stroke (before timing): positions ``(K, 2)`` m, heights ``(K,)`` m,
+    weights ``(K,)``, the turning segment of each leg ``(K - 1,)``, speed caps ``(K,)`` m/s."""
 
-    xy: list
-    z: list
-    w: list
+    xy: np.ndarray
+    z: np.ndarray
+    w: np.ndarray
     seg: np.ndarray
-    caps: list
+    caps: np.ndarray
+
+
+def _split(n: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Segment ``i`` cut into ``n[i]`` equal parts: per new node ``(segment i, fraction q / n[i] in
+    (0, 1], whether it is the segment's end)``, ``sum(n)`` of each, in order."""
+    seg = np.repeat(np.arange(n.shape[0]), n)
+    q = np.arange(seg.shape[0]) - np.repeat(np.cumsum(n) - n, n) + 1
+    return seg, q / n[seg], q == n[seg]
+
+
+@functools.lru_cache(maxsize=1024)
+def _vertical_leg(z0: float, z1: float, o: PathOptions) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The heights and leg times of :meth:`_Builder.vertical` from ``z0`` to ``z1`` (m): the same
+    for every stroke that starts (or ends) at one press depth, so computed once per options."""
+    if o.vertical_accel <= 0:
+        n = max(1, int(np.ceil(abs(z1 - z0) / o.stroke_spacing)))
+        dt = max(o.min_move_time, abs(z1 - z0) / o.vertical_speed) / n
+        return tuple(z0 + (z1 - z0) * q / n for q in range(1, n + 1)), (dt,) * n
+    z_list = [z0]
+    slow = z1 < z0 and o.touchdown_speed < o.vertical_speed and z0 > o.board_z + o.touchdown_height
+    z_slow = o.board_z + o.touchdown_height if slow else z1
+    for a_, b_ in ((z0, z_slow), (z_slow, z1)):
+        if a_ != b_:
+            n = max(1, int(np.ceil(abs(b_ - a_) / o.stroke_spacing)))
+            z_list += [a_ + (b_ - a_) * q / n for q in range(1, n + 1)]
+    zs = np.asarray(z_list)
+    s = np.abs(zs - z0)
+
+    def speeds(zs):
+        return (
+            np.where(np.minimum(zs[:-1], zs[1:]) < z_slow - 1e-12, o.touchdown_speed, o.vertical_speed)
+            if slow
+            else o.vertical_speed
+        )
+
+    vseg = speeds(zs)
+    for _ in range(4):  # split what is slower than `waypoint_interval`, then time again
+        dts = profile_times(s, np.full(s.shape, np.inf), vseg, o.vertical_accel)
+        extra = np.maximum(1, np.ceil(dts / o.waypoint_interval - 1e-9).astype(int))
+        if np.all(extra == 1):
+            break
+        s = np.concatenate([[0.0]] + [s[i] + (s[i + 1] - s[i]) * np.arange(1, e + 1) / e for i, e in enumerate(extra)])
+        zs = z0 + np.sign(z1 - z0) * s
+        vseg = speeds(zs)
+    dts = profile_times(s, np.full(s.shape, np.inf), vseg, o.vertical_accel)
+    dts *= max(1.0, o.min_move_time / max(float(dts.sum()), 1e-12))
+    return tuple(zs[1:].tolist()), tuple(dts.tolist())
 
 
 class _Builder:
@@ -172,82 +221,45 @@ class _Builder:
         (and ``waypoint_interval``): the xy stays put while the brush is near the board. A descent
         goes through the last ``touchdown_height`` above the board and the press at ``touchdown_speed``."""
         o = self.o
-        if o.vertical_accel <= 0:
-            n = max(1, int(np.ceil(abs(z1 - z0) / o.stroke_spacing)))
-            dt = self.move_time(abs(z1 - z0), o.vertical_speed) / n
-            for q in range(1, n + 1):
-                z = z0 + (z1 - z0) * q / n
-                self.add(xy, z, dt, o.contact_weight, bool(z <= o.board_z), k)
-            return
-        z_list = [z0]
-        slow = z1 < z0 and o.touchdown_speed < o.vertical_speed and z0 > o.board_z + o.touchdown_height
-        z_slow = o.board_z + o.touchdown_height if slow else z1
-        for a_, b_ in ((z0, z_slow), (z_slow, z1)):
-            if a_ != b_:
-                n = max(1, int(np.ceil(abs(b_ - a_) / o.stroke_spacing)))
-                z_list += [a_ + (b_ - a_) * q / n for q in range(1, n + 1)]
-        zs = np.asarray(z_list)
-        s = np.abs(zs - z0)
-
-        def speeds(zs):
-            return (
-                np.where(np.minimum(zs[:-1], zs[1:]) < z_slow - 1e-12, o.touchdown_speed, o.vertical_speed)
-                if slow
-                else o.vertical_speed
-            )
-
-        vseg = speeds(zs)
-        for _ in range(4):  # split what is slower than `waypoint_interval`, then time again
-            dts = profile_times(s, np.full(s.shape, np.inf), vseg, o.vertical_accel)
-            extra = np.maximum(1, np.ceil(dts / o.waypoint_interval - 1e-9).astype(int))
-            if np.all(extra == 1):
-                break
-            s = np.concatenate([[0.0]] + [s[i] + (s[i + 1] - s[i]) * np.arange(1, e + 1) / e for i, e in enumerate(extra)])
-            zs = z0 + np.sign(z1 - z0) * s
-            vseg = speeds(zs)
-        dts = profile_times(s, np.full(s.shape, np.inf), vseg, o.vertical_accel)
-        dts *= max(1.0, o.min_move_time / max(float(dts.sum()), 1e-12))
-        for z, dt in zip(zs[1:], dts, strict=True):
-            self.add(xy, z, float(dt), o.contact_weight, bool(z <= o.board_z), k)
+        for z, dt in zip(*_vertical_leg(float(z0), float(z1), o), strict=True):
+            self.add(xy, z, dt, o.contact_weight, z <= o.board_z, k)
 
     def stroke_nodes(self, tp: np.ndarray, z_write: np.ndarray) -> _StrokeNodes:
         """Waypoints along the turning points; long segments get intermediate ones, so the spline
         stays on the board and on the line between turning points (it only fits waypoints)."""
         o = self.o
-        xy, z, w, seg, caps = [tp[0]], [z_write[0]], [o.contact_weight], [], [0.0]
-        vcorner = corner_speeds(tp, o.writing_speed, o.writing_accel, o.threshold) if o.writing_accel > 0 else None
-        for j in range(1, tp.shape[0]):
-            last = j == tp.shape[0] - 1
-            length = float(np.hypot(*(tp[j] - tp[j - 1])))
-            n = max(1, int(np.ceil(length / o.stroke_spacing)))
-            for q in range(1, n + 1):
-                f = q / n
-                xy.append(tp[j - 1] + f * (tp[j] - tp[j - 1]))
-                z.append((1 - f) * z_write[j - 1] + f * z_write[j])
-                w.append(o.contact_weight if (last and q == n) else 1.0)
-                seg.append(j - 1)
-                caps.append(o.writing_speed if q < n else (vcorner[j] if vcorner is not None else o.writing_speed))
-        return _StrokeNodes(xy, z, w, np.asarray(seg), caps)
+        d = tp[1:] - tp[:-1]
+        n = np.maximum(1, np.ceil(np.hypot(d[:, 0], d[:, 1]) / o.stroke_spacing).astype(int))
+        seg, f, end = _split(n)
+        caps = np.full(f.shape, float(o.writing_speed))
+        if o.writing_accel > 0:
+            vcorner = corner_speeds(tp, o.writing_speed, o.writing_accel, o.threshold)
+            caps = np.where(end, vcorner[seg + 1], caps)
+        return _StrokeNodes(
+            np.concatenate([tp[:1], tp[seg] + f[:, None] * d[seg]]),
+            np.concatenate([z_write[:1], (1 - f) * z_write[seg] + f * z_write[seg + 1]]),
+            np.concatenate([[o.contact_weight], np.where(end & (seg == tp.shape[0] - 2), o.contact_weight, 1.0)]),
+            seg,
+            np.concatenate([[0.0], caps]),
+        )
 
     def refine_slow_parts(self, nodes: _StrokeNodes) -> _StrokeNodes:
         """The slow parts (starting, stopping, corners) get waypoints at most ``waypoint_interval``
         apart in time too: a long gap between two waypoints lets z ring above the board."""
         o = self.o
         for _ in range(4):
-            dts = profile_times(arc_length(np.asarray(nodes.xy)), np.asarray(nodes.caps), o.writing_speed, o.writing_accel)
+            dts = profile_times(arc_length(nodes.xy), nodes.caps, o.writing_speed, o.writing_accel)
             extra = np.maximum(1, np.ceil(dts / o.waypoint_interval - 1e-9).astype(int))
             if np.all(extra == 1):
                 break
-            xy, z, w, seg, caps = [nodes.xy[0]], [nodes.z[0]], [nodes.w[0]], [], [nodes.caps[0]]
-            for i, e in enumerate(extra):
-                for q in range(1, e + 1):
-                    f = q / e
-                    xy.append((1 - f) * nodes.xy[i] + f * nodes.xy[i + 1])
-                    z.append((1 - f) * nodes.z[i] + f * nodes.z[i + 1])
-                    w.append(nodes.w[i + 1] if q == e else 1.0)
-                    seg.append(nodes.seg[i])
-                    caps.append(nodes.caps[i + 1] if q == e else o.writing_speed)
-            nodes = _StrokeNodes(xy, z, w, np.asarray(seg), caps)
+            i, f, end = _split(extra)
+            nodes = _StrokeNodes(
+                np.concatenate([nodes.xy[:1], (1 - f)[:, None] * nodes.xy[i] + f[:, None] * nodes.xy[i + 1]]),
+                np.concatenate([nodes.z[:1], (1 - f) * nodes.z[i] + f * nodes.z[i + 1]]),
+                np.concatenate([nodes.w[:1], np.where(end, nodes.w[i + 1], 1.0)]),
+                nodes.seg[i],
+                np.concatenate([nodes.caps[:1], np.where(end, nodes.caps[i + 1], o.writing_speed)]),
+            )
         return nodes
 
     def stroke_times(self, s: Stroke, idx: np.ndarray, nodes: _StrokeNodes) -> np.ndarray:
@@ -259,9 +271,9 @@ class _Builder:
             dts = per[nodes.seg] / counts[nodes.seg]
         elif o.writing_accel > 0:
             # start and stop at writing_accel, slow down for the corners
-            dts = profile_times(arc_length(np.asarray(nodes.xy)), np.asarray(nodes.caps), o.writing_speed, o.writing_accel)
+            dts = profile_times(arc_length(nodes.xy), nodes.caps, o.writing_speed, o.writing_accel)
         else:
-            dts = np.diff(arc_length(np.asarray(nodes.xy))) / o.writing_speed
+            dts = np.diff(arc_length(nodes.xy)) / o.writing_speed
         # No segment shorter than 1 ms keeps the spline's knots from crowding (input timestamps
         # can be milliseconds apart).
         return np.maximum(dts, 1e-3)
@@ -279,7 +291,7 @@ class _Builder:
         if s.t is None and o.writing_accel > 0:
             nodes = self.refine_slow_parts(nodes)
         if profile:
-            nodes = nodes._replace(z=list(o.board_z - node_depths(s.points, idx, depth, np.asarray(nodes.xy), nodes.seg)))
+            nodes = nodes._replace(z=o.board_z - node_depths(s.points, idx, depth, nodes.xy, nodes.seg))
         dts = self.stroke_times(s, idx, nodes)
         for xy, z, w, dt in zip(nodes.xy[1:], nodes.z[1:], nodes.w[1:], dts, strict=True):
             self.add(xy, z, float(dt), w, True, k)
