@@ -9,18 +9,20 @@ refusals on reading that need no JAX are in :func:`check_trajectory_files`.
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Sequence
 from pathlib import Path
 
 from .._signals import sigterm_as_interrupt  # re-exported: the pad's and batch's clean stop
 
-__all__ = ["check_trajectory_files", "sigterm_as_interrupt", "start_jax"]
+__all__ = ["check_trajectory_files", "sigterm_as_interrupt", "single_blas_thread", "start_jax"]
 
 _started = False
 
 
 def start_jax() -> None:
-    """Enable float64 (once, before any JAX work) and the persistent compilation cache; idempotent."""
+    """Enable float64 (once, before any JAX work), the persistent compilation cache and one BLAS
+    thread (:func:`single_blas_thread`); idempotent."""
     global _started
     if _started:
         return
@@ -30,7 +32,25 @@ def start_jax() -> None:
     from ..compile_cache import enable_compilation_cache
 
     enable_compilation_cache()  # ~/.cache/jaxcalli/jax; JAXCALLI_NO_COMPILATION_CACHE=1 turns it off
+    single_blas_thread()
     _started = True
+
+
+def single_blas_thread() -> bool:
+    """Run the loaded BLAS libraries (NumPy's and SciPy's OpenBLAS: jaxlib's CPU Cholesky and
+    eigenvalue kernels call SciPy's) on one thread, unless ``OPENBLAS_NUM_THREADS`` is set (the
+    user's choice wins); returns whether it limited them.
+
+    On a CPU, XLA already runs a thread per core; OpenBLAS's own threads only fight it (the warm
+    Newton re-timing of 光 took 1102 ms with them, 569 ms without, at load 14; issue 21). Set at
+    run time with threadpoolctl: the environment variable is read when the library loads, which
+    is at import."""
+    if "OPENBLAS_NUM_THREADS" in os.environ:
+        return False
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1, user_api="blas")
+    return True
 
 
 def check_trajectory_files(paths: Sequence[str]) -> None:
