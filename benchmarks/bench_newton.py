@@ -11,7 +11,7 @@ reaches in 1000 iterations); Newton to ``1e-6`` starting its end game at KKT ``1
 ``newton_start``) and ``1e-3``.
 
     python benchmarks/bench_newton.py            # about 10 minutes on 2 cores
-    python benchmarks/bench_newton.py --quick    # 光 fixed only (table under results/quick/)
+    python benchmarks/bench_newton.py --quick    # 一 fixed only (table under results/quick/)
 
 A second table times the two pieces of a Newton step on each source's start (warm, jitted): the
 structured Hessian (:func:`jaxcalli.timing.structured_hessian`) and the dense Cholesky solve of the
@@ -99,9 +99,9 @@ def step_row(source, repeats) -> list:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    _bench.add_output_args(parser, RESULTS, "光 fixed only")
+    _bench.add_output_args(parser, RESULTS, "一 fixed only")
     args = parser.parse_args(argv)
-    sources = ["光"] if args.quick else ["光", "成", "永", str(TABLET)]
+    sources = ["一"] if args.quick else ["光", "成", "永", str(TABLET)]
     modes = ["fixed"] if args.quick else ["fixed", "free"]
     steps = [step_row(source, 5 if args.quick else 10) for source in sources]
     print(_bench.table(STEP_HEADER, steps), flush=True)

@@ -181,18 +181,33 @@ def test_an_infeasible_bound_at_fixed_times_raises_with_the_shortest_time(solver
     assert np.all(np.asarray(ok.status) == 10)
 
 
-@pytest.mark.parametrize("solver", ["interior", "proxsuite"])
-def test_an_infeasible_bound_gives_nans_and_no_finite_gradient(solver):
+@pytest.fixture(scope="module", params=["interior", "proxsuite"])
+def traced(request):
+    """The infeasible curve's cost, AD and envelope gradients and its bounded solve (``on_failure``
+    left at ``"raise"``), all traced in one compiled program per solver (one compile, not four)."""
+    solver = request.param
     problem, spans = _curve()
     spec = BoundSpec(max_accel=0.01)
+
+    def program(T):
+        cost = jc.timing.segment_cost(problem, T, spans, bounds=spec, solver=solver)
+        grads = [
+            jc.timing.segment_cost_grad(problem, T, spans, bounds=spec, solver=solver, gradient=g) for g in ("ad", "envelope")
+        ]
+        sol = jc.qp.solve(problem, spans, solver=solver, bounds=spec.bounds())
+        return cost, grads, sol.status, sol.value
+
+    return solver, problem, spans, spec, jax.jit(program)(jnp.diff(problem.times))
+
+
+def test_an_infeasible_bound_gives_nans_and_no_finite_gradient(traced):
+    solver, problem, spans, spec, (cost, grads, _, _) = traced
     sol = jc.min_jerk_spline(problem, spans, solver=solver, bounds=spec, on_failure="nan")
     status, c = np.asarray(sol.status), np.asarray(sol.spline.control_points)
     assert np.all(status[:2] != 10) and status[2] == 10  # x and y bounded and infeasible; z has no bound
     assert np.all(np.isnan(c[:, :2])) and np.all(np.isfinite(c[:, 2])) and np.isnan(float(sol.value))
-    T = jnp.diff(problem.times)
-    assert np.isnan(float(jc.timing.segment_cost(problem, T, spans, bounds=spec, solver=solver)))
-    for gradient in ("ad", "envelope"):
-        g = jc.timing.segment_cost_grad(problem, T, spans, bounds=spec, solver=solver, gradient=gradient)
+    assert np.isnan(float(cost))
+    for gradient, g in zip(("ad", "envelope"), grads):
         assert not np.any(np.isfinite(np.asarray(g))), gradient
 
 
@@ -203,11 +218,9 @@ def test_unknown_on_failure_is_refused():
             jc.min_jerk_spline(problem, spans, solver=solver, bounds=bounds, on_failure="warn")
 
 
-def test_under_jit_raise_behaves_as_nan():
-    problem, spans = _curve()
-    bounds = BoundSpec(max_accel=0.01).bounds()
-    sol = jax.jit(lambda p: jc.qp.solve(p, spans, solver="interior", bounds=bounds))(problem)
-    assert np.all(np.asarray(sol.status)[:2] != 10) and np.isnan(float(sol.value))
+def test_under_jit_raise_behaves_as_nan(traced):
+    _, _, _, _, (_, _, status, value) = traced
+    assert np.all(np.asarray(status)[:2] != 10) and np.isnan(float(value))
 
 
 # --- the interior point reaches the optimum -----------------------------------------------------------
