@@ -17,7 +17,7 @@ Sections (all through the library pipeline, :func:`jaxcalli.plan_character`, wit
    per-user compilation cache before the first.
 
     python benchmarks/bench_retiming.py            # about 10 minutes on 2 cores
-    python benchmarks/bench_retiming.py --quick    # 一 only, seconds (table under results/quick/)
+    python benchmarks/bench_retiming.py --quick    # 一 only, cold start of --version only (table under results/quick/)
 
 Wall-clock figures on a shared machine: compare rows of one run, not runs.
 """
@@ -226,7 +226,9 @@ def line(text_short, text_long, repeats) -> tuple[str, dict]:
     }
 
 
-def cold_start(char, extra) -> tuple[str, tuple[float, float]]:
+def cold_start(command) -> tuple[str, tuple[float, float]]:
+    """``jaxcalli COMMAND...`` (a list of arguments) twice in a fresh process, the per-user
+    compilation cache empty before the first: seconds and the cache's size."""
     cache = Path(tempfile.mkdtemp(prefix="bench-cache-"))
     env = {k: v for k, v in os.environ.items() if k not in ("JAXCALLI_NO_COMPILATION_CACHE", "JAX_COMPILATION_CACHE_DIR")}
     env.update(XDG_CACHE_HOME=str(cache), MPLBACKEND="Agg")
@@ -235,7 +237,7 @@ def cold_start(char, extra) -> tuple[str, tuple[float, float]]:
         out = tempfile.mkdtemp(prefix="bench-cold-")
         t0 = time.perf_counter()
         subprocess.run(
-            [sys.executable, "-m", "jaxcalli.cli", "write", char, "--no-plot", "-q", "--out", out, *extra],
+            [sys.executable, "-m", "jaxcalli.cli", *command, *(["--out", out] if command[0] == "write" else [])],
             check=True,
             env=env,
             cwd=ROOT,
@@ -247,7 +249,7 @@ def cold_start(char, extra) -> tuple[str, tuple[float, float]]:
         ["second", f"{runs[1]:.1f}", f"{100 * runs[1] / runs[0]:.0f} % of the first; {_met(runs[1] <= 0.4 * runs[0])} (<= 40 %)"],
         ["cache size", f"{size / 2**20:.1f} MiB", ""],
     ]
-    cmd = " ".join(["jaxcalli write", char, "--no-plot -q", *extra])
+    cmd = " ".join(["jaxcalli", *command])
     return f"`{cmd}` in a fresh process (interpreter start and imports included):\n\n" + _bench.table(
         ["run", "s", "target"], rows
     ), (runs[0], runs[1])
@@ -255,7 +257,7 @@ def cold_start(char, extra) -> tuple[str, tuple[float, float]]:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    _bench.add_output_args(parser, RESULTS, "一 only, two sweep values, no vmap and no line")
+    _bench.add_output_args(parser, RESULTS, "一 only, two sweep values, no vmap, no line, cold start of --version")
     args = parser.parse_args(argv)
     machine = _bench.machine()
     q = args.quick
@@ -280,7 +282,9 @@ def main(argv=None) -> int:
         table, fig = line(LINE[:4], LINE, 3)
         targets = f"long line <= 1.5 s: {_met(fig['long'] <= 1.5)}; time(4N)/time(N) <= 5: {_met(fig['ratio'] <= 5)}"
         add(f"5. A line on one board ({fig['n'][0]} and {fig['n'][1]} characters): {targets}", table)
-    table, _ = cold_start("一" if q else "光", ["--no-resegment"] if q else [])
+    # --quick: `jaxcalli --version` (the two cold processes, no compiling: tests/test_cli.py's
+    # subprocess smoke test fills and checks the per-user cache with a cold `jaxcalli write 一`)
+    table, _ = cold_start(["--version"] if q else ["write", "光", "--no-plot", "-q"])
     add("6. Cold start with the per-user compilation cache (second <= 40 % of the first)", table)
 
     text = (
