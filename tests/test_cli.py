@@ -127,11 +127,12 @@ def test_ten_million_point_file_exit_2_unparsed(tmp_path, capsys, monkeypatch):
 
 def test_subprocess_smoke(tmp_path):
     """The command in a fresh process; it fills the per-user compilation cache (here a temporary
-    XDG_CACHE_HOME) that a second cold run reads."""
+    XDG_CACHE_HOME) that a second cold run reads. ``--no-resegment``: that process compiles
+    everything itself (not from the suite's cache), and the re-timing is the in-process tests'."""
     env = {k: v for k, v in os.environ.items() if k not in ("JAXCALLI_NO_COMPILATION_CACHE", "JAX_COMPILATION_CACHE_DIR")}
     env.update(MPLBACKEND="Agg", XDG_CACHE_HOME=str(tmp_path / "cache"))
     r = subprocess.run(
-        [sys.executable, "-m", "jaxcalli.cli", "write", "一", "--out", str(tmp_path), "--no-plot"],
+        [sys.executable, "-m", "jaxcalli.cli", "write", "一", "--out", str(tmp_path), "--no-plot", "--no-resegment"],
         capture_output=True,
         text=True,
         env=env,
@@ -159,9 +160,9 @@ def test_cli_defaults_are_the_librarys():
 
 
 def test_write_with_an_acceleration_bound_is_the_bounded_optimum(tmp_path, capsys):
-    """`jaxcalli write 光 --max-accel 0.5`: sampled |a_x|, |a_y| <= 0.5 m/s², and re-solving the
+    """`jaxcalli write 一 --max-accel 0.5`: sampled |a_x|, |a_y| <= 0.5 m/s², and re-solving the
     file's stated problem independently (scipy basis, quadrature Gram, clarabel) gives the same
-    control points."""
+    control points. (一: its unbounded plan is test_write_one_character's, compiled once.)"""
     import numpy as np
     import qpsolvers
     import scipy.sparse as sps
@@ -169,10 +170,10 @@ def test_write_with_an_acceleration_bound_is_the_bounded_optimum(tmp_path, capsy
     from .reference import reference_qp
 
     out = tmp_path / "o"
-    assert cli.main(["write", "光", "--max-accel", "0.5", "--out", str(out), "--no-plot"]) == 0
-    path = out / "光.trajectory.json"
-    # 0.5 m/s² does not bind (peaks about 0.1): the summary says so, per axis, next to the bound
-    (line,) = [x for x in capsys.readouterr().out.splitlines() if x.startswith("光: bounds: ")]
+    assert cli.main(["write", "一", "--max-accel", "0.5", "--out", str(out), "--no-plot"]) == 0
+    path = out / "一.trajectory.json"
+    # 0.5 m/s² does not bind: the summary says so, per axis, next to the bound
+    (line,) = [x for x in capsys.readouterr().out.splitlines() if x.startswith("一: bounds: ")]
     assert "of 0.5 m/s²" in line and "(active)" not in line and line.endswith("none active (0 rows at a bound)")
     raw = json.loads(path.read_text(encoding="utf-8"))
     traj = read_trajectory(path)
