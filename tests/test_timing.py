@@ -76,37 +76,54 @@ def test_ad_matches_central_difference_along_random_directions(problem):
         assert abs(float(fd - ad)) <= 1e-6 * float(jnp.linalg.norm(grad))
 
 
+@pytest.fixture(scope="module")
+def gradients(problem):
+    """``{solver: {(gradient, mode): df/dT}}``: the AD and envelope gradients in both modes, each
+    solver's four in one compiled program (one compile per solver, not one per gradient and mode)."""
+    grads = lambda solver, T: {
+        (g, m): timing.segment_cost_grad(problem, T, SPANS, gradient=g, mode=m, solver=solver)
+        for g in ("ad", "envelope")
+        for m in timing.MODES
+    }
+    return {solver: jax.jit(lambda T, s=solver: grads(s, T))(_T(problem)) for solver in EQUALITY_SOLVERS}
+
+
 @pytest.mark.parametrize("mode", timing.MODES)
 @pytest.mark.parametrize("backend", EQUALITY_SOLVERS)
-def test_ad_matches_envelope(problem, mode, backend):
-    T = _T(problem)
-    ad = timing.segment_cost_grad(problem, T, SPANS, gradient="ad", mode=mode, solver=backend)
-    env = timing.segment_cost_grad(problem, T, SPANS, gradient="envelope", mode=mode, solver=backend)
+def test_ad_matches_envelope(gradients, mode, backend):
+    ad, env = gradients[backend][("ad", mode)], gradients[backend][("envelope", mode)]
     scale = float(jnp.max(jnp.abs(ad)))
     assert float(jnp.max(jnp.abs(ad - env))) <= 1e-9 * scale
 
 
-def test_backends_agree_on_gradient(problem):
-    T = _T(problem)
-    a = timing.segment_cost_grad(problem, T, SPANS, solver="banded")
-    b = timing.segment_cost_grad(problem, T, SPANS, solver="kkt")
+def test_backends_agree_on_gradient(gradients):
+    a, b = gradients["banded"][("ad", "free")], gradients["kkt"][("ad", "free")]
     assert float(jnp.max(jnp.abs(a - b))) <= 1e-9 * float(jnp.max(jnp.abs(b)))
 
 
+@pytest.fixture(scope="module")
+def finite_differences(problem):
+    """``{(gradient, mode, form): df/dT}``: central and forward differences in both modes (the default
+    ``fd="vmap"``) and forward in fixed time one solve after another (``batched=False``, the older
+    spelling of ``fd="map"``), in one compiled program."""
+    runs = {(g, m, "vmap"): dict(gradient=g, mode=m) for g in ("central", "forward") for m in timing.MODES}
+    runs[("forward", "fixed", "map")] = dict(gradient="forward", mode="fixed", batched=False)
+    fds = lambda T: {key: timing.segment_cost_grad(problem, T, SPANS, **kw) for key, kw in runs.items()}
+    return jax.jit(fds)(_T(problem))
+
+
 @pytest.mark.parametrize("mode", timing.MODES)
-def test_finite_differences_estimate_the_same_vector(problem, mode):
-    T = _T(problem)
-    ad = timing.segment_cost_grad(problem, T, SPANS, mode=mode)
+def test_finite_differences_estimate_the_same_vector(problem, gradients, finite_differences, mode):
+    ad = gradients["banded"][("ad", mode)]
     scale = float(jnp.max(jnp.abs(ad)))
-    central = timing.segment_cost_grad(problem, T, SPANS, gradient="central", mode=mode)
-    forward = timing.segment_cost_grad(problem, T, SPANS, gradient="forward", mode=mode)
+    central, forward = finite_differences[("central", mode, "vmap")], finite_differences[("forward", mode, "vmap")]
     assert float(jnp.max(jnp.abs(central - ad))) <= 1e-7 * scale
     assert float(jnp.max(jnp.abs(forward - ad))) <= 1e-4 * scale  # O(h) truncation, h = 1e-6
     assert float(jnp.max(jnp.abs(forward - ad))) > 1e-12 * scale  # ... and it is not AD in disguise
     if mode == "fixed":
         # The paper's loop (one solve after another) gives the vmapped values, up to the
         # rounding of f amplified by 1/h.
-        looped = timing.segment_cost_grad(problem, T, SPANS, gradient="forward", mode=mode, batched=False)
+        looped = finite_differences[("forward", "fixed", "map")]
         np.testing.assert_allclose(looped, forward, rtol=0, atol=1e-7 * scale)
         assert abs(float(jnp.sum(ad))) <= 1e-12 * scale
 
@@ -259,20 +276,22 @@ def bounded(problem):
 def test_bounded_cost_and_gradients(problem, bounded):
     spec, sol = bounded
     T = _T(problem)
-    f = timing.segment_cost(problem, T, SPANS, bounds=spec)
-    assert abs(float(f) - float(sol.value)) <= 1e-9 * float(sol.value)
-    assert float(f) > float(timing.segment_cost(problem, T, SPANS))  # the bounds cost something
-    ad = timing.segment_cost_grad(problem, T, SPANS, bounds=spec)
-    env = timing.segment_cost_grad(problem, T, SPANS, bounds=spec, gradient="envelope")
-    scale = float(jnp.max(jnp.abs(ad)))
-    assert float(jnp.max(jnp.abs(ad - env))) <= 1e-9 * scale
     v = jnp.asarray(np.random.default_rng(3).normal(size=T.shape))
     v = v / jnp.linalg.norm(v)
     eps = 1e-6
-    fd = (
-        timing.segment_cost(problem, T + eps * v, SPANS, bounds=spec)
-        - timing.segment_cost(problem, T - eps * v, SPANS, bounds=spec)
-    ) / (2 * eps)
+
+    cost = lambda T_: timing.segment_cost(problem, T_, SPANS, bounds=spec)
+
+    def program(T):  # both gradients and the central difference along v: one compiled program
+        grad = lambda g: timing.segment_cost_grad(problem, T, SPANS, bounds=spec, gradient=g)
+        return grad("ad"), grad("envelope"), (cost(T + eps * v) - cost(T - eps * v)) / (2 * eps)
+
+    ad, env, fd = jax.jit(program)(T)
+    f = cost(T)  # eager: the program test_bounded_resegmentation's final check reuses
+    assert abs(float(f) - float(sol.value)) <= 1e-9 * float(sol.value)
+    assert float(f) > float(timing.segment_cost(problem, T, SPANS))  # the bounds cost something
+    scale = float(jnp.max(jnp.abs(ad)))
+    assert float(jnp.max(jnp.abs(ad - env))) <= 1e-9 * scale
     assert abs(float(fd - jnp.vdot(v, ad))) <= 1e-6 * float(jnp.linalg.norm(ad))
 
 
