@@ -16,13 +16,13 @@ import subprocess
 import sys
 
 import _common as c
-import jax.numpy as jnp
 import numpy as np
 
 import jaxcalli as jc
 from jaxcalli import timing
 from jaxcalli.options import DEFAULT_K_T
 from jaxcalli.plots import display_name
+from jaxcalli.spline import evaluate_numpy
 from jaxcalli.status import Status
 
 COLD = """
@@ -49,8 +49,8 @@ def figures(name, wp, plans, out):
     out.mkdir(parents=True, exist_ok=True)
     fig, axes = plt.subplots(1, len(plans), figsize=(4.2 * len(plans), 4.2), sharex=True, sharey=True)
     for ax, (label, sol, times) in zip(axes, plans):
-        t = jnp.linspace(0.0, float(times[-1]), 4000)
-        p = np.asarray(sol.spline(t))
+        t = np.linspace(0.0, float(times[-1]), 4000)
+        p = _at(sol, t)
         down = p[:, 2] <= 0.0
         ax.plot(wp.points[:, 0], wp.points[:, 1], ".", ms=3, color="0.6", label="waypoints")
         ax.plot(np.where(down, p[:, 0], np.nan), np.where(down, p[:, 1], np.nan), "k-", lw=1.5, label="spline, brush down")
@@ -71,8 +71,8 @@ def figures(name, wp, plans, out):
     plt.close(fig)
     fig, axes = plt.subplots(3, 1, figsize=(8, 6.5), sharex=False)
     for label, sol, times in plans:
-        t = jnp.linspace(0.0, float(times[-1]), 4000)
-        a = np.asarray(sol.spline(t, 2))
+        t = np.linspace(0.0, float(times[-1]), 4000)
+        a = _at(sol, t, 2)
         for k, ax in enumerate(axes):
             ax.plot(np.asarray(t), a[:, k], lw=0.8, label=label)
             ax.set_ylabel(f"a_{'xyz'[k]} (m/s²)")
@@ -84,10 +84,17 @@ def figures(name, wp, plans, out):
     plt.close(fig)
 
 
+def _at(sol, t, order=0) -> np.ndarray:
+    """The solution's spline (or a derivative) at times ``t``, on the host: no eager JAX op to
+    compile per array shape (:func:`jaxcalli.spline.evaluate_numpy`, the same numbers to rounding)."""
+    spline = sol.spline
+    return evaluate_numpy(spline.control_points, float(spline.duration), np.asarray(t), order)
+
+
 def metrics(problem, spans, sol):
-    t = jnp.linspace(0.0, float(problem.times[-1]), 32 * spans + 1)
-    a = np.asarray(sol.spline(t, 2))
-    res = np.linalg.norm(np.asarray(sol.spline(problem.times) - problem.waypoints), axis=1)
+    t = np.linspace(0.0, float(problem.times[-1]), 32 * spans + 1)
+    a = _at(sol, t, 2)
+    res = np.linalg.norm(_at(sol, problem.times) - np.asarray(problem.waypoints), axis=1)
     return dict(
         T=float(problem.times[-1]),
         f=float(sol.value),
