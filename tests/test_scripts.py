@@ -46,6 +46,9 @@ NOT_RUN = {
     "experiments/retiming_ink.py",
     "experiments/retiming_tracking.py",
     "experiments/retiming_tracking_hook.py",
+    # plans two characters alone and by three executors, with L-BFGS and with Newton (compiling the
+    # padded vmap programs of both): its --quick form took 230 s of wall time at load 9
+    "experiments/executor_agreement.py",
 }
 """Scripts this test does not run, each named here with its reason (a new script must be added to
 SCRIPTS, or here): a gap, listed in the closing note of issue 22."""
