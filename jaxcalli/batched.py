@@ -60,7 +60,7 @@ from .spans import default_spans
 from .status import Status
 from .timing.cost import SegmentCost, solver_pair, split_bounds
 from .timing.driver import Batch, Progress, over_batch, resegment_batch, unbatch
-from .timing.tracking import padded_segments, pen_down_flags
+from .timing.tracking import is_tracked, padded_segments, pen_down_flags
 
 __all__ = ["BUCKETS", "EXECUTORS", "BatchPlan", "bucket", "choose_executor", "plan_batch"]
 
@@ -94,7 +94,8 @@ class BatchPlan(NamedTuple):
         solution: the minimum-jerk solution at those times (:class:`~jaxcalli.MinJerkSolution`).
         timing: the :class:`~jaxcalli.timing.ResegmentResult` (``durations`` and ``grad`` cut to
             the real ``N - 1`` segments), or ``None`` without re-segmentation.
-        segment_cost: ``f`` at the final times, without the time cost (m^2).
+        segment_cost: ``f`` at the final times, without the time cost (m^2); with the re-timing's
+            tracking term, the minimum-jerk objective ``J`` of the plan (its ``w P`` is ``timing.tracking``).
         segment_cost_grad: ``(N - 1,)`` ``df/dT`` at the final times (m^2/s).
         error: None, or the :class:`~jaxcalli.errors.SolverError` that says why this character's
             plan is not usable (a failed bounded solve or re-segmentation): a value per character,
@@ -132,8 +133,8 @@ class _Final(NamedTuple):
     grad: Any
 
 
-def _final_one(problem, tables, mask, bounds, rows, segments, T, solver, with_grad: bool) -> _Final:
-    be = SegmentCost(problem, tables, solver, bounds, rows)  # f alone: the tracking term is the re-timing's
+def _final_one(problem, tables, mask, bounds, rows, segments, T, weight, solver, with_grad: bool) -> _Final:
+    be = SegmentCost(problem, tables, solver, bounds, rows, segments, weight)  # the re-timing's QP, its term too
     timed = be.timed(T)
     if with_grad:  # df/dT by AD through the same solve (one solve, not two)
         (_, sol), grad = jax.value_and_grad(be.cost_and_solution, has_aux=True)(T)
@@ -142,14 +143,14 @@ def _final_one(problem, tables, mask, bounds, rows, segments, T, solver, with_gr
         sol, grad = be.solve(T), jnp.zeros_like(T)
     alpha = tables.spans.astype(T.dtype) / timed.times[-1]
     jerk = jerk_integral(tables.coefficients, sol.x, alpha)
-    value = banded.objective_at(timed, tables, sol.x)  # a sum of squares, accurate to rounding
+    value = banded.objective_at(timed, tables, sol.x)  # J (without w P), a sum of squares, accurate to rounding
     return _Final(timed.times, sol, jerk, value - timed.w_g * jerk, value, grad)
 
 
 @functools.partial(jax.jit, static_argnames=("solver", "with_grad"))
-def _final_jit(batch: Batch, T, solver, with_grad):
+def _final_jit(batch: Batch, T, weight, solver, with_grad):
     one = functools.partial(_final_one, solver=solver, with_grad=with_grad)
-    return over_batch(one, (0, 0, 0, 0, 0, 0, 0), batch.padded)(*batch.fields(), T)
+    return over_batch(one, (0, 0, 0, 0, 0, 0, 0, None), batch.padded)(*batch.fields(), T, weight)
 
 
 EXECUTORS = OPTION_EXECUTORS
@@ -326,7 +327,7 @@ def _plan_vmapped(problems, spans, setup: _Setup, devices, progress) -> list[Bat
         T = timing.durations(batch.problems) * batch.masks
     # f is the final solve's value (a sum of squares) at the times returned, not the optimiser's
     # own figure (with the envelope gradient a Lagrangian, which agrees only to ~1e-7 relative).
-    final = jax.device_get(_final_jit(batch, T, setup.final, not setup.resegment))
+    final = jax.device_get(_final_jit(batch, T, options.tracking_weight, setup.final, not setup.resegment))
     grad = final.grad if result is None else result.grad
     rows_kind = None if batch.rows is None else np.asarray(batch.rows.kind)
     return [_unpad(final, grad, result, rows_kind, i, p, m) for i, (p, m) in enumerate(zip(problems, spans))]
@@ -356,8 +357,8 @@ def _stack(problems, spans, setup: _Setup, devices: int) -> Batch:
         spans=np.asarray(spans_all, np.int32), coefficients=np.stack([c for c, _ in tabs]), gram=np.stack([g for _, g in tabs])
     )
     masks = np.stack([np.arange(n_pad - 1) < n - 1 for n in sizes]).astype(np.float64)
-    tracked = setup.resegment and float(np.asarray(setup.options.tracking_weight)) > 0
-    segments = padded_segments(setup.pen_down, n_pad, extra) if tracked else None  # weight 0: today's batch
+    segments = padded_segments(setup.pen_down, n_pad, extra) if setup.resegment else None
+    segments = segments if is_tracked(segments, setup.options) else None  # weight 0: today's batch
     if setup.bounds is None:
         return Batch(stacked, tables, masks, segments=segments, padded=bool(setup.buckets))
     bounds = jax.tree_util.tree_map(lambda a: np.broadcast_to(np.asarray(a), (b_pad,) + np.shape(a)), setup.bounds)

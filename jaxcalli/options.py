@@ -136,9 +136,11 @@ class TimingOptions:
         newton_after: ``"newton"``: L-BFGS iterations with an unchanged set of durations at the
             floor before the Newton steps on the exact Hessian start (:mod:`jaxcalli.timing.newton`).
         newton_start: ``"newton"``: the KKT residual below which the Newton steps may start.
-        tracking_weight: ``w`` (1/s, >= 0) of the predicted-tracking-error term: the re-timing
-            minimises ``f + w P`` (:mod:`jaxcalli.timing.tracking`, ``P`` the predicted tip swing
-            over the pen-down segments, m^2 s); 0 (default): ``f`` alone, today's plans bit for bit.
+        tracking_weight: ``w`` (1/s, >= 0) of the predicted-tracking-error term: the re-timed plan
+            is the minimum-jerk QP's with ``w P`` in its objective (:mod:`jaxcalli.qp.tip`, ``P`` the
+            predicted tip swing over the pen-down segments, m^2 s) and the re-timing minimises that
+            QP's optimal value (:mod:`jaxcalli.timing.tracking`); 0: the minimum-jerk QP alone, the
+            plans before the term, bit for bit. Needs solver ``"banded"`` or ``"interior"``.
 
     Static fields (``mode``, ``method``, ``max_iter``, ``window``, ``gradient``, ``h``,
     ``max_backtracks``, ``trial``, ``nonmonotone``, ``memory``, ``newton_after``) compile a new program when

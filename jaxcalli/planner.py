@@ -167,10 +167,17 @@ def _check_bounds(bounds: Any) -> BoundSpec | None:
 
 
 def _plan_one(
-    problem: MinJerkProblem, spans: int, spec: BoundSpec | None, solver: str, resegment: Any, progress: Callable | None
+    problem: MinJerkProblem,
+    spans: int,
+    spec: BoundSpec | None,
+    solver: str,
+    resegment: Any,
+    progress: Callable | None,
+    pen_down: np.ndarray | None = None,
 ):
     """One problem through :func:`jaxcalli.plan_batch` (a batch of one, on its own unpadded spline: the
-    same driver and final solve as every batch); its :attr:`~jaxcalli.batched.BatchPlan.error` raised."""
+    same driver and final solve as every batch); its :attr:`~jaxcalli.batched.BatchPlan.error` raised.
+    ``pen_down``: its ``(N,)`` flags, the segments of the re-timing's tracking term (None: every segment)."""
     from .batched import plan_batch
 
     if resegment is not None and not isinstance(resegment, TimingOptions):
@@ -187,6 +194,7 @@ def _plan_one(
         progress=progress,
         executor="loop",
         buckets=(),
+        pen_down=None if pen_down is None else [pen_down],
     )
     if plan.error is not None:
         raise plan.error
@@ -276,7 +284,7 @@ def plan_waypoints(
         raise InputError(f"board_z must be one number (metres), got shape {z.shape}")
     board_z = float(z)
     stroke_arrays = _strokes(strokes)
-    plan = _plan_one(problem, spans, spec, solver, resegment, progress)
+    plan = _plan_one(problem, spans, spec, solver, resegment, progress, None if pen_down is None else flags)
     resegment_block = None
     if plan.timing is not None and resegment is not None:
         resegment_block = resegment_stats(plan.timing, resegment, float(problem.duration))

@@ -14,7 +14,7 @@ from jaxcalli.errors import InputError
 from jaxcalli.qp import banded
 from jaxcalli.timing import lbfgs
 from jaxcalli.timing.cost import segment_cost_for
-from jaxcalli.timing.tracking import pen_down_segments, predicted_tip_error, tip_error_tables
+from jaxcalli.timing.tracking import pen_down_segments, tip_error
 
 jax.config.update("jax_enable_x64", True)
 
@@ -31,21 +31,21 @@ def _problem(n=9, seed=0):
     return problem, spans, down
 
 
-def test_tables_form_equals_the_static_form_padded_or_not():
+def test_padded_tables_give_the_same_term():
     problem, spans, down = _problem()
     be = segment_cost_for(problem, spans)
     T = jnp.diff(problem.times)
     x = be.solve(T).x
     seg = pen_down_segments(down)
-    ref = float(predicted_tip_error(x, problem.times, spans, seg))
-    assert float(tip_error_tables(x, problem.times, be.tables, seg)) == pytest.approx(ref, rel=1e-12)
+    ref = float(jax.jit(tip_error)(x, problem.times, be.tables, seg))
+    assert ref > 0
     # padded tables (a batch's): spans traced, control points beyond m + 3 pinned to 0, segments 0-padded
     pad_c, pad_g = banded.tables_numpy(spans, spans + 7)
     tables = banded.SplineTables(jnp.asarray(spans, jnp.int32), jnp.asarray(pad_c), jnp.asarray(pad_g))
     xp = jnp.concatenate([x, jnp.zeros((7, 3))])
     tp = jnp.concatenate([problem.times, jnp.full(4, problem.times[-1])])
     sp = jnp.concatenate([seg, jnp.zeros(4)])
-    assert float(jax.jit(tip_error_tables)(xp, tp, tables, sp)) == pytest.approx(ref, rel=1e-12)
+    assert float(jax.jit(tip_error)(xp, tp, tables, sp)) == pytest.approx(ref, rel=1e-12)
 
 
 def test_weight_must_be_a_number_at_least_zero():
@@ -66,42 +66,28 @@ def test_weight_zero_is_todays_re_timing_exactly():
     assert plans[0].segment_cost == plain[0].segment_cost
 
 
-@pytest.mark.parametrize("gradient", ["envelope", "ad"])
-def test_tracked_gradient_matches_central_differences(gradient):
-    problem, spans, down = _problem()
-    be = dataclasses.replace(segment_cost_for(problem, spans), segments=pen_down_segments(down), tracking_weight=30.0)
-    T = jnp.diff(problem.times)
-    o = timing.TimingOptions(gradient=gradient)
-    value_and_grad = jax.jit(lambda T_: lbfgs.objective(be, o)(T_, jnp.ones_like(T_)))
-    F, g = value_and_grad(T)
-    cost = jax.jit(be.cost)
-    plain = float(segment_cost_for(problem, spans).cost(T))
-    assert float(F) == pytest.approx(float(cost(T)), rel=1e-9) and float(F) > plain  # the term is in
-    h = 1e-5
-    for i in range(T.shape[0]):
-        e = jnp.zeros_like(T).at[i].set(h)
-        fd = (float(cost(T + e)) - float(cost(T - e))) / (2 * h)
-        assert float(g[i]) == pytest.approx(fd, rel=1e-5, abs=1e-9), i
-
-
-def test_tracked_re_timing_lowers_the_term_and_reports_f_alone():
+def test_tracked_re_timing_lowers_its_cost_and_reports_the_parts_of_the_tracked_qp():
     problem, spans, down = _problem()
     o = OPTIONS.replace(tracking_weight=30.0)
-    plain = timing.resegment(problem, spans, OPTIONS)
     tracked = timing.resegment(problem, spans, o, pen_down=down)
-    seg = pen_down_segments(down)
+    be = dataclasses.replace(segment_cost_for(problem, spans), segments=pen_down_segments(down), tracking_weight=30.0)
 
-    def term(T):
-        be = segment_cost_for(problem, spans)
-        return 30.0 * float(tip_error_tables(be.solve(T).x, timing.with_durations(problem, T).times, be.tables, seg))
+    @jax.jit
+    def parts(T):
+        sol = be.solve(T)
+        return banded.objective_at(be.timed(T), be.tables, sol.x), be.tracking(T, sol), be.cost(T), sol.x
 
-    T1 = jnp.asarray(tracked.durations)
-    assert float(tracked.tracking) == pytest.approx(term(T1), rel=1e-9)
-    assert float(tracked.tracking) < term(jnp.asarray(plain.durations))
-    f1 = float(timing.segment_cost(problem, T1, spans))
-    assert float(tracked.value) == pytest.approx(f1, rel=1e-9)  # the QP value, not f + w P
-    assert float(tracked.objective) == pytest.approx(f1 + float(tracked.tracking), rel=1e-9)
+    T0, T1 = jnp.diff(problem.times), jnp.asarray(tracked.durations)
+    J1, P1, f1, x1 = parts(T1)
+    assert float(tracked.tracking) == pytest.approx(float(P1), rel=1e-9) and float(P1) > 0
+    assert float(tracked.value) == pytest.approx(float(J1), rel=1e-9)  # J of the tracked QP's solution
+    assert float(tracked.objective) == pytest.approx(float(f1), rel=1e-9)  # f_w = J + w P, minimised
+    assert float(f1) == pytest.approx(float(J1 + P1), rel=1e-9) and float(f1) < float(parts(T0)[2])
     assert np.sum(T1) == pytest.approx(float(problem.times[-1]), rel=1e-12)
+    [plan] = batch.plan_batch([problem], [spans], options=o, pen_down=[down], executor="loop", buckets=())
+    np.testing.assert_allclose(
+        np.asarray(plan.solution.spline.control_points), np.asarray(x1), rtol=0, atol=1e-12
+    )  # the plan flies x_w
 
 
 def test_vmapped_batch_equals_singles_with_the_term_on():

@@ -20,6 +20,11 @@ time) contribute exactly zero, so the real part of the solution is computed by t
 arithmetic as without padding.
 
 Band storage: ``band[i, d] = P[i, i - d]`` for ``d = 0..3`` (zero where ``i - d < 0``).
+
+Axes: the three axes share one Hessian ``(n, 4)`` unless the QP carries the tracking term
+(:mod:`jaxcalli.qp.tip`, on x and y only); then ``band`` is ``(3, n, 4)``, one band per axis, and
+every product, factor and solve here runs per axis (:func:`hessian_matvec`, :func:`factorise`,
+:func:`factor_solve`). Without the term the shared band's program is today's, bit for bit.
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ from jax import Array, lax
 from ..objective import MinJerkProblem, jerk_integral
 from ..spline import DEGREE, jerk_gram_band_unit, locate, span_coefficients
 from .solution import QPSolution, solved
+from .tip import TRACKED_AXES, Tracking, tip_error, tracking_band
 
 __all__ = [
     "BAND",
@@ -47,6 +53,11 @@ __all__ = [
     "band_solve",
     "banded_qp",
     "boundary_rows",
+    "factor_solve",
+    "factorise",
+    "hessian_matvec",
+    "outer_band",
+    "per_axis",
     "objective_at",
     "solve_banded",
     "spline_tables",
@@ -100,7 +111,8 @@ class BandedQP(NamedTuple):
     """The QP ``min 1/2 x^T P x + q^T x + c`` with pinned control points, ``P`` in band form.
 
     Attributes:
-        band: ``(n, 4)`` lower band of ``P``.
+        band: ``(n, 4)`` lower band of ``P`` (shared by the axes), or ``(d, n, 4)`` one per axis
+            (with the tracking term).
         q: ``(n, 3)`` linear term.
         c: ``()`` constant (so the value is the true objective ``J``).
         pinned: ``(n,)`` True for control points fixed to ``x_pinned`` (boundary and padding).
@@ -192,26 +204,47 @@ def axes_matvec(bands: Array, v: Array) -> Array:
     return jax.vmap(lambda b, x: band_matvec(b, x[:, None])[:, 0], in_axes=(0, 1), out_axes=1)(bands, v)
 
 
+def hessian_matvec(band: Array, v: Array) -> Array:
+    """``P v`` for a shared band ``(n, 4)`` or per-axis bands ``(d, n, 4)``; ``v`` ``(n, d)``."""
+    return band_matvec(band, v) if band.ndim == 2 else axes_matvec(band, v)
+
+
+def factorise(band: Array) -> Array:
+    """:func:`band_cholesky` of a shared band ``(n, 4)`` or of each of per-axis bands ``(d, n, 4)``."""
+    return band_cholesky(band) if band.ndim == 2 else jax.vmap(band_cholesky)(band)
+
+
+def factor_solve(factor: Array, rhs: Array) -> Array:
+    """Solve with :func:`factorise`'s factor (shared or per axis); ``rhs`` ``(n, d)``."""
+    return band_solve(factor, rhs) if factor.ndim == 2 else axes_solve(factor, rhs)
+
+
+def per_axis(band: Array) -> Array:
+    """``(1, n, 4)`` for a shared band (broadcast over the axes), per-axis bands ``(d, n, 4)`` as they are."""
+    return band[None] if band.ndim == 2 else band
+
+
 def pinned_system(data: BandedQP) -> tuple[Array, Array]:
-    """Band and right-hand side of the system in the free control points (pinned ones: identity)."""
+    """Band (shared or per axis) and right-hand side of the system in the free control points
+    (pinned ones: identity)."""
     free = ~data.pinned
     band = data.band
     cols = []
     for d in range(BAND + 1):
         both = free & _shift_down(free, d) if d else free
-        col = jnp.where(both, band[:, d], 0.0)
+        col = jnp.where(both, band[..., d], 0.0)
         if d == 0:
             col = jnp.where(free, col, 1.0)
         cols.append(col)
-    reduced = jnp.stack(cols, axis=1)
-    rhs = -(data.q + band_matvec(band, data.x_pinned))
+    reduced = jnp.stack(cols, axis=-1)
+    rhs = -(data.q + hessian_matvec(band, data.x_pinned))
     rhs = jnp.where(free[:, None], rhs, data.x_pinned)
     return reduced, rhs
 
 
 def value_at(data: BandedQP, x: Array) -> Array:
     """``()`` objective ``sum_axes (1/2 x^T P x + q^T x) + c`` at ``x`` ``(n, 3)``."""
-    return 0.5 * jnp.sum(x * band_matvec(data.band, x)) + jnp.sum(data.q * x) + data.c
+    return 0.5 * jnp.sum(x * hessian_matvec(data.band, x)) + jnp.sum(data.q * x) + data.c
 
 
 def solve_banded(data: BandedQP) -> QPSolution:
@@ -221,9 +254,11 @@ def solve_banded(data: BandedQP) -> QPSolution:
     the pinned control points, zero (to rounding) on the free ones.
     """
     reduced, rhs = pinned_system(data)
-    factor = lax.stop_gradient(band_cholesky(reduced))
-    x = lax.custom_linear_solve(lambda v: band_matvec(reduced, v), rhs, solve=lambda _, r: band_solve(factor, r), symmetric=True)
-    multipliers = -(band_matvec(data.band, x) + data.q)
+    factor = lax.stop_gradient(factorise(reduced))
+    x = lax.custom_linear_solve(
+        lambda v: hessian_matvec(reduced, v), rhs, solve=lambda _, r: factor_solve(factor, r), symmetric=True
+    )
+    multipliers = -(hessian_matvec(data.band, x) + data.q)
     return solved(x, value_at(data, x), multipliers)
 
 
@@ -241,8 +276,9 @@ def waypoint_basis(problem: MinJerkProblem, tables: SplineTables) -> tuple[Array
     return index, jnp.einsum("kap,kp->ka", tables.coefficients[index], powers), alpha
 
 
-def objective_at(problem: MinJerkProblem, tables: SplineTables, x: Array) -> Array:
-    """``()`` ``J = w_g integral |S'''|^2 dt + sum_k w_k |S(t_k) - d_k|^2`` at control points ``x`` ``(n, 3)``.
+def objective_at(problem: MinJerkProblem, tables: SplineTables, x: Array, tracking: Tracking | None = None) -> Array:
+    """``()`` ``J = w_g integral |S'''|^2 dt + sum_k w_k |S(t_k) - d_k|^2`` at control points ``x`` ``(n, 3)``;
+    with ``tracking``, ``J + w P`` (:mod:`jaxcalli.qp.tip`).
 
     Evaluated as a sum of squares, without the cancellation of ``1/2 x^T P x + q^T x + c`` against
     its constant: accurate to rounding relative to ``J`` itself, which line searches need near an
@@ -252,17 +288,34 @@ def objective_at(problem: MinJerkProblem, tables: SplineTables, x: Array) -> Arr
     window = x[index[:, None] + jnp.arange(BAND + 1, dtype=index.dtype)[None, :]]  # (N, 4, 3)
     residual = jnp.einsum("ka,kad->kd", values, window) - problem.waypoints
     fit = jnp.sum(problem.weights[:, None] * residual * residual)
-    return problem.w_g * jerk_integral(tables.coefficients, x, alpha) + fit
+    value = problem.w_g * jerk_integral(tables.coefficients, x, alpha) + fit
+    if tracking is None:
+        return value
+    return value + tracking.weight * tip_error(x, problem.times, tables, tracking.segments)
 
 
-def banded_qp(problem: MinJerkProblem, tables: SplineTables) -> BandedQP:
-    """The minimum-jerk QP of :func:`~jaxcalli.objective.qp_data` in band form.
+def outer_band(first: Array, left: Array, right: Array, n: int) -> Array:
+    """``(n, 4)`` lower band of ``sum_k left_k right_k^T`` placed at control points ``first_k .. first_k + 3``
+    (``first`` ``(K,)``, ``left``, ``right`` ``(K, 4)``): entry ``(j + a, j + b)``, ``a >= b``, goes to
+    ``band[j + a, a - b]``."""
+    a_idx, b_idx = np.tril_indices(BAND + 1)
+    rows = first[:, None] + jnp.asarray(a_idx, dtype=first.dtype)[None, :]
+    cols = jnp.broadcast_to(jnp.asarray(a_idx - b_idx, dtype=first.dtype)[None, :], rows.shape)
+    contrib = left[:, a_idx] * right[:, b_idx]
+    return jnp.zeros((n, BAND + 1), contrib.dtype).at[rows, cols].add(contrib)
+
+
+def banded_qp(problem: MinJerkProblem, tables: SplineTables, tracking: Tracking | None = None) -> BandedQP:
+    """The minimum-jerk QP of :func:`~jaxcalli.objective.qp_data` in band form; with ``tracking``,
+    of ``J + w P`` (:mod:`jaxcalli.qp.tip`: per-axis bands, the term's band on x and y).
 
     Args:
         problem: waypoints ``(N, 3)``, times ``(N,)`` (the end time ``times[-1]`` is the spline's
             duration), weights ``(N,)``, ``w_g``. Padded waypoints go at the end, as copies of
             the last real waypoint at the end time with weight 0.
         tables: :func:`spline_tables` of the real span count, padded to ``m_b``.
+        tracking: optional :class:`~jaxcalli.qp.tip.Tracking` (pen-down segment mask ``(N - 1,)``,
+            weight ``w``).
 
     Returns:
         :class:`BandedQP` with ``n = m_b + 3`` control points; the first three are pinned to the
@@ -272,13 +325,11 @@ def banded_qp(problem: MinJerkProblem, tables: SplineTables) -> BandedQP:
     n = tables.coefficients.shape[0] + DEGREE
     index, values, alpha = waypoint_basis(problem, tables)  # values[k, a] = F_{j+a}(t_k)
     wv = w[:, None] * values
-    # H^T W H: entry (j + a, j + b), a >= b, goes to band[j + a, a - b].
-    a_idx, b_idx = np.tril_indices(BAND + 1)
-    rows = index[:, None] + jnp.asarray(a_idx, dtype=index.dtype)[None, :]
-    cols = jnp.broadcast_to(jnp.asarray(a_idx - b_idx, dtype=index.dtype)[None, :], rows.shape)
-    contrib = wv[:, a_idx] * values[:, b_idx]
-    hwh = jnp.zeros((n, BAND + 1), contrib.dtype).at[rows, cols].add(contrib)
+    hwh = outer_band(index, wv, values, n)  # H^T W H
     band = 2.0 * (problem.w_g * alpha**5 * tables.gram + hwh)
+    if tracking is not None:
+        track = band + tracking_band(problem.times, tables, tracking, n)
+        band = jnp.stack([track] * TRACKED_AXES + [band] * (d.shape[1] - TRACKED_AXES))
     q_rows = index[:, None] + jnp.arange(BAND + 1, dtype=index.dtype)[None, :]  # (N, 4)
     q = jnp.zeros((n, d.shape[1]), wv.dtype).at[q_rows].add(-2.0 * wv[:, :, None] * d[:, None, :])
     c = jnp.sum(w[:, None] * d * d)

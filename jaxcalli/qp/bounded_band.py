@@ -7,7 +7,8 @@ ones divided by ``alpha**2`` (``alpha`` for velocity) with ``alpha = m / T``
 (:func:`~jaxcalli.qp.band_rows.scaled_bounds`). Where the unbounded optimum already meets every
 bound the interior-point method stops at once with it (exact: no bound is active). Padded spline
 tables and rows (:mod:`jaxcalli.batched`) are allowed: padded control points are pinned to zero and
-padded rows have infinite bounds.
+padded rows have infinite bounds. Every function takes the optional tracking term
+(:class:`~jaxcalli.qp.tip.Tracking`: the QP of ``J + w P``, per-axis bands).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from . import banded
 from .band_rows import BandRows, rows_matvec, rows_rmatvec, scaled_bounds
 from .interior import solve_interior
 from .solution import QPSolution
+from .tip import Tracking
 
 __all__ = ["BandBoundedQP", "KKTResidual", "band_bounded_qp", "kkt_residual", "lagrangian", "solve_band_bounded"]
 
@@ -42,27 +44,31 @@ class BandBoundedQP(NamedTuple):
     row_scale: Array
 
 
-def band_bounded_qp(problem: MinJerkProblem, tables: banded.SplineTables, bounds: Bounds, rows: BandRows) -> BandBoundedQP:
+def band_bounded_qp(
+    problem: MinJerkProblem, tables: banded.SplineTables, bounds: Bounds, rows: BandRows, tracking: Tracking | None = None
+) -> BandBoundedQP:
     """The QP of ``problem`` on the (possibly padded) ``tables`` with ``bounds`` on ``rows``. Pure JAX."""
-    data = banded.banded_qp(problem, tables)
+    data = banded.banded_qp(problem, tables, tracking)
     lo, hi, row_scale = scaled_bounds(bounds, rows, tables.spans, problem.duration)
     return BandBoundedQP(data, lo, hi, row_scale)
 
 
-def solve_band_bounded(problem: MinJerkProblem, tables: banded.SplineTables, bounds: Bounds, rows: BandRows) -> QPSolution:
+def solve_band_bounded(
+    problem: MinJerkProblem, tables: banded.SplineTables, bounds: Bounds, rows: BandRows, tracking: Tracking | None = None
+) -> QPSolution:
     """The bounded minimum-jerk QP by the banded interior-point method (jittable, vmappable, differentiable).
 
     Returns the full :class:`~jaxcalli.qp.solution.QPSolution`: ``x`` the ``(m_b + 3, 3)`` control
     points, the six boundary multipliers, the bound rows' multipliers in SI units, ``value`` the
-    objective as a sum of squares (:func:`~jaxcalli.qp.banded.objective_at`).
+    objective as a sum of squares (:func:`~jaxcalli.qp.banded.objective_at`, with ``w P`` when ``tracking``).
     """
-    qp = band_bounded_qp(problem, tables, bounds, rows)
+    qp = band_bounded_qp(problem, tables, bounds, rows, tracking)
     sol = solve_interior(qp.data, rows, qp.lower, qp.upper)
-    n = qp.data.band.shape[0]
-    residual = banded.band_matvec(qp.data.band, sol.x) + qp.data.q + rows_rmatvec(rows, sol.z, n)
+    n = qp.data.q.shape[0]
+    residual = banded.hessian_matvec(qp.data.band, sol.x) + qp.data.q + rows_rmatvec(rows, sol.z, n)
     return QPSolution(
         x=sol.x,
-        value=banded.objective_at(problem, tables, sol.x),
+        value=banded.objective_at(problem, tables, sol.x, tracking),
         multipliers=-residual[banded.boundary_rows(tables)],
         bound_multipliers=sol.z / qp.row_scale[:, None],
         active=sol.active,
@@ -72,7 +78,12 @@ def solve_band_bounded(problem: MinJerkProblem, tables: banded.SplineTables, bou
 
 
 def lagrangian(
-    problem: MinJerkProblem, tables: banded.SplineTables, bounds: Bounds | None, rows: BandRows | None, solution: QPSolution
+    problem: MinJerkProblem,
+    tables: banded.SplineTables,
+    bounds: Bounds | None,
+    rows: BandRows | None,
+    solution: QPSolution,
+    tracking: Tracking | None = None,
 ) -> Array:
     """``()`` the Lagrangian of the minimum-jerk QP at a fixed ``solution`` (its control points ``x``,
     boundary multipliers ``y`` and SI bound multipliers ``z``), as a function of the problem and the
@@ -83,10 +94,11 @@ def lagrangian(
     over the bound rows with a non-zero multiplier, ``b_i`` the bound on the side its sign names,
     ``d_boundary`` the first waypoint three times and the last three times. Equal to the optimal
     value at the optimum, and its gradient there is the optimal value's (envelope theorem), for
-    every solver (:mod:`jaxcalli.qp.solvers`). Without bounds, the bound term is absent.
+    every solver (:mod:`jaxcalli.qp.solvers`). Without bounds, the bound term is absent; with
+    ``tracking``, ``J`` is ``J + w P`` (the QP's objective, so the envelope theorem holds for it too).
     """
     x = solution.x
-    value = banded.objective_at(problem, tables, x)
+    value = banded.objective_at(problem, tables, x, tracking)
     d = problem.waypoints
     pinned = jnp.concatenate([jnp.broadcast_to(d[0], (3, d.shape[1])), jnp.broadcast_to(d[-1], (3, d.shape[1]))])
     value = value + jnp.sum(solution.multipliers * (x[banded.boundary_rows(tables)] - pinned))
@@ -117,14 +129,19 @@ class KKTResidual(NamedTuple):
 
 
 def kkt_residual(
-    problem: MinJerkProblem, tables: banded.SplineTables, bounds: Bounds | None, rows: BandRows | None, solution: QPSolution
+    problem: MinJerkProblem,
+    tables: banded.SplineTables,
+    bounds: Bounds | None,
+    rows: BandRows | None,
+    solution: QPSolution,
+    tracking: Tracking | None = None,
 ) -> KKTResidual:
     """The optimality residual of ``solution`` for the minimum-jerk QP of ``problem`` (any solver; the
     one copy, for tests and diagnostics): zero, to rounding, exactly at the optimum."""
-    data = banded.banded_qp(problem, tables)
+    data = banded.banded_qp(problem, tables, tracking)
     x, n = solution.x, solution.x.shape[0]
     fixed = banded.boundary_rows(tables)
-    grad = banded.band_matvec(data.band, x) + data.q
+    grad = banded.hessian_matvec(data.band, x) + data.q
     grad = grad.at[fixed].add(solution.multipliers)
     equality = jnp.max(jnp.abs(jnp.where(data.pinned[:, None], x - data.x_pinned, 0.0)), axis=0)
     if bounds is None or rows is None:

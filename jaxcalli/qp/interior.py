@@ -34,7 +34,7 @@ from jax import Array, lax
 
 from ..status import Status
 from .band_rows import BandRows, band_rows, rows_gram_band, rows_matvec, rows_rmatvec
-from .banded import BandedQP, axes_matvec, axes_solve, band_cholesky, band_matvec
+from .banded import BandedQP, axes_matvec, axes_solve, band_cholesky, hessian_matvec, per_axis
 from .interior_polish import POLISH_STEPS, RHO, polish
 from .interior_problem import IPMProblem, objective_value, prepare_problem
 
@@ -65,10 +65,10 @@ class IPMState(NamedTuple):
 
 
 def _residuals(p: IPMProblem, st: IPMState):
-    n = p.band.shape[0]
+    n = p.q.shape[0]
     Cx = rows_matvec(p.rows, st.x)
     z = jnp.where(p.has_hi, st.z_hi, 0.0) - jnp.where(p.has_lo, st.z_lo, 0.0)
-    r_d = band_matvec(p.band, st.x) + p.q + rows_rmatvec(p.rows, z, n)
+    r_d = hessian_matvec(p.band, st.x) + p.q + rows_rmatvec(p.rows, z, n)
     r_lo = jnp.where(p.has_lo, Cx - p.lo - st.s_lo, 0.0)
     r_hi = jnp.where(p.has_hi, p.hi - Cx - st.s_hi, 0.0)
     return r_d, r_lo, r_hi
@@ -86,14 +86,14 @@ def _mu(p: IPMProblem, st: IPMState) -> Array:
 def _factor(p: IPMProblem, st: IPMState):
     d_lo = jnp.where(p.has_lo, st.z_lo / st.s_lo, 0.0)
     d_hi = jnp.where(p.has_hi, st.z_hi / st.s_hi, 0.0)
-    bands = p.band[None] + rows_gram_band(p.rows, d_lo + d_hi, p.band.shape[0])  # (d, n, 4)
+    bands = per_axis(p.band) + rows_gram_band(p.rows, d_lo + d_hi, p.q.shape[0])  # (d, n, 4)
     return jax.vmap(band_cholesky)(bands), d_lo, d_hi
 
 
 def _newton(p: IPMProblem, st: IPMState, factors, d_lo, d_hi, r, comp_lo, comp_hi):
     """One Newton direction for the complementarity targets ``z s = -comp`` (see the module doc)."""
     r_d, r_lo, r_hi = r
-    n = p.band.shape[0]
+    n = p.q.shape[0]
     g = jnp.where(p.has_lo, -comp_lo / st.s_lo - d_lo * r_lo, 0.0) - jnp.where(p.has_hi, -comp_hi / st.s_hi - d_hi * r_hi, 0.0)
     dx = axes_solve(factors, -r_d + rows_rmatvec(p.rows, g, n))
     Cdx = rows_matvec(p.rows, dx)
@@ -284,8 +284,8 @@ def _solve_interior_jvp(tol, max_iter, primals, tangents):
     # QP's tangent (the same method of multipliers, linear in the tangents), else the barrier system.
     weights = lax.stop_gradient(sol.w_lo + sol.w_hi)
     d_target = jnp.where(sol.w_hi > 0, dp.hi, 0.0) + jnp.where(sol.w_lo > 0, dp.lo, 0.0)
-    rhs = -(band_matvec(dp.band, x) + dp.q)
-    bands = p.band[None] + rows_gram_band(p.rows, weights, n)
+    rhs = -(hessian_matvec(dp.band, x) + dp.q)
+    bands = per_axis(p.band) + rows_gram_band(p.rows, weights, n)
     factors = lax.stop_gradient(jax.vmap(band_cholesky)(bands))
 
     def solve(b):

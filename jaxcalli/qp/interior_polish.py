@@ -9,7 +9,7 @@ import jax.numpy as jnp
 from jax import Array, lax
 
 from .band_rows import rows_gram_band, rows_matvec, rows_rmatvec
-from .banded import axes_matvec, axes_solve, band_cholesky
+from .banded import axes_matvec, axes_solve, band_cholesky, per_axis
 from .interior_problem import IPMProblem
 
 __all__ = ["POLISH_ROUNDS", "POLISH_STEPS", "RHO", "augmented_lagrangian", "polish", "polish_on"]
@@ -31,8 +31,8 @@ def augmented_lagrangian(p: IPMProblem, weights: Array, target: Array, rhs: Arra
     last one by the residual of that system (iterative refinement), so the answer is exact to the
     rounding of the products, not of the factor: ``P + rho C^T C`` is far worse conditioned than ``P``.
     Returns ``(x, z)``."""
-    n = p.band.shape[0]
-    bands = p.band[None] + rows_gram_band(p.rows, weights, n)
+    n = p.q.shape[0]
+    bands = per_axis(p.band) + rows_gram_band(p.rows, weights, n)
     factors = jax.vmap(band_cholesky)(bands)
     shift = rhs + rows_rmatvec(p.rows, weights * target, n)
 

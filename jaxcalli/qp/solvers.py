@@ -3,12 +3,14 @@
 A solver is a small frozen dataclass (hashable, so it is a static argument under ``jit``) with one
 method,
 
-    ``solve(problem, tables, bounds=None, rows=None) -> QPSolution``
+    ``solve(problem, tables, bounds=None, rows=None, tracking=None) -> QPSolution``
 
 that solves the minimum-jerk QP of ``problem`` on the spline ``tables``
 (:func:`~jaxcalli.qp.banded.spline_tables`, possibly padded for a batch), with per-axis ``bounds``
 (:class:`~jaxcalli.bounds.Bounds`) on the bound ``rows`` (:func:`~jaxcalli.qp.band_rows.band_rows`)
-when given. Every solver returns the same :class:`~jaxcalli.qp.solution.QPSolution`: all ``m_b + 3``
+when given, and the predicted-tracking-error term ``w P`` in its objective when ``tracking`` is
+given (:class:`~jaxcalli.qp.tip.Tracking`; the band solvers ``"banded"`` and ``"interior"`` take it,
+the others raise an :class:`~jaxcalli.errors.InputError`). Every solver returns the same :class:`~jaxcalli.qp.solution.QPSolution`: all ``m_b + 3``
 control points, the six boundary multipliers, the bound rows' multipliers in SI units, the active
 set, iterations and status. The value and the Lagrangian as functions of the problem are the same
 for every solver (:func:`~jaxcalli.qp.banded.objective_at`,
@@ -42,6 +44,7 @@ from .bounded_band import solve_band_bounded
 from .elimination import solve_elimination
 from .kkt import solve_kkt
 from .solution import QPSolution, nan_unless_solved
+from .tip import Tracking
 
 __all__ = ["AUTO_BANDED_ABOVE", "ON_FAILURE", "QPSolver", "REGISTRY", "check_on_failure", "get_solver", "resolve_solver"]
 
@@ -51,24 +54,43 @@ AUTO_BANDED_ABOVE = 100
 
 @dataclasses.dataclass(frozen=True)
 class QPSolver:
-    """The protocol: ``solve(problem, tables, bounds=None, rows=None) -> QPSolution`` (see the module doc).
+    """The protocol: ``solve(problem, tables, bounds=None, rows=None, tracking=None) -> QPSolution`` (see the module doc).
 
     Class attributes: ``name``; ``takes_bounds`` (solves the bounded QP); ``pads`` (accepts padded
-    spline tables, so a batch of problems of different sizes runs as one program).
+    spline tables, so a batch of problems of different sizes runs as one program);
+    ``takes_tracking`` (solves the QP with the tracking term).
     """
 
     name: ClassVar[str] = ""
     takes_bounds: ClassVar[bool] = False
     pads: ClassVar[bool] = False
+    takes_tracking: ClassVar[bool] = False
 
     def solve(
-        self, problem: MinJerkProblem, tables: banded.SplineTables, bounds: Bounds | None = None, rows: BandRows | None = None
+        self,
+        problem: MinJerkProblem,
+        tables: banded.SplineTables,
+        bounds: Bounds | None = None,
+        rows: BandRows | None = None,
+        tracking: Tracking | None = None,
     ) -> QPSolution:
         raise NotImplementedError
 
     def _refuse_bounds(self, bounds) -> None:
         if bounds is not None:
             raise InputError(f"solver {self.name!r} does not take bounds: use 'interior' or 'proxsuite'")
+
+    def _refuse_tracking(self, tracking) -> None:
+        if tracking is not None:
+            raise InputError(refuses_tracking(self.name))
+
+
+def refuses_tracking(name: str) -> str:
+    """The message of a solver ``name`` that cannot take the tracking term."""
+    return (
+        f"solver {name!r} does not take the tracking term (TimingOptions.tracking_weight > 0, "
+        "--tracking-weight): use solver 'banded' or 'interior' (or 'auto'), or tracking_weight=0"
+    )
 
 
 def _spans_of(tables: banded.SplineTables) -> int:
@@ -82,8 +104,9 @@ class KKT(QPSolver):
 
     name: ClassVar[str] = "kkt"
 
-    def solve(self, problem, tables, bounds=None, rows=None):
+    def solve(self, problem, tables, bounds=None, rows=None, tracking=None):
         self._refuse_bounds(bounds)
+        self._refuse_tracking(tracking)
         return solve_kkt(qp_data(problem, _spans_of(tables)))
 
 
@@ -93,8 +116,9 @@ class Elimination(QPSolver):
 
     name: ClassVar[str] = "elimination"
 
-    def solve(self, problem, tables, bounds=None, rows=None):
+    def solve(self, problem, tables, bounds=None, rows=None, tracking=None):
         self._refuse_bounds(bounds)
+        self._refuse_tracking(tracking)
         spans = _spans_of(tables)
         return solve_elimination(qp_data(problem, spans), spans)
 
@@ -105,10 +129,11 @@ class Banded(QPSolver):
 
     name: ClassVar[str] = "banded"
     pads: ClassVar[bool] = True
+    takes_tracking: ClassVar[bool] = True
 
-    def solve(self, problem, tables, bounds=None, rows=None):
+    def solve(self, problem, tables, bounds=None, rows=None, tracking=None):
         self._refuse_bounds(bounds)
-        sol = banded.solve_banded(banded.banded_qp(problem, tables))
+        sol = banded.solve_banded(banded.banded_qp(problem, tables, tracking))
         return sol._replace(multipliers=sol.multipliers[banded.boundary_rows(tables)])
 
 
@@ -125,12 +150,13 @@ class Interior(QPSolver):
     name: ClassVar[str] = "interior"
     takes_bounds: ClassVar[bool] = True
     pads: ClassVar[bool] = True
+    takes_tracking: ClassVar[bool] = True
 
-    def solve(self, problem, tables, bounds=None, rows=None):
+    def solve(self, problem, tables, bounds=None, rows=None, tracking=None):
         if bounds is None:
-            return Banded().solve(problem, tables)
+            return Banded().solve(problem, tables, tracking=tracking)
         _bounded_needs_rows(self.name, bounds, rows)
-        return nan_unless_solved(solve_band_bounded(problem, tables, bounds, rows))
+        return nan_unless_solved(solve_band_bounded(problem, tables, bounds, rows, tracking))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -146,9 +172,10 @@ class Proxsuite(QPSolver):
     takes_bounds: ClassVar[bool] = True
     on_failure: str = "nan"
 
-    def solve(self, problem, tables, bounds=None, rows=None):
+    def solve(self, problem, tables, bounds=None, rows=None, tracking=None):
         from .bounded import solve_bounded
 
+        self._refuse_tracking(tracking)
         if bounds is None:
             return KKT().solve(problem, tables)
         spans = _spans_of(tables)

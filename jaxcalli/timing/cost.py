@@ -27,6 +27,7 @@ from ..options import SOLVERS
 from ..qp import QPSolution, QPSolver, banded, get_solver
 from ..qp.band_rows import band_rows
 from ..qp.bounded_band import lagrangian
+from ..qp.tip import Tracking, tip_error
 from ..qp.solvers import REGISTRY
 from ..spans import spans_for
 from ..status import Status
@@ -68,9 +69,10 @@ class SegmentCost:
         bounds, rows: optional :class:`~jaxcalli.bounds.Bounds` and their rows
             (:func:`~jaxcalli.qp.band_rows.band_rows`): ``f`` is then the bounded QP's optimal value.
         segments: optional ``(N - 1,)`` pen-down segment mask
-            (:func:`~jaxcalli.timing.tracking.pen_down_segments`, 0 on padded segments): the cost
-            is then ``f + tracking_weight * P`` (:mod:`jaxcalli.timing.tracking`, ``P`` differentiable
-            through the solve); None (default): ``f`` alone.
+            (:func:`~jaxcalli.timing.tracking.pen_down_segments`, 0 on padded segments): the QP
+            is then that of ``J + tracking_weight * P`` (:mod:`jaxcalli.qp.tip`: the term is in the
+            minimum-jerk QP itself, so ``f`` is its optimal value and the envelope gradient holds);
+            None (default): the minimum-jerk QP alone.
         tracking_weight: ``w`` (1/s, traced: a new weight does not compile again), used with ``segments``.
     """
 
@@ -87,13 +89,17 @@ class SegmentCost:
         """Whether the cost carries the tracking term (static: ``segments`` given)."""
         return self.segments is not None
 
+    @property
+    def term(self) -> Tracking | None:
+        """The QP's tracking term (:class:`~jaxcalli.qp.tip.Tracking`), None without ``segments``."""
+        return None if self.segments is None else Tracking(self.segments, jnp.asarray(self.tracking_weight))
+
     def tracking(self, T: Array, sol: QPSolution) -> Array:
-        """``w P`` (m^2) at durations ``T`` and solution ``sol`` (0 without ``segments``)."""
+        """``w P`` (m^2) at durations ``T`` and solution ``sol`` (0 without ``segments``): the term's
+        part of ``f``."""
         if self.segments is None:
             return jnp.zeros((), T.dtype)
-        from .tracking import tip_error_tables
-
-        return self.tracking_weight * tip_error_tables(sol.x, self.timed(T).times, self.tables, self.segments)
+        return self.tracking_weight * tip_error(sol.x, self.timed(T).times, self.tables, self.segments)
 
     def timed(self, T: Array) -> MinJerkProblem:
         """The problem with waypoint times from durations ``T``."""
@@ -101,7 +107,7 @@ class SegmentCost:
 
     def solve(self, T: Array) -> QPSolution:
         """The QP's solution at durations ``T``."""
-        return self.solver.solve(self.timed(T), self.tables, self.bounds, self.rows)
+        return self.solver.solve(self.timed(T), self.tables, self.bounds, self.rows, tracking=self.term)
 
     def cost(self, T: Array) -> Array:
         """``f(T)``: the solver's optimal value, NaN where the solve failed."""
@@ -109,25 +115,21 @@ class SegmentCost:
 
     def cost_and_solution(self, T: Array) -> tuple[Array, QPSolution]:
         """``(f(T), the solution it came from)``: for ``jax.value_and_grad(..., has_aux=True)``, one
-        solve; with ``segments``, ``f(T) + w P(T)``."""
+        solve (with ``segments``, ``f`` is the optimal value of ``J + w P``)."""
         sol = self.solve(T)
-        value = sol.value + self.tracking(T, sol) if self.tracked else sol.value
-        return jnp.where(_solved(sol), value, jnp.nan), sol
+        return jnp.where(_solved(sol), sol.value, jnp.nan), sol
 
     def objective(self, T: Array, sol: QPSolution) -> Array:
         """``f`` at ``sol`` as a sum of squares (:func:`~jaxcalli.qp.banded.objective_at`): accurate to
         rounding relative to ``f``, differentiable through the solve; NaN where the solve failed.
-        With ``segments``, ``f + w P``."""
-        value = banded.objective_at(self.timed(T), self.tables, sol.x)
-        if self.tracked:
-            value = value + self.tracking(T, sol)
+        With ``segments``, ``J + w P``."""
+        value = banded.objective_at(self.timed(T), self.tables, sol.x, self.term)
         return jnp.where(_solved(sol), value, jnp.nan)
 
     def lagrangian(self, T: Array, sol: QPSolution) -> Array:
         """The Lagrangian in ``T`` at the fixed solution ``sol`` (its gradient is ``df/dT``: the envelope
-        theorem). Of ``f`` alone: ``P`` is no QP value, its gradient needs the solve's derivative
-        (the optimisers use AD when the cost is :attr:`tracked`)."""
-        value = lagrangian(self.timed(T), self.tables, self.bounds, self.rows, sol)
+        theorem; with ``segments`` that of ``J + w P``, the QP's objective)."""
+        value = lagrangian(self.timed(T), self.tables, self.bounds, self.rows, sol, self.term)
         return jnp.where(_solved(sol), value, jnp.nan)
 
 

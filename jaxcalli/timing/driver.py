@@ -37,12 +37,13 @@ from ..objective import MinJerkProblem
 from ..options import TimingOptions
 from ..qp import QPSolver, banded, get_solver
 from ..qp.band_rows import band_rows
+from ..qp.solvers import refuses_tracking
 from ..spans import spans_for
 from ..status import Status
 from . import descent, lbfgs, newton
 from .cost import SegmentCost, durations, solver_pair, split_bounds, with_durations
 from .result import ResegmentResult
-from .tracking import check_pen_down, pen_down_segments
+from .tracking import check_pen_down, is_tracked, pen_down_segments
 
 __all__ = [
     "OPTIMISERS",
@@ -170,15 +171,16 @@ def _finish_jit(state, masks, options, padded):
 
 
 @functools.partial(jax.jit, static_argnames=("solver",))
-def _bounded_check_jit(batch: Batch, T, solver):
-    """``(f_b, solved, active rows)`` per problem of the bounded QP at durations ``T`` ``(B, S)``."""
+def _bounded_check_jit(batch: Batch, T, weight, solver):
+    """``(f_b, solved, active rows)`` per problem of the bounded QP (with the tracking term when
+    ``batch.segments``) at durations ``T`` ``(B, S)``."""
 
-    def one(problem, tables, bounds, rows, T):
-        sol = SegmentCost(problem, tables, solver, bounds, rows).solve(T)
+    def one(problem, tables, bounds, rows, segments, T):
+        sol = SegmentCost(problem, tables, solver, bounds, rows, segments, weight).solve(T)
         return sol.value, jnp.all(sol.status == int(Status.SOLVED)), jnp.sum(sol.active != 0)
 
     b = batch
-    return over_batch(one, (0, 0, 0, 0, 0), b.padded)(b.problems, b.tables, b.bounds, b.rows, T)
+    return over_batch(one, (0, 0, 0, 0, 0, 0), b.padded)(b.problems, b.tables, b.bounds, b.rows, b.segments, T)
 
 
 def run_chunks(start: Callable, advance: Callable, max_iter: int, progress: Progress | None):
@@ -224,16 +226,21 @@ def resegment_batch(
     given; ``equality`` the equality phase's (banded by default; a dense one only for unpadded tables). Histories of a bounded run hold both
     phases (``2 (max_iter + 1)`` entries, NaN-padded).
     """
-    tracked = batch.segments is not None and float(np.asarray(options.tracking_weight)) > 0
-    if not tracked:  # weight 0: today's program and arithmetic, bit for bit
+    tracked = is_tracked(batch.segments, options)
+    if not tracked:  # weight 0 or no pen-down segment: today's program and arithmetic, bit for bit
         batch = batch.replace(segments=None)
+    if batch.bounds is not None and (solver is None or not solver.takes_bounds):
+        raise InputError("resegment_batch: bounds need a bounded QP solver ('interior' or 'proxsuite')")
+    for qp in (equality, solver if batch.bounds is not None else None):
+        if tracked and qp is not None and not qp.takes_tracking:
+            raise InputError(refuses_tracking(qp.name))
     first = _optimise(batch.replace(bounds=None, rows=None), options, equality, progress)
     if batch.bounds is None:
         return _split(first, batch, options, equality) if tracked else first
-    if solver is None or not solver.takes_bounds:
-        raise InputError("resegment_batch: bounds need a bounded QP solver ('interior' or 'proxsuite')")
-    f_start, ok_start, _ = jax.device_get(_bounded_check_jit(batch, durations(batch.problems) * batch.masks, solver))
-    f_end, ok_end, active = jax.device_get(_bounded_check_jit(batch, first.durations, solver))
+    weight = options.tracking_weight
+    T_start = durations(batch.problems) * batch.masks
+    f_start, ok_start, _ = jax.device_get(_bounded_check_jit(batch, T_start, weight, solver))
+    f_end, ok_end, active = jax.device_get(_bounded_check_jit(batch, first.durations, weight, solver))
     retimed = batch.replace(problems=jax.vmap(with_durations)(batch.problems, jnp.asarray(first.durations)))
     second = _optimise(retimed, options, solver, progress) if np.any(active > 0) else None
     result = _combine(first, second, f_start, f_end, ok_start & ok_end, active, options)
@@ -242,20 +249,22 @@ def resegment_batch(
 
 @functools.partial(jax.jit, static_argnames=("solver",))
 def _split_jit(batch: Batch, T, weight, solver):
-    """``(f, w P)`` per problem at durations ``T`` ``(B, S)``: the QP value and the tracking term."""
+    """``(J, w P)`` per problem at durations ``T`` ``(B, S)``: the two parts of the tracked QP's
+    optimal value, the minimum-jerk objective (a sum of squares) and the tracking term, at its solution."""
 
     def one(problem, tables, bounds, rows, segments, T):
         be = SegmentCost(problem, tables, solver, bounds, rows, segments, weight)
         sol = be.solve(T)
-        return sol.value, be.tracking(T, sol)
+        return banded.objective_at(be.timed(T), tables, sol.x), be.tracking(T, sol)
 
     b = batch
     return over_batch(one, (0, 0, 0, 0, 0, 0), b.padded)(b.problems, b.tables, b.bounds, b.rows, b.segments, T)
 
 
 def _split(result: ResegmentResult, batch: Batch, options: TimingOptions, solver: QPSolver) -> ResegmentResult:
-    """``result`` of a tracked run with ``value`` and ``initial_value`` the QP's ``f`` alone and the
-    term ``w P`` at the final durations in ``tracking`` (``objective``: ``f + w P (+ k_T sum T)``)."""
+    """``result`` of a tracked run with ``value`` and ``initial_value`` the minimum-jerk objective
+    ``J`` of the tracked QP's solution and the term ``w P`` at the final durations in ``tracking``
+    (``objective``: ``J + w P (+ k_T sum T)``, the minimised ``f``)."""
     weight = options.tracking_weight
     f_end, p_end = jax.device_get(_split_jit(batch, jnp.asarray(result.durations), weight, solver))
     f_start, _ = jax.device_get(_split_jit(batch, jnp.asarray(result.initial_durations), weight, solver))

@@ -70,7 +70,7 @@ def fd_value(be: SegmentCost, T: Array) -> Array:
     residual = jnp.einsum("ka,kad->kd", values, window - problem.waypoints[:, None, :])
     fit = jnp.sum(problem.weights[:, None] * residual * residual)
     value = problem.w_g * jerk_integral(be.tables.coefficients, sol.x, alpha) + fit
-    if be.tracked:  # + w P (translation-invariant: an acceleration integral)
+    if be.tracked:  # + w P, the QP's own term (translation-invariant: an acceleration integral)
         value = value + be.tracking(T, sol)
     return jnp.where(jnp.all(sol.status == int(Status.SOLVED)), value, jnp.nan)
 

@@ -62,7 +62,7 @@ def _project(g: Array, mask: Array, mode: str) -> Array:
 def gradient(be: SegmentCost, T: Array, mask: Array, method: str, mode: str, h: float | None, batched: bool = True) -> Array:
     """The gradient of ``f`` at ``T`` by ``method`` (traceable; ``mask`` marks real segments);
     finite differences in the ``"vmap"`` form (``batched``) or the ``"map"`` form (module doc)."""
-    if method == "ad" or (method == "envelope" and be.tracked):  # w P is no QP value: AD through the solve
+    if method == "ad":
         g = jax.grad(be.cost)(T)
     elif method == "envelope":
         sol = lax.stop_gradient(be.solve(T))

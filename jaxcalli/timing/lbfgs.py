@@ -156,7 +156,7 @@ def objective(be: SegmentCost, o: TimingOptions):
         return be.objective(T, be.solve(T))
 
     def value_and_grad(T, maskf):
-        if o.gradient == "envelope" and not be.tracked:  # w P is no QP value: AD through the solve
+        if o.gradient == "envelope":  # with the tracking term too: w P is in the QP's objective
             sol = lax.stop_gradient(be.solve(T))
             f, g = jax.value_and_grad(lambda T_: be.lagrangian(T_, sol))(T)
         else:
