@@ -1,129 +1,95 @@
-"""Re-timing with a predicted-tracking-error term (issue 22, item 2): f(T) + w P(T), flown.
+"""Does the re-timing with the tracking term in the QP converge? Iterations, KKT and planning time (issue 22, item 2).
 
-    python experiments/retiming_tracking.py [--chars 光] [--weights 0,1,10] [--max-iter 200] [--quick] [--out DIR]
+    python experiments/retiming_tracking.py [--chars 光成] [--weights 0,3,10,30] [--repeats 3] [--quick] [--out DIR]
 
-For each character: the path's times (``--no-resegment``), the default re-segmentation, and the
-re-segmentation of ``f(T) + w P(T)`` (:mod:`jaxcalli.timing.tracking`: ``P`` is the predicted tip
-offset of the tilt, squared and integrated over the pen-down segments) for each weight ``w``,
-total time kept, minimised here by SciPy's SLSQP (``sum T = total``, ``T >= 0.05 s``) with the JAX
-gradient; each plan is then solved with :func:`jaxcalli.plan_waypoints` at its times and all are
-flown in one batched simulation. ``w = 0`` is this optimiser on the default cost (a check against
-the library's own re-segmentation). Writes ``retiming_tracking.md``. ``--quick``: the quick
-character, ``w = 10``, 20 SLSQP iterations.
+The term ``w P`` (:mod:`jaxcalli.qp.tip`) is part of the minimum-jerk QP, so the re-timing cost
+``f_w(T)`` is the QP's optimal value and its gradient the envelope formula. For each character and
+weight ``w`` this plans :func:`jaxcalli.plan_character` (default ``PlanOptions``, L-BFGS, total time
+kept) with ``TimingOptions(tracking_weight=w)`` and reports the L-BFGS iterations, its stopping
+status, the KKT residual reached (``stats.resegment.kkt_residual``), ``J`` and ``w P`` of the plan,
+and the planning time: cold (compilation included) and warm (the minimum of ``--repeats`` plans).
+Writes ``retiming_tracking.md``. ``--quick``: the quick character, ``w = 0, 10``, one repeat.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 
 import _common as c
 import jax
-import jax.numpy as jnp
-import numpy as np
-from scipy.optimize import minimize
 
 import jaxcalli as jc
-from jaxcalli.objective import MinJerkProblem
-from jaxcalli.options import DEFAULT_MIN_SEGMENT_TIME
-from jaxcalli.sim import FlightOptions, fly_trajectories_full
-from jaxcalli.timing.cost import segment_cost_for
-from jaxcalli.timing.tracking import pen_down_segments, predicted_tip_error, tracking_cost
 
-QUICK = f"--chars {c.QUICK_CHARACTER} --weights 10 --max-iter 20"
+QUICK = f"--chars {c.QUICK_CHARACTER} --weights 0,10 --repeats 1"
 
 
-def retime(plan, weight: float, max_iter: int = 200):
-    """Durations minimising f + weight P from the path's times (total kept), and the seconds it took."""
-    wp, spans = plan.waypoints, plan.trajectory.spans
-    problem = MinJerkProblem(
-        jnp.asarray(wp.points), jnp.asarray(wp.times), jnp.asarray(wp.weights), jnp.asarray(c.OPTIONS.w_g, dtype=float)
-    )
-    be = segment_cost_for(problem, spans)
-    seg = pen_down_segments(wp.pen_down)
-    T0 = np.diff(wp.times)
-    scale = float(tracking_cost(be, jnp.asarray(T0), seg, weight, spans))
-    fg = jax.jit(jax.value_and_grad(lambda T: tracking_cost(be, T, seg, weight, spans) / scale))
-
-    def fun(T):
-        v, g = fg(jnp.asarray(T))
-        return float(v), np.asarray(g, dtype=float)
-
+def measure(ch: str, w: float, repeats: int) -> dict:
+    """One character at weight ``w``: the plan's re-timing figures and its planning times (s)."""
+    options = c.OPTIONS.replace(timing=jc.TimingOptions(tracking_weight=w))
     t0 = time.perf_counter()
-    res = minimize(
-        fun,
-        T0,
-        jac=True,
-        method="SLSQP",
-        bounds=[(DEFAULT_MIN_SEGMENT_TIME, None)] * T0.size,
-        constraints=[{"type": "eq", "fun": lambda T: T.sum() - T0.sum(), "jac": lambda T: np.ones_like(T)}],
-        options={"maxiter": max_iter, "ftol": 1e-10},
-    )
-    T = np.maximum(res.x, DEFAULT_MIN_SEGMENT_TIME)
-    T *= T0.sum() / T.sum()
-    sol = be.solve(jnp.asarray(T))
-    p = float(predicted_tip_error(sol.x, jnp.concatenate([jnp.zeros(1), jnp.cumsum(jnp.asarray(T))]), spans, seg))
-    return np.concatenate([[0.0], np.cumsum(T)]), time.perf_counter() - t0, p, int(res.nit)
-
-
-def solve_at(plan, times, name):
-    wp = plan.waypoints
-    return jc.plan_waypoints(
-        wp.points,
-        times,
-        wp.weights,
-        wp.pen_down,
-        w_g=c.OPTIONS.w_g,
-        spans=plan.trajectory.spans,
-        name=name,
-        strokes=[s.points for s in plan.board.strokes],
-    )
+    traj = jc.plan_character(ch, options).trajectory
+    cold = time.perf_counter() - t0
+    warm = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jc.plan_character(ch, options)
+        warm.append(time.perf_counter() - t0)
+    r = traj.stats["resegment"]
+    return {
+        "iterations": r["iterations"],
+        "status": r["status"],
+        "kkt": r["kkt_residual"],
+        "J": traj.stats["segment_cost"],
+        "wP": r.get("tracking_term", 0.0),
+        "cold": cold,
+        "warm": min(warm),
+    }
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--chars", default="光")
-    ap.add_argument("--weights", default="0,1,10")
-    ap.add_argument("--max-iter", type=int, default=200, help="SLSQP iterations at most")
+    ap.add_argument("--chars", default="光成")
+    ap.add_argument("--weights", default="0,3,10,30")
+    ap.add_argument("--repeats", type=int, default=3, help="warm plans per case (the minimum is reported)")
     c.bench.add_output_args(ap, c.RESULTS, QUICK)
     args = ap.parse_args(argv)
     if args.quick:
-        args.chars, args.weights, args.max_iter = c.QUICK_CHARACTER, "10", 20
+        args.chars, args.weights, args.repeats = c.QUICK_CHARACTER, "0,10", 1
     weights = [float(w) for w in args.weights.split(",")]
-    trajs, rows = [], []
+    rows = []
     for ch in args.chars:
-        base = jc.plan_character(ch, c.OPTIONS.replace(timing=None))
-        trajs.append(base.trajectory)
-        rows.append((ch, "path's own times (--no-resegment)", float("nan"), "-"))
-        t0 = time.perf_counter()
-        trajs.append(jc.plan_character(ch, c.OPTIONS).trajectory)
-        rows.append((ch, "library re-segmentation (default)", time.perf_counter() - t0, "-"))
         for w in weights:
-            times, secs, p, nit = retime(base, w, args.max_iter)
-            trajs.append(solve_at(base, times, f"{ch}-w{w:g}"))
-            rows.append((ch, f"f + {w:g} P (SLSQP, {nit} it.)", secs, f"{1e6 * p:.1f}"))
+            rows.append((ch, w, measure(ch, w, args.repeats)))
             print(rows[-1], flush=True)
-    results = fly_trajectories_full(trajs, None, FlightOptions(figures=False), names=[f"p{i}" for i in range(len(trajs))])
+    end_load = os.getloadavg()[0]
     lines = [
-        "# Re-timing with a predicted-tracking-error term (issue 22)",
+        "# Re-timing with the tracking term in the QP: convergence and planning time (issue 22)",
         "",
-        f"Produced by `python experiments/retiming_tracking.py --chars {args.chars} --weights {args.weights} --max-iter {args.max_iter}` "
-        f"({jax.devices()[0].platform}, jax {jax.__version__}); default `PlanOptions` (width profile on), total "
-        "time kept, default `FlightOptions`, seed 0. P: the predicted tip swing (L/g)^2 * integral of |a_xy|^2 over "
-        "the pen-down segments (mm^2 s). Planning time: the optimiser alone (SLSQP), or the library's whole plan.",
+        f"Produced by `nice -n 10 python experiments/retiming_tracking.py --chars {args.chars} --weights {args.weights} "
+        f"--repeats {args.repeats}` ({c.MACHINE}; load average {end_load:.1f} at the end), one run. "
+        "Default `PlanOptions` (L-BFGS, envelope gradient, tol 1e-3, total time kept) with "
+        "`TimingOptions(tracking_weight=w)`: the QP minimises J + w P (P the predicted tip swing over the pen-down "
+        "segments) and the re-timing its optimal value. KKT: `stats.resegment.kkt_residual` of the plan (relative). "
+        "J: the plan's minimum-jerk objective; w P its tracking term (m^2). Planning: `jaxcalli.plan_character`, cold "
+        f"(compilation included) and warm (the minimum of {args.repeats}); `warm / w = 0`: that ratio for the character.",
         "",
-        "| char | plan | duration (s) | P (mm^2 s) | IoU | RMS pos contact (mm) | RMS tip xy contact (mm) | planning (s) |",
-        "|---|---|---|---|---|---|---|---|",
+        "| char | w (1/s) | L-BFGS iterations | status | KKT residual | J (m^2) | w P (m^2) | planning cold (s) | "
+        "planning warm (s) | warm / w = 0 |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for (ch, label, secs, p), tr, r in zip(rows, trajs, results):
-        m = r.metrics
+    base = {ch: m["warm"] for ch, w, m in rows if w == 0}
+    for ch, w, m in rows:
+        ratio = f"{m['warm'] / base[ch]:.2f}" if ch in base else "-"
         lines.append(
-            f"| {ch} | {label} | {tr.duration:.1f} | {p} | {m['ink_iou']:.3f} | {m['rms_position_error_contact_mm']:.2f} | "
-            f"{m['rms_tip_error_contact_mm']:.2f} | {secs:.0f} |"
+            f"| {ch} | {w:g} | {m['iterations']} | {m['status']} | {m['kkt']:.1e} | {m['J']:.4g} | {m['wP']:.3g} | "
+            f"{m['cold']:.1f} | {m['warm']:.2f} | {ratio} |"
         )
     c.write(c.bench.output_path(args, c.RESULTS), "retiming_tracking.md", "\n".join(lines) + "\n")
     print("\n".join(lines))
+    print(f"jax {jax.__version__}")
     return 0
 
 

@@ -54,9 +54,7 @@ def test_value_is_the_integral_of_the_tip_swing_over_pen_down_segments():
     spans = 12
     be = segment_cost_for(problem, spans)
     seg = pen_down_segments(down)
-    x, p = jax.jit(lambda T: (lambda x: (x, tip_error(x, problem.times, be.tables, seg, samples=64)))(be.solve(T).x))(
-        jnp.diff(problem.times)
-    )
+    x, p = jax.jit(lambda T: (lambda x: (x, tip_error(x, problem.times, be.tables, seg)))(be.solve(T).x))(jnp.diff(problem.times))
     p = float(p)
     total = 0.0  # independent reference: the spline's acceleration on a fine grid (NumPy evaluator), trapezoid
     times = np.asarray(problem.times)
@@ -64,7 +62,7 @@ def test_value_is_the_integral_of_the_tip_swing_over_pen_down_segments():
         tt = np.linspace(times[i], times[i + 1], 2001)
         a = evaluate_numpy(np.asarray(x), float(times[-1]), tt, order=2)
         total += np.trapezoid(np.sum(a[:, :2] ** 2, axis=1), tt)
-    assert p == pytest.approx(TIP_SWING**2 * total, rel=1e-4) and p > 0
+    assert p == pytest.approx(TIP_SWING**2 * total, rel=1e-6) and p > 0  # exact: no quadrature
 
 
 def _dense_qp(problem, spans, term):

@@ -20,7 +20,9 @@ own spline. Solvers (``solver=``):
 ``"auto"``
     ``"kkt"`` up to :data:`AUTO_BANDED_ABOVE` control points, ``"banded"`` above; ``"interior"`` with bounds.
 
-They agree to 1e-10 (tests/test_qp.py). The bound rows and their scaling are
+They agree to 1e-10 (tests/test_qp.py). ``"banded"`` and ``"interior"`` also take the predicted
+tracking-error term ``w P`` in the objective (:mod:`~jaxcalli.qp.tip`, ``solve(..., tracking=)``:
+per-axis bands, the term on x and y); the others refuse it. The bound rows and their scaling are
 :mod:`~jaxcalli.qp.band_rows`; the Lagrangian of every solver :func:`~jaxcalli.qp.bounded_band.lagrangian`.
 :mod:`~jaxcalli.qp.feasibility` says when bounds can be met at all (the shortest total time).
 """
@@ -41,6 +43,7 @@ from .banded import spline_tables
 from .bounded_band import KKTResidual, kkt_residual, lagrangian
 from .solution import QPSolution, nan_unless_solved
 from .solvers import AUTO_BANDED_ABOVE, REGISTRY, QPSolver, check_on_failure, get_solver, resolve_solver
+from .tip import Tracking
 
 __all__ = [
     "AUTO_BANDED_ABOVE",
@@ -49,6 +52,7 @@ __all__ = [
     "QPSolver",
     "REGISTRY",
     "SOLVERS",
+    "Tracking",
     "band_rows",
     "get_solver",
     "kkt_residual",

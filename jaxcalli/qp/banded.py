@@ -22,9 +22,10 @@ arithmetic as without padding.
 Band storage: ``band[i, d] = P[i, i - d]`` for ``d = 0..3`` (zero where ``i - d < 0``).
 
 Axes: the three axes share one Hessian ``(n, 4)`` unless the QP carries the tracking term
-(:mod:`jaxcalli.qp.tip`, on x and y only); then ``band`` is ``(3, n, 4)``, one band per axis, and
-every product, factor and solve here runs per axis (:func:`hessian_matvec`, :func:`factorise`,
-:func:`factor_solve`). Without the term the shared band's program is today's, bit for bit.
+(:mod:`jaxcalli.qp.tip`, on x and y only); then ``band`` is ``(2, n, 4)``, the band of x and y (with
+the term) and that of z (without), and every product, factor and solve here runs per group of
+axes (:data:`AXIS_GROUPS`; :func:`hessian_matvec`, :func:`factorise`, :func:`factor_solve`): two
+factors, not three. Without the term the shared band's program is today's, bit for bit.
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ from .solution import QPSolution, solved
 from .tip import TRACKED_AXES, Tracking, tip_error, tracking_band
 
 __all__ = [
+    "AXIS_GROUPS",
     "BAND",
     "BandedQP",
     "axes_matvec",
@@ -52,6 +54,7 @@ __all__ = [
     "band_matvec",
     "band_solve",
     "banded_qp",
+    "block_band",
     "boundary_rows",
     "factor_solve",
     "factorise",
@@ -111,8 +114,8 @@ class BandedQP(NamedTuple):
     """The QP ``min 1/2 x^T P x + q^T x + c`` with pinned control points, ``P`` in band form.
 
     Attributes:
-        band: ``(n, 4)`` lower band of ``P`` (shared by the axes), or ``(d, n, 4)`` one per axis
-            (with the tracking term).
+        band: ``(n, 4)`` lower band of ``P`` (shared by the axes), or ``(2, n, 4)`` those of x and
+            y, and of z (with the tracking term: :data:`AXIS_GROUPS`).
         q: ``(n, 3)`` linear term.
         c: ``()`` constant (so the value is the true objective ``J``).
         pinned: ``(n,)`` True for control points fixed to ``x_pinned`` (boundary and padding).
@@ -204,24 +207,36 @@ def axes_matvec(bands: Array, v: Array) -> Array:
     return jax.vmap(lambda b, x: band_matvec(b, x[:, None])[:, 0], in_axes=(0, 1), out_axes=1)(bands, v)
 
 
+AXIS_GROUPS = ((0, TRACKED_AXES), (TRACKED_AXES, 3))
+"""The axes of each band of a grouped ``(2, n, 4)`` band: x and y (with the tracking term), then z."""
+
+
+def _by_group(fn, band: Array, v: Array) -> Array:
+    """``fn(band_g, v[:, axes of g])`` for each group, joined along the axes."""
+    return jnp.concatenate([fn(b, v[:, lo:hi]) for b, (lo, hi) in zip(band, AXIS_GROUPS)], axis=1)
+
+
 def hessian_matvec(band: Array, v: Array) -> Array:
-    """``P v`` for a shared band ``(n, 4)`` or per-axis bands ``(d, n, 4)``; ``v`` ``(n, d)``."""
-    return band_matvec(band, v) if band.ndim == 2 else axes_matvec(band, v)
+    """``P v`` for a shared band ``(n, 4)`` or grouped bands ``(2, n, 4)``; ``v`` ``(n, 3)``."""
+    return band_matvec(band, v) if band.ndim == 2 else _by_group(band_matvec, band, v)
 
 
 def factorise(band: Array) -> Array:
-    """:func:`band_cholesky` of a shared band ``(n, 4)`` or of each of per-axis bands ``(d, n, 4)``."""
-    return band_cholesky(band) if band.ndim == 2 else jax.vmap(band_cholesky)(band)
+    """:func:`band_cholesky` of a shared band ``(n, 4)`` or of each grouped band ``(2, n, 4)`` (one
+    ``lax.scan`` each: on the CPU a ``vmap``-ed scan costs several times two scans)."""
+    return band_cholesky(band) if band.ndim == 2 else jnp.stack([band_cholesky(b) for b in band])
 
 
 def factor_solve(factor: Array, rhs: Array) -> Array:
-    """Solve with :func:`factorise`'s factor (shared or per axis); ``rhs`` ``(n, d)``."""
-    return band_solve(factor, rhs) if factor.ndim == 2 else axes_solve(factor, rhs)
+    """Solve with :func:`factorise`'s factor (shared or grouped); ``rhs`` ``(n, 3)``."""
+    return band_solve(factor, rhs) if factor.ndim == 2 else _by_group(band_solve, factor, rhs)
 
 
 def per_axis(band: Array) -> Array:
-    """``(1, n, 4)`` for a shared band (broadcast over the axes), per-axis bands ``(d, n, 4)`` as they are."""
-    return band[None] if band.ndim == 2 else band
+    """``(1, n, 4)`` for a shared band (broadcast over the axes), ``(3, n, 4)`` one per axis for grouped bands."""
+    if band.ndim == 2:
+        return band[None]
+    return jnp.concatenate([jnp.broadcast_to(b, (hi - lo,) + b.shape) for b, (lo, hi) in zip(band, AXIS_GROUPS)])
 
 
 def pinned_system(data: BandedQP) -> tuple[Array, Array]:
@@ -299,9 +314,22 @@ def outer_band(first: Array, left: Array, right: Array, n: int) -> Array:
     (``first`` ``(K,)``, ``left``, ``right`` ``(K, 4)``): entry ``(j + a, j + b)``, ``a >= b``, goes to
     ``band[j + a, a - b]``."""
     a_idx, b_idx = np.tril_indices(BAND + 1)
+    return _scatter_band(first, left[:, a_idx] * right[:, b_idx], n)
+
+
+def block_band(first: Array, blocks: Array, n: int) -> Array:
+    """``(n, 4)`` lower band of the sum of symmetric ``blocks`` ``(K, 4, 4)``, block ``k`` on control
+    points ``first_k .. first_k + 3``."""
+    a_idx, b_idx = np.tril_indices(BAND + 1)
+    return _scatter_band(first, blocks[:, a_idx, b_idx], n)
+
+
+def _scatter_band(first: Array, contrib: Array, n: int) -> Array:
+    """``contrib`` ``(K, 10)``, the lower entries ``(a, b)`` (``np.tril_indices(4)`` order) of the
+    blocks at ``first`` ``(K,)``, summed into a lower band ``(n, 4)``."""
+    a_idx, b_idx = np.tril_indices(BAND + 1)
     rows = first[:, None] + jnp.asarray(a_idx, dtype=first.dtype)[None, :]
     cols = jnp.broadcast_to(jnp.asarray(a_idx - b_idx, dtype=first.dtype)[None, :], rows.shape)
-    contrib = left[:, a_idx] * right[:, b_idx]
     return jnp.zeros((n, BAND + 1), contrib.dtype).at[rows, cols].add(contrib)
 
 
@@ -327,9 +355,8 @@ def banded_qp(problem: MinJerkProblem, tables: SplineTables, tracking: Tracking 
     wv = w[:, None] * values
     hwh = outer_band(index, wv, values, n)  # H^T W H
     band = 2.0 * (problem.w_g * alpha**5 * tables.gram + hwh)
-    if tracking is not None:
-        track = band + tracking_band(problem.times, tables, tracking, n)
-        band = jnp.stack([track] * TRACKED_AXES + [band] * (d.shape[1] - TRACKED_AXES))
+    if tracking is not None:  # grouped: x and y with the term, z without
+        band = jnp.stack([band + tracking_band(problem.times, tables, tracking, n), band])
     q_rows = index[:, None] + jnp.arange(BAND + 1, dtype=index.dtype)[None, :]  # (N, 4)
     q = jnp.zeros((n, d.shape[1]), wv.dtype).at[q_rows].add(-2.0 * wv[:, :, None] * d[:, None, :])
     c = jnp.sum(w[:, None] * d * d)

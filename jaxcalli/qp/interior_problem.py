@@ -18,7 +18,7 @@ __all__ = ["IPMProblem", "objective_value", "prepare_problem"]
 class IPMProblem(NamedTuple):
     """The scaled bounded QP that the interior point and its polish work on (:func:`prepare_problem`)."""
 
-    band: Array  # (n, 4) scaled reduced Hessian band (identity on pinned rows), or (d, n, 4) per axis
+    band: Array  # (n, 4) scaled reduced Hessian band (identity on pinned rows), or (2, n, 4) grouped
     q: Array  # (n, d) scaled linear term
     rows: BandRows  # pinned columns zeroed
     lo: Array  # (r, d) scaled, shifted; -inf-free (masked)
@@ -33,7 +33,7 @@ def prepare_problem(data: BandedQP, rows: BandRows, lower: Array, upper: Array) 
     """Pinned columns out of the rows (bounds shifted), objective scaled: ``(problem, sigma)``."""
     reduced, rhs = pinned_system(data)
     free = ~data.pinned
-    diagonal = reduced[:, 0] if reduced.ndim == 2 else jnp.mean(reduced[..., 0], axis=0)  # per axis: their mean
+    diagonal = reduced[:, 0] if reduced.ndim == 2 else jnp.mean(reduced[..., 0], axis=0)  # grouped: their mean
     sigma = jnp.sum(jnp.where(free, diagonal, 0.0)) / jnp.maximum(jnp.sum(free.astype(reduced.dtype)), 1.0)
     cols = row_columns(rows)
     pinned_cols = data.pinned[cols]  # (r, 3)

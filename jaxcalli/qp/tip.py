@@ -6,35 +6,37 @@ The UAV tilts by ``|a_xy| / g`` to accelerate along the board, and the bristle t
 flown ink's error). The term is that predicted tip offset, squared and integrated over the
 pen-down segments,
 
-    P(x, t) = (L / g)^2  sum_{pen-down segments i}  integral_{t_i}^{t_{i+1}} |a_xy(t)|^2 dt,
+    P(x, t) = (L / g)^2  sum_{pen-down segments i}  integral_{t_i}^{t_{i+1}} |a_xy(t)|^2 dt.
 
-a midpoint rule with :data:`SAMPLES` points per segment. Each sample ``t_k`` of segment ``i``
-contributes ``omega_k |b''(t_k)^T x_xy|^2`` with ``omega_k = (L / g)^2 T_i / SAMPLES`` and the four
-non-zero second derivatives ``b''(t_k)`` of the basis, so ``P`` is quadratic in the control points
-with a band of half-bandwidth 3, like the fit term. The QP of :mod:`jaxcalli.qp.banded` then
-minimises ``J(x) + w P(x)`` (``w`` in 1/s, :class:`Tracking`): its Hessian gets
-``2 w sum_k omega_k b''_k b''_k^T`` on x and y only (:func:`tracking_band`), so the axes have
-their own bands (``(3, n, 4)``); z, the press into the board, does not tilt the vehicle and keeps
-the minimum-jerk Hessian. ``P`` is in m^2 s; everything here takes possibly padded spline tables
-(padded segments have duration 0 and mask 0, so they add exactly zero).
+The integral is exact. A cubic spline's acceleration is linear on each span, ``a = a0 + r D``
+(``r`` in [0, 1]), so the integral from the span's start to ``r`` is
+``(r |a0|^2 + r^2 a0.D + r^3 |D|^2 / 3) / alpha`` (``alpha = m / T``), and with
+``F(t) = integral_0^t |a|^2`` the term is ``sum_i seg_i (F(t_{i+1}) - F(t_i))``: whole spans
+counted ``c_j`` times and the partial spans at the waypoints. ``F`` is continuously differentiable
+in the waypoint times (``dF/dt = |a(t)|^2``), so ``P``, unlike a fixed-node quadrature (whose nodes
+cross the knots, where ``|a|^2`` has kinks), is as smooth in the durations as the fit term.
+
+``P`` is quadratic in the control points, a sum of ``4 x 4`` blocks on each span's four control
+points: a band of half-bandwidth 3, like the fit term. The QP of :mod:`jaxcalli.qp.banded` then
+minimises ``J(x) + w P(x)`` (``w`` in 1/s, :class:`Tracking`): its Hessian gets ``2 w`` times
+``P``'s blocks on x and y only (:func:`tracking_band`), so the axes have their own bands
+(``(3, n, 4)``); z, the press into the board, does not tilt the vehicle and keeps the minimum-jerk
+Hessian. ``P`` is in m^2 s; everything here takes possibly padded spline tables (padded spans have
+zero coefficients and padded segments mask 0, so they add exactly zero).
 """
 
 from __future__ import annotations
 
 from typing import Any, NamedTuple
 
-import jax
 import jax.numpy as jnp
 from jax import Array
 
 from ..spline import locate
 
-__all__ = ["SAMPLES", "TIP_SWING", "TRACKED_AXES", "Tracking", "sample_basis", "tip_error", "tracking_band"]
+__all__ = ["TIP_SWING", "TRACKED_AXES", "Tracking", "tip_error", "tracking_band"]
 
 TIP_SWING = 0.30 / 9.81  # s^2, brush length over g: tip offset (m) per m/s^2 of the plan's acceleration
-
-SAMPLES = 4
-"""Midpoint-rule points per segment."""
 
 TRACKED_AXES = 2
 """The term is on the first two axes (x, y: along the board)."""
@@ -52,42 +54,66 @@ class Tracking(NamedTuple):
     weight: Array
 
 
-def sample_basis(times: Array, tables: Any, samples: int = SAMPLES) -> tuple[Array, Array, Array]:
-    """``(first, d2b, dt)`` at the midpoint-rule times of every segment: the first control point
-    ``(K,)`` of each sample's four, the basis' second derivatives there ``(K, 4)`` (1/s^2) and the
-    rule's weight ``T_i / samples`` ``(K,)`` (s), ``K = (N - 1) samples``; ``times`` ``(N,)``,
-    ``tables`` :class:`~jaxcalli.qp.banded.SplineTables` (possibly padded)."""
-    T = jnp.diff(times)
-    s = (jnp.arange(samples, dtype=times.dtype) + 0.5) / samples
-    t = (times[:-1, None] + s[None, :] * T[:, None]).ravel()
-    total = times[-1]
-    spans = tables.spans.astype(times.dtype)
+class _Pieces(NamedTuple):
+    """The integral's pieces: ``A0``, ``D`` ``(m_b, 4)`` the basis' acceleration at each span's start
+    and its change over the span (1/s^2); ``counts`` ``(m_b,)`` how often each whole span is counted;
+    ``index`` ``(N,)``, ``r`` ``(N,)`` and ``ends`` ``(N,)`` each waypoint's span, local parameter and
+    the weight of ``F(t_k)``; ``alpha`` ``m / T``."""
 
-    def basis(t_):
-        index, r, _ = locate(t_, spans, total)
-        powers = jnp.stack([jnp.ones_like(r), r, r * r, r * r * r], axis=-1)
-        return jnp.einsum("kap,kp->ka", tables.coefficients[index], powers)
-
-    ones = jnp.ones_like(t)  # row k depends on t_k alone: one tangent gives every second derivative
-    d2b = jax.jvp(lambda t_: jax.jvp(basis, (t_,), (ones,))[1], (t,), (ones,))[1]
-    return locate(t, spans, total)[0], d2b, jnp.repeat(T / samples, samples)
+    A0: Array
+    D: Array
+    counts: Array
+    index: Array
+    r: Array
+    ends: Array
+    alpha: Array
 
 
-def tip_error(x: Array, times: Array, tables: Any, segments: Array, samples: int = SAMPLES) -> Array:
+def _pieces(times: Array, tables: Any, segments: Array) -> _Pieces:
+    index, r, alpha = locate(times, tables.spans.astype(times.dtype), times[-1])
+    c = tables.coefficients  # (m_b, 4, 4): basis a of span j is sum_p c[j, a, p] r^p
+    A0, D = 2.0 * alpha**2 * c[:, :, 2], 6.0 * alpha**2 * c[:, :, 3]
+    zero = jnp.zeros((1,), segments.dtype)
+    ends = jnp.concatenate([zero, segments]) - jnp.concatenate([segments, zero])  # F(t_k): + end, - start
+    per_span = jnp.zeros((c.shape[0],), ends.dtype).at[index].add(ends)
+    counts = jnp.sum(per_span) - jnp.cumsum(per_span)  # span j whole in F(t_k) for every k with index_k > j
+    return _Pieces(A0, D, counts, index, r, ends, alpha)
+
+
+def _partial(r: Array) -> tuple[Array, Array, Array]:
+    """The weights of ``|a0|^2``, ``a0.D`` and ``|D|^2`` in the integral over ``[0, r]`` of a span (times ``alpha``)."""
+    return r, r * r, r * r * r / 3.0
+
+
+def tip_error(x: Array, times: Array, tables: Any, segments: Array) -> Array:
     """``()`` ``P`` (m^2 s) of control points ``x`` ``(n, 3)`` at waypoint ``times`` ``(N,)`` over
     the pen-down ``segments`` ``(N - 1,)`` (see the module doc). Differentiable in ``x`` and ``times``."""
-    first, d2b, dt = sample_basis(times, tables, samples)
-    rows = first[:, None] + jnp.arange(4, dtype=first.dtype)[None, :]
-    a = jnp.einsum("ka,kad->kd", d2b, x[rows])  # (K, 3) m/s^2
-    mask = jnp.repeat(segments, samples)
-    return TIP_SWING**2 * jnp.sum(mask * dt * jnp.sum(a[:, :TRACKED_AXES] ** 2, axis=1))
+    p = _pieces(times, tables, segments)
+    m = p.A0.shape[0]
+    windows = x[jnp.arange(m)[:, None] + jnp.arange(4)[None, :], :TRACKED_AXES]  # (m_b, 4, 2)
+    a0 = jnp.einsum("ja,jad->jd", p.A0, windows)
+    d = jnp.einsum("ja,jad->jd", p.D, windows)
+    aa, ad, dd = jnp.sum(a0 * a0, axis=1), jnp.sum(a0 * d, axis=1), jnp.sum(d * d, axis=1)  # (m_b,)
+    whole = jnp.sum(p.counts * (aa + ad + dd / 3.0))
+    u, v, w = _partial(p.r)
+    part = jnp.sum(p.ends * (u * aa[p.index] + v * ad[p.index] + w * dd[p.index]))
+    return TIP_SWING**2 * (whole + part) / p.alpha
 
 
-def tracking_band(times: Array, tables: Any, tracking: Tracking, n: int, samples: int = SAMPLES) -> Array:
-    """``(n, 4)`` lower band of the Hessian of ``w P`` on one tracked axis,
-    ``2 w (L / g)^2 sum_k mask_k dt_k b''_k b''_k^T`` (band storage of :mod:`jaxcalli.qp.banded`)."""
-    from .banded import outer_band
+def tracking_band(times: Array, tables: Any, tracking: Tracking, n: int) -> Array:
+    """``(n, 4)`` lower band of the Hessian of ``w P`` on one tracked axis (band storage of
+    :mod:`jaxcalli.qp.banded`): ``2 w (L / g)^2 / alpha`` times each span's block
+    ``c_j (A0 A0^T + (A0 D^T + D A0^T) / 2 + D D^T / 3)`` and the partial spans' blocks."""
+    from .banded import block_band
 
-    first, d2b, dt = sample_basis(times, tables, samples)
-    omega = 2.0 * tracking.weight * TIP_SWING**2 * jnp.repeat(tracking.segments, samples) * dt
-    return outer_band(first, omega[:, None] * d2b, d2b, n)
+    p = _pieces(times, tables, tracking.segments)
+    outer = lambda a, b: a[:, :, None] * b[:, None, :]
+    aa, dd = outer(p.A0, p.A0), outer(p.D, p.D)
+    ad = 0.5 * (outer(p.A0, p.D) + outer(p.D, p.A0))
+    u, v, w = _partial(p.r)
+    i = p.index
+    whole = p.counts[:, None, None] * (aa + ad + dd / 3.0)
+    part = p.ends[:, None, None] * (u[:, None, None] * aa[i] + v[:, None, None] * ad[i] + w[:, None, None] * dd[i])
+    first = jnp.concatenate([jnp.arange(p.A0.shape[0], dtype=i.dtype), i])
+    scale = 2.0 * tracking.weight * TIP_SWING**2 / p.alpha
+    return scale * block_band(first, jnp.concatenate([whole, part]), n)

@@ -17,6 +17,10 @@ single AD Hessian-vector product ``h = H v``, and with ``Pi = I - v w^T / (w^T v
 
     H = Pi^T H_G Pi + (w h^T Pi + Pi^T h w^T) / (w^T v) + w w^T (v^T h) / (w^T v)^2.
 
+With the tracking term (:mod:`jaxcalli.qp.tip`) the Hessian is AD's: ``G`` then also depends on the
+midpoint-rule sample times and the weights ``T_i / samples`` inside every segment, which the
+structured form above does not carry (checked against central differences, tests/test_newton.py).
+
 Memory: ``P^{-1} C`` is ``(n, N, 3)`` and ``H`` dense ``(S, S)``, so the Newton method is limited to
 :data:`~jaxcalli.options.NEWTON_MAX_SEGMENTS` durations (:meth:`~jaxcalli.TimingOptions.check`).
 """

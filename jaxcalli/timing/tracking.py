@@ -26,15 +26,7 @@ from jax import Array
 from ..errors import InputError
 from ..qp.tip import TIP_SWING, tip_error
 
-__all__ = [
-    "TIP_SWING",
-    "check_pen_down",
-    "is_tracked",
-    "padded_segments",
-    "pen_down_flags",
-    "pen_down_segments",
-    "tip_error",
-]
+__all__ = ["TIP_SWING", "check_pen_down", "is_tracked", "padded_segments", "pen_down_flags", "pen_down_segments", "tip_error"]
 
 
 def pen_down_segments(pen_down) -> Array:
