@@ -12,7 +12,6 @@ from jaxcalli import batched as batch
 from jaxcalli import planner, timing
 from jaxcalli.errors import InputError
 from jaxcalli.qp import banded
-from jaxcalli.timing import lbfgs
 from jaxcalli.timing.cost import segment_cost_for
 from jaxcalli.timing.tracking import pen_down_segments, tip_error
 

@@ -27,8 +27,8 @@ from ..options import SOLVERS
 from ..qp import QPSolution, QPSolver, banded, get_solver
 from ..qp.band_rows import band_rows
 from ..qp.bounded_band import lagrangian
-from ..qp.tip import Tracking, tip_error
 from ..qp.solvers import REGISTRY
+from ..qp.tip import Tracking, tip_error
 from ..spans import spans_for
 from ..status import Status
 
