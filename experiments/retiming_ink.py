@@ -1,12 +1,13 @@
 """Does re-timing improve the ink? The plans of ``jaxcalli write``, with the tracking term, flown (issue 22, item 2).
 
-    python experiments/retiming_ink.py [--chars 光,成,一马当先] [--weights 0,3,10,30,100]
-        [--free 0:1e-4,10:2e-4,30:4e-4,100:8e-4] [--quick] [--out DIR]
+    python experiments/retiming_ink.py [--chars 光,成,一马当先] [--weights 0,10,30]
+        [--free 0:1e-4,10:2e-4,30:4e-4] [--quick] [--out DIR]
 
 Each group of ``--chars`` is planned as ``jaxcalli write GROUP`` plans it (一马当先: four UAVs, one
 batched call): at the path's own times (``--no-resegment``); re-segmented with the total time kept
 at each tracking weight ``w`` of ``--weights`` (``TimingOptions(tracking_weight=w)``, ``jaxcalli
-write --tracking-weight w``; 0 is the library's default today); re-segmented with free total time
+write --tracking-weight w``: the term ``w P`` in the minimum-jerk QP, :mod:`jaxcalli.qp.tip`, whose
+optimal value the re-timing minimises; 0: the QP without it); re-segmented with free total time
 (``--free-time``) at each pair ``w:k_T`` of ``--free`` (weight and time cost). Every plan has the
 default width profile; all are flown in one batched simulation (default ``FlightOptions``, seed 0).
 Writes ``retiming_ink.md``: per plan duration, IoU, RMS position and tip error in contact, planning
@@ -123,8 +124,8 @@ def tables(rows: list[Row], metrics: list[dict]) -> tuple[list[list], list[list]
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--chars", default="光,成,一马当先", help="groups of characters, comma-separated")
-    ap.add_argument("--weights", default="0,3,10,30,100", help="tracking weights, total time kept")
-    ap.add_argument("--free", default="0:1e-4,10:2e-4,30:4e-4,100:8e-4", help="free time: w:k_T pairs")
+    ap.add_argument("--weights", default="0,10,30", help="tracking weights, total time kept")
+    ap.add_argument("--free", default="0:1e-4,10:2e-4,30:4e-4", help="free time: w:k_T pairs")
     c.bench.add_output_args(ap, c.RESULTS, QUICK)
     args = ap.parse_args(argv)
     if args.quick:
@@ -143,7 +144,7 @@ def main(argv=None) -> int:
 
 Produced by `nice -n 10 python experiments/retiming_ink.py {command}` ({jax.devices()[0].platform}; {c.MACHINE}),
 one run. Default `PlanOptions` but the timing (`w`: `TimingOptions.tracking_weight`, the tracking term over the
-pen-down segments; `k_T`: the time cost of `--free-time`); groups of characters planned together as `jaxcalli
+pen-down segments in the minimum-jerk QP; `k_T`: the time cost of `--free-time`); groups of characters planned together as `jaxcalli
 write` does; all plans flown with the default `FlightOptions`, seed 0 ({fly_s:.0f} s of flight simulation).
 RMS: the position error while writing (in contact), mm. Planning: wall clock on a shared machine, the first
 plan of a kind (compilation included) and the same plan again (warm); a group's time is its batched call.
