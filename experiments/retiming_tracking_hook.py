@@ -4,8 +4,9 @@
         [--quick] [--out DIR]
 
 Each character is planned by :func:`jaxcalli.plan_character` (default ``PlanOptions``, total time
-kept) with ``TimingOptions(tracking_weight=w)``, the re-segmentation minimising ``f + w P``
-(:mod:`jaxcalli.timing.tracking`) over the pen-down segments, and at the path's own times
+kept) with ``TimingOptions(tracking_weight=w)``, the term ``w P`` over the pen-down segments in the
+minimum-jerk QP (:mod:`jaxcalli.qp.tip`) and the re-segmentation minimising its optimal value
+(:mod:`jaxcalli.timing.tracking`), and at the path's own times
 (``--no-resegment``) for reference; all plans are flown together (one batched simulation, default
 ``FlightOptions``). Writes ``retiming_tracking_hook.md``: IoU, RMS position and tip error in
 contact, duration, planning time, ``f`` and ``w P`` of the plan.

@@ -40,6 +40,7 @@ from jax import Array, lax
 
 from ..objective import MinJerkProblem, jerk_integral
 from ..spline import DEGREE, jerk_gram_band_unit, locate, span_coefficients
+from .band_sums import outer_band
 from .solution import QPSolution, solved
 from .tip import TRACKED_AXES, Tracking, tip_error, tracking_band
 
@@ -54,12 +55,10 @@ __all__ = [
     "band_matvec",
     "band_solve",
     "banded_qp",
-    "block_band",
     "boundary_rows",
     "factor_solve",
     "factorise",
     "hessian_matvec",
-    "outer_band",
     "per_axis",
     "objective_at",
     "solve_banded",
@@ -307,30 +306,6 @@ def objective_at(problem: MinJerkProblem, tables: SplineTables, x: Array, tracki
     if tracking is None:
         return value
     return value + tracking.weight * tip_error(x, problem.times, tables, tracking.segments)
-
-
-def outer_band(first: Array, left: Array, right: Array, n: int) -> Array:
-    """``(n, 4)`` lower band of ``sum_k left_k right_k^T`` placed at control points ``first_k .. first_k + 3``
-    (``first`` ``(K,)``, ``left``, ``right`` ``(K, 4)``): entry ``(j + a, j + b)``, ``a >= b``, goes to
-    ``band[j + a, a - b]``."""
-    a_idx, b_idx = np.tril_indices(BAND + 1)
-    return _scatter_band(first, left[:, a_idx] * right[:, b_idx], n)
-
-
-def block_band(first: Array, blocks: Array, n: int) -> Array:
-    """``(n, 4)`` lower band of the sum of symmetric ``blocks`` ``(K, 4, 4)``, block ``k`` on control
-    points ``first_k .. first_k + 3``."""
-    a_idx, b_idx = np.tril_indices(BAND + 1)
-    return _scatter_band(first, blocks[:, a_idx, b_idx], n)
-
-
-def _scatter_band(first: Array, contrib: Array, n: int) -> Array:
-    """``contrib`` ``(K, 10)``, the lower entries ``(a, b)`` (``np.tril_indices(4)`` order) of the
-    blocks at ``first`` ``(K,)``, summed into a lower band ``(n, 4)``."""
-    a_idx, b_idx = np.tril_indices(BAND + 1)
-    rows = first[:, None] + jnp.asarray(a_idx, dtype=first.dtype)[None, :]
-    cols = jnp.broadcast_to(jnp.asarray(a_idx - b_idx, dtype=first.dtype)[None, :], rows.shape)
-    return jnp.zeros((n, BAND + 1), contrib.dtype).at[rows, cols].add(contrib)
 
 
 def banded_qp(problem: MinJerkProblem, tables: SplineTables, tracking: Tracking | None = None) -> BandedQP:

@@ -33,6 +33,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from ..spline import locate
+from .band_sums import block_band
 
 __all__ = ["TIP_SWING", "TRACKED_AXES", "Tracking", "tip_error", "tracking_band"]
 
@@ -57,13 +58,13 @@ class Tracking(NamedTuple):
 class _Pieces(NamedTuple):
     """The integral's pieces: ``A0``, ``D`` ``(m_b, 4)`` the basis' acceleration at each span's start
     and its change over the span (1/s^2); ``counts`` ``(m_b,)`` how often each whole span is counted;
-    ``index`` ``(N,)``, ``r`` ``(N,)`` and ``ends`` ``(N,)`` each waypoint's span, local parameter and
+    ``span`` ``(N,)``, ``r`` ``(N,)`` and ``ends`` ``(N,)`` each waypoint's span, local parameter and
     the weight of ``F(t_k)``; ``alpha`` ``m / T``."""
 
     A0: Array
     D: Array
     counts: Array
-    index: Array
+    span: Array
     r: Array
     ends: Array
     alpha: Array
@@ -96,7 +97,7 @@ def tip_error(x: Array, times: Array, tables: Any, segments: Array) -> Array:
     aa, ad, dd = jnp.sum(a0 * a0, axis=1), jnp.sum(a0 * d, axis=1), jnp.sum(d * d, axis=1)  # (m_b,)
     whole = jnp.sum(p.counts * (aa + ad + dd / 3.0))
     u, v, w = _partial(p.r)
-    part = jnp.sum(p.ends * (u * aa[p.index] + v * ad[p.index] + w * dd[p.index]))
+    part = jnp.sum(p.ends * (u * aa[p.span] + v * ad[p.span] + w * dd[p.span]))
     return TIP_SWING**2 * (whole + part) / p.alpha
 
 
@@ -104,14 +105,12 @@ def tracking_band(times: Array, tables: Any, tracking: Tracking, n: int) -> Arra
     """``(n, 4)`` lower band of the Hessian of ``w P`` on one tracked axis (band storage of
     :mod:`jaxcalli.qp.banded`): ``2 w (L / g)^2 / alpha`` times each span's block
     ``c_j (A0 A0^T + (A0 D^T + D A0^T) / 2 + D D^T / 3)`` and the partial spans' blocks."""
-    from .banded import block_band
-
     p = _pieces(times, tables, tracking.segments)
     outer = lambda a, b: a[:, :, None] * b[:, None, :]
     aa, dd = outer(p.A0, p.A0), outer(p.D, p.D)
     ad = 0.5 * (outer(p.A0, p.D) + outer(p.D, p.A0))
     u, v, w = _partial(p.r)
-    i = p.index
+    i = p.span
     whole = p.counts[:, None, None] * (aa + ad + dd / 3.0)
     part = p.ends[:, None, None] * (u[:, None, None] * aa[i] + v[:, None, None] * ad[i] + w[:, None, None] * dd[i])
     first = jnp.concatenate([jnp.arange(p.A0.shape[0], dtype=i.dtype), i])
