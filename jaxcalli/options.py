@@ -29,6 +29,7 @@ __all__ = [
     "DEFAULT_K_T",
     "DEFAULT_KNOT_INTERVAL",
     "DEFAULT_MIN_SEGMENT_TIME",
+    "DEFAULT_TRACKING_WEIGHT",
     "DEFAULT_W_G",
     "LayoutOptions",
     "NEWTON_MAX_SEGMENTS",
@@ -59,6 +60,12 @@ integral. Chosen on the paper's two examples with the default ``w_g``
 (``experiments/resegmentation.py``): the total time drops by about a third while ``f`` and the
 jerk integral drop too. Much smaller values (1e-6) lengthen the flight instead: the jerk term
 wins. Scale it with ``w_g``. With fixed total time no ``k_T`` is used."""
+
+DEFAULT_TRACKING_WEIGHT = 30.0
+"""Default weight ``w`` (1/s) of the predicted tip error in the re-timed plan's QP
+(:mod:`jaxcalli.qp.tip`): measured on 光, 成 and 一马当先 (``experiments/results/retiming_ink.md``,
+``retiming_tracking.md``), the flown ink of every one better than at weight 0 and than at the
+path's own times, the re-timing converging in as many iterations (``--tracking-weight``)."""
 
 DEFAULT_MIN_SEGMENT_TIME = 0.05
 """Shortest duration between consecutive waypoints, seconds (a tenth of the default knot spacing)."""
@@ -139,8 +146,9 @@ class TimingOptions:
         tracking_weight: ``w`` (1/s, >= 0) of the predicted-tracking-error term: the re-timed plan
             is the minimum-jerk QP's with ``w P`` in its objective (:mod:`jaxcalli.qp.tip`, ``P`` the
             predicted tip swing over the pen-down segments, m^2 s) and the re-timing minimises that
-            QP's optimal value (:mod:`jaxcalli.timing.tracking`); 0: the minimum-jerk QP alone, the
-            plans before the term, bit for bit. Needs solver ``"banded"`` or ``"interior"``.
+            QP's optimal value (:mod:`jaxcalli.timing.tracking`); default
+            :data:`DEFAULT_TRACKING_WEIGHT`; 0: the minimum-jerk QP alone, the plans before the term,
+            bit for bit. Needs solver ``"banded"`` or ``"interior"`` (the others raise).
 
     Static fields (``mode``, ``method``, ``max_iter``, ``window``, ``gradient``, ``h``,
     ``max_backtracks``, ``trial``, ``nonmonotone``, ``memory``, ``newton_after``) compile a new program when
@@ -168,7 +176,7 @@ class TimingOptions:
     memory: int = _static(10)
     newton_after: int = _static(5)
     newton_start: float = 0.1
-    tracking_weight: float = 0.0
+    tracking_weight: float = DEFAULT_TRACKING_WEIGHT
 
     def __post_init__(self) -> None:
         # Only Python values are checked: JAX rebuilds the object with traced leaves under jit.

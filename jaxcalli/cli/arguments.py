@@ -11,7 +11,7 @@ import argparse
 import math
 import re
 
-from ..options import DEFAULT_K_T, DEFAULT_W_G, EXECUTORS, METHODS, PathOptions
+from ..options import DEFAULT_K_T, DEFAULT_TRACKING_WEIGHT, DEFAULT_W_G, EXECUTORS, METHODS, PathOptions
 
 __all__ = [
     "DEFAULT_OUT",
@@ -185,10 +185,11 @@ def _planner_group(p: argparse.ArgumentParser, from_defaults: PathOptions) -> No
     g.add_argument(
         "--tracking-weight",
         type=nonnegative,
-        default=0.0,
+        default=DEFAULT_TRACKING_WEIGHT,
         metavar="W",
         help="weight (1/s) of the predicted tip error (the brush's swing with the tilt) in the "
-        "re-segmentation's cost (default: 0, off)",
+        f"re-segmented plan's QP and so in the re-segmentation's cost (default: {DEFAULT_TRACKING_WEIGHT:g}; "
+        "0: off, the minimum-jerk plan)",
     )
     g.add_argument(
         "--executor",
@@ -297,7 +298,7 @@ def plan_options(args):
             mode="free" if args.free_time else "fixed",
             k_T=args.time_cost,
             method=args.retime_method,
-            tracking_weight=float(getattr(args, "tracking_weight", 0.0)),
+            tracking_weight=float(getattr(args, "tracking_weight", DEFAULT_TRACKING_WEIGHT)),
         )
     bounds = None
     if any(v is not None for v in (args.max_accel, args.max_accel_z, args.max_thrust, args.min_thrust)):
