@@ -177,7 +177,8 @@ def _plan_one(
 ):
     """One problem through :func:`jaxcalli.plan_batch` (a batch of one, on its own unpadded spline: the
     same driver and final solve as every batch); its :attr:`~jaxcalli.batched.BatchPlan.error` raised.
-    ``pen_down``: its ``(N,)`` flags, the segments of the re-timing's tracking term (None: every segment)."""
+    ``pen_down``: its ``(N,)`` flags, the segments of the re-timing's tracking term (None: every segment;
+    :func:`plan_waypoints` passes its own, all False without ``pen_down``: no term)."""
     from .batched import plan_batch
 
     if resegment is not None and not isinstance(resegment, TimingOptions):
@@ -252,7 +253,8 @@ def plan_waypoints(
         spans: span count, default :func:`~jaxcalli.default_spans`.
         solver: the QP solver (see :func:`solve_min_jerk`).
         pen_down: ``(N,)`` booleans, True where the waypoint has the brush on the board
-            (recorded in the file; default all False).
+            (recorded in the file; default all False); the segments of the re-timing's tracking term
+            (``resegment.tracking_weight`` > 0): without pen-down waypoints the term is off.
         name: what is written (e.g. the character).
         board_z: board surface height in metres; the brush touches where ``z <= board_z``.
         strokes: optional input strokes on the board, a sequence of ``(K, 2)`` arrays in metres.
@@ -284,7 +286,7 @@ def plan_waypoints(
         raise InputError(f"board_z must be one number (metres), got shape {z.shape}")
     board_z = float(z)
     stroke_arrays = _strokes(strokes)
-    plan = _plan_one(problem, spans, spec, solver, resegment, progress, None if pen_down is None else flags)
+    plan = _plan_one(problem, spans, spec, solver, resegment, progress, flags)  # the tracking term's segments
     resegment_block = None
     if plan.timing is not None and resegment is not None:
         resegment_block = resegment_stats(plan.timing, resegment, float(problem.duration))
