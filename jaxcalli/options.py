@@ -50,16 +50,18 @@ still rounds the corners; 1e-3 strays 9 to 13 mm on the same characters."""
 DEFAULT_KNOT_INTERVAL = 0.5
 """Longest default knot spacing in seconds (the time resolution of the default spline)."""
 
-DEFAULT_K_T = 1e-4
+DEFAULT_K_T = 4e-4
 """Default time cost ``k_T`` in m^2/s for free total time.
 
 At the optimum ``df/dT_i = -k_T`` for every segment above the minimum duration, so ``k_T`` is
-the increase of ``f`` accepted to save a second: 1e-4 m^2/s is, per second saved, a 1 mm error on
-each of 100 waypoints, or the default jerk weight (1e-4 s^5) times one unit (m^2/s^5) of jerk
-integral. Chosen on the paper's two examples with the default ``w_g``
-(``experiments/resegmentation.py``): the total time drops by about a third while ``f`` and the
-jerk integral drop too. Much smaller values (1e-6) lengthen the flight instead: the jerk term
-wins. Scale it with ``w_g``. With fixed total time no ``k_T`` is used."""
+the increase of ``f`` accepted to save a second: 4e-4 m^2/s is, per second saved, a 2 mm error on
+each of 100 waypoints. It must stand against the whole QP value, which since the tracking term
+(:data:`DEFAULT_TRACKING_WEIGHT`) is about 1e-3 m^2 for a character: chosen on the flown ink of
+光, 成 and 一马当先 (``experiments/retiming_ink.py``, ``experiments/results/retiming_ink.md``):
+with weight 30 the plans are 28-36 % shorter than the path's time, ink IoU >= 0.86 and RMS
+<= 2.8 mm while writing; the former 1e-4 (chosen with weight 0) shortened them by only 1-12 %.
+Much smaller values (1e-6) lengthen the flight instead: the jerk term wins. Scale it with ``w_g``
+and the tracking weight. With fixed total time no ``k_T`` is used."""
 
 DEFAULT_TRACKING_WEIGHT = 30.0
 """Default weight ``w`` (1/s) of the predicted tip error in the re-timed plan's QP
