@@ -23,10 +23,7 @@ import numpy as np
 import jaxcalli as jc
 
 EXECUTORS = ("loop", "threads", "vmap")
-METHODS = {
-    "L-BFGS, tol 1e-3 (default)": jc.TimingOptions(),
-    "Newton, tol 1e-6": jc.TimingOptions(method="newton"),
-}
+METHODS = {"L-BFGS, tol 1e-3 (default)": jc.TimingOptions(), "Newton, tol 1e-6": jc.TimingOptions(method="newton")}
 
 
 def difference(a: jc.Plan, b: jc.Plan, step: float = 0.01) -> tuple[float, float]:

@@ -266,7 +266,7 @@ def plan_batch(
         executor: one of :data:`EXECUTORS` (the choice is logged on the ``jaxcalli`` logger).
         pen_down: optional ``(N,)`` booleans per problem, True where the waypoint has the brush on
             the board: the segments of the re-timing's tracking term (``options.tracking_weight``
-            > 0, :mod:`jaxcalli.timing.tracking`); None: every segment counts.
+            > 0, :mod:`jaxcalli.timing.tracking`); None: no segment counts (the term is off).
 
     Returns:
         One :class:`BatchPlan` per problem, in order; each equals its unbatched plan

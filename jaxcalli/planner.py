@@ -177,8 +177,8 @@ def _plan_one(
 ):
     """One problem through :func:`jaxcalli.plan_batch` (a batch of one, on its own unpadded spline: the
     same driver and final solve as every batch); its :attr:`~jaxcalli.batched.BatchPlan.error` raised.
-    ``pen_down``: its ``(N,)`` flags, the segments of the re-timing's tracking term (None: every segment;
-    :func:`plan_waypoints` passes its own, all False without ``pen_down``: no term)."""
+    ``pen_down``: its ``(N,)`` flags, the segments of the re-timing's tracking term (None: none, the
+    term is off; :func:`plan_waypoints` passes its own)."""
     from .batched import plan_batch
 
     if resegment is not None and not isinstance(resegment, TimingOptions):

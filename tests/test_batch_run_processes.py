@@ -12,6 +12,7 @@ from jaxcalli.batch import read_manifest
 from jaxcalli.batch.manifest import LOCK
 
 from .batch_helpers import latest, records, stroke_files
+from .signals import sigint_default
 
 N = 240  # enough characters that the run is still planning when the signal arrives, on a loaded machine too
 
@@ -51,7 +52,8 @@ def _done(out) -> int:
 
 def _start_and_stop(cmd, env, out, at_least: int, sig) -> subprocess.CompletedProcess:
     """Start ``cmd``, wait until the manifest says ``at_least`` characters are done, send ``sig``."""
-    p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    with sigint_default():
+        p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 240
     while _done(out) < at_least and p.poll() is None and time.monotonic() < deadline:
         time.sleep(0.02)

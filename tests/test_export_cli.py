@@ -135,7 +135,8 @@ def test_guang_by_default_in_parts_the_firmware_takes_and_the_printed_deviation_
     manifest = json.loads(files["光.crazyflie.json"])
     assert [p["file"] for p in manifest["parts"]] == [f"光.crazyflie.part{k:02d}.csv" for k in range(1, len(parts) + 1)]
     # a later export into the same folder that needs fewer files removes the parts it does not write again
-    assert cli.main(["export", str(guang), "--format", "crazyflie", "--memory-bytes", "9000", "--out", str(out), "-q"]) == 0
+    # (the default plan, re-timed with the tracking term, needs 9000-16000 bytes: two parts at 9000)
+    assert cli.main(["export", str(guang), "--format", "crazyflie", "--memory-bytes", "16000", "--out", str(out), "-q"]) == 0
     assert _files(out) == ["光.crazyflie.csv"]
 
 

@@ -13,6 +13,8 @@ import pytest
 import jaxcalli.cli as cli
 from jaxcalli.pad.cli import INSTALL_HINT
 
+from .signals import sigint_default
+
 
 def test_pad_is_a_subcommand_with_its_options(capsys):
     assert cli.main(["--help"]) == 0
@@ -54,13 +56,14 @@ def test_a_real_run_prints_a_url_that_serves_the_page_and_stops_on_ctrl_c_or_sig
     pytest.importorskip("uvicorn")
     code = "import sys; from jaxcalli.cli import main; sys.exit(main(sys.argv[1:]))"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen(
-        [sys.executable, "-c", code, "pad", "--port", "0", "--no-browser", "--out", str(tmp_path)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=env,
-    )
+    with sigint_default():
+        proc = subprocess.Popen(
+            [sys.executable, "-c", code, "pad", "--port", "0", "--no-browser", "--out", str(tmp_path)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+        )
     try:
         line = proc.stdout.readline()
         assert line.startswith("jaxcalli pad: http://127.0.0.1:") and "/#token=" in line, line + proc.stderr.read()

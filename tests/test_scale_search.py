@@ -69,7 +69,7 @@ def test_scale_to_meet_is_exact_for_acceleration_and_sufficient_for_velocity(see
         assert not verify_bounds(slower, spec)["bounds_met"]
 
 
-@pytest.mark.parametrize("bound", [0.05, 0.01, 0.001])
+@pytest.mark.parametrize("bound", [0.02, 0.01, 0.001])  # all below what the path's own times need
 def test_the_stretched_unbounded_plan_meets_the_bounds_and_passes_the_same_check(one, bound):
     prep, plan = one
     spec = BoundSpec(max_accel=bound)

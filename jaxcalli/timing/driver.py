@@ -340,8 +340,8 @@ def resegment(
         progress: optional ``progress(iteration, objective, stationarity, step)`` called on the
             host every :data:`PROGRESS_EVERY` iterations (no recompilation).
         pen_down: optional ``(N,)`` booleans, True where the waypoint has the brush on the board:
-            the segments of the tracking term (``options.tracking_weight`` > 0); None: every
-            segment counts.
+            the segments of the tracking term (``options.tracking_weight`` > 0); None: no segment
+            counts (no pen state, no tip swing to predict: ``f`` alone).
 
     Returns:
         :class:`~jaxcalli.timing.ResegmentResult`; ``with_durations(problem, result.durations)``
@@ -361,7 +361,7 @@ def resegment(
     equality, bounded = solver_pair(solver, spans, box is not None)
     one_progress = None if progress is None else (lambda *report: progress(*(np.asarray(a)[0] for a in report)))
     n = problem.times.shape[0]
-    flags = np.ones(n, bool) if pen_down is None else check_pen_down(pen_down, n)
+    flags = np.zeros(n, bool) if pen_down is None else check_pen_down(pen_down, n)
     batch = batch_of_one(problem, spans, box, velocity, flags)
     result = resegment_batch(batch, options, bounded, one_progress, equality)
     one = unbatch(result, 0, problem.times.shape[0] - 1)

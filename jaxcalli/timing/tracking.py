@@ -52,10 +52,10 @@ def check_pen_down(pen_down: Any, n: int, name: str = "pen_down") -> np.ndarray:
 
 
 def pen_down_flags(pen_down: Any, sizes: list[int]) -> list[np.ndarray]:
-    """Per problem of ``sizes`` waypoints its ``(N,)`` pen-down flags (all True when ``pen_down`` is
-    None: every segment counts), checked."""
+    """Per problem of ``sizes`` waypoints its ``(N,)`` pen-down flags (all False when ``pen_down`` is
+    None: no segment counts, the tracking term is off), checked."""
     if pen_down is None:
-        return [np.ones(n, bool) for n in sizes]
+        return [np.zeros(n, bool) for n in sizes]
     pen_down = list(pen_down)
     if len(pen_down) != len(sizes):
         raise InputError(f"pen_down has {len(pen_down)} entries for {len(sizes)} problems")
