@@ -174,5 +174,7 @@ def test_solvers_without_the_term_refuse_it(small, solver):
 def test_re_timing_with_a_dense_solver_and_the_term_raises_before_solving(small):
     problem, spans, seg = small
     o = timing.TimingOptions(tracking_weight=W, max_iter=3)
+    down = np.ones(problem.times.shape[0], bool)  # the term needs pen-down flags: without them it is off
     with pytest.raises(InputError, match="solver 'kkt' does not take the tracking term"):
-        timing.resegment(problem, spans, o, solver="kkt")
+        timing.resegment(problem, spans, o, solver="kkt", pen_down=down)
+    assert timing.resegment(problem, spans, o, solver="kkt").iterations <= 3  # no flags: f alone, which kkt solves
