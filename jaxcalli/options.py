@@ -81,13 +81,15 @@ EXECUTORS = ("auto", "vmap", "loop", "threads")
 MODES = ("fixed", "free")
 """Re-segmentation modes: total time kept, or free with a time cost ``k_T``."""
 
-NEWTON_MAX_SEGMENTS = 2000
-"""Most durations ``method="newton"`` takes: its Hessian is a dense ``(S, S)`` matrix (32 MB at
-2000, with ``P^{-1} C`` three times that); longer paths take ``"lbfgs"``."""
+NEWTON_MAX_SEGMENTS = 2047
+"""Most durations (padded, for a batch) that ``method="newton"`` gives its Newton end game: the
+Hessian is a dense ``(S, S)`` matrix (34 MB at 2047, the KanjiVG bucket of 2048 waypoints, with
+``P^{-1} C`` about twice that). Longer paths (a line of many characters) run its first phase,
+projected L-BFGS, alone, to the same ``tol`` and ``max_iter``."""
 
-METHODS = ("lbfgs", "gradient", "newton")
-"""Re-segmentation optimisers: projected L-BFGS (default), the paper's projected gradient descent,
-projected L-BFGS with a Newton end game on the exact Hessian."""
+METHODS = ("newton", "lbfgs", "gradient")
+"""Re-segmentation optimisers: projected L-BFGS with a Newton end game on the exact Hessian
+(default), projected L-BFGS alone, the paper's projected gradient descent (the baseline)."""
 GRADIENTS = ("ad", "envelope", "forward", "central")
 
 
@@ -112,8 +114,11 @@ class TimingOptions:
 
     Attributes:
         mode: ``"fixed"`` keeps the total time; ``"free"`` lets it change, with the time cost.
-        method: the optimiser: ``"lbfgs"`` (default), projected L-BFGS with an active set at the
-            floor (:mod:`jaxcalli.timing.lbfgs`), stopped by the KKT residual ``tol``; or
+        method: the optimiser: ``"newton"`` (default), projected L-BFGS until the set of
+            durations at the floor settles, then Newton steps on the exact Hessian
+            (:mod:`jaxcalli.timing.newton`; up to :data:`NEWTON_MAX_SEGMENTS` durations, L-BFGS
+            alone beyond), stopped by the KKT residual ``tol``; ``"lbfgs"``, projected L-BFGS with
+            an active set at the floor (:mod:`jaxcalli.timing.lbfgs`), stopped the same way; or
             ``"gradient"``, the paper's scaled projected gradient descent with Armijo backtracking
             (:mod:`jaxcalli.timing.descent`), stopped by ``rtol`` / ``gtol``, kept for comparison.
         k_T: time cost in m^2/s (``mode="free"`` only), default :data:`DEFAULT_K_T`.
@@ -121,7 +126,8 @@ class TimingOptions:
         max_iter: iteration cap.
         tol: ``"lbfgs"`` and ``"newton"`` stop when the KKT residual
             (:func:`jaxcalli.timing.kkt_residual`, relative) is at most this; default (None):
-            1e-3 for ``"lbfgs"``, 1e-6 for ``"newton"``.
+            1e-6 for ``"newton"`` (converged: every executor and batch size gives the same plan),
+            1e-3 for ``"lbfgs"``.
         rtol: stop when the objective fell by less than ``rtol`` (relative) per iteration, on
             average over the last ``window`` iterations (``"lbfgs"``: a stall guard).
         window: iterations averaged by the ``rtol`` test.
@@ -131,7 +137,7 @@ class TimingOptions:
             differentiation through the QP solve; ``"envelope"``, ``jax.grad`` of the Lagrangian at
             the solution (the same numbers to 1e-9 for half the cost: no adjoint solve);
             ``"forward"`` or ``"central"`` differences (``"gradient"`` only). Default (None):
-            ``"envelope"`` for ``"lbfgs"``, ``"ad"`` for ``"gradient"``.
+            ``"envelope"`` for ``"newton"`` and ``"lbfgs"``, ``"ad"`` for ``"gradient"``.
         h: finite-difference step (s), ``None`` for the method's default.
         armijo: sufficient-decrease constant ``c`` of ``F(x) <= F(T) + c grad F . (x - T)``.
         shrink: backtracking factor of the step.
@@ -158,7 +164,7 @@ class TimingOptions:
     """
 
     mode: str = _static("fixed")
-    method: str = _static("lbfgs")
+    method: str = _static("newton")
     k_T: float = DEFAULT_K_T
     min_segment_time: float = DEFAULT_MIN_SEGMENT_TIME
     max_iter: int = _static(500)
@@ -222,11 +228,6 @@ class TimingOptions:
 
     def check(self, segments: int, total: float) -> None:
         """Raise :class:`InputError` if these options cannot work for ``segments`` durations summing to ``total`` s."""
-        if self.method == "newton" and segments > NEWTON_MAX_SEGMENTS:
-            raise InputError(
-                f"method='newton' takes at most {NEWTON_MAX_SEGMENTS} segment durations (a dense Hessian), this path has "
-                f"{segments}: use method='lbfgs'"
-            )
         if self.mode == "fixed" and total <= segments * self.min_segment_time:
             raise InputError(
                 f"the total time {total:g} s cannot hold {segments} segments of at least min_segment_time = "

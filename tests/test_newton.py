@@ -57,14 +57,19 @@ def test_structured_and_ad_hessians_match_central_differences_of_the_gradient(pr
     assert np.abs(st - st.T).max() <= 1e-12 * scale
 
 
-def test_tracked_hessian_is_ads_and_matches_central_differences(problem):
-    """With the tracking term (weight 10) the Hessian is AD's (forward over reverse through the solve)."""
+def test_tracked_structured_hessian_is_ads_and_matches_central_differences(problem):
+    """With the tracking term (weight 10) the structured form (two banded solves, the term's
+    per-waypoint pieces) equals forward-over-reverse AD through the solve."""
     T = timing.durations(problem)
     segments = pen_down_segments(np.asarray([True, True, True, False, True, True]))
     be = SegmentCost(problem, banded.spline_tables(SPANS), get_solver("banded", SPANS), segments=segments, tracking_weight=10.0)
-    H = np.asarray(jax.jit(lambda T_: hessian(be, T_, jnp.ones_like(T_)))(T))
+    st = np.asarray(jax.jit(lambda T_: hessian(be, T_, jnp.ones_like(T_)))(T))
+    ad = np.asarray(jax.jit(lambda T_: ad_hessian(be, T_))(T))
     fd = _central_fd_hessian(be, T, 1e-5)
-    assert np.abs(H - fd).max() <= 1e-6 * np.abs(fd).max()
+    scale = np.abs(fd).max()
+    assert np.abs(st - fd).max() <= 1e-6 * scale
+    assert np.abs(st - ad).max() <= 1e-10 * scale
+    assert np.abs(st - st.T).max() <= 1e-12 * scale
 
 
 def test_newton_direction_solves_the_bordered_system():
@@ -151,7 +156,17 @@ def test_newton_options_are_checked():
         timing.TimingOptions(method="newton", newton_start=-1.0)
     with pytest.raises(InputError, match="gradient"):
         timing.TimingOptions(method="newton", gradient="central")
-    o = timing.TimingOptions(method="newton")
-    o.check(NEWTON_MAX_SEGMENTS, 1e4)
-    with pytest.raises(InputError, match="method='lbfgs'"):
-        o.check(NEWTON_MAX_SEGMENTS + 1, 1e4)
+    o = timing.TimingOptions()
+    assert (o.method, o.tol) == ("newton", 1e-6)  # converged by default
+    o.check(NEWTON_MAX_SEGMENTS + 1, 1e4)  # longer paths are taken (L-BFGS alone, below)
+
+
+def test_newton_above_its_size_limit_is_lbfgs_alone(problem, monkeypatch):
+    """Above NEWTON_MAX_SEGMENTS durations the Newton end game is left out of the program: the run
+    is projected L-BFGS's, iterate for iterate (a max_iter of its own, so the program is new)."""
+    import jaxcalli.timing.newton as newton
+
+    monkeypatch.setattr(newton, "NEWTON_MAX_SEGMENTS", 3)
+    runs = [timing.resegment(problem, SPANS, timing.TimingOptions(method=m, tol=1e-6, max_iter=77)) for m in ("newton", "lbfgs")]
+    assert int(runs[0].iterations) == int(runs[1].iterations) and int(runs[0].evaluations) == int(runs[1].evaluations)
+    np.testing.assert_array_equal(runs[0].durations, runs[1].durations)

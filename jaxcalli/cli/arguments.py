@@ -179,8 +179,9 @@ def _planner_group(p: argparse.ArgumentParser, from_defaults: PathOptions) -> No
         "--retime-method",
         choices=METHODS,
         default=METHODS[0],
-        help="re-segmentation optimiser: lbfgs (projected L-BFGS stopped by the KKT residual) "
-        "or gradient (the paper's projected gradient descent, the baseline) (default: lbfgs)",
+        help="re-segmentation optimiser: newton (projected L-BFGS, then Newton steps on the exact Hessian, "
+        "to KKT residual 1e-6), lbfgs (projected L-BFGS alone, to 1e-3) or gradient (the paper's projected "
+        "gradient descent, the baseline) (default: newton)",
     )
     g.add_argument(
         "--tracking-weight",

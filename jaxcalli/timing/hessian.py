@@ -17,12 +17,16 @@ single AD Hessian-vector product ``h = H v``, and with ``Pi = I - v w^T / (w^T v
 
     H = Pi^T H_G Pi + (w h^T Pi + Pi^T h w^T) / (w^T v) + w w^T (v^T h) / (w^T v)^2.
 
-With the tracking term (:mod:`jaxcalli.qp.tip`) the Hessian is AD's: ``G`` then also depends on the
-midpoint-rule sample times and the weights ``T_i / samples`` inside every segment, which the
-structured form above does not carry (checked against central differences, tests/test_newton.py).
+With the tracking term ``w E`` (:mod:`jaxcalli.qp.tip`'s ``P``) the structure is the same: with the
+spline's duration held, ``E = (L/g)^2 sum_k e_k F(t_k)`` (``e_k`` = +1 where a pen-down segment
+ends at ``t_k``, -1 where one starts, ``F(t) = integral_0^t |a_xy|^2``), again one term per waypoint
+time. It adds ``2 w (L/g)^2 e_k a_k . j_k`` to ``D_k`` (acceleration ``a`` and jerk ``j`` on x and
+y) and ``2 w (L/g)^2 e_k b''_k a_k^T`` to the x and y columns of ``C_k``, and the QP matrix ``P`` is
+then its grouped band (x and y with the term, z without): two banded solves (checked against AD and
+central differences, tests/test_newton.py). With bounds the Hessian is AD's.
 
 Memory: ``P^{-1} C`` is ``(n, N, 3)`` and ``H`` dense ``(S, S)``, so the Newton method is limited to
-:data:`~jaxcalli.options.NEWTON_MAX_SEGMENTS` durations (:meth:`~jaxcalli.TimingOptions.check`).
+:data:`~jaxcalli.options.NEWTON_MAX_SEGMENTS` durations (longer paths: L-BFGS alone).
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ import jax.numpy as jnp
 from jax import Array, lax
 
 from ..qp import banded
+from ..qp.tip import TIP_SWING, TRACKED_AXES
 from ..spline import locate
 from .cost import SegmentCost
 
@@ -53,8 +58,9 @@ def _knot_fixed_hessian(be: SegmentCost, T: Array) -> Array:
     t, total = problem.times, problem.times[-1]
     spans = tables.spans.astype(t.dtype)
     x = be.solve(T).x  # (n, 3)
-    data = banded.banded_qp(problem, tables)
-    factor = banded.band_cholesky(banded.pinned_system(data)[0])
+    term = be.term
+    data = banded.banded_qp(problem, tables, term)
+    factor = banded.factorise(banded.pinned_system(data)[0])  # shared (n, 4), or grouped (2, n, 4) with the term
 
     def basis(t_):
         index, r, _ = locate(t_, spans, total)
@@ -62,8 +68,12 @@ def _knot_fixed_hessian(be: SegmentCost, T: Array) -> Array:
         return jnp.einsum("kap,kp->ka", tables.coefficients[index], powers)
 
     ones = jnp.ones_like(t)  # row k depends on t_k alone: one tangent gives every derivative
+
+    def derivative(f):
+        return lambda t_: jax.jvp(f, (t_,), (ones,))[1]
+
     b, db = jax.jvp(basis, (t,), (ones,))
-    d2b = jax.jvp(lambda t_: jax.jvp(basis, (t_,), (ones,))[1], (t,), (ones,))[1]
+    d2b = derivative(derivative(basis))(t)
     rows = locate(t, spans, total)[0][:, None] + jnp.arange(banded.BAND + 1, dtype=jnp.int32)[None, :]  # (N, 4)
     window = x[rows]  # (N, 4, 3)
     e = jnp.einsum("ka,kad->kd", b, window) - problem.waypoints
@@ -71,10 +81,27 @@ def _knot_fixed_hessian(be: SegmentCost, T: Array) -> Array:
     w = problem.weights
     D = 2.0 * w * (jnp.sum(v * v, axis=1) + jnp.sum(e * acc, axis=1))
     Ck = 2.0 * w[:, None, None] * (db[:, :, None] * e[:, None, :] + b[:, :, None] * v[:, None, :])  # (N, 4, 3)
+    if term is not None:  # w E = w (L/g)^2 sum_k e_k F(t_k) on x and y (module doc)
+        zero = jnp.zeros((1,), t.dtype)
+        ends = jnp.concatenate([zero, term.segments]) - jnp.concatenate([term.segments, zero])
+        s = 2.0 * term.weight * TIP_SWING**2 * ends  # (N,)
+        a_xy = acc[:, :TRACKED_AXES]
+        jerk = jnp.einsum("ka,kad->kd", derivative(derivative(derivative(basis)))(t), window[:, :, :TRACKED_AXES])
+        D = D + s * jnp.sum(a_xy * jerk, axis=1)
+        Ck = Ck.at[:, :, :TRACKED_AXES].add(s[:, None, None] * d2b[:, :, None] * a_xy[:, None, :])
     Ck = jnp.where(data.pinned[rows][:, :, None], 0.0, Ck)
     N, n = t.shape[0], x.shape[0]
     C = jnp.zeros((n, N, 3), t.dtype).at[rows, jnp.arange(N)[:, None]].add(Ck)
-    X = banded.band_solve(factor, C.reshape(n, 3 * N)).reshape(n, N, 3)  # P^{-1} C
+    if factor.ndim == 2:
+        X = banded.band_solve(factor, C.reshape(n, 3 * N)).reshape(n, N, 3)  # P^{-1} C
+    else:  # one solve per group of axes, each with its own band
+        X = jnp.concatenate(
+            [
+                banded.band_solve(f, C[:, :, lo:hi].reshape(n, (hi - lo) * N)).reshape(n, N, hi - lo)
+                for f, (lo, hi) in zip(factor, banded.AXIS_GROUPS)
+            ],
+            axis=2,
+        )
     M = sum(jnp.einsum("kc,klc->kl", Ck[:, j], X[rows[:, j]]) for j in range(banded.BAND + 1))  # C^T P^{-1} C
     return jnp.diag(D) - M
 
@@ -87,7 +114,8 @@ def _suffix_sums(a: Array, axis: int) -> Array:
 
 
 def structured_hessian(be: SegmentCost, T: Array, mask: Array) -> Array:
-    """``(S, S)`` ``d^2 f / dT^2`` at durations ``T`` by the structured form (equality QP only;
+    """``(S, S)`` ``d^2 f / dT^2`` at durations ``T`` by the structured form (equality QP, with or
+    without the tracking term;
     ``mask``: the real segments, zero rows and columns elsewhere)."""
     A = _knot_fixed_hessian(be, T)[1:, 1:]  # t_j = T_0 + ... + T_{j-1}: drop t_0 = 0
     HG = _suffix_sums(_suffix_sums(A, 0), 1)
@@ -102,7 +130,8 @@ def structured_hessian(be: SegmentCost, T: Array, mask: Array) -> Array:
 
 
 def hessian(be: SegmentCost, T: Array, mask: Array) -> Array:
-    """``(S, S)`` the exact Hessian: structured for the equality QP, AD with bounds or the tracking term."""
-    if be.bounds is not None or be.tracked:
+    """``(S, S)`` the exact Hessian: structured for the equality QP (with or without the tracking
+    term), AD with bounds."""
+    if be.bounds is not None:
         return ad_hessian(be, T) * (mask[:, None] * mask[None, :])
     return structured_hessian(be, T, mask)

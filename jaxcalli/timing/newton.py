@@ -7,8 +7,8 @@ iterations of the second phase, never as the unused branch of a select):
   until the set of free durations (those not held at the floor ``T_min``) has stayed the same for
   ``newton_after`` iterations in a row;
 * **Newton end game**: the exact Hessian ``H = d^2 f / dT^2`` (:func:`~jaxcalli.timing.hessian.hessian`:
-  the structured form, one banded solve with ``3 N`` right-hand sides; forward-over-reverse AD
-  with bounds), and the Newton step of the equality-constrained quadratic model on the free
+  the structured form, banded solves with ``3 N`` right-hand sides, the tracking term included;
+  forward-over-reverse AD with bounds), and the Newton step of the equality-constrained quadratic model on the free
   durations,
 
       [[H_ff, a_f], [a_f^T, 0]] [d_f; lambda] = [-g_f; 0]     (fixed total time, a = T_0)
@@ -22,6 +22,9 @@ iterations of the second phase, never as the unused branch of a select):
   time: 225 iterations in all instead of 248 with the L-BFGS direction there, issue 21); only if
   no shift gives one is the L-BFGS direction taken. A Newton step whose line search fails sends
   the loop back to the first phase.
+
+Above :data:`~jaxcalli.options.NEWTON_MAX_SEGMENTS` durations (padded) the second phase is left
+out of the program: projected L-BFGS alone, to the same ``tol`` and ``max_iter``.
 
 The gradient is that of ``options.gradient`` (the envelope formula by default). ``evaluations`` counts a Hessian as one evaluation. Why the two phases: projected
 Newton from the start changes the active set a few durations at a time and ends in a worse local
@@ -37,7 +40,7 @@ import jax.numpy as jnp
 import jax.scipy.linalg
 from jax import Array, lax
 
-from ..options import TimingOptions
+from ..options import NEWTON_MAX_SEGMENTS, TimingOptions
 from ..status import Status
 from . import lbfgs
 from .cost import SegmentCost
@@ -174,6 +177,9 @@ def advance(be: SegmentCost, ns: NewtonState, mask: Array, o: TimingOptions, sto
 
     def settled(s: NewtonState):
         return running(s) & ready(s)
+
+    if ns.inner.u.shape[-1] > NEWTON_MAX_SEGMENTS:  # no dense Hessian of this size: L-BFGS alone
+        return lax.while_loop(running, lambda s: _quasi_newton(be, s, o), ns)
 
     def both(s: NewtonState):
         s = lax.while_loop(settling, lambda s: _quasi_newton(be, s, o), s)
