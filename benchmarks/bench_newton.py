@@ -1,20 +1,21 @@
 """Benchmark: Newton re-timing (``method="newton"``) against projected L-BFGS (issue 21).
 
 For 光, 成, 永 and ``tests/data/tablet.json``, fixed and free total time, the re-timing alone
-(:func:`jaxcalli.timing.resegment` on the problem of the path's own times, default options but
-``method``, ``tol``, ``newton_start`` and ``max_iter = 1000``): iterations, evaluations (QP solves
-of the line searches; a Newton run adds one per Hessian), Hessians, the final KKT residual, the
-objective and the warm time (median of repeats, compiled once before).
+(:func:`jaxcalli.timing.resegment` on the problem of the path's own times with its pen-down flags,
+so with the default tracking term, as ``jaxcalli write`` re-times; default options but ``method``,
+``tol``, ``newton_start`` and ``max_iter = 1000``): iterations, evaluations (QP solves of the line
+searches; a Newton run adds one per Hessian), the final KKT residual, the objective and the warm
+time (median of repeats, compiled once before).
 
-Rows: L-BFGS to the old default ``tol = 1e-3``; L-BFGS to ``1e-6`` (its best: the lowest cost it
-reaches in 1000 iterations); Newton to ``1e-6`` starting its end game at KKT ``1e-1`` (the default
-``newton_start``) and ``1e-3``.
+Rows: L-BFGS to its default ``tol = 1e-3``; L-BFGS to ``1e-6`` (its best: the lowest cost it
+reaches in 1000 iterations); Newton (the default method) to ``1e-6`` starting its end game at KKT
+``1e-1`` (the default ``newton_start``) and ``1e-3``.
 
     python benchmarks/bench_newton.py            # about 10 minutes on 2 cores
     python benchmarks/bench_newton.py --quick    # 一 fixed only (table under results/quick/)
 
 A second table times the two pieces of a Newton step on each source's start (warm, jitted): the
-structured Hessian (:func:`jaxcalli.timing.structured_hessian`) and the dense Cholesky solve of the
+structured Hessian (:func:`jaxcalli.timing.structured_hessian`, with the tracking term) and the dense Cholesky solve of the
 Newton direction. The dense solve goes through jaxlib's LAPACK (scipy's OpenBLAS): with OpenBLAS's
 own threads on a loaded 2-core machine it is up to 40 times slower than with
 ``OPENBLAS_NUM_THREADS=1`` (issue 21), so the header records that variable.
@@ -25,6 +26,7 @@ Wall-clock figures on a shared machine: compare rows of one run, not runs.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 from pathlib import Path
@@ -39,9 +41,11 @@ import numpy as np  # noqa: E402
 
 import jaxcalli as jc  # noqa: E402
 from jaxcalli import planner, timing  # noqa: E402
+from jaxcalli.options import DEFAULT_TRACKING_WEIGHT  # noqa: E402
 from jaxcalli.pipeline import prepare  # noqa: E402
 from jaxcalli.timing.cost import segment_cost_for  # noqa: E402
 from jaxcalli.timing.newton import newton_direction  # noqa: E402
+from jaxcalli.timing.tracking import pen_down_segments  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = Path(__file__).parent / "results" / "newton.md"
@@ -49,25 +53,27 @@ TABLET = ROOT / "tests" / "data" / "tablet.json"
 RUNS = (
     ("L-BFGS, tol 1e-3", dict(method="lbfgs", tol=1e-3)),
     ("L-BFGS, tol 1e-6", dict(method="lbfgs", tol=1e-6)),
-    ("Newton from KKT 1e-1 (default), tol 1e-6", dict(method="newton", tol=1e-6)),
+    ("Newton (default), from KKT 1e-1, tol 1e-6", dict(method="newton", tol=1e-6)),
     ("Newton from KKT 1e-3, tol 1e-6", dict(method="newton", tol=1e-6, newton_start=1e-3)),
 )
 
 
 def _problem(source):
+    """``(problem, spans, pen_down)`` of ``source``'s path at its own times."""
     options = jc.PlanOptions()
     prep = prepare(source, options)
     wp = prep.waypoints
-    return planner.make_problem(wp.points, wp.times, wp.weights, w_g=options.w_g, spans=prep.spans)[0], prep.spans
+    problem = planner.make_problem(wp.points, wp.times, wp.weights, w_g=options.w_g, spans=prep.spans)[0]
+    return problem, prep.spans, np.asarray(wp.pen_down)
 
 
 def rows_for(source, mode, repeats) -> list:
-    problem, spans = _problem(source)
+    problem, spans, pen_down = _problem(source)
     label = Path(source).name if "/" in str(source) else source
     rows, best = [], np.inf
     for name, settings in RUNS:
         options = jc.TimingOptions(mode=mode, max_iter=1000, **settings)
-        run = lambda o=options: timing.resegment(problem, spans, o)
+        run = lambda o=options: timing.resegment(problem, spans, o, pen_down=pen_down)
         r = run()
         seconds = _bench.measure(run, repeats=repeats, warmup=0).median
         it = int(r.iterations)
@@ -84,10 +90,15 @@ def rows_for(source, mode, repeats) -> list:
 
 def step_row(source, repeats) -> list:
     """``[source, durations, ms per structured Hessian, ms per dense Newton direction]`` at the start."""
-    problem, spans = _problem(source)
+    problem, spans, pen_down = _problem(source)
     T = timing.durations(problem)
     mask = jnp.ones_like(T)
-    hess = jax.jit(lambda T_: timing.structured_hessian(segment_cost_for(problem, spans), T_, mask))
+    segments = pen_down_segments(pen_down)
+
+    def cost():
+        return dataclasses.replace(segment_cost_for(problem, spans), segments=segments, tracking_weight=DEFAULT_TRACKING_WEIGHT)
+
+    hess = jax.jit(lambda T_: timing.structured_hessian(cost(), T_, mask))
     H = hess(T)
     H = H + (1e-9 - float(jnp.min(jnp.linalg.eigvalsh(H)))) * jnp.eye(T.shape[0])  # positive definite
     direction = jax.jit(lambda H_: newton_direction(H_, T, mask > 0, T, "fixed"))

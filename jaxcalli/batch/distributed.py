@@ -48,12 +48,15 @@ class DaskExecutor:
         futures = [self.client.submit(fn, *args, pure=False, key=f"{prefix}-{i}") for i, args in enumerate(calls)]
         index = {f.key: i for i, f in enumerate(futures)}
         self._futures = futures
-        for f in distributed.as_completed(futures):
+        done = distributed.as_completed(futures)
+        for f in done:
             if f.status == "finished":
                 yield index[f.key], f.result(), None
             elif f.status == "error":
                 yield index[f.key], None, f.exception()
-            # "cancelled": only after close(cancel=True)
+            elif f.status != "cancelled":  # "cancelled": only after close(cancel=True)
+                # finished, then lost with its worker before we read it: Dask runs it again; wait for that
+                done.add(f)
         self._futures = []
 
     def close(self, cancel: bool = False) -> None:
