@@ -4,8 +4,8 @@
 
 Issue 21: stopping the re-timing at KKT 1e-3 leaves plans that depend on how they were computed
 (a padded ``vmap`` batch runs other arithmetic than a single plan, and an optimiser stopped early
-amplifies rounding into millimetres). For each method (the default L-BFGS at its tolerance 1e-3,
-and Newton to 1e-6) every character is planned alone (``plan_character``) and all together with
+amplifies rounding into millimetres). For each method (the default, Newton to 1e-6, and L-BFGS at
+its tolerance 1e-3) every character is planned alone (``plan_character``) and all together with
 ``executor`` ``loop``, ``threads`` and ``vmap`` (``plan_characters``); each plan is compared with
 the single plan of its character: the largest waypoint-time difference and the largest distance
 between the two trajectories sampled at the same times (every 10 ms over the shorter duration),
@@ -23,7 +23,7 @@ import numpy as np
 import jaxcalli as jc
 
 EXECUTORS = ("loop", "threads", "vmap")
-METHODS = {"L-BFGS, tol 1e-3 (default)": jc.TimingOptions(), "Newton, tol 1e-6": jc.TimingOptions(method="newton")}
+METHODS = {"Newton, tol 1e-6 (default)": jc.TimingOptions(), "L-BFGS, tol 1e-3": jc.TimingOptions(method="lbfgs")}
 
 
 def difference(a: jc.Plan, b: jc.Plan, step: float = 0.01) -> tuple[float, float]:
