@@ -4,10 +4,11 @@ Sections (all through the library pipeline, :func:`jaxcalli.plan_character`, wit
 ``jaxcalli write`` unless a row says otherwise):
 
 1. convergence: the KKT residual (``stats.resegment.kkt_residual``, relative), iterations and
-   the segment cost of projected L-BFGS (the default) against the paper's projected gradient
+   the optimised cost (``segment_cost`` plus the tracking term ``w P`` and, free, ``k_T T``) of the
+   default re-timing (``method="newton"``, to KKT 1e-6) against the paper's projected gradient
    descent (``method="gradient"``), fixed and free total time;
 2. warm complete plans of 光 (path, solve, re-segmentation, checks), without and with an active
-   ``--max-accel 0.01``;
+   ``--max-accel 0.1`` (issue 21: <= 100 ms) and ``0.01`` (issue 10: <= 300 ms);
 3. a sweep of ``--max-accel`` from 1 m/s² down past the infeasibility threshold: each plan is
    re-solved independently (proxsuite at the planned times: value within 1e-6, bounds met on
    dense samples) or ends in the shortest-time message; anything else is a solver failure;
@@ -44,7 +45,7 @@ from jaxcalli.errors import InfeasibleError, PlanCheckError  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = Path(__file__).parent / "results" / "retiming.md"
 TABLET = ROOT / "tests" / "data" / "tablet.json"
-KKT_TARGET = 1e-3
+KKT_TARGET = jc.TimingOptions().tol  # the default's: 1e-6
 SWEEP = (1.0, 0.3, 0.1, 0.03, 0.01, 0.003, 0.001, 0.0005, 0.0002, 0.0001)
 LINE = "永和九年在癸丑暮春之初会于会稽山"
 
@@ -53,7 +54,7 @@ def _met(ok: bool) -> str:
     return "met" if ok else "**missed**"
 
 
-def _options(mode="fixed", method="lbfgs", max_accel=None, **more):
+def _options(mode="fixed", method="newton", max_accel=None, **more):
     bounds = jc.BoundSpec(max_accel=max_accel) if max_accel is not None else None
     return jc.PlanOptions(timing=jc.TimingOptions(mode=mode, method=method), bounds=bounds, **more)
 
@@ -70,11 +71,11 @@ def convergence(sources, modes) -> tuple[str, bool]:
         label = Path(src).name if os.sep in str(src) else src
         for mode in modes:
             out = {}
-            for method in ("lbfgs", "gradient"):
+            for method in ("newton", "gradient"):
                 plan, seconds = _bench.once(lambda s=src, o=_options(mode, method): jc.plan_character(s, o))
                 r = plan.trajectory.stats["resegment"]
-                out[method] = (r, plan.trajectory.stats["segment_cost"] + _time_cost(plan, mode), seconds)
-            (rl, fl, tl), (rg, fg, tg) = out["lbfgs"], out["gradient"]
+                out[method] = (r, _optimised_cost(plan, mode), seconds)
+            (rl, fl, tl), (rg, fg, tg) = out["newton"], out["gradient"]
             ok = rl["kkt_residual"] <= KKT_TARGET and fl <= fg * (1 + 1e-9)
             ok_all &= ok
             rows.append(
@@ -96,28 +97,36 @@ def convergence(sources, modes) -> tuple[str, bool]:
     header = [
         "source",
         "mode",
-        "L-BFGS KKT",
+        "Newton KKT",
         "it",
         "status",
-        "L-BFGS cost",
+        "Newton cost",
         "gradient KKT",
         "it",
         "gradient cost",
-        "L-BFGS vs gradient",
-        "first-call s (L-BFGS / gradient)",
-        "KKT <= 1e-3, cost <= gradient's",
+        "Newton vs gradient",
+        "first-call s (Newton / gradient)",
+        f"KKT <= {KKT_TARGET:g}, cost <= gradient's",
     ]
     return _bench.table(header, rows), ok_all
 
 
-def _time_cost(plan, mode) -> float:
-    """The free-time objective adds ``k_T T`` (m²): the costs compared are the optimised ones."""
-    return jc.TimingOptions().k_T * plan.trajectory.duration if mode == "free" else 0.0
+def _optimised_cost(plan, mode) -> float:
+    """The cost the re-timing minimised (m²): ``f`` at the final times (``segment_cost``), plus the
+    tracking term ``w P`` and, free, the time cost ``k_T T``."""
+    stats = plan.trajectory.stats
+    time_cost = jc.TimingOptions().k_T * plan.trajectory.duration if mode == "free" else 0.0
+    return stats["segment_cost"] + stats["resegment"].get("tracking_term", 0.0) + time_cost
 
 
 def warm_plans(char, repeats) -> tuple[str, list]:
     rows, figures = [], []
-    for label, options, target in (("no bounds", _options(), 0.050), ("--max-accel 0.01", _options(max_accel=0.01), 0.300)):
+    cases = (
+        ("no bounds", _options(), 0.050),
+        ("--max-accel 0.1", _options(max_accel=0.1), 0.100),
+        ("--max-accel 0.01", _options(max_accel=0.01), 0.300),
+    )
+    for label, options, target in cases:
         try:
             seconds = _warm(lambda o=options: jc.plan_character(char, o), repeats)
             plan = jc.plan_character(char, options)
@@ -268,9 +277,9 @@ def main(argv=None) -> int:
         print(sections[-1], flush=True)
 
     table, _ = convergence(["一"] if q else ["光", "成", "永", str(TABLET)], ["fixed"] if q else ["fixed", "free"])
-    add("1. Convergence (KKT residual <= 1e-3, cost at or below projected gradient's)", table)
+    add(f"1. Convergence (KKT residual <= {KKT_TARGET:g}, cost at or below projected gradient's)", table)
     table, _ = warm_plans("一" if q else "光", 2 if q else 10)
-    add("2. Warm complete plan (<= 50 ms; <= 300 ms with --max-accel 0.01 active)", table)
+    add("2. Warm complete plan (<= 50 ms; <= 100 ms with --max-accel 0.1, <= 300 ms with 0.01)", table)
     table, failures = sweep(["一"] if q else ["光", "成", "永", "一"], (0.3, 0.01) if q else SWEEP)
     add(f"3. --max-accel sweep: {failures} solver failure(s) or failed re-solve(s); target 0: {_met(failures == 0)}", table)
     # --quick: no vmap-ed batch and no line (each a program of its own to compile; tests/test_batch.py covers vmap)
@@ -288,7 +297,7 @@ def main(argv=None) -> int:
     add("6. Cold start with the per-user compilation cache (second <= 40 % of the first)", table)
 
     text = (
-        f"# Re-timing (issue 10): targets, met or missed\n\n`python benchmarks/bench_retiming.py{' --quick' if q else ''}` "
+        f"# Re-timing (issues 10 and 21): targets, met or missed\n\n`python benchmarks/bench_retiming.py{' --quick' if q else ''}` "
         f"on {machine}. Wall-clock figures on a shared machine: compare rows of one run.\n\n" + "\n".join(sections)
     )
     _bench.write_text(_bench.output_path(args, RESULTS), text)
