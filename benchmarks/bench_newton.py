@@ -1,6 +1,7 @@
 """Benchmark: Newton re-timing (``method="newton"``) against projected L-BFGS (issue 21).
 
-For 光, 成, 永 and ``tests/data/tablet.json``, fixed and free total time, the re-timing alone
+For 光, 成, 永, ``tests/data/tablet.json`` and a line of four characters (永和九年 on one board),
+fixed and free total time, the re-timing alone
 (:func:`jaxcalli.timing.resegment` on the problem of the path's own times with its pen-down flags,
 so with the default tracking term, as ``jaxcalli write`` re-times; default options but ``method``,
 ``tol``, ``newton_start`` and ``max_iter = 1000``): iterations, evaluations (QP solves of the line
@@ -9,7 +10,7 @@ time (median of repeats, compiled once before).
 
 Rows: L-BFGS to its default ``tol = 1e-3``; L-BFGS to ``1e-6`` (its best: the lowest cost it
 reaches in 1000 iterations); Newton (the default method) to ``1e-6`` starting its end game at KKT
-``1e-1`` (the default ``newton_start``) and ``1e-3``.
+``1e-2`` (the default ``newton_start``), ``1e-1`` and ``1e-3``.
 
     python benchmarks/bench_newton.py            # about 10 minutes on 2 cores
     python benchmarks/bench_newton.py --quick    # 一 fixed only (table under results/quick/)
@@ -50,26 +51,38 @@ from jaxcalli.timing.tracking import pen_down_segments  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = Path(__file__).parent / "results" / "newton.md"
 TABLET = ROOT / "tests" / "data" / "tablet.json"
+LINE = "line:永和九年"  # 1,239 durations: where a structured Hessian costs about 150 ms
 RUNS = (
     ("L-BFGS, tol 1e-3", dict(method="lbfgs", tol=1e-3)),
     ("L-BFGS, tol 1e-6", dict(method="lbfgs", tol=1e-6)),
-    ("Newton (default), from KKT 1e-1, tol 1e-6", dict(method="newton", tol=1e-6)),
+    ("Newton (default), from KKT 1e-2, tol 1e-6", dict(method="newton", tol=1e-6)),
+    ("Newton from KKT 1e-1, tol 1e-6", dict(method="newton", tol=1e-6, newton_start=1e-1)),
     ("Newton from KKT 1e-3, tol 1e-6", dict(method="newton", tol=1e-6, newton_start=1e-3)),
 )
 
 
 def _problem(source):
-    """``(problem, spans, pen_down)`` of ``source``'s path at its own times."""
+    """``(problem, spans, pen_down)`` of ``source``'s path at its own times (``"line:TEXT"``: the
+    characters of TEXT side by side on one board, as ``--shared-board`` plans them)."""
     options = jc.PlanOptions()
+    if str(source).startswith("line:"):
+        options = jc.PlanOptions(layout=None)
+        source = jc.join_on_board([jc.builtin_character(c) for c in source[5:]], jc.LayoutOptions(), name="line")
     prep = prepare(source, options)
     wp = prep.waypoints
     problem = planner.make_problem(wp.points, wp.times, wp.weights, w_g=options.w_g, spans=prep.spans)[0]
     return problem, prep.spans, np.asarray(wp.pen_down)
 
 
+def _label(source) -> str:
+    if str(source).startswith("line:"):
+        return f"line {source[5:]}"
+    return Path(source).name if "/" in str(source) else source
+
+
 def rows_for(source, mode, repeats) -> list:
     problem, spans, pen_down = _problem(source)
-    label = Path(source).name if "/" in str(source) else source
+    label = _label(source)
     rows, best = [], np.inf
     for name, settings in RUNS:
         options = jc.TimingOptions(mode=mode, max_iter=1000, **settings)
@@ -104,7 +117,7 @@ def step_row(source, repeats) -> list:
     direction = jax.jit(lambda H_: newton_direction(H_, T, mask > 0, T, "fixed"))
     h = _bench.measure(hess, T, repeats=repeats).median
     d = _bench.measure(direction, H, repeats=repeats).median
-    label = Path(source).name if "/" in str(source) else source
+    label = _label(source)
     return [label, int(T.shape[0]), f"{1e3 * h:.1f}", f"{1e3 * d:.1f}"]
 
 
@@ -112,7 +125,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     _bench.add_output_args(parser, RESULTS, "一 fixed only")
     args = parser.parse_args(argv)
-    sources = ["一"] if args.quick else ["光", "成", "永", str(TABLET)]
+    sources = ["一"] if args.quick else ["光", "成", "永", str(TABLET), LINE]
     modes = ["fixed"] if args.quick else ["fixed", "free"]
     steps = [step_row(source, 5 if args.quick else 10) for source in sources]
     print(_bench.table(STEP_HEADER, steps), flush=True)

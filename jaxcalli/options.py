@@ -150,7 +150,10 @@ class TimingOptions:
         memory: ``"lbfgs"``, ``"newton"``: curvature pairs kept.
         newton_after: ``"newton"``: L-BFGS iterations with an unchanged set of durations at the
             floor before the Newton steps on the exact Hessian start (:mod:`jaxcalli.timing.newton`).
-        newton_start: ``"newton"``: the KKT residual below which the Newton steps may start.
+        newton_start: ``"newton"``: the KKT residual below which the Newton steps may start
+            (default 0.01: on a line of four characters, 1,239 durations, each structured Hessian
+            costs about 150 ms and Newton steps from 0.1 crept at 1e-2 for a dozen steps, 3.9 s
+            against 1.0 s from 0.01; characters re-time as fast from either).
         tracking_weight: ``w`` (1/s, >= 0) of the predicted-tracking-error term: the re-timed plan
             is the minimum-jerk QP's with ``w P`` in its objective (:mod:`jaxcalli.qp.tip`, ``P`` the
             predicted tip swing over the pen-down segments, m^2 s) and the re-timing minimises that
@@ -183,7 +186,7 @@ class TimingOptions:
     nonmonotone: int = _static(1)
     memory: int = _static(10)
     newton_after: int = _static(5)
-    newton_start: float = 0.1
+    newton_start: float = 0.01
     tracking_weight: float = DEFAULT_TRACKING_WEIGHT
 
     def __post_init__(self) -> None:
