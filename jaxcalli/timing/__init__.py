@@ -4,9 +4,10 @@
 * :mod:`~jaxcalli.timing.gradients`: ``df/dT`` by AD, the envelope theorem, forward and central differences;
 * :mod:`~jaxcalli.timing.projection`: the feasible durations (``T_i >= T_min``, total time kept or not);
 * :mod:`~jaxcalli.timing.descent`: scaled projected gradient descent with Armijo backtracking;
-* :mod:`~jaxcalli.timing.lbfgs`: projected L-BFGS (the default optimiser);
+* :mod:`~jaxcalli.timing.lbfgs`: projected L-BFGS;
 * :mod:`~jaxcalli.timing.newton`: projected L-BFGS until the active set settles, then Newton steps
-  on the exact Hessian (:mod:`~jaxcalli.timing.hessian`: structured banded form, or AD);
+  on the exact Hessian (:mod:`~jaxcalli.timing.hessian`: structured banded form, the tracking term
+  included, or AD with bounds): the default optimiser, to KKT 1e-6;
 * :mod:`~jaxcalli.timing.driver`: :func:`resegment_batch`, the one driver (padded batches, progress,
   bounds), and :func:`resegment`, a batch of one.
 
