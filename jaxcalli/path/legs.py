@@ -106,13 +106,21 @@ def _timestamp_scale(board: Character, writing_speed: float) -> float | None:
 
 class _StrokeNodes(NamedTuple):
     """``K`` waypoints along one stroke (before timing): positions ``(K, 2)`` m, heights ``(K,)`` m,
-    weights ``(K,)``, the turning segment of each leg ``(K - 1,)``, speed caps ``(K,)`` m/s."""
+    weights ``(K,)``, the turning segment of each leg ``(K - 1,)``, speed caps ``(K,)`` m/s, and
+    where each lies along the input stroke ``(K,)`` (m of its arc length)."""
 
     xy: np.ndarray
     z: np.ndarray
     w: np.ndarray
     seg: np.ndarray
     caps: np.ndarray
+    at: np.ndarray
+
+
+def _on_stroke(points: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """The points ``(K, 2)`` of the polyline ``points`` at arc lengths ``at`` ``(K,)`` (m)."""
+    s = arc_length(points)
+    return np.stack([np.interp(at, s, points[:, 0]), np.interp(at, s, points[:, 1])], axis=1)
 
 
 def _split(n: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -224,10 +232,14 @@ class _Builder:
         for z, dt in zip(*_vertical_leg(float(z0), float(z1), o), strict=True):
             self.add(xy, z, dt, o.contact_weight, z <= o.board_z, k)
 
-    def stroke_nodes(self, tp: np.ndarray, z_write: np.ndarray) -> _StrokeNodes:
-        """Waypoints along the turning points; long segments get intermediate ones, so the spline
-        stays on the board and on the line between turning points (it only fits waypoints)."""
+    def stroke_nodes(self, points: np.ndarray, idx: np.ndarray, z_write: np.ndarray) -> _StrokeNodes:
+        """Waypoints along the turning points ``points[idx]``; long segments get intermediate ones,
+        so the spline stays on the board and on the stroke (it only fits waypoints). With
+        ``follow_stroke`` they lie on the input stroke, at the share of its arc between the two
+        turning points that they have of the chord; else on the chord (the turning points' polygon,
+        up to ``threshold`` off a curved stroke)."""
         o = self.o
+        tp = points[idx]
         d = tp[1:] - tp[:-1]
         n = np.maximum(1, np.ceil(np.hypot(d[:, 0], d[:, 1]) / o.stroke_spacing).astype(int))
         seg, f, end = _split(n)
@@ -235,15 +247,19 @@ class _Builder:
         if o.writing_accel > 0:
             vcorner = corner_speeds(tp, o.writing_speed, o.writing_accel, o.threshold)
             caps = np.where(end, vcorner[seg + 1], caps)
+        s = arc_length(points)[idx]
+        at = np.concatenate([s[:1], s[seg] + f * (s[seg + 1] - s[seg])])
+        xy = np.concatenate([tp[:1], tp[seg] + f[:, None] * d[seg]])
         return _StrokeNodes(
-            np.concatenate([tp[:1], tp[seg] + f[:, None] * d[seg]]),
+            _on_stroke(points, at) if o.follow_stroke else xy,
             np.concatenate([z_write[:1], (1 - f) * z_write[seg] + f * z_write[seg + 1]]),
             np.concatenate([[o.contact_weight], np.where(end & (seg == tp.shape[0] - 2), o.contact_weight, 1.0)]),
             seg,
             np.concatenate([[0.0], caps]),
+            at,
         )
 
-    def refine_slow_parts(self, nodes: _StrokeNodes) -> _StrokeNodes:
+    def refine_slow_parts(self, points: np.ndarray, nodes: _StrokeNodes) -> _StrokeNodes:
         """The slow parts (starting, stopping, corners) get waypoints at most ``waypoint_interval``
         apart in time too: a long gap between two waypoints lets z ring above the board."""
         o = self.o
@@ -253,12 +269,15 @@ class _Builder:
             if np.all(extra == 1):
                 break
             i, f, end = _split(extra)
+            at = np.concatenate([nodes.at[:1], (1 - f) * nodes.at[i] + f * nodes.at[i + 1]])
+            xy = np.concatenate([nodes.xy[:1], (1 - f)[:, None] * nodes.xy[i] + f[:, None] * nodes.xy[i + 1]])
             nodes = _StrokeNodes(
-                np.concatenate([nodes.xy[:1], (1 - f)[:, None] * nodes.xy[i] + f[:, None] * nodes.xy[i + 1]]),
+                _on_stroke(points, at) if o.follow_stroke else xy,
                 np.concatenate([nodes.z[:1], (1 - f) * nodes.z[i] + f * nodes.z[i + 1]]),
                 np.concatenate([nodes.w[:1], np.where(end, nodes.w[i + 1], 1.0)]),
                 nodes.seg[i],
                 np.concatenate([nodes.caps[:1], np.where(end, nodes.caps[i + 1], o.writing_speed)]),
+                at,
             )
         return nodes
 
@@ -287,11 +306,11 @@ class _Builder:
         if idx.shape[0] == 1:
             self.add(tp[0], z_write[0], o.dot_time, o.contact_weight, True, k)
             return
-        nodes = self.stroke_nodes(tp, z_write)
+        nodes = self.stroke_nodes(s.points, idx, z_write)
         if s.t is None and o.writing_accel > 0:
-            nodes = self.refine_slow_parts(nodes)
+            nodes = self.refine_slow_parts(s.points, nodes)
         if profile:
-            nodes = nodes._replace(z=o.board_z - node_depths(s.points, idx, depth, nodes.xy, nodes.seg))
+            nodes = nodes._replace(z=o.board_z - node_depths(s.points, idx, depth, nodes.xy, nodes.seg, nodes.at))
         dts = self.stroke_times(s, idx, nodes)
         for xy, z, w, dt in zip(nodes.xy[1:], nodes.z[1:], nodes.w[1:], dts, strict=True):
             self.add(xy, z, float(dt), w, True, k)

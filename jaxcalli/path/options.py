@@ -83,6 +83,11 @@ class PathOptions:
         board_z: height of the board surface, m.
         uniform_width: no width profile (:mod:`jaxcalli.path.press`): every stroke pressed
             ``press_depth`` (or by its pressure), as before the profiles.
+        follow_stroke: the waypoints between turning points lie on the input stroke (at the
+            share of its arc between the two turning points that they have of the chord), so a
+            curved stroke is written along its curve. False: on the chord between turning points,
+            as before (a polygon up to ``threshold`` off the curve; the ink is drawn against the
+            curve, and 1 mm off a 13 mm wide stroke costs about 0.07 of ink IoU).
     """
 
     writing_speed: float = 0.1
@@ -110,10 +115,12 @@ class PathOptions:
     ink_tolerance: float = 0.008
     board_z: float = 0.0
     uniform_width: bool = False
+    follow_stroke: bool = True
 
     def __post_init__(self) -> None:
-        if not isinstance(self.uniform_width, bool):
-            raise InputError(f"uniform_width must be True or False, got {self.uniform_width!r}")
+        for name in ("uniform_width", "follow_stroke"):
+            if not isinstance(getattr(self, name), bool):
+                raise InputError(f"{name} must be True or False, got {getattr(self, name)!r}")
         for name in _POSITIVE:
             v = getattr(self, name)
             if not (_number(v) and v > 0):

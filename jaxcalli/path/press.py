@@ -138,15 +138,21 @@ def _uniform(s: Stroke, o: PathOptions) -> np.ndarray:
     return np.full(s.points.shape[0], o.press_depth)
 
 
-def node_depths(points: np.ndarray, idx: np.ndarray, depth: np.ndarray, xy: np.ndarray, seg: np.ndarray) -> np.ndarray:
-    """Depth (m) at waypoints ``xy`` ``(N, 2)`` on the chords between turning points: waypoint n
-    lies on chord ``seg[n]`` (from ``points[idx[seg]]`` to ``points[idx[seg + 1]]``); its place
-    along the chord is mapped to the same share of the stroke's arc between those points, where
-    ``depth`` ``(K,)`` (per stroke point) is interpolated. The first waypoint is the stroke start."""
+def node_depths(
+    points: np.ndarray, idx: np.ndarray, depth: np.ndarray, xy: np.ndarray, seg: np.ndarray, at: np.ndarray | None = None
+) -> np.ndarray:
+    """Depth (m) at waypoints ``xy`` ``(N, 2)`` between turning points: waypoint n belongs to chord
+    ``seg[n - 1]`` (from ``points[idx[seg]]`` to ``points[idx[seg + 1]]``); its place along the
+    chord is mapped to the same share of the stroke's arc between those points, where ``depth``
+    ``(K,)`` (per stroke point) is interpolated. The first waypoint is the stroke start. ``at``
+    ``(N,)``, where given, is each waypoint's arc length along the stroke (m), used as it is (the
+    waypoints on the stroke itself, :class:`~jaxcalli.path.PathOptions` ``follow_stroke``)."""
     s = _arc(points)
+    if at is not None:
+        return np.interp(np.asarray(at, dtype=float), s, depth)
     xy = np.asarray(xy, dtype=float)
     a, b = points[idx[seg]], points[idx[seg + 1]]
     ab = b - a
     f = np.clip(np.einsum("ij,ij->i", xy[1:] - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300), 0.0, 1.0)
-    at = s[idx[seg]] + f * (s[idx[seg + 1]] - s[idx[seg]])
-    return np.concatenate([[depth[idx[0]]], np.interp(at, s, depth)])
+    at_ = s[idx[seg]] + f * (s[idx[seg + 1]] - s[idx[seg]])
+    return np.concatenate([[depth[idx[0]]], np.interp(at_, s, depth)])
