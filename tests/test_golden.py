@@ -53,8 +53,9 @@ def _options(mode: str) -> jc.PlanOptions:
     return jc.PlanOptions(timing=gradient, solver="banded", path=UNIFORM)
 
 
-#: The recordings predate the width profiles (issue 22): one press along every stroke.
-UNIFORM = jc.PathOptions(uniform_width=True)
+#: The recordings predate the width profiles (issue 22): one press along every stroke; and the
+#: waypoints on the stroke itself (``follow_stroke``): those between turning points on the chord.
+UNIFORM = jc.PathOptions(uniform_width=True, follow_stroke=False)
 
 
 def _source(name: str):
