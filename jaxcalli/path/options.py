@@ -85,9 +85,10 @@ class PathOptions:
             ``press_depth`` (or by its pressure), as before the profiles.
         follow_stroke: the waypoints between turning points lie on the input stroke (at the
             share of its arc between the two turning points that they have of the chord), so a
-            curved stroke is written along its curve. False: on the chord between turning points,
-            as before (a polygon up to ``threshold`` off the curve; the ink is drawn against the
-            curve, and 1 mm off a 13 mm wide stroke costs about 0.07 of ink IoU).
+            curved stroke is written along its curve. False: on the chord, as before: a polygon
+            up to ``threshold`` off the curve, while the ink is compared with the curve (a path
+            ``e`` off a stroke of width ``w`` keeps an IoU of ``(w - e) / (w + e)``, 0.86 at 1 mm
+            off 13 mm).
     """
 
     writing_speed: float = 0.1
