@@ -46,6 +46,7 @@ NOT_RUN = {
     "experiments/retiming_ink.py",
     "experiments/retiming_tracking.py",
     "experiments/retiming_tracking_hook.py",
+    "experiments/stroke_ink.py",
     # plans two characters alone and by three executors, with L-BFGS and with Newton (compiling the
     # padded vmap programs of both): its --quick form took 230 s of wall time at load 9
     "experiments/executor_agreement.py",
