@@ -3,7 +3,8 @@
 For each stroke, in writing order: a waypoint above its first point at the lift height, down to
 the writing height (``board_z - depth``, brush pressed on the board; the brush hangs on a free
 linear bearing, so commanding the tip below the surface presses it without pushing the airframe),
-along the turning points, up at its last point, then across at the lift height to the next
+along the stroke through its turning points (with waypoints on the stroke between them, every
+``stroke_spacing``: ``PathOptions.follow_stroke``), up at its last point, then across at the lift height to the next
 stroke, with intermediate waypoints every ``transit_spacing`` so that the smoothing spline
 (it fits the waypoints, it does not interpolate them) stays near the lift height in between.
 The trajectory starts above the first stroke and ends above the last one, at rest.
