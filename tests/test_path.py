@@ -188,3 +188,30 @@ def test_a_stroke_starting_where_the_last_ended_keeps_times_increasing(accel):
 def test_kanji_with_coincident_stroke_ends_have_increasing_times(char):
     wp = build_waypoints(layout_character(builtin_character(char)), PathOptions())
     assert np.all(np.diff(wp.times) > 0), np.diff(wp.times).min()
+
+
+def test_waypoints_between_turning_points_lie_on_the_stroke_not_on_the_chord():
+    """A gently curved stroke (a circular arc whose sag stays under the split-and-merge threshold
+    per chord): with ``follow_stroke`` every pen-down waypoint lies on the input stroke; on the
+    chords (``follow_stroke=False``, as before) they sit up to the threshold off it. The turning
+    points, the times' structure and the press are the same."""
+    from jaxcalli.turning import polyline_distance
+
+    a = np.linspace(np.pi * 0.6, np.pi * 0.4, 200)
+    board = _board([np.stack([0.5 + 0.6 * np.cos(a), -0.1 + 0.6 * np.sin(a)], axis=1)])
+    pts = board.strokes[0].points
+    on = build_waypoints(board, PathOptions())
+    chord = build_waypoints(board, PathOptions(follow_stroke=False))
+    d_on = polyline_distance(on.points[on.pen_down, :2], pts)
+    d_chord = polyline_distance(chord.points[chord.pen_down, :2], pts)
+    assert d_on.max() < 1e-9
+    assert 0.3 * PathOptions().threshold < d_chord.max() <= PathOptions().threshold + 1e-9
+    assert on.points.shape == chord.points.shape and np.array_equal(on.pen_down, chord.pen_down)
+    for t_on, t_chord in zip(on.turning, chord.turning):
+        np.testing.assert_array_equal(t_on, t_chord)
+    # the press follows the same profile (the arc position of each waypoint): depths agree closely
+    np.testing.assert_allclose(on.points[:, 2], chord.points[:, 2], atol=2e-4)
+    # the stroke is a little longer along the curve than along its chords: it takes a little longer
+    assert chord.times[-1] <= on.times[-1] < chord.times[-1] + 0.05
+    with pytest.raises(InputError, match="follow_stroke"):
+        PathOptions(follow_stroke=1)
