@@ -24,13 +24,6 @@ from pathlib import Path
 os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("JAXCALLI_NO_COMPILATION_CACHE", "1")
-# XLA:CPU compiles a large program as several LLVM modules in parallel. On this project's AMD EPYC
-# machine (jaxlib 0.10.2) the suite's workers aborted ("Fatal Python error: Aborted") inside XLA,
-# in every full run of 2026-12-24 (4 of 4), always compiling or serialising (for the persistent
-# cache) a re-timing loop program (timing/driver.py `_continue_jit`), each file passing alone.
-# One module per program is the suspected cure (see the issue-21 note); it does not change results.
-if "xla_cpu_parallel_codegen_split_count" not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_cpu_parallel_codegen_split_count=1").strip()
 
 import jax
 import pytest
