@@ -70,6 +70,22 @@ def pytest_configure(config):
     config.addinivalue_line("filterwarnings", "ignore:Error writing persistent compilation cache entry:UserWarning")
 
 
+@pytest.fixture(autouse=True, scope="module")
+def _release_compiled_programs():
+    """Drop JAX's in-memory compiled programs after each test file.
+
+    XLA:CPU maps every compiled program's code into memory of its own, and JAX keeps the programs
+    as long as their functions' caches do: an xdist worker that runs half the suite holds
+    thousands, and it passed Linux's ``vm.max_map_count`` (65530) near the end of the run. Then
+    mmap fails inside XLA and the worker dies ("Fatal Python error: Aborted" or a segmentation
+    fault while compiling; four runs of 2026-12-24, each in a different test). Measured then, a
+    worker's mappings grew by about 5,000 a minute, 21,675 of them anonymous (the programs' code).
+    Programs that later files need again come back from the persistent compilation cache on disk.
+    """
+    yield
+    jax.clear_caches()
+
+
 def pytest_unconfigure(config):
     folder = config.stash.get(_TEMPORARY, None)  # only in the process that made it, after the workers ended
     if folder is not None:
