@@ -70,20 +70,37 @@ def pytest_configure(config):
     config.addinivalue_line("filterwarnings", "ignore:Error writing persistent compilation cache entry:UserWarning")
 
 
+MAX_MAPPINGS = 30_000
+"""A worker drops JAX's compiled programs after a test file once it holds this many memory mappings."""
+
+
+def _mappings() -> int:
+    """This process's memory mappings (Linux ``/proc/self/maps``; 0 where there is none)."""
+    try:
+        with open("/proc/self/maps", "rb") as f:
+            return sum(1 for _ in f)
+    except OSError:
+        return 0
+
+
 @pytest.fixture(autouse=True, scope="module")
 def _release_compiled_programs():
-    """Drop JAX's in-memory compiled programs after each test file.
+    """Drop JAX's in-memory compiled programs after a test file once the worker holds
+    :data:`MAX_MAPPINGS` memory mappings.
 
     XLA:CPU maps every compiled program's code into memory of its own, and JAX keeps the programs
     as long as their functions' caches do: an xdist worker that runs half the suite holds
     thousands, and it passed Linux's ``vm.max_map_count`` (65530) near the end of the run. Then
     mmap fails inside XLA and the worker dies ("Fatal Python error: Aborted" or a segmentation
     fault while compiling; four runs of 2026-12-24, each in a different test). Measured then, a
-    worker's mappings grew by about 5,000 a minute, 21,675 of them anonymous (the programs' code).
-    Programs that later files need again come back from the persistent compilation cache on disk.
+    worker's mappings grew by about 5,000 a minute, 21,675 of them anonymous (the programs' code);
+    one test file adds at most about 16,000. Clearing after every file also worked, but the suite
+    took 14.6 minutes instead of 9 (programs come back from the persistent cache on disk, traced
+    again).
     """
     yield
-    jax.clear_caches()
+    if _mappings() > MAX_MAPPINGS:
+        jax.clear_caches()
 
 
 def pytest_unconfigure(config):
