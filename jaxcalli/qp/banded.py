@@ -211,8 +211,8 @@ AXIS_GROUPS = ((0, TRACKED_AXES), (TRACKED_AXES, 3))
 
 
 def _by_group(fn, band: Array, v: Array) -> Array:
-    """``fn(band_g, v[:, axes of g])`` for each group, joined along the axes."""
-    return jnp.concatenate([fn(b, v[:, lo:hi]) for b, (lo, hi) in zip(band, AXIS_GROUPS)], axis=1)
+    """``fn(band_g, v[..., axes of g])`` for each group, joined along the axes (the last axis of ``v``)."""
+    return jnp.concatenate([fn(b, v[..., lo:hi]) for b, (lo, hi) in zip(band, AXIS_GROUPS)], axis=-1)
 
 
 def hessian_matvec(band: Array, v: Array) -> Array:
@@ -227,7 +227,8 @@ def factorise(band: Array) -> Array:
 
 
 def factor_solve(factor: Array, rhs: Array) -> Array:
-    """Solve with :func:`factorise`'s factor (shared or grouped); ``rhs`` ``(n, 3)``."""
+    """Solve with :func:`factorise`'s factor (shared or grouped); ``rhs`` ``(n, 3)``, or ``(n, ..., 3)``
+    (several right-hand sides per axis, the axes last)."""
     return band_solve(factor, rhs) if factor.ndim == 2 else _by_group(band_solve, factor, rhs)
 
 

@@ -35,7 +35,7 @@ from jax import Array
 from ..spline import locate
 from .band_sums import block_band
 
-__all__ = ["TIP_SWING", "TRACKED_AXES", "Tracking", "tip_error", "tracking_band"]
+__all__ = ["TIP_SWING", "TRACKED_AXES", "Tracking", "segment_ends", "tip_error", "tracking_band"]
 
 TIP_SWING = 0.30 / 9.81  # s^2, brush length over g: tip offset (m) per m/s^2 of the plan's acceleration
 
@@ -74,11 +74,17 @@ def _pieces(times: Array, tables: Any, segments: Array) -> _Pieces:
     index, r, alpha = locate(times, tables.spans.astype(times.dtype), times[-1])
     c = tables.coefficients  # (m_b, 4, 4): basis a of span j is sum_p c[j, a, p] r^p
     A0, D = 2.0 * alpha**2 * c[:, :, 2], 6.0 * alpha**2 * c[:, :, 3]
-    zero = jnp.zeros((1,), segments.dtype)
-    ends = jnp.concatenate([zero, segments]) - jnp.concatenate([segments, zero])  # F(t_k): + end, - start
+    ends = segment_ends(segments)
     per_span = jnp.zeros((c.shape[0],), ends.dtype).at[index].add(ends)
     counts = jnp.sum(per_span) - jnp.cumsum(per_span)  # span j whole in F(t_k) for every k with index_k > j
     return _Pieces(A0, D, counts, index, r, ends, alpha)
+
+
+def segment_ends(segments: Array) -> Array:
+    """``(N,)`` the weight ``e_k`` of ``F(t_k)`` in ``P``: +1 where a pen-down segment of ``segments``
+    ``(N - 1,)`` ends at waypoint k, -1 where one starts (0 where both or neither)."""
+    zero = jnp.zeros((1,), segments.dtype)
+    return jnp.concatenate([zero, segments]) - jnp.concatenate([segments, zero])
 
 
 def _partial(r: Array) -> tuple[Array, Array, Array]:

@@ -36,7 +36,7 @@ import jax.numpy as jnp
 from jax import Array, lax
 
 from ..qp import banded
-from ..qp.tip import TIP_SWING, TRACKED_AXES
+from ..qp.tip import TIP_SWING, TRACKED_AXES, segment_ends
 from ..spline import locate
 from .cost import SegmentCost
 
@@ -82,9 +82,7 @@ def _knot_fixed_hessian(be: SegmentCost, T: Array) -> Array:
     D = 2.0 * w * (jnp.sum(v * v, axis=1) + jnp.sum(e * acc, axis=1))
     Ck = 2.0 * w[:, None, None] * (db[:, :, None] * e[:, None, :] + b[:, :, None] * v[:, None, :])  # (N, 4, 3)
     if term is not None:  # w E = w (L/g)^2 sum_k e_k F(t_k) on x and y (module doc)
-        zero = jnp.zeros((1,), t.dtype)
-        ends = jnp.concatenate([zero, term.segments]) - jnp.concatenate([term.segments, zero])
-        s = 2.0 * term.weight * TIP_SWING**2 * ends  # (N,)
+        s = 2.0 * term.weight * TIP_SWING**2 * segment_ends(term.segments)  # (N,)
         a_xy = acc[:, :TRACKED_AXES]
         jerk = jnp.einsum("ka,kad->kd", derivative(derivative(derivative(basis)))(t), window[:, :, :TRACKED_AXES])
         D = D + s * jnp.sum(a_xy * jerk, axis=1)
@@ -92,16 +90,7 @@ def _knot_fixed_hessian(be: SegmentCost, T: Array) -> Array:
     Ck = jnp.where(data.pinned[rows][:, :, None], 0.0, Ck)
     N, n = t.shape[0], x.shape[0]
     C = jnp.zeros((n, N, 3), t.dtype).at[rows, jnp.arange(N)[:, None]].add(Ck)
-    if factor.ndim == 2:
-        X = banded.band_solve(factor, C.reshape(n, 3 * N)).reshape(n, N, 3)  # P^{-1} C
-    else:  # one solve per group of axes, each with its own band
-        X = jnp.concatenate(
-            [
-                banded.band_solve(f, C[:, :, lo:hi].reshape(n, (hi - lo) * N)).reshape(n, N, hi - lo)
-                for f, (lo, hi) in zip(factor, banded.AXIS_GROUPS)
-            ],
-            axis=2,
-        )
+    X = banded.factor_solve(factor, C)  # P^{-1} C, one solve per group of axes with the term
     M = sum(jnp.einsum("kc,klc->kl", Ck[:, j], X[rows[:, j]]) for j in range(banded.BAND + 1))  # C^T P^{-1} C
     return jnp.diag(D) - M
 
