@@ -48,6 +48,7 @@ __all__ = [
     "AXIS_GROUPS",
     "BAND",
     "BandedQP",
+    "axes_cholesky",
     "axes_matvec",
     "axes_solve",
     "SplineTables",
@@ -197,8 +198,39 @@ def band_solve(factor: Array, rhs: Array) -> Array:
 
 
 def axes_solve(factors: Array, rhs: Array) -> Array:
-    """Solve one band system per axis: ``factors`` ``(d, n, 4)`` (:func:`band_cholesky` of each), ``rhs`` ``(n, d)``."""
-    return jax.vmap(lambda f, b: band_solve(f, b[:, None])[:, 0], in_axes=(0, 1), out_axes=1)(factors, rhs)
+    """Solve one band system per axis: ``factors`` ``(d, n, 4)`` (:func:`axes_cholesky`; ``d = 1``
+    broadcasts over the axes), ``rhs`` ``(n, 3)`` or ``(n, ..., 3)`` (several right-hand sides per
+    axis, the axes last).
+
+    One pair of ``lax.scan`` sweeps for every axis at once, each step on the ``(..., 3)`` slice (on
+    the CPU a ``vmap`` over the axes, or a scan per axis, costs about twice as much: 33.8 against
+    29.7 us, and 70 against 30 us per group of axes, on 光, issue 21)."""
+    L = jnp.moveaxis(factors, 0, -1)  # (n, 4, d)
+    L = L.reshape(L.shape[:2] + (1,) * (rhs.ndim - 2) + L.shape[-1:])
+    zero = jnp.zeros((BAND,) + rhs.shape[1:], rhs.dtype)
+
+    def fwd(prev, inputs):
+        l, r = inputs  # prev[k] = y[i-1-k]
+        y = (r - l[1] * prev[0] - l[2] * prev[1] - l[3] * prev[2]) / l[0]
+        return jnp.stack([y, prev[0], prev[1]]), y
+
+    _, y = lax.scan(fwd, zero, (L, rhs))
+    upper = jnp.stack([L[:, 0]] + [_shift_up(L[:, d], d) for d in range(1, BAND + 1)], axis=1)  # upper[i, d] = L[i + d, i]
+
+    def bwd(nxt, inputs):
+        u, yi = inputs  # nxt[k] = x[i+1+k]
+        x = (yi - u[1] * nxt[0] - u[2] * nxt[1] - u[3] * nxt[2]) / u[0]
+        return jnp.stack([x, nxt[0], nxt[1]]), x
+
+    _, x = lax.scan(bwd, zero, (upper, y), reverse=True)
+    return x
+
+
+def axes_cholesky(bands: Array) -> Array:
+    """``(d, n, 4)`` :func:`band_cholesky` of each band of ``bands`` ``(d, n, 4)``: one ``lax.scan``
+    each (on the CPU a ``vmap``-ed scan costs about three times as much: 246 against 82 us for the
+    three axes of 光, issue 21)."""
+    return jnp.stack([band_cholesky(b) for b in bands])
 
 
 def axes_matvec(bands: Array, v: Array) -> Array:
@@ -221,15 +253,15 @@ def hessian_matvec(band: Array, v: Array) -> Array:
 
 
 def factorise(band: Array) -> Array:
-    """:func:`band_cholesky` of a shared band ``(n, 4)`` or of each grouped band ``(2, n, 4)`` (one
-    ``lax.scan`` each: on the CPU a ``vmap``-ed scan costs several times two scans)."""
-    return band_cholesky(band) if band.ndim == 2 else jnp.stack([band_cholesky(b) for b in band])
+    """:func:`band_cholesky` of a shared band ``(n, 4)`` or of each grouped band ``(2, n, 4)``
+    (:func:`axes_cholesky`)."""
+    return band_cholesky(band) if band.ndim == 2 else axes_cholesky(band)
 
 
 def factor_solve(factor: Array, rhs: Array) -> Array:
     """Solve with :func:`factorise`'s factor (shared or grouped); ``rhs`` ``(n, 3)``, or ``(n, ..., 3)``
     (several right-hand sides per axis, the axes last)."""
-    return band_solve(factor, rhs) if factor.ndim == 2 else _by_group(band_solve, factor, rhs)
+    return band_solve(factor, rhs) if factor.ndim == 2 else axes_solve(per_axis(factor), rhs)
 
 
 def per_axis(band: Array) -> Array:

@@ -34,7 +34,7 @@ from jax import Array, lax
 
 from ..status import Status
 from .band_rows import BandRows, band_rows, rows_gram_band, rows_matvec, rows_rmatvec
-from .banded import BandedQP, axes_matvec, axes_solve, band_cholesky, hessian_matvec, per_axis
+from .banded import BandedQP, axes_cholesky, axes_matvec, axes_solve, hessian_matvec, per_axis
 from .interior_polish import POLISH_STEPS, RHO, polish
 from .interior_problem import IPMProblem, objective_value, prepare_problem
 
@@ -87,7 +87,7 @@ def _factor(p: IPMProblem, st: IPMState):
     d_lo = jnp.where(p.has_lo, st.z_lo / st.s_lo, 0.0)
     d_hi = jnp.where(p.has_hi, st.z_hi / st.s_hi, 0.0)
     bands = per_axis(p.band) + rows_gram_band(p.rows, d_lo + d_hi, p.q.shape[0])  # (d, n, 4)
-    return jax.vmap(band_cholesky)(bands), d_lo, d_hi
+    return axes_cholesky(bands), d_lo, d_hi
 
 
 def _newton(p: IPMProblem, st: IPMState, factors, d_lo, d_hi, r, comp_lo, comp_hi):
@@ -286,7 +286,7 @@ def _solve_interior_jvp(tol, max_iter, primals, tangents):
     d_target = jnp.where(sol.w_hi > 0, dp.hi, 0.0) + jnp.where(sol.w_lo > 0, dp.lo, 0.0)
     rhs = -(hessian_matvec(dp.band, x) + dp.q)
     bands = per_axis(p.band) + rows_gram_band(p.rows, weights, n)
-    factors = lax.stop_gradient(jax.vmap(band_cholesky)(bands))
+    factors = lax.stop_gradient(axes_cholesky(bands))
 
     def solve(b):
         return lax.custom_linear_solve(

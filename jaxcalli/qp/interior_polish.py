@@ -4,12 +4,11 @@ primal-dual corrections of the set; exact to rounding when it is accepted."""
 
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
 from jax import Array, lax
 
 from .band_rows import rows_gram_band, rows_matvec, rows_rmatvec
-from .banded import axes_matvec, axes_solve, band_cholesky, per_axis
+from .banded import axes_cholesky, axes_matvec, axes_solve, per_axis
 from .interior_problem import IPMProblem
 
 __all__ = ["POLISH_ROUNDS", "POLISH_STEPS", "RHO", "augmented_lagrangian", "polish", "polish_on"]
@@ -33,7 +32,7 @@ def augmented_lagrangian(p: IPMProblem, weights: Array, target: Array, rhs: Arra
     Returns ``(x, z)``."""
     n = p.q.shape[0]
     bands = per_axis(p.band) + rows_gram_band(p.rows, weights, n)
-    factors = jax.vmap(band_cholesky)(bands)
+    factors = axes_cholesky(bands)
     shift = rhs + rows_rmatvec(p.rows, weights * target, n)
 
     def step(_, carry):

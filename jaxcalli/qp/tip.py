@@ -29,11 +29,12 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
+import jax
 import jax.numpy as jnp
 from jax import Array
 
 from ..spline import locate
-from .band_sums import block_band
+from .band_sums import LOWER_COLS, LOWER_ROWS, span_band
 
 __all__ = ["TIP_SWING", "TRACKED_AXES", "Tracking", "segment_ends", "tip_error", "tracking_band"]
 
@@ -110,15 +111,16 @@ def tip_error(x: Array, times: Array, tables: Any, segments: Array) -> Array:
 def tracking_band(times: Array, tables: Any, tracking: Tracking, n: int) -> Array:
     """``(n, 4)`` lower band of the Hessian of ``w P`` on one tracked axis (band storage of
     :mod:`jaxcalli.qp.banded`): ``2 w (L / g)^2 / alpha`` times each span's block
-    ``c_j (A0 A0^T + (A0 D^T + D A0^T) / 2 + D D^T / 3)`` and the partial spans' blocks."""
+    ``c_aa A0 A0^T + c_ad (A0 D^T + D A0^T) / 2 + c_dd D D^T``, the weights ``c`` of the span's
+    whole counts and of the partial spans at the waypoints in it (``c_aa = counts + sum e_k r_k``,
+    ``c_ad = counts + sum e_k r_k^2``, ``c_dd = counts / 3 + sum e_k r_k^3 / 3``): one block per span,
+    placed by shifts (:func:`~jaxcalli.qp.band_sums.span_band`), no scatter into the band."""
     p = _pieces(times, tables, tracking.segments)
-    outer = lambda a, b: a[:, :, None] * b[:, None, :]
-    aa, dd = outer(p.A0, p.A0), outer(p.D, p.D)
-    ad = 0.5 * (outer(p.A0, p.D) + outer(p.D, p.A0))
+    m = p.A0.shape[0]
     u, v, w = _partial(p.r)
-    i = p.span
-    whole = p.counts[:, None, None] * (aa + ad + dd / 3.0)
-    part = p.ends[:, None, None] * (u[:, None, None] * aa[i] + v[:, None, None] * ad[i] + w[:, None, None] * dd[i])
-    first = jnp.concatenate([jnp.arange(p.A0.shape[0], dtype=i.dtype), i])
+    partial = jax.ops.segment_sum(p.ends[:, None] * jnp.stack([u, v, w], axis=1), p.span, m, indices_are_sorted=True)
+    c_aa, c_ad, c_dd = p.counts + partial[:, 0], p.counts + partial[:, 1], p.counts / 3.0 + partial[:, 2]
+    a0_a, a0_b, d_a, d_b = p.A0[:, LOWER_ROWS], p.A0[:, LOWER_COLS], p.D[:, LOWER_ROWS], p.D[:, LOWER_COLS]
+    blocks = c_aa[:, None] * a0_a * a0_b + c_ad[:, None] * 0.5 * (a0_a * d_b + d_a * a0_b) + c_dd[:, None] * d_a * d_b
     scale = 2.0 * tracking.weight * TIP_SWING**2 / p.alpha
-    return scale * block_band(first, jnp.concatenate([whole, part]), n)
+    return scale * span_band(blocks, n)
