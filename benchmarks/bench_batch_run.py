@@ -17,6 +17,7 @@ programs; per-character stages) with their seconds. The table goes to
     python benchmarks/bench_batch_run.py --sample 40 --workers 2
     python benchmarks/bench_batch_run.py --no-resegment    # the path's own times
     python benchmarks/bench_batch_run.py --quick           # 6 characters, --no-resegment: seconds
+    python benchmarks/bench_batch_run.py --sample 16 --executor vmap --out benchmarks/results/batch_run_vmap.md
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ jax.config.update("jax_enable_x64", True)
 
 import jaxcalli as jc  # noqa: E402
 import jaxcalli.batch as jb  # noqa: E402
+from jaxcalli.options import EXECUTORS  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results" / "batch_run.md"
 SEED = 14
@@ -88,7 +90,8 @@ def _table(rows: list[dict], args, chars: list[str]) -> str:
         f"# Batch runner throughput ({opts})",
         "",
         f"`python benchmarks/bench_batch_run.py{' --quick' if args.quick else ''}"
-        f"{' --no-resegment' if args.no_resegment and not args.quick else ''} --sample {len(chars)} --workers {args.workers}` "
+        f"{' --no-resegment' if args.no_resegment and not args.quick else ''} --sample {len(chars)} --workers {args.workers}"
+        f"{f' --executor {args.executor}' if args.executor != 'auto' else ''}` "
         f"on {platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}, jax {jax.__version__}; "
         f"batch size {args.batch_size}; sample: {len(chars)} KanjiVG characters (seed {SEED}): {''.join(chars[:40])}"
         f"{'...' if len(chars) > 40 else ''}. Wall times of one run on a shared machine. The projection is "
@@ -116,12 +119,13 @@ def main(argv=None) -> int:
     parser.add_argument("--workers", type=int, default=2, help="local worker processes of the last pass (default 2)")
     parser.add_argument("--batch-size", type=int, default=8)
     parser.add_argument("--no-resegment", action="store_true", help="plan at the path's own times")
+    parser.add_argument("--executor", choices=EXECUTORS, default="auto", help="PlanOptions.executor (default auto)")
     parser.add_argument("--out", type=Path, default=None, help=f"the table (default {RESULTS}; --quick: not written)")
     args = parser.parse_args(argv)
     if args.quick:
         args.no_resegment = True
     chars = list(QUICK) if args.quick else sample(args.sample)
-    options = jc.PlanOptions(timing=None) if args.no_resegment else jc.PlanOptions()
+    options = jc.PlanOptions(timing=None, executor=args.executor) if args.no_resegment else jc.PlanOptions(executor=args.executor)
     root = Path(tempfile.mkdtemp(prefix="bench-batch-"))
     common = dict(batch_size=args.batch_size)
     rows = [

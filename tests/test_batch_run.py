@@ -236,6 +236,9 @@ def test_a_real_planning_failure_in_a_bucket_leaves_the_others_planned(tmp_path,
 
 
 def test_the_batched_program_compiles_once_per_bucket(tmp_path):
+    import jax
+
+    jax.clear_caches()  # a program another test of this worker compiled would not compile here again
     names = [f"k{i}" for i in range(6)]
     listing = stroke_files(tmp_path / "in", names, longer=names[3:])  # two sizes of one bucket
     s = _run(listing, tmp_path / "out", SHORT_RESEGMENT, batch_size=2)  # three batches

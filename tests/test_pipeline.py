@@ -1,6 +1,7 @@
 """The one planning loop of jaxcalli.pipeline: prepare -> solve -> check -> retry, failures as
 values per character, prepare as the batch sizing uses it, and what the messages name."""
 
+import jax
 import numpy as np
 import pytest
 
@@ -137,9 +138,13 @@ def test_the_executor_is_honoured_with_bounds_and_vmap_refused_without_padding()
         pipeline.plan_characters(["一"], jc.PlanOptions(solver="kkt", executor="vmap"))
 
 
-def test_a_batch_run_plans_auto_as_vmap_and_keeps_what_was_asked():
-    assert task_options(jc.PlanOptions()).executor == "vmap"
+def test_a_batch_run_plans_auto_per_character_on_a_cpu_and_keeps_what_was_asked(monkeypatch):
+    assert jax.default_backend() == "cpu"
+    assert task_options(jc.PlanOptions()).executor == "loop"  # per-character programs, padded to the bucket
     assert task_options(jc.PlanOptions(executor="threads")).executor == "threads"
+    assert task_options(jc.PlanOptions(executor="vmap")).executor == "vmap"
+    monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
+    assert task_options(jc.PlanOptions()).executor == "vmap"
     bounded = jc.PlanOptions(bounds=jc.BoundSpec(max_accel=1.0))
     assert task_options(bounded).executor == "vmap"  # the interior point pads: one program per bucket
     explicit = jc.PlanOptions(solver="banded")

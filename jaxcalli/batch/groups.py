@@ -4,9 +4,9 @@
 span count ``m`` (:func:`jaxcalli.batched.bucket`) and its size to a power of two; a new
 combination compiles a new program. :func:`make_batches` therefore puts only characters of
 one ``(bucket(N), bucket(m))`` in a batch, splits each bucket into batches of nearly equal size
-(at most ``batch_size``), and where the sizes would round to different powers of two, pads
-the smaller batches with copies of a character (planned and dropped), so that every batch of a
-bucket runs the same program. Large buckets come first, so the longest tasks start early.
+(at most ``batch_size``), and, for ``vmap``, where the sizes would round to different powers of
+two, pads the smaller batches with copies of a character (planned and dropped), so that every
+batch of a bucket runs the same program. Large buckets come first, so the longest tasks start early.
 """
 
 from __future__ import annotations
@@ -37,9 +37,9 @@ def power_of_two(n: int) -> int:
 
 
 def make_batches(sized: Sequence[tuple[object, int, int]], batch_size: int, *, batched: bool = True) -> list[Batch]:
-    """Batches of ``(entry, N, m)`` (see the module doc); ``batched=False`` (no batched
-    re-segmentation: ``timing=None``, or an explicit solver, which plans each character on its own
-    spline) adds no padding."""
+    """Batches of ``(entry, N, m)`` (see the module doc); ``batched=False`` adds no padding copies:
+    the tasks plan one character at a time (executors other than ``"vmap"``, ``timing=None``, or
+    an explicit solver, which plans each character on its own spline)."""
     if batch_size < 1:
         raise ValueError(f"batch_size must be >= 1, got {batch_size}")
     groups: dict[tuple[int, int], list] = defaultdict(list)

@@ -55,9 +55,9 @@ def run(
         out: the output folder: ``KEY.trajectory.json`` (and ``KEY.png``) per character, and
             ``manifest.jsonl``.
         options: the :class:`~jaxcalli.PlanOptions` of every character. Its ``executor`` is
-            honoured; ``"auto"`` means ``"vmap"`` here (:func:`task_options`), where a single
-            :func:`jaxcalli.plan_characters` call on a CPU would pick threads: a run pads each
-            batch to its size bucket so that one compiled program serves the whole bucket.
+            honoured; ``"auto"`` means ``"vmap"`` here on an accelerator, and ``"loop"`` (one
+            character at a time, padded to its size bucket) on a CPU (:func:`task_options`):
+            either way one compiled program serves the whole bucket.
         client: a ``dask.distributed.Client``: run the tasks on its cluster.
         workers: without ``client``, plan in this many local processes (default: this process).
         png: also write each character's picture (:func:`jaxcalli.plots.plot_plan`).
@@ -97,7 +97,8 @@ def run(
             from ..pipeline import is_batched  # the same rule as the one plan_step pads by
             from .groups import make_batches
 
-            batches = make_batches(sized, batch_size, batched=options.timing is not None and is_batched(options))
+            lockstep = options.timing is not None and is_batched(options) and task_options(options).executor == "vmap"
+            batches = make_batches(sized, batch_size, batched=lockstep)  # copies pad a batch for vmap only
             _plan(executor, batches, options, png, state)
         except KeyboardInterrupt as e:  # Ctrl-C, or SIGTERM (Terminated)
             state.interrupted, failure = True, e
@@ -280,13 +281,22 @@ def _size(executor, todo: list[Entry], options: PlanOptions, state: _RunState) -
 
 
 def task_options(options: PlanOptions) -> PlanOptions:
-    """The options the tasks plan with: ``executor="auto"`` becomes ``"vmap"`` where the plans go
-    through :func:`jaxcalli.plan_batch` (one padded program per bucket and batch size, compiled
-    once per process; see :mod:`~jaxcalli.batch.groups`); any other executor is kept as given.
-    The manifest's options hash is that of the options asked for."""
+    """The options the tasks plan with: ``executor="auto"`` becomes ``"vmap"`` on an accelerator,
+    where the plans go through :func:`jaxcalli.plan_batch` (one padded program per bucket and batch
+    size, compiled once per process; see :mod:`~jaxcalli.batch.groups`). On a CPU it becomes
+    ``"loop"``: per-character programs, each padded to its bucket (so one compiled program still
+    serves a bucket), one after another in the task's thread (where the compile log counts them;
+    ``--workers`` gives the other cores). The ``vmap``-ed loop runs every character of a batch until the slowest stops, and XLA's CPU
+    backend runs its scans no faster than one after another: a 16-character KanjiVG sample took
+    105 s of CPU (167 s wall) with ``vmap`` and 73 s (102 s) one character at a time (issue 21). Any
+    other executor is kept as given. The manifest's options hash is that of the options asked for."""
+    import jax
+
     from ..pipeline import is_batched
 
-    return options.replace(executor="vmap") if options.executor == "auto" and is_batched(options) else options
+    if options.executor == "auto" and is_batched(options):
+        return options.replace(executor="vmap" if jax.default_backend() != "cpu" else "loop")
+    return options
 
 
 def _plan(executor, batches, options: PlanOptions, png: bool, state: _RunState) -> None:

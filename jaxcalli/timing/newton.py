@@ -153,8 +153,9 @@ def _newton(be: SegmentCost, ns: NewtonState, o: TimingOptions) -> NewtonState:
     def direction(st: LbfgsState, free, r, o: TimingOptions):
         d = levenberg_direction(H, st.g, free, st.scale, o.mode, r)
         ok = jnp.all(jnp.isfinite(d)) & (jnp.sum(d * r) < 0)
-        fallback, _ = lbfgs.quasi_newton_direction(st, free, r, o)
-        return jnp.where(ok, d, fallback), jnp.asarray(True)
+        # the L-BFGS direction only where no shift gave a descent (a branch, not both, outside vmap)
+        d = lax.cond(ok, lambda: d, lambda: lbfgs.quasi_newton_direction(st, free, r, o)[0])
+        return d, jnp.asarray(True)
 
     new = lbfgs.iterate(be, st, o, direction)
     accepted = jnp.any(new.u != st.u)
