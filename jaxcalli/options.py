@@ -82,10 +82,11 @@ MODES = ("fixed", "free")
 """Re-segmentation modes: total time kept, or free with a time cost ``k_T``."""
 
 NEWTON_MAX_SEGMENTS = 2047
-"""Most durations (padded, for a batch) that ``method="newton"`` gives its Newton end game: the
-Hessian is a dense ``(S, S)`` matrix (34 MB at 2047, the KanjiVG bucket of 2048 waypoints, with
-``P^{-1} C`` about twice that). Longer paths (a line of many characters) run its first phase,
-projected L-BFGS, alone, to the same ``tol`` and ``max_iter``."""
+"""Most durations (padded, for a batch) that ``method="newton"`` gives its Newton end game *with
+bounds*: their Hessian is AD's dense ``(S, S)`` matrix (34 MB at 2047, the KanjiVG bucket of 2048
+waypoints). Longer bounded paths run the first phase, projected L-BFGS, alone, to the same ``tol``
+and ``max_iter``. Without bounds there is no limit: the Newton step comes from the Hessian's band
+(:mod:`jaxcalli.timing.newton_band`)."""
 
 METHODS = ("newton", "lbfgs", "gradient")
 """Re-segmentation optimisers: projected L-BFGS with a Newton end game on the exact Hessian
@@ -116,8 +117,8 @@ class TimingOptions:
         mode: ``"fixed"`` keeps the total time; ``"free"`` lets it change, with the time cost.
         method: the optimiser: ``"newton"`` (default), projected L-BFGS until the set of
             durations at the floor settles, then Newton steps on the exact Hessian
-            (:mod:`jaxcalli.timing.newton`; up to :data:`NEWTON_MAX_SEGMENTS` durations, L-BFGS
-            alone beyond), stopped by the KKT residual ``tol``; ``"lbfgs"``, projected L-BFGS with
+            (:mod:`jaxcalli.timing.newton`; with bounds up to :data:`NEWTON_MAX_SEGMENTS`
+            durations, L-BFGS alone beyond), stopped by the KKT residual ``tol``; ``"lbfgs"``, projected L-BFGS with
             an active set at the floor (:mod:`jaxcalli.timing.lbfgs`), stopped the same way; or
             ``"gradient"``, the paper's scaled projected gradient descent with Armijo backtracking
             (:mod:`jaxcalli.timing.descent`), stopped by ``rtol`` / ``gtol``, kept for comparison.
@@ -151,9 +152,9 @@ class TimingOptions:
         newton_after: ``"newton"``: L-BFGS iterations with an unchanged set of durations at the
             floor before the Newton steps on the exact Hessian start (:mod:`jaxcalli.timing.newton`).
         newton_start: ``"newton"``: the KKT residual below which the Newton steps may start
-            (default 0.01: on a line of four characters, 1,239 durations, each structured Hessian
-            costs about 150 ms and Newton steps from 0.1 crept at 1e-2 for a dozen steps, 3.9 s
-            against 1.0 s from 0.01; characters re-time as fast from either).
+            (default 0.1: a Newton step costs a few QP solves (:mod:`jaxcalli.timing.newton_band`),
+            so starting early pays; on the 16-character line, 6,180 durations, L-BFGS does not
+            reach 0.01 in 500 iterations, and from 0.1 Newton converges in 258).
         tracking_weight: ``w`` (1/s, >= 0) of the predicted-tracking-error term: the re-timed plan
             is the minimum-jerk QP's with ``w P`` in its objective (:mod:`jaxcalli.qp.tip`, ``P`` the
             predicted tip swing over the pen-down segments, m^2 s) and the re-timing minimises that
@@ -186,7 +187,7 @@ class TimingOptions:
     nonmonotone: int = _static(1)
     memory: int = _static(10)
     newton_after: int = _static(5)
-    newton_start: float = 0.01
+    newton_start: float = 0.1
     tracking_weight: float = DEFAULT_TRACKING_WEIGHT
 
     def __post_init__(self) -> None:

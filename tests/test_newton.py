@@ -161,12 +161,71 @@ def test_newton_options_are_checked():
     o.check(NEWTON_MAX_SEGMENTS + 1, 1e4)  # longer paths are taken (L-BFGS alone, below)
 
 
-def test_newton_above_its_size_limit_is_lbfgs_alone(problem, monkeypatch):
-    """Above NEWTON_MAX_SEGMENTS durations the Newton end game is left out of the program: the run
-    is projected L-BFGS's, iterate for iterate (a max_iter of its own, so the program is new)."""
+def test_bounded_newton_above_its_size_limit_is_lbfgs_alone(problem, monkeypatch):
+    """With bounds (AD's dense Hessian) above NEWTON_MAX_SEGMENTS durations the Newton end game is
+    left out of the program: the bounded descent is projected L-BFGS's, iterate for iterate."""
+    import jaxcalli.timing.lbfgs as lbfgs
     import jaxcalli.timing.newton as newton
 
     monkeypatch.setattr(newton, "NEWTON_MAX_SEGMENTS", 3)
-    runs = [timing.resegment(problem, SPANS, timing.TimingOptions(method=m, tol=1e-6, max_iter=77)) for m in ("newton", "lbfgs")]
-    assert int(runs[0].iterations) == int(runs[1].iterations) and int(runs[0].evaluations) == int(runs[1].evaluations)
-    np.testing.assert_array_equal(runs[0].durations, runs[1].durations)
+    be = segment_cost_for(problem, SPANS, bounds=BoundSpec(max_accel=0.3, max_accel_z=0.3).bounds())
+    T = timing.durations(problem)
+    mask = jnp.ones_like(T)
+    o = timing.TimingOptions(method="newton", tol=1e-6, max_iter=40, min_segment_time=0.2)
+    stop = jnp.asarray(o.max_iter)
+    ns = jax.jit(lambda T_: newton.advance(be, newton.init(be, T_, mask, o), mask, o, stop))(T)
+    ls = jax.jit(lambda T_: lbfgs.advance(be, lbfgs.init(be, T_, mask, o), mask, o, stop))(T)
+    assert int(ns.hessians) == 0 and int(ns.inner.it) == int(ls.it) and int(ns.inner.evals) == int(ls.evals)
+    np.testing.assert_array_equal(ns.inner.u, ls.u)
+
+
+@pytest.mark.parametrize("mode", timing.MODES)
+def test_banded_newton_step_is_the_dense_one(mode):
+    """The Newton step from the band of the Hessian in the waypoint times (probed, cut to half-
+    bandwidth 32, refined) equals the dense step of the structured Hessian in the durations, with
+    the tracking term and durations held, on 80 waypoints (three blocks of the band)."""
+    from jaxcalli.timing.hessian import objective_of
+    from jaxcalli.timing.newton_band import HALF_BAND, band_direction
+
+    n = 80
+    p = _problem(n=n, seed=3, spans=2 * n)
+    pen = np.random.default_rng(1).uniform(size=n) < 0.7
+    be = SegmentCost(
+        p, banded.spline_tables(2 * n), get_solver("banded", 2 * n), segments=pen_down_segments(pen), tracking_weight=10.0
+    )
+    o = timing.TimingOptions(mode=mode, tol=1e-8)
+    free_time = timing.TimingOptions(mode="free", tol=1e-8)  # f's free-time minimum: H positive definite there
+    T = jnp.asarray(timing.resegment(p, 2 * n, free_time, pen_down=pen).durations)
+    f = objective_of(be)
+    g = jax.grad(f)(T) + (o.k_T if mode == "free" else 0.0)
+    floor = np.asarray(T) <= o.min_segment_time * (1 + 1e-10)  # held: f's minimum is on their bound
+    free = jnp.asarray((np.random.default_rng(2).uniform(size=n - 1) < 0.85) & ~floor)
+    H = jax.jit(lambda T_: structured_hessian(be, T_, jnp.ones_like(T_)))(T)
+    f_ = np.asarray(free)
+    Hf, gf = np.asarray(H)[np.ix_(f_, f_)], np.asarray(g)[f_]
+    if mode == "fixed":  # the bordered system [[H_ff, 1], [1^T, 0]] [d_f; lambda] = [-g_f; 0], dense
+        k = int(f_.sum())
+        K = np.block([[Hf, np.ones((k, 1))], [np.ones((1, k)), np.zeros((1, 1))]])
+        step = np.linalg.solve(K, np.concatenate([-gf, [0.0]]))[:k]
+    else:
+        step = np.linalg.solve(Hf, -gf)
+    dense = np.zeros(n - 1)
+    dense[f_] = step
+    band = jax.jit(lambda T_, g_: band_direction(be, T_, g_, free, mode, f))(T, g)
+    assert n - 1 > 2 * HALF_BAND
+    np.testing.assert_array_equal(np.asarray(band)[~np.asarray(free)], 0.0)
+    if mode == "fixed":
+        assert abs(float(jnp.sum(band))) <= 1e-12 * float(jnp.max(jnp.abs(band)))
+    assert float(jnp.max(jnp.abs(band - dense))) <= 1e-8 * float(jnp.max(jnp.abs(dense)))
+
+
+def test_newton_runs_above_the_dense_size_limit(problem, monkeypatch):
+    """Without bounds the Newton steps need no dense Hessian: with NEWTON_MAX_SEGMENTS below the
+    problem's size the run still takes Newton steps and converges to 1e-6 (the banded step)."""
+    import jaxcalli.timing.newton as newton
+
+    monkeypatch.setattr(newton, "NEWTON_MAX_SEGMENTS", 3)
+    o = timing.TimingOptions(method="newton", tol=1e-6, max_iter=78)
+    r = timing.resegment(problem, SPANS, o)
+    lbfgs = timing.resegment(problem, SPANS, o.replace(method="lbfgs"))
+    assert r.converged and _kkt(r, o) <= 1e-6 and int(r.iterations) < int(lbfgs.iterations)

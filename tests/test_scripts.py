@@ -26,6 +26,7 @@ SCRIPTS = [
     ("experiments/flight_targets.py", "flight_targets.md"),
     ("experiments/gradient_accuracy.py", "gradient_accuracy.md"),
     ("experiments/gradient_cost.py", "gradient_cost.md"),
+    ("experiments/hessian_band.py", "hessian_band.md"),
     ("experiments/resegmentation.py", "resegmentation.md"),
     ("experiments/scale.py", "scale.md"),
     ("benchmarks/bench_batch_run.py", "batch_run.md"),

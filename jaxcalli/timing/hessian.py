@@ -25,11 +25,16 @@ y) and ``2 w (L/g)^2 e_k b''_k a_k^T`` to the x and y columns of ``C_k``, and th
 then its grouped band (x and y with the term, z without): two banded solves (checked against AD and
 central differences, tests/test_newton.py). With bounds the Hessian is AD's.
 
-Memory: ``P^{-1} C`` is ``(n, N, 3)`` and ``H`` dense ``(S, S)``, so the Newton method is limited to
-:data:`~jaxcalli.options.NEWTON_MAX_SEGMENTS` durations (longer paths: L-BFGS alone).
+Memory: ``P^{-1} C`` is ``(n, N, 3)`` and ``H`` dense ``(S, S)``. The Newton method's default step
+does not form them: :func:`knot_fixed_pieces` and :func:`knot_fixed_matvec` (``d^2 G / dt^2``
+times a few vectors, one banded solve) feed :mod:`~jaxcalli.timing.newton_band`; the dense
+matrices serve the bounded problems (AD, up to :data:`~jaxcalli.options.NEWTON_MAX_SEGMENTS`
+durations), the benchmarks and the tests.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -40,20 +45,47 @@ from ..qp.tip import TIP_SWING, TRACKED_AXES, segment_ends
 from ..spline import locate
 from .cost import SegmentCost
 
-__all__ = ["ad_hessian", "hessian", "structured_hessian"]
+__all__ = [
+    "KnotFixedPieces",
+    "ad_hessian",
+    "hessian",
+    "knot_fixed_matvec",
+    "knot_fixed_pieces",
+    "objective_of",
+    "structured_hessian",
+]
 
 
-def _f(be: SegmentCost):
+def objective_of(be: SegmentCost):
+    """``f(T)``: the QP's optimal value at durations ``T`` (differentiable through the solve)."""
     return lambda T: be.objective(T, be.solve(T))
 
 
 def ad_hessian(be: SegmentCost, T: Array) -> Array:
     """``(S, S)`` ``d^2 f / dT^2`` at durations ``T`` (m^2/s^2) by forward-over-reverse AD."""
-    return jax.jacfwd(jax.grad(_f(be)))(T)
+    return jax.jacfwd(jax.grad(objective_of(be)))(T)
 
 
-def _knot_fixed_hessian(be: SegmentCost, T: Array) -> Array:
-    """``(N, N)`` ``d^2 G / dt^2`` in the waypoint times, the spline's duration held (module doc)."""
+class KnotFixedPieces(NamedTuple):
+    """The pieces of ``d^2 G / dt^2 = diag(D) - C^T P^{-1} C`` in the waypoint times (module doc).
+
+    Attributes:
+        D: ``(N,)`` the diagonal part (m^2/s^4).
+        Ck: ``(N, 4, 3)`` the blocks of ``C`` (zero on pinned control points).
+        rows: ``(N, 4)`` int32, the control points of each block.
+        factor: the QP matrix's band factor (:func:`~jaxcalli.qp.banded.factorise`: shared, or grouped with the term).
+        n: control points (static).
+    """
+
+    D: Array
+    Ck: Array
+    rows: Array
+    factor: Array
+    n: int
+
+
+def knot_fixed_pieces(be: SegmentCost, T: Array) -> KnotFixedPieces:
+    """:class:`KnotFixedPieces` at durations ``T``: one QP solve and one factorisation."""
     problem, tables = be.timed(T), be.tables
     t, total = problem.times, problem.times[-1]
     spans = tables.spans.astype(t.dtype)
@@ -88,11 +120,26 @@ def _knot_fixed_hessian(be: SegmentCost, T: Array) -> Array:
         D = D + s * jnp.sum(a_xy * jerk, axis=1)
         Ck = Ck.at[:, :, :TRACKED_AXES].add(s[:, None, None] * d2b[:, :, None] * a_xy[:, None, :])
     Ck = jnp.where(data.pinned[rows][:, :, None], 0.0, Ck)
-    N, n = t.shape[0], x.shape[0]
-    C = jnp.zeros((n, N, 3), t.dtype).at[rows, jnp.arange(N)[:, None]].add(Ck)
-    X = banded.factor_solve(factor, C)  # P^{-1} C, one solve per group of axes with the term
-    M = sum(jnp.einsum("kc,klc->kl", Ck[:, j], X[rows[:, j]]) for j in range(banded.BAND + 1))  # C^T P^{-1} C
-    return jnp.diag(D) - M
+    return KnotFixedPieces(D, Ck, rows, factor, x.shape[0])
+
+
+def knot_fixed_matvec(pieces: KnotFixedPieces, W: Array) -> Array:
+    """``(N, K)`` ``d^2 G / dt^2`` times ``W`` ``(N, K)``: one banded solve with ``3 K`` right-hand sides."""
+    p = pieces
+    N, K = W.shape
+    CW = jnp.zeros((p.n, K, 3), W.dtype).at[p.rows].add(p.Ck[:, :, None, :] * W[:, None, :, None])  # (n, K, 3)
+    X = banded.factor_solve(p.factor, CW)
+    return p.D[:, None] * W - jnp.einsum("kjc,kjlc->kl", p.Ck, X[p.rows])
+
+
+def _knot_fixed_hessian(be: SegmentCost, T: Array) -> Array:
+    """``(N, N)`` ``d^2 G / dt^2`` in the waypoint times, the spline's duration held (module doc)."""
+    p = knot_fixed_pieces(be, T)
+    N = p.D.shape[0]
+    C = jnp.zeros((p.n, N, 3), p.D.dtype).at[p.rows, jnp.arange(N)[:, None]].add(p.Ck)
+    X = banded.factor_solve(p.factor, C)  # P^{-1} C, one solve per group of axes with the term
+    M = sum(jnp.einsum("kc,klc->kl", p.Ck[:, j], X[p.rows[:, j]]) for j in range(banded.BAND + 1))  # C^T P^{-1} C
+    return jnp.diag(p.D) - M
 
 
 def _suffix_sums(a: Array, axis: int) -> Array:
@@ -109,7 +156,7 @@ def structured_hessian(be: SegmentCost, T: Array, mask: Array) -> Array:
     A = _knot_fixed_hessian(be, T)[1:, 1:]  # t_j = T_0 + ... + T_{j-1}: drop t_0 = 0
     HG = _suffix_sums(_suffix_sums(A, 0), 1)
     m = jnp.asarray(mask, T.dtype)
-    h = jax.jvp(jax.grad(_f(be)), (T,), (m,))[1] * m
+    h = jax.jvp(jax.grad(objective_of(be)), (T,), (m,))[1] * m
     n = jnp.sum(m)
     Gm = HG @ m  # Pi = I - m m^T / n, applied as rank-one updates: O(S^2)
     PiHPi = HG - (jnp.outer(Gm, m) + jnp.outer(m, Gm)) / n + jnp.outer(m, m) * (m @ Gm) / (n * n)

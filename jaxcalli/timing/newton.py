@@ -6,25 +6,25 @@ iterations of the second phase, never as the unused branch of a select):
 * **finding the active set**: projected L-BFGS iterations (:func:`~jaxcalli.timing.lbfgs.iterate`)
   until the set of free durations (those not held at the floor ``T_min``) has stayed the same for
   ``newton_after`` iterations in a row;
-* **Newton end game**: the exact Hessian ``H = d^2 f / dT^2`` (:func:`~jaxcalli.timing.hessian.hessian`:
-  the structured form, banded solves with ``3 N`` right-hand sides, the tracking term included;
-  forward-over-reverse AD with bounds), and the Newton step of the equality-constrained quadratic model on the free
-  durations,
+* **Newton end game**: the Newton step of the quadratic model on the free durations with the
+  exact Hessian ``H = d^2 f / dT^2``,
 
       [[H_ff, a_f], [a_f^T, 0]] [d_f; lambda] = [-g_f; 0]     (fixed total time, a = T_0)
 
-  (free total time: ``H_ff d_f = -g_f``; solved by a Cholesky factorisation of ``H_ff``), the
-  held durations not moving. The step is searched
-  along the projection arc with Armijo's test, exactly as L-BFGS's steps (so every accepted step
-  decreases the objective, and durations may still reach or leave the floor). Where ``H_ff`` is
-  not positive definite (f is not convex there) the step is that of ``H_ff + delta I``, ``delta``
-  grown tenfold until the step is a descent direction (:func:`levenberg_direction`; on 光, fixed
-  time: 225 iterations in all instead of 248 with the L-BFGS direction there, issue 21); only if
-  no shift gives one is the L-BFGS direction taken. A Newton step whose line search fails sends
-  the loop back to the first phase.
-
-Above :data:`~jaxcalli.options.NEWTON_MAX_SEGMENTS` durations (padded) the second phase is left
-out of the program: projected L-BFGS alone, to the same ``tol`` and ``max_iter``.
+  (free total time: ``H_ff d_f = -g_f``), the held durations not moving. Without bounds it comes
+  from the Hessian's band in the waypoint times (:func:`~jaxcalli.timing.newton_band.band_direction`:
+  a few banded solves, no dense matrix, any size; on 麩, 769 durations, 3 ms where the dense
+  route below took 110 ms). With bounds ``H`` is forward-over-reverse AD's
+  (:func:`~jaxcalli.timing.hessian.hessian`) and the step a Cholesky factorisation of ``H_ff``,
+  up to :data:`~jaxcalli.options.NEWTON_MAX_SEGMENTS` durations (padded); above it that phase
+  is left out of the program (projected L-BFGS alone, to the same ``tol`` and ``max_iter``).
+  The step is searched along the projection arc with Armijo's test, exactly as L-BFGS's steps
+  (so every accepted step decreases the objective, and durations may still reach or leave the
+  floor). Where the model is not positive definite (f is not convex there) the step is that of
+  ``H + delta I``, ``delta`` grown tenfold until the step is a descent direction
+  (:func:`levenberg_direction`; on 光, fixed time: 225 iterations in all instead of 248 with the
+  L-BFGS direction there, issue 21); only if no shift gives one is the L-BFGS direction taken. A
+  Newton step whose line search fails sends the loop back to the first phase.
 
 The gradient is that of ``options.gradient`` (the envelope formula by default). ``evaluations`` counts a Hessian as one evaluation. Why the two phases: projected
 Newton from the start changes the active set a few durations at a time and ends in a worse local
@@ -44,8 +44,9 @@ from ..options import NEWTON_MAX_SEGMENTS, TimingOptions
 from ..status import Status
 from . import lbfgs
 from .cost import SegmentCost
-from .hessian import hessian
+from .hessian import hessian, objective_of
 from .lbfgs import LbfgsState
+from .newton_band import band_direction
 from .result import ResegmentResult
 
 __all__ = ["NewtonState", "advance", "finish", "init", "levenberg_direction", "newton_direction"]
@@ -148,10 +149,17 @@ def _quasi_newton(be: SegmentCost, ns: NewtonState, o: TimingOptions) -> NewtonS
 
 def _newton(be: SegmentCost, ns: NewtonState, o: TimingOptions) -> NewtonState:
     st = ns.inner
-    H = st.scale[:, None] * hessian(be, st.scale * st.u, st.mask.astype(st.u.dtype)) * st.scale[None, :]  # in u = T / T_0
+    T = st.scale * st.u
+    if be.bounds is None:  # the band in the waypoint times: any size (newton_band)
+        H = None
+    else:  # in u = T / T_0
+        H = st.scale[:, None] * hessian(be, T, st.mask.astype(st.u.dtype)) * st.scale[None, :]
 
     def direction(st: LbfgsState, free, r, o: TimingOptions):
-        d = levenberg_direction(H, st.g, free, st.scale, o.mode, r)
+        if H is None:
+            d = band_direction(be, T, st.g / st.scale, free, o.mode, objective_of(be)) / st.scale
+        else:
+            d = levenberg_direction(H, st.g, free, st.scale, o.mode, r)
         ok = jnp.all(jnp.isfinite(d)) & (jnp.sum(d * r) < 0)
         # the L-BFGS direction only where no shift gave a descent (a branch, not both, outside vmap)
         d = lax.cond(ok, lambda: d, lambda: lbfgs.quasi_newton_direction(st, free, r, o)[0])
@@ -179,7 +187,7 @@ def advance(be: SegmentCost, ns: NewtonState, mask: Array, o: TimingOptions, sto
     def settled(s: NewtonState):
         return running(s) & ready(s)
 
-    if ns.inner.u.shape[-1] > NEWTON_MAX_SEGMENTS:  # no dense Hessian of this size: L-BFGS alone
+    if be.bounds is not None and ns.inner.u.shape[-1] > NEWTON_MAX_SEGMENTS:  # no dense AD Hessian of this size
         return lax.while_loop(running, lambda s: _quasi_newton(be, s, o), ns)
 
     def both(s: NewtonState):
