@@ -68,6 +68,13 @@ class FlightOptions(NamedTuple):
         tip velocity) to ``a_r,x`` and ``a_r,y``. On by default.
     predict_latency: bring the motion-capture estimate forward by the known mocap latency
         (``p_est + v_est * latency``) before the outer loop uses it. On by default.
+    estimator_plan_acceleration: the alpha-beta estimator predicts with the planned acceleration
+        (at the motion-capture sample's time, a known input, as a Kalman filter's control input),
+        and the latency prediction carries it too (``v_est + a_plan * latency``). Without it the
+        estimate lags under a sustained acceleration ``A``: the velocity by
+        ``A (T (alpha / beta - 1/2) + latency)``, 35 ms of ``A`` at the defaults (T the mocap
+        period), which the loop takes for tracking, so the position drifts by that velocity: a
+        4 mm drift over tablet.json's 0.6 s vertical press (0.27 m/s^2). On by default.
     ground_effect_feedforward: divide the reference's thrust share (``g + a_r,z``) by the ground
         effect's thrust gain at the *planned* height (the model of :mod:`jaxcalli.sim.vehicle`),
         so the 0.6 % more thrust at the writing height than at the lift height does not hold the
@@ -76,15 +83,16 @@ class FlightOptions(NamedTuple):
         the tip (not the UAV) follows the plan when the UAV tilts; off (it does not pay: see
         docs/notes/issue-6.md).
 
-    The four defaults that are on are not in the paper, and none of them changes its outer loop:
+    The five defaults that are on are not in the paper, and none of them changes its outer loop:
     eq. 8's gains, its poles (eq. 9) and eq. 1-2 stay the paper's. The three feedforwards enter
     only through ``a_r``, the reference acceleration the ground station already streams: the known
     force of the brush on the board during *planned* contact, and the ground effect's thrust gain
     at the planned height (the simulation's own model: a real vehicle's would be identified). The paper's bearing exists so that
     "contact forces barely reach the airframe"; the one force a bearing cannot keep off is the
     brush's own weight, which the board takes at touchdown (a 0.1 N step that the paper's soft z
-    loop answers with an 8 mm offset). The latency prediction is in the estimator, which the paper
-    does not describe. ``PAPER_LOOP`` (all four off) is the paper's loop with nothing added.
+    loop answers with an 8 mm offset). The latency prediction and the planned acceleration are in the
+    estimator, which the paper does not describe. ``PAPER_LOOP`` (all five off) is the paper's
+    loop with nothing added.
     """
 
     rate_hz: float = 200.0
@@ -104,6 +112,7 @@ class FlightOptions(NamedTuple):
     predict_latency: bool = True
     tilt_compensation: bool = False
     ground_effect_feedforward: bool = True
+    estimator_plan_acceleration: bool = True
 
 
 class FlightResult(NamedTuple):
@@ -122,7 +131,11 @@ class FlightResult(NamedTuple):
 
 #: The paper's outer loop with nothing added (no feedforward of the brush, no latency prediction).
 PAPER_LOOP = FlightOptions(
-    contact_feedforward=False, friction_feedforward=False, predict_latency=False, ground_effect_feedforward=False
+    contact_feedforward=False,
+    friction_feedforward=False,
+    predict_latency=False,
+    ground_effect_feedforward=False,
+    estimator_plan_acceleration=False,
 )
 
 
@@ -165,6 +178,7 @@ def sim_params(options: FlightOptions = FlightOptions()) -> SimParams:
             latency_steps=int(round(latency)),
             noise=1e-3 * float(o.mocap_noise_mm),
             predict_latency=1.0 if o.predict_latency else 0.0,
+            plan_acceleration=1.0 if o.estimator_plan_acceleration else 0.0,
         ),
         disturbance=p.disturbance._replace(
             ground_effect=1.0 if o.ground_effect else 0.0,

@@ -91,6 +91,7 @@ class SensingParams(NamedTuple):
     beta: float = 0.2  # -, estimator velocity gain per sample (times 1 / sample period)
     use_truth: float = 0.0  # -, 1.0 feeds the controller the true state (ideal sensing, for tests)
     predict_latency: float = 0.0  # -, 1.0: the controller uses p_est + v_est * latency (the estimate brought to now)
+    plan_acceleration: float = 0.0  # -, 1.0: the estimator predicts with the planned acceleration (a known input)
 
 
 class DisturbanceParams(NamedTuple):

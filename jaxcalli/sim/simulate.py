@@ -128,7 +128,7 @@ def _initial_carry(p0, params: SimParams) -> _Carry:
 
 
 def _step(params: SimParams, carry: _Carry, xs):
-    k, p_r, v_r, a_r, tip_r, tip_v, noise, gust_noise = xs
+    k, p_r, v_r, a_r, a_late, tip_r, tip_v, noise, gust_noise = xs
     sp, dp, bp, vp = params.sensing, params.disturbance, params.brush, params.vehicle
     dt = params.dt
     veh = carry.veh
@@ -136,15 +136,20 @@ def _step(params: SimParams, carry: _Carry, xs):
     # 1. motion capture and estimator
     buffer = jnp.concatenate([veh.p[None], carry.buffer[:-1]], axis=0)
     meas = buffer[sp.latency_steps] + sp.noise * noise
-    p_pred = carry.p_est + carry.v_est * dt
+    # optionally the prediction uses the planned acceleration at the sample's time (a known input)
+    u = sp.plan_acceleration * a_late
+    p_pred = carry.p_est + carry.v_est * dt + 0.5 * u * dt**2
+    v_pred = carry.v_est + u * dt
     sample = (k % sp.mocap_every) == 0
     r = jnp.where(sample, meas - p_pred, 0.0)
     p_est = p_pred + sp.alpha * r
-    v_est = carry.v_est + sp.beta * r / (dt * sp.mocap_every)
-    # the alpha-beta estimate is of the position ``latency`` ago; optionally bring it to now
-    p_now = p_est + sp.predict_latency * v_est * (sp.latency_steps * dt)
+    v_est = v_pred + sp.beta * r / (dt * sp.mocap_every)
+    # the alpha-beta estimate is of the state ``latency`` ago; optionally bring it to now
+    lead = sp.latency_steps * dt
+    p_now = p_est + sp.predict_latency * (v_est * lead + 0.5 * u * lead**2)
+    v_now = v_est + sp.predict_latency * u * lead
     p_c = sp.use_truth * veh.p + (1.0 - sp.use_truth) * p_now
-    v_c = sp.use_truth * veh.v + (1.0 - sp.use_truth) * v_est
+    v_c = sp.use_truth * veh.v + (1.0 - sp.use_truth) * v_now
 
     # 2. outer loop (eq. 8) and eq. 1-2
     gains = rpt_gains(params.rpt)
@@ -203,7 +208,9 @@ def _simulate_one(ref: Reference, params: SimParams, key) -> Flight:
     noise = jax.random.normal(k_noise, (n, 3), dtype=uav.p.dtype)
     gust_noise = jax.random.normal(k_gust, (n, 3), dtype=uav.p.dtype)
     carry = _initial_carry(uav.p[0], params)
-    xs = (jnp.arange(n), uav.p, uav.v, uav.a, ref.p, ref.v, noise, gust_noise)
+    steps = jnp.arange(n)
+    a_late = uav.a[jnp.maximum(steps - params.sensing.latency_steps, 0)]  # at the motion-capture sample's time
+    xs = (steps, uav.p, uav.v, uav.a, a_late, ref.p, ref.v, noise, gust_noise)
     _, flight = jax.lax.scan(partial(_step, params), carry, xs)
     return flight
 
