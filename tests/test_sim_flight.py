@@ -71,9 +71,56 @@ def test_brush_feedforward_removes_the_contact_offset_and_friction_lag():
     # the defaults are the paper's loop plus these two feedforwards and the latency prediction
     d = sim_params(FlightOptions())
     assert (d.contact_feedforward, d.friction_feedforward, d.sensing.predict_latency, d.tilt_compensation) == (1.0, 1.0, 1.0, 0.0)
+    assert d.sensing.plan_acceleration == 1.0
     paper = sim_params(PAPER_LOOP)
     assert (paper.contact_feedforward, paper.friction_feedforward, paper.sensing.predict_latency) == (0.0, 0.0, 0.0)
+    assert paper.sensing.plan_acceleration == 0.0
     np.testing.assert_array_equal(np.asarray(d.rpt.omega), np.asarray(paper.rpt.omega))
+
+
+def _dip_reference(accel: float = 0.27, depth: float = 0.015, k: int = K):
+    """A vertical press like tablet.json's third stroke: down from 5 cm at about 0.1 m/s, a dip at the
+    constant upward acceleration ``accel`` (m/s^2; its half-width 77 samples) to ``depth`` below
+    the board and back up; the acceleration's steps smoothed over 0.2 s. (K, 3) arrays."""
+    dt = 1.0 / 200.0
+    n_start, n_cruise, n_dip = 70, 52, 77
+    v0 = accel * n_dip * dt
+    steps = [
+        (-v0 / (n_start * dt), n_start),
+        (0.0, n_cruise),
+        (accel, 2 * n_dip),
+        (0.0, n_cruise),
+        (-v0 / (n_start * dt), n_start),
+    ]
+    a_z = np.zeros(k)
+    a_z[200 : 200 + sum(n for _, n in steps)] = np.concatenate([np.full(n, a) for a, n in steps])
+    window = np.hanning(42)[1:-1]
+    a_z = np.convolve(a_z, window / window.sum(), mode="same")
+    v_z = np.cumsum(a_z) * dt
+    z = np.cumsum(v_z) * dt
+    z += -depth - z[200 + n_start + n_cruise + n_dip]  # the bottom of the dip at -depth
+    zero = np.zeros(k)
+    return tuple(np.stack([zero, zero, c], 1) for c in (z, v_z, a_z))
+
+
+def test_estimator_with_the_planned_acceleration_adds_no_drift_to_a_press():
+    """Under the dip's sustained 0.27 m/s^2 the plain alpha-beta estimate's velocity lags by
+    ``A (T (alpha / beta - 1/2) + latency)`` (9.4 mm/s), which the loop takes for tracking: the UAV
+    drifts 6 mm against the flight on true states over the 0.6 s press, below the plan going down and
+    above it coming up (tablet.json's third stroke lifted off early so). Predicting with the
+    planned acceleration, the flight stays within a millimetre of the one on true states."""
+    ref = _dip_reference()
+    press = -ref[0][:, 2] >= 3e-3  # planned descent of at least 3 mm
+    assert 0.5 < press.sum() / 200.0 < 0.7
+    d = sim_params(FlightOptions())
+    (truth,) = fly_references([ref], d._replace(sensing=d.sensing._replace(use_truth=1.0)))
+    (new,) = fly_references([ref], d)
+    (old,) = fly_references([ref], sim_params(FlightOptions(estimator_plan_acceleration=False)))
+    dz_new = (new.p[:, 2] - truth.p[:, 2])[press]
+    dz_old = (old.p[:, 2] - truth.p[:, 2])[press]
+    assert np.max(np.abs(dz_new)) < 1e-3, np.max(np.abs(dz_new))
+    assert np.max(np.abs(dz_old)) > 2e-3 and dz_old[-1] - dz_old[0] > 4e-3, (dz_old[0], dz_old[-1])
+    assert np.all(new.width[press] > 0)
 
 
 def test_fly_references_pads_and_checks():
