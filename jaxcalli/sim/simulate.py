@@ -6,7 +6,8 @@ plan's convention (bearing at rest; the brush touches where ``z <= board_z``). T
 is the tip's plus the brush length along z. One step, in order:
 
 1. motion capture: the true position enters a latency buffer; every ``mocap_every`` steps the
-   delayed, noisy sample corrects an alpha-beta estimator (which predicts in between);
+   delayed, noisy sample corrects an alpha-beta estimator (which predicts in between, optionally
+   with the planned acceleration as a known input, and optionally brings its estimate to now);
 2. ground-station RPT outer loop (eq. 8) on the estimate, eq. 1-2 to inner-loop references;
 3. brush contact, friction and bearing from the true state (:mod:`jaxcalli.sim.brush`);
 4. vehicle step (:mod:`jaxcalli.sim.vehicle`) with ground effect and gusts.
@@ -25,7 +26,7 @@ import jax
 import jax.numpy as jnp
 
 from . import brush as _brush
-from .params import GRAVITY, SimParams
+from .params import GRAVITY, SensingParams, SimParams
 from .rpt import GC, inner_loop_references, rpt_command, rpt_gains
 from .vehicle import VehicleState, ground_effect_ratio, thrust_direction, vehicle_step
 
@@ -127,6 +128,32 @@ def _initial_carry(p0, params: SimParams) -> _Carry:
     )
 
 
+def _estimate(p_est, v_est, meas, sample, a_late, sp: SensingParams, dt):
+    """One step of the alpha-beta estimator of the position ``latency`` ago, and its value brought to now.
+
+    ``p_est``, ``v_est`` (3,): the estimate (m, m/s) of the state at the last step's sample time;
+    ``meas`` (3,): the delayed, noisy position (m), used where ``sample``; ``a_late`` (3,): the
+    planned acceleration (m/s^2) at that time. Returns ``(p_est, v_est, p_now, v_now)``.
+
+    With ``sp.plan_acceleration = 1`` the prediction integrates ``a_late`` (a known input, as a
+    Kalman filter's control input), and so does the latency prediction. Without it, under a
+    sustained acceleration ``A`` the filter's velocity settles ``A T (alpha / beta - 1/2)`` behind
+    (``T`` the sample period; 25 ms of ``A`` at the defaults) and ``v_est`` is that of ``latency``
+    ago (another 10 ms): the outer loop takes the lagging estimate for tracking and the vehicle
+    drifts by the lag (tablet.json's third stroke: 10 mm/s over a 0.6 s press).
+    """
+    u = sp.plan_acceleration * a_late
+    p_pred = p_est + v_est * dt + 0.5 * u * dt**2
+    v_pred = v_est + u * dt
+    r = jnp.where(sample, meas - p_pred, 0.0)
+    p_est = p_pred + sp.alpha * r
+    v_est = v_pred + sp.beta * r / (dt * sp.mocap_every)
+    lead = sp.latency_steps * dt
+    p_now = p_est + sp.predict_latency * (v_est * lead + 0.5 * u * lead**2)
+    v_now = v_est + sp.predict_latency * u * lead
+    return p_est, v_est, p_now, v_now
+
+
 def _step(params: SimParams, carry: _Carry, xs):
     k, p_r, v_r, a_r, a_late, tip_r, tip_v, noise, gust_noise = xs
     sp, dp, bp, vp = params.sensing, params.disturbance, params.brush, params.vehicle
@@ -136,18 +163,7 @@ def _step(params: SimParams, carry: _Carry, xs):
     # 1. motion capture and estimator
     buffer = jnp.concatenate([veh.p[None], carry.buffer[:-1]], axis=0)
     meas = buffer[sp.latency_steps] + sp.noise * noise
-    # optionally the prediction uses the planned acceleration at the sample's time (a known input)
-    u = sp.plan_acceleration * a_late
-    p_pred = carry.p_est + carry.v_est * dt + 0.5 * u * dt**2
-    v_pred = carry.v_est + u * dt
-    sample = (k % sp.mocap_every) == 0
-    r = jnp.where(sample, meas - p_pred, 0.0)
-    p_est = p_pred + sp.alpha * r
-    v_est = v_pred + sp.beta * r / (dt * sp.mocap_every)
-    # the alpha-beta estimate is of the state ``latency`` ago; optionally bring it to now
-    lead = sp.latency_steps * dt
-    p_now = p_est + sp.predict_latency * (v_est * lead + 0.5 * u * lead**2)
-    v_now = v_est + sp.predict_latency * u * lead
+    p_est, v_est, p_now, v_now = _estimate(carry.p_est, carry.v_est, meas, (k % sp.mocap_every) == 0, a_late, sp, dt)
     p_c = sp.use_truth * veh.p + (1.0 - sp.use_truth) * p_now
     v_c = sp.use_truth * veh.v + (1.0 - sp.use_truth) * v_now
 
