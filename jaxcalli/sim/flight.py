@@ -68,13 +68,8 @@ class FlightOptions(NamedTuple):
         tip velocity) to ``a_r,x`` and ``a_r,y``. On by default.
     predict_latency: bring the motion-capture estimate forward by the known mocap latency
         (``p_est + v_est * latency``) before the outer loop uses it. On by default.
-    estimator_plan_acceleration: the alpha-beta estimator predicts with the planned acceleration
-        (at the motion-capture sample's time, a known input, as a Kalman filter's control input),
-        and the latency prediction carries it too (``v_est + a_plan * latency``). Without it the
-        estimate lags under a sustained acceleration ``A``: the velocity by
-        ``A (T (alpha / beta - 1/2) + latency)``, 35 ms of ``A`` at the defaults (T the mocap
-        period), which the loop takes for tracking, so the position drifts by that velocity: a
-        4 mm drift over tablet.json's 0.6 s vertical press (0.27 m/s^2). On by default.
+    estimator_plan_acceleration: the estimator predicts with the planned acceleration (a known
+        input; without it its velocity lags 35 ms of a sustained one, see ``simulate``). On by default.
     ground_effect_feedforward: divide the reference's thrust share (``g + a_r,z``) by the ground
         effect's thrust gain at the *planned* height (the model of :mod:`jaxcalli.sim.vehicle`),
         so the 0.6 % more thrust at the writing height than at the lift height does not hold the
@@ -130,13 +125,8 @@ class FlightResult(NamedTuple):
 
 
 #: The paper's outer loop with nothing added (no feedforward of the brush, no latency prediction).
-PAPER_LOOP = FlightOptions(
-    contact_feedforward=False,
-    friction_feedforward=False,
-    predict_latency=False,
-    ground_effect_feedforward=False,
-    estimator_plan_acceleration=False,
-)
+_ADDED = ("contact_feedforward", "friction_feedforward", "predict_latency", "ground_effect_feedforward")
+PAPER_LOOP = FlightOptions(**dict.fromkeys(_ADDED + ("estimator_plan_acceleration",), False))
 
 
 def _require_x64():
