@@ -35,7 +35,7 @@ from .layout import layout_character
 from .options import PlanOptions
 from .path import build_waypoints
 from .plan_result import Plan, PlanFailure, check_failure, check_step, labelled, planned_message
-from .plan_step import Prepared, ProgressCallback, ProgressEvent, Step, is_batched, schedule, solve_step
+from .plan_step import Prepared, ProgressCallback, ProgressEvent, Step, ignore_progress, is_batched, schedule, solve_step
 from .strokes import Character
 from .trajectory import Trajectory
 
@@ -56,10 +56,6 @@ __all__ = [
 
 Source = Character | str | os.PathLike
 """What :func:`plan_character` plans: a character, a handwriting file, or a built-in character."""
-
-
-def _ignore(event: ProgressEvent) -> None:
-    pass
 
 
 def load_sources(sources: Sequence[Source], options: PlanOptions = PlanOptions()) -> list[tuple[str, str, Character]]:
@@ -148,7 +144,7 @@ def plan_characters(
     """
     require_x64("plan_characters")
     check_options(options)
-    report = progress or _ignore
+    report = progress or ignore_progress
     loaded = load_sources(list(sources), options)
     for what, given, k in (("names", names, 0), ("labels", labels, 1)):
         if given is not None:
@@ -201,7 +197,7 @@ def prepare(
     except InputError as e:  # name the file or character the error is about
         raise labelled(e, label) from None
     n_turn = sum(len(q) for q in wp.turning)
-    (progress or _ignore)(
+    (progress or ignore_progress)(
         ProgressEvent(
             name,
             "prepared",
@@ -229,7 +225,7 @@ def plan_prepared(
     """
     require_x64("plan_prepared")
     check_options(options)
-    report = progress or _ignore
+    report = progress or ignore_progress
     if options.bounds is None:
         outcomes = _planning_loop(prepared, options, report)
     else:
@@ -267,7 +263,10 @@ def _within_time(outcome: Plan | PlanFailure, options: PlanOptions) -> Plan | Pl
 
 
 def _as_unbounded(report: ProgressCallback) -> ProgressCallback:
-    """``report`` for the unbounded pass of a bounded plan: its plans are reported as ``"unbounded"``."""
+    """``report`` for the unbounded pass of a bounded plan: its plans are reported as ``"unbounded"``
+    (:func:`~jaxcalli.plan_step.ignore_progress` stays itself)."""
+    if report is ignore_progress:
+        return report
 
     def unbounded(event: ProgressEvent) -> None:
         if event.stage == "planned":

@@ -24,7 +24,7 @@ from .path import Waypoints
 from .strokes import Character
 from .trajectory import Trajectory
 
-__all__ = ["Prepared", "ProgressCallback", "ProgressEvent", "Step", "is_batched", "schedule", "solve_step"]
+__all__ = ["Prepared", "ProgressCallback", "ProgressEvent", "Step", "ignore_progress", "is_batched", "schedule", "solve_step"]
 
 
 class Prepared(NamedTuple):
@@ -65,6 +65,12 @@ class ProgressEvent(NamedTuple):
 
 
 ProgressCallback = Callable[[ProgressEvent], None]
+
+
+def ignore_progress(event: ProgressEvent) -> None:
+    """The callback of a caller that asked for no progress: with it, the re-timing runs as one
+    compiled call instead of chunks of :data:`~jaxcalli.timing.PROGRESS_EVERY` iterations with a
+    host round trip between them (the same iterations, the same numbers)."""
 
 
 def is_batched(options: PlanOptions) -> bool:
@@ -181,6 +187,11 @@ def _assembled(prep: Prepared, problem, result, step: Step, options: PlanOptions
 
 
 def _iteration_reporter(name: str, report: ProgressCallback):
+    """The re-timing's ``progress(iteration, objective, stationarity, step)`` that reports to
+    ``report``; None when ``report`` is :func:`ignore_progress` (nothing listens)."""
+    if report is ignore_progress:
+        return None
+
     def progress(iteration, objective, stationarity, step):
         it, value = int(np.max(iteration)), float(np.max(objective))
         report(ProgressEvent(name, "resegment", f"{name}: re-segmenting, iteration {it}, cost {value:.4g}", it, value))
