@@ -8,8 +8,9 @@ import importlib.metadata
 import re
 from pathlib import Path
 
+from .._checks import check_positive
 from ..errors import SourceError
-from ..strokes import Character
+from ..strokes import Character, Stroke
 from .mmah import load_mmah
 from .reader import read_bytes
 from .svg import load_svg
@@ -50,14 +51,15 @@ def builtin_character(char: str, *, box: float = 1.0, chord_error: float = 0.5e-
 
     From KanjiVG (109-unit frame, y down) when it has the character, else from a Make Me a Hanzi
     file bundled with jaxcalli (:data:`BUNDLED_HANZI`, e.g. the simplified 马; 1024-unit frame,
-    y up).
+    y up). Each file is parsed once per ``box`` and ``chord_error`` in a process (the last
+    :data:`PARSED_CACHE` kept); every call returns its own copy of the arrays.
     """
     if not isinstance(char, str) or len(char) != 1:
         raise SourceError(f"built-in characters are looked up one at a time, got {char!r}")
     files = kanjivg_files()
     bundled = _bundled_file(char)
     if f"{ord(char):05x}" not in files and bundled is not None:
-        return load_mmah(read_bytes(bundled), name=char, label=f"Make Me a Hanzi {char} (bundled)")[0]
+        return _copy(_parsed(bundled, char))
     if not files:
         raise SourceError("the kanjivg package is not installed (pip install kanjivg); give a file with `jaxcalli plan FILE`")
     f = files.get(f"{ord(char):05x}")
@@ -67,4 +69,25 @@ def builtin_character(char: str, *, box: float = 1.0, chord_error: float = 0.5e-
             "give its strokes as a file instead: `jaxcalli plan FILE` with an SVG, jaxcalli JSON, "
             "InkML or Make Me a Hanzi file"
         )
-    return load_svg(read_bytes(f), name=char, label=f"KanjiVG {char}", box=box, chord_error=chord_error)
+    box, chord_error = check_positive(box, "box", "metres"), check_positive(chord_error, "chord_error", "metres")
+    return _copy(_parsed(f, char, box, chord_error))
+
+
+PARSED_CACHE = 256
+"""How many parsed built-in characters :func:`builtin_character` keeps (parsing 光's SVG again
+took about 2 ms of a warm plan's host work)."""
+
+
+@functools.lru_cache(maxsize=PARSED_CACHE)
+def _parsed(file: Path, char: str, box: float = 1.0, chord_error: float = 0.5e-3) -> Character:
+    """``char`` parsed from ``file``: a bundled Make Me a Hanzi file, or a KanjiVG SVG sampled for
+    a ``box``-metre board to ``chord_error`` metres. Shared: :func:`builtin_character` copies it."""
+    if file.suffix == ".json":
+        return load_mmah(read_bytes(file), name=char, label=f"Make Me a Hanzi {char} (bundled)")[0]
+    return load_svg(read_bytes(file), name=char, label=f"KanjiVG {char}", box=box, chord_error=chord_error)
+
+
+def _copy(character: Character) -> Character:
+    """``character`` with every stroke array copied (the caller may change them)."""
+    strokes = tuple(Stroke(*(None if a is None else a.copy() for a in s)) for s in character.strokes)
+    return character._replace(strokes=strokes)
