@@ -43,7 +43,7 @@ from jax import Array
 
 from ._numbers import check_count, check_type
 from .errors import InputError
-from .spline import Spline, evaluate_numpy
+from .spline import Spline, evaluate_numpy_orders
 
 __all__ = ["GRAVITY", "DEFAULT_MASS", "DEFAULT_MIN_THRUST_FRACTION", "BoundSpec", "Bounds", "scale_to_meet", "verify_bounds"]
 
@@ -291,7 +291,7 @@ def scale_to_meet(spline: Spline, spec: BoundSpec) -> float:
 
 def _dense_derivatives(spline: Spline, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     c, T = np.asarray(spline.control_points), float(spline.duration)
-    return evaluate_numpy(c, T, t, 1), evaluate_numpy(c, T, t, 2), evaluate_numpy(c, T, t, 3)
+    return evaluate_numpy_orders(c, T, t, (1, 2, 3))
 
 
 def verify_bounds(spline: Spline, spec: BoundSpec | None = None, samples_per_span: int = 32) -> dict:

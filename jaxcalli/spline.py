@@ -16,6 +16,7 @@ Shapes are static: the number of spans ``m`` is a Python int (for a :class:`Spli
 from __future__ import annotations
 
 import functools
+from collections.abc import Sequence
 from fractions import Fraction
 from typing import NamedTuple
 
@@ -32,6 +33,7 @@ __all__ = [
     "evaluate",
     "derivative_maps_unit",
     "evaluate_numpy",
+    "evaluate_numpy_orders",
     "jerk_gram",
     "jerk_gram_band_unit",
     "jerk_gram_unit",
@@ -244,24 +246,37 @@ def evaluate_numpy(control_points: ArrayLike, duration: float, t: ArrayLike, ord
     Returns:
         ``(K, d)`` float64, the same numbers as :func:`evaluate` to rounding.
     """
+    return evaluate_numpy_orders(control_points, duration, t, (order,))[0]
+
+
+def evaluate_numpy_orders(
+    control_points: ArrayLike, duration: float, t: ArrayLike, orders: Sequence[int]
+) -> tuple[np.ndarray, ...]:
+    """:func:`evaluate_numpy` of several derivative ``orders`` at the same times ``t`` ``(K,)``:
+    one ``(K, d)`` array per order (units per second**order), the same numbers as one call per
+    order; the spans are located and gathered once."""
     c = np.asarray(control_points, dtype=np.float64)
     t = np.atleast_1d(np.asarray(t, dtype=np.float64))
     m = c.shape[0] - DEGREE
-    if order not in (0, 1, 2, 3):
-        from .errors import InputError
+    for order in orders:
+        if order not in (0, 1, 2, 3):
+            from .errors import InputError
 
-        raise InputError(f"order must be 0, 1, 2 or 3 (position .. jerk), got {order!r}")
+            raise InputError(f"order must be 0, 1, 2 or 3 (position .. jerk), got {order!r}")
     alpha = m / float(duration)
     u = t * alpha
     index = np.clip(np.floor(u + 16 * np.finfo(np.float64).eps * max(1, m)), 0, m - 1).astype(np.int64)
     r = u - index
     powers = [np.ones_like(r), r, r * r, r * r * r]
-    dpowers = np.stack(
-        [_FALLING[order][p] * powers[p - order] if p >= order else np.zeros_like(r) for p in range(DEGREE + 1)], axis=-1
-    )  # (K, 4)
     windows = c[np.arange(m)[:, None] + np.arange(DEGREE + 1)[None, :]]  # (m, 4 basis, d)
-    polynomials = np.einsum("sap,sad->spd", span_coefficients(m), windows)  # (m, 4 powers, d) per span
-    return np.einsum("kp,kpd->kd", dpowers, polynomials[index]) * alpha**order
+    gathered = np.einsum("sap,sad->spd", span_coefficients(m), windows)[index]  # (K, 4 powers, d): each sample's span
+    out = []
+    for order in orders:
+        dpowers = np.stack(
+            [_FALLING[order][p] * powers[p - order] if p >= order else np.zeros_like(r) for p in range(DEGREE + 1)], axis=-1
+        )  # (K, 4)
+        out.append(np.einsum("kp,kpd->kd", dpowers, gathered) * alpha**order)
+    return tuple(out)
 
 
 @functools.lru_cache(maxsize=64)

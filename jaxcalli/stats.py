@@ -10,7 +10,7 @@ import numpy as np
 
 from .objective import MinJerkProblem
 from .options import TimingOptions
-from .spline import DEGREE, Spline, evaluate_numpy
+from .spline import DEGREE, Spline, evaluate_numpy, evaluate_numpy_orders
 from .status import Status
 
 __all__ = ["bounds_summary", "resegment_stats", "solution_stats"]
@@ -24,7 +24,7 @@ def _dense_samples(spline: Spline, problem: MinJerkProblem) -> tuple[np.ndarray,
     c, T = np.asarray(spline.control_points), float(spline.duration)
     t = np.linspace(0.0, T, 32 * spline.spans + 1)
     residual = np.linalg.norm(evaluate_numpy(c, T, np.asarray(problem.times)) - np.asarray(problem.waypoints), axis=1)
-    return evaluate_numpy(c, T, t, 1), evaluate_numpy(c, T, t, 2), residual
+    return *evaluate_numpy_orders(c, T, t, (1, 2)), residual
 
 
 def solution_stats(solution, problem: MinJerkProblem, pen_down: np.ndarray) -> dict:
