@@ -8,7 +8,9 @@ Sections (all through the library pipeline, :func:`jaxcalli.plan_character`, wit
    default re-timing (``method="newton"``, to KKT 1e-6) against the paper's projected gradient
    descent (``method="gradient"``), fixed and free total time;
 2. warm complete plans of 光 (path, solve, re-segmentation, checks), without and with an active
-   ``--max-accel 0.1`` (issue 21: <= 100 ms) and ``0.01`` (issue 10: <= 300 ms);
+   ``--max-accel 0.1`` (issue 21: <= 100 ms) and ``0.01`` (issue 10: <= 300 ms); then the stages
+   of the plan without bounds (time spent in each, within the same calls) and the solver's part,
+   :func:`jaxcalli.plan_batch`, at the padded size bucket the pipeline uses and at the real size;
 3. a sweep of ``--max-accel`` from 1 m/s² down past the infeasibility threshold: each plan is
    re-solved independently (proxsuite at the planned times: value within 1e-6, bounds met on
    dense samples) or ends in the shortest-time message; anything else is a solver failure;
@@ -26,6 +28,8 @@ Wall-clock figures on a shared machine: compare rows of one run, not runs.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import importlib
 import os
 import subprocess
 import sys
@@ -38,9 +42,12 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import _bench  # noqa: E402
+import numpy as np  # noqa: E402
 
 import jaxcalli as jc  # noqa: E402
+from jaxcalli.batched import BUCKETS, bucket  # noqa: E402
 from jaxcalli.errors import InfeasibleError, PlanCheckError  # noqa: E402
+from jaxcalli.pipeline import prepare  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = Path(__file__).parent / "results" / "retiming.md"
@@ -149,6 +156,77 @@ def warm_plans(char, repeats) -> tuple[str, list]:
         figures.append(rows[-1])
     header = ["character", "bounds", "warm plan ms (median)", "target ms", "KKT", "it", "times", "target"]
     return _bench.table(header, rows), figures
+
+
+STAGES = (
+    ("jaxcalli.pipeline", "load_sources", "load the source"),
+    ("jaxcalli.pipeline", "prepare", "layout, brush path, spans"),
+    ("jaxcalli.planner", "make_problem", "problem"),
+    ("jaxcalli.batched", "resegment_batch", "re-timing (padded to the size bucket)"),
+    ("jaxcalli.batched", "_final_jit", "final QP solve (padded)"),
+    ("jaxcalli.assemble", "solution_stats", "stats (fit, peaks on dense samples)"),
+    ("jaxcalli.assemble", "contact_intervals", "pen intervals"),
+    ("jaxcalli.stats", "resegment_stats", "re-timing stats (KKT residual)"),
+    ("jaxcalli.pipeline", "check_step", "checks (check_plan: pen-up, ink, clearance)"),
+)
+"""``(module, function, stage)``: the functions a warm plan's stages are timed in (none calls another)."""
+
+
+@contextlib.contextmanager
+def _timed_stages(spent: dict):
+    """Within the block, every call of a :data:`STAGES` function adds its seconds (blocked on its
+    JAX results) to ``spent[stage]``."""
+    originals = []
+    for module, name, stage in STAGES:
+        mod = importlib.import_module(module)
+        fn = getattr(mod, name)
+
+        def timed(*args, _fn=fn, _stage=stage, **kwargs):
+            t0 = time.perf_counter()
+            out = jax.block_until_ready(_fn(*args, **kwargs))
+            spent[_stage] = spent.get(_stage, 0.0) + time.perf_counter() - t0
+            return out
+
+        originals.append((mod, name, fn))
+        setattr(mod, name, timed)
+    try:
+        yield
+    finally:
+        for mod, name, fn in originals:
+            setattr(mod, name, fn)
+
+
+def stages(char, repeats) -> str:
+    """The warm plan of ``char`` (default options) by stage, medians over ``repeats`` calls, and
+    :func:`jaxcalli.plan_batch` of its problem at its size bucket and at its real size."""
+    options = _options()
+    jc.plan_character(char, options)  # compiles
+    runs = []
+    for _ in range(repeats):
+        spent = {}
+        with _timed_stages(spent):
+            t0 = time.perf_counter()
+            jc.plan_character(char, options)
+            spent["complete plan"] = time.perf_counter() - t0
+        runs.append(spent)
+    median = {k: float(np.median([r.get(k, 0.0) for r in runs])) for k in runs[0]}
+    other = float(np.median([r["complete plan"] - sum(v for k, v in r.items() if k != "complete plan") for r in runs]))
+    total = median["complete plan"]
+    rows = [
+        [stage, f"{1e3 * median.get(stage, 0.0):.1f}", f"{100 * median.get(stage, 0.0) / total:.0f} %"] for *_, stage in STAGES
+    ]
+    rows += [
+        ["anything else (plan_batch's padding and unpadding, the loop)", f"{1e3 * other:.1f}", f"{100 * other / total:.0f} %"]
+    ]
+    rows += [["complete plan", f"{1e3 * total:.1f}", "100 %"]]
+    prep = prepare(char, options)
+    wp = prep.waypoints
+    problem, spans = jc.make_problem(wp.points, wp.times, wp.weights, w_g=options.w_g, spans=prep.spans)
+    n = problem.times.shape[0]
+    for label, buckets in ((f"N {n} -> {bucket(n)}, m {spans} -> {bucket(spans)} (the pipeline's)", BUCKETS), ("real size", ())):
+        seconds = _warm(lambda b=buckets: jc.plan_batch([problem], [spans], buckets=b, pen_down=[wp.pen_down]), repeats)
+        rows.append([f"plan_batch (re-timing and final solve) of {char}, {label}", f"{1e3 * seconds:.1f}", ""])
+    return _bench.table([f"stage of the warm plan of {char}", "ms (median)", "share"], rows)
 
 
 def _resolve_ok(plan, max_accel) -> tuple[bool, str]:
@@ -279,7 +357,8 @@ def main(argv=None) -> int:
     table, _ = convergence(["一"] if q else ["光", "成", "永", str(TABLET)], ["fixed"] if q else ["fixed", "free"])
     add(f"1. Convergence (KKT residual <= {KKT_TARGET:g}, cost at or below projected gradient's)", table)
     table, _ = warm_plans("一" if q else "光", 2 if q else 10)
-    add("2. Warm complete plan (<= 50 ms; <= 100 ms with --max-accel 0.1, <= 300 ms with 0.01)", table)
+    table += "\n" + stages("一" if q else "光", 2 if q else 10)
+    add("2. Warm complete plan (<= 50 ms; <= 100 ms with --max-accel 0.1, <= 300 ms with 0.01), by stage", table)
     table, failures = sweep(["一"] if q else ["光", "成", "永", "一"], (0.3, 0.01) if q else SWEEP)
     add(f"3. --max-accel sweep: {failures} solver failure(s) or failed re-solve(s); target 0: {_met(failures == 0)}", table)
     # --quick: no vmap-ed batch and no line (each a program of its own to compile; tests/test_batch.py covers vmap)
