@@ -92,10 +92,10 @@ def check_plan(
             f"stroke {k}: the pen-down path strays {ink * 1e3:.1f} mm from the input (tolerance {o.ink_tolerance * 1e3:.1f} mm)"
         )
     low = np.inf
-    for k in range(S - 1):
-        sel = (t >= win[k, 3]) & (t <= win[k + 1, 0])
-        if sel.any():
-            low = min(low, float(h[sel].min()))
+    if S > 1:  # the samples from above stroke k's end to above stroke k + 1: a slice each (t is sorted)
+        first = np.searchsorted(t, win[: S - 1, 3], side="left")
+        stop = np.searchsorted(t, win[1:S, 0], side="right")
+        low = min([low] + [float(h[a:b].min()) for a, b in zip(first.tolist(), stop.tolist()) if b > a])
     if low < o.clearance:
         msgs.append(
             f"the brush comes within {low * 1e3:.1f} mm of the board between strokes (clearance {o.clearance * 1e3:.0f} mm)"

@@ -192,6 +192,21 @@ class _Builder:
         self.down.append(pen)
         self.which.append(k)
 
+    def add_many(self, xy: np.ndarray, z: np.ndarray, dts: np.ndarray, w: np.ndarray, pen: bool, k) -> None:
+        """:meth:`add` of every row of ``xy`` ``(K, 2)`` (m), with heights ``z`` (m), leg times
+        ``dts`` (s) and weights ``w``, each ``(K,)``; the times summed one by one, as :meth:`add` does."""
+        x, y = xy[:, 0].tolist(), xy[:, 1].tolist()
+        z, w = np.asarray(z, np.float64).tolist(), np.asarray(w).tolist()
+        times = np.add.accumulate(np.concatenate([[self.now], dts]))[1:].tolist()
+        if not len(x) == len(z) == len(w) == len(times):
+            raise ValueError(f"add_many: {len(x)} points, {len(z)} heights, {len(w)} weights, {len(times)} times")
+        self.pts += zip(x, y, z)
+        self.times += times
+        self.wts += w
+        self.down += [pen] * len(times)
+        self.which += [k] * len(times)
+        self.now = times[-1] if times else self.now
+
     def move_time(self, dist: float, speed: float) -> float:
         return max(self.o.min_move_time, dist / speed)
 
@@ -312,9 +327,7 @@ class _Builder:
             nodes = self.refine_slow_parts(s.points, nodes)
         if profile:
             nodes = nodes._replace(z=o.board_z - node_depths(s.points, idx, depth, nodes.xy, nodes.seg, nodes.at))
-        dts = self.stroke_times(s, idx, nodes)
-        for xy, z, w, dt in zip(nodes.xy[1:], nodes.z[1:], nodes.w[1:], dts, strict=True):
-            self.add(xy, z, float(dt), w, True, k)
+        self.add_many(nodes.xy[1:], nodes.z[1:], self.stroke_times(s, idx, nodes), nodes.w[1:], True, k)
 
 
 def build_waypoints(board: Character, options: PathOptions = PathOptions(), indices: Sequence | None = None) -> Waypoints:
