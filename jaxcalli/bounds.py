@@ -291,7 +291,8 @@ def scale_to_meet(spline: Spline, spec: BoundSpec) -> float:
 
 def _dense_derivatives(spline: Spline, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     c, T = np.asarray(spline.control_points), float(spline.duration)
-    return evaluate_numpy_orders(c, T, t, (1, 2, 3))
+    v, a, j = evaluate_numpy_orders(c, T, t, (1, 2, 3))
+    return v, a, j
 
 
 def verify_bounds(spline: Spline, spec: BoundSpec | None = None, samples_per_span: int = 32) -> dict:

@@ -8,6 +8,8 @@ import importlib.metadata
 import re
 from pathlib import Path
 
+import numpy as np
+
 from .._checks import check_positive
 from ..errors import SourceError
 from ..strokes import Character, Stroke
@@ -89,5 +91,9 @@ def _parsed(file: Path, char: str, box: float = 1.0, chord_error: float = 0.5e-3
 
 def _copy(character: Character) -> Character:
     """``character`` with every stroke array copied (the caller may change them)."""
-    strokes = tuple(Stroke(*(None if a is None else a.copy() for a in s)) for s in character.strokes)
+
+    def copied(a: np.ndarray | None) -> np.ndarray | None:
+        return None if a is None else a.copy()
+
+    strokes = tuple(Stroke(s.points.copy(), copied(s.t), copied(s.pressure), copied(s.width)) for s in character.strokes)
     return character._replace(strokes=strokes)
