@@ -357,7 +357,7 @@ def main(argv=None) -> int:
     table, _ = convergence(["一"] if q else ["光", "成", "永", str(TABLET)], ["fixed"] if q else ["fixed", "free"])
     add(f"1. Convergence (KKT residual <= {KKT_TARGET:g}, cost at or below projected gradient's)", table)
     table, _ = warm_plans("一" if q else "光", 2 if q else 10)
-    table += "\n" + stages("一" if q else "光", 2 if q else 10)
+    table += "\n\n" + stages("一" if q else "光", 2 if q else 10)
     add("2. Warm complete plan (<= 50 ms; <= 100 ms with --max-accel 0.1, <= 300 ms with 0.01), by stage", table)
     table, failures = sweep(["一"] if q else ["光", "成", "永", "一"], (0.3, 0.01) if q else SWEEP)
     add(f"3. --max-accel sweep: {failures} solver failure(s) or failed re-solve(s); target 0: {_met(failures == 0)}", table)
