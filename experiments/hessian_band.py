@@ -1,17 +1,19 @@
 """How banded is the re-timing Hessian in the waypoint times? (issue 21: a Newton step for any size)
 
-The dense Newton step (``jaxcalli.timing.newton``) factorises the ``S x S`` Hessian in the
-durations: 7 ms on 光 (333 durations), about 100 ms at 770, out of reach above
-``NEWTON_MAX_SEGMENTS``. In the waypoint times the same Hessian may be nearly banded: with fixed
+The measurement behind :mod:`jaxcalli.timing.newton_band`, the default Newton step. A dense
+Newton step factorises the ``S x S`` Hessian in the durations: 7 ms on 光 (333 durations), about
+100 ms at 770, out of reach above ``NEWTON_MAX_SEGMENTS``. In the waypoint times the same Hessian
+is nearly banded: with fixed
 total time, on the tangent of the plane ``sum T = total`` and with the durations at the floor held
 (their two waypoint times move together, one *group*), a step is ``d_T = B y`` for one time change
-``y_j`` per free group (``B`` ``(S, G)``: +1 on the duration a group ends, -1 on the one it starts),
+``y_j`` per free group (``B`` ``(S, G)``: +1 on the duration before a group, -1 on the one after it),
 and the reduced Hessian is ``A_r = B^T H B`` ``(G, G)``. This script measures, at the point where
 the default Newton method starts its Newton steps (projected L-BFGS to KKT ``newton_start``), how
 fast the diagonals of ``A_r`` decay, and how far the Newton step of ``A_r`` cut to half-bandwidth
 ``b`` is from the dense step in the durations. If the decay is fast, a banded factorisation of
 ``A_r``'s band (``O(G b^2)``, its entries found by probing with ``2 b + 1`` Hessian-vector
-products, each one banded solve of the QP matrix) gives the exact step at any size.
+products, each one banded solve of the QP matrix) gives the exact step at any size: the library
+uses ``b = 32``.
 
     python experiments/hessian_band.py            # 光, 成, 永, tablet.json, 麩 (KanjiVG), fixed time
     python experiments/hessian_band.py --quick    # 一 only

@@ -34,6 +34,8 @@ costs ``O(N^2)`` memory and ``O(S^3)`` time: no size limit. The result equals th
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import jax
 import jax.numpy as jnp
 from jax import Array, lax
@@ -147,6 +149,52 @@ def _solve(L: Array, M: Array, rhs: Array) -> Array:
     return x.reshape(nb * b, K)[:G]
 
 
+class _Border(NamedTuple):
+    """Free total time's extra unknown ``s`` (the end group's move): its time moves ``e`` ``(S + 1,)``,
+    its Hessian column ``a`` ``(G, 1)`` and diagonal ``alpha``, and its right-hand side ``q``."""
+
+    e: Array
+    a: Array
+    alpha: Array
+    q: Array
+
+
+def _border(T: Array, g: Array, gr: _Groups, f) -> _Border:
+    """The end group's column of the Hessian: one forward-over-reverse product."""
+    e = gr.last.astype(T.dtype)
+    v = jnp.diff(e)  # (S,) the durations' change when the end group moves by 1 s
+    h = jax.jvp(jax.grad(f), (T,), (v,))[1]
+    return _Border(e, gr.reduce(_times_of(h)[:, None]), v @ h, -(v @ g))
+
+
+def _plane_step(solve, product, rhs: Array) -> Array:
+    """``(G, 1)`` the refined solution of ``A_r y = rhs`` (``solve``: the cut band's; ``product``:
+    the exact ``A_r``)."""
+    y = solve(rhs)
+    for _ in range(REFINE):
+        y = y + solve(rhs - product(y))
+    return y
+
+
+def _bordered_step(solve, product, rhs: Array, b: _Border, delta: Array) -> tuple[Array, Array]:
+    """``(y, s)`` of ``[[A_r, a], [a^T, alpha]] [y; s] = [rhs; q]`` by the band's factor twice (NaN
+    where the Schur complement is not positive), refined against the exact product."""
+    a = b.a[:, 0]
+    alpha = b.alpha + delta
+
+    def bordered(cy, cs):
+        z = solve(jnp.concatenate([cy, b.a], axis=1))
+        schur = alpha - a @ z[:, 1]
+        ds = jnp.where(schur > 0, (cs - a @ z[:, 0]) / schur, jnp.nan)
+        return z[:, :1] - z[:, 1:] * ds, ds
+
+    y, s = bordered(rhs, b.q)
+    for _ in range(REFINE):
+        dy, ds = bordered(rhs - product(y) - b.a * s, b.q - (a @ y[:, 0] + alpha * s))
+        y, s = y + dy, s + ds
+    return y, s
+
+
 def band_direction(be: SegmentCost, T: Array, g: Array, free: Array, mode: str, f) -> Array:
     """``(S,)`` the Newton step in the durations (s): the minimiser of ``g . d + d . H d / 2`` with
     ``d = 0`` off ``free`` and, for ``mode="fixed"``, ``sum d = 0``, ``H`` the exact Hessian of ``f``
@@ -158,39 +206,16 @@ def band_direction(be: SegmentCost, T: Array, g: Array, free: Array, mode: str, 
     blocks = _probe_band(pieces, gr, T.dtype)
     rhs = -gr.reduce(_times_of(g)[:, None])  # (G, 1)
     peak = jnp.max(jnp.abs(jnp.diagonal(blocks[:, 0], axis1=-2, axis2=-1)))
-    if mode == "fixed":
-        e = a = alpha = q = None
-    else:  # the end time's group moves with the total time: one exact column of the Hessian
-        e = gr.last.astype(T.dtype)  # (S + 1,) its time moves
-        v = jnp.diff(e)  # (S,) the durations' change
-        h = jax.jvp(jax.grad(f), (T,), (v,))[1]
-        a, alpha, q = gr.reduce(_times_of(h)[:, None]), v @ h, -(v @ g)
+    border = None if mode == "fixed" else _border(T, g, gr, f)
 
-    def exact(y, s, delta):  # the shifted system's exact product
-        Ay = gr.reduce(knot_fixed_matvec(pieces, gr.lift(y))) + delta * y
-        if a is None:
-            return Ay, None
-        return Ay + a * s, (a[:, 0] @ y[:, 0]) + (alpha + delta) * s
-
-    def attempt(delta):
+    def attempt(delta):  # the time moves (S + 1,) of the step of A_r + delta I
         L, M = _factor(blocks, delta)
-        approx = lambda r: _solve(L, M, r)
-        if a is None:
-            y, s = approx(rhs), None
-            for _ in range(REFINE):
-                y = y + approx(rhs - exact(y, s, delta)[0])
-            return gr.lift(y)[:, 0]
-        z = approx(jnp.concatenate([rhs, a], axis=1))
-        schur = alpha + delta - a[:, 0] @ z[:, 1]
-        s = jnp.where(schur > 0, (q - a[:, 0] @ z[:, 0]) / schur, jnp.nan)
-        y = z[:, :1] - z[:, 1:] * s
-        for _ in range(REFINE):
-            ry, rs = exact(y, s, delta)
-            cy, cs = rhs - ry, q - rs
-            zc = approx(jnp.concatenate([cy, a], axis=1))
-            ds = (cs - a[:, 0] @ zc[:, 0]) / schur
-            y, s = y + zc[:, :1] - zc[:, 1:] * ds, s + ds
-        return gr.lift(y)[:, 0] + e * s
+        solve = lambda r: _solve(L, M, r)
+        product = lambda y: gr.reduce(knot_fixed_matvec(pieces, gr.lift(y))) + delta * y
+        if border is None:
+            return gr.lift(_plane_step(solve, product, rhs))[:, 0]
+        y, s = _bordered_step(solve, product, rhs, border, delta)
+        return gr.lift(y)[:, 0] + border.e * s
 
     def descent(dt):
         d = jnp.diff(dt)
