@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import Array
@@ -55,7 +56,7 @@ def min_jerk_solution(qp_solution: QPSolution, spans: int, duration, jerk_cost, 
     Host or traced arrays alike."""
     n = spans + DEGREE
     return MinJerkSolution(
-        spline=Spline(control_points=jnp.asarray(qp_solution.x)[:n], duration=jnp.asarray(duration)),
+        spline=Spline(control_points=_first(qp_solution.x, n), duration=jnp.asarray(duration)),
         value=jnp.asarray(qp_solution.value),
         jerk_cost=jnp.asarray(jerk_cost),
         fit_cost=jnp.asarray(fit_cost),
@@ -143,3 +144,9 @@ def assemble_trajectory(
         strokes=strokes,
         stats=stats,
     )
+
+
+def _first(x, n: int):
+    """``x[:n]`` as a JAX array; a numpy array is sliced on the host and put on the device (an eager
+    slice, or ``jnp.asarray``, of a new size compiles a small program for every character)."""
+    return jax.device_put(x[:n]) if isinstance(x, np.ndarray) else jnp.asarray(x)[:n]

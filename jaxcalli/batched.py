@@ -369,7 +369,7 @@ def _stack(problems, spans, setup: _Setup, devices: int) -> Batch:
 
 def _unpad(final: _Final, grad, result, rows_kind, i: int, problem: MinJerkProblem, m: int) -> BatchPlan:
     n_wp = problem.times.shape[0]
-    times = np.asarray(final.times[i][:n_wp])
+    times = np.asarray(final.times)[i, :n_wp]  # sliced on the host: no program per character's size
     sol = jax.tree_util.tree_map(lambda a: np.asarray(a[i]), final.solution)
     if rows_kind is not None:  # the real bound rows only
         real = rows_kind[i] != EMPTY
@@ -378,7 +378,7 @@ def _unpad(final: _Final, grad, result, rows_kind, i: int, problem: MinJerkProbl
     solution = min_jerk_solution(sol, m, times[-1], final.jerk[i], final.fit[i])
     timing_result = None if result is None else unbatch(result, i, n_wp - 1)
     return BatchPlan(
-        problem=problem._replace(times=jnp.asarray(times)),
+        problem=problem._replace(times=jax.device_put(times)),  # no program compiled per size
         spans=m,
         solution=solution,
         timing=timing_result,

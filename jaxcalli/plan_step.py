@@ -163,7 +163,7 @@ def _assembled(prep: Prepared, problem, result, step: Step, options: PlanOptions
 
     resegment = None
     if step.resegment and options.timing is not None:
-        resegment = resegment_stats(result.timing, options.timing, float(problem.duration)) | (
+        resegment = resegment_stats(result.timing, options.timing, float(np.asarray(problem.times)[-1])) | (
             {"batched": True} if batched else {}
         )
     segment = {"segment_cost": float(result.segment_cost), "segment_cost_grad": np.asarray(result.segment_cost_grad).tolist()}

@@ -12,7 +12,6 @@ from collections.abc import Callable
 from typing import Any
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from . import qp
@@ -81,7 +80,9 @@ def make_problem(
     if spans is None:
         spans = default_spans(n, t[-1])
     spans = check_span_count(spans)
-    problem = MinJerkProblem(waypoints=jnp.asarray(p), times=jnp.asarray(t), weights=jnp.asarray(w), w_g=jnp.asarray(w_g_value))
+    # device_put, not jnp.asarray: no program compiled for every new size
+    put = lambda a: jax.device_put(np.asarray(a, np.float64))
+    problem = MinJerkProblem(waypoints=put(p), times=put(t), weights=put(w), w_g=put(w_g_value))
     return problem, int(spans)
 
 

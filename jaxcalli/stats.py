@@ -5,7 +5,9 @@ Every key is named with its unit (``_m``, ``_m_per_s2``, ...); ``docs/`` lists t
 
 from __future__ import annotations
 
-import jax.numpy as jnp
+import functools
+
+import jax
 import numpy as np
 
 from .objective import MinJerkProblem
@@ -57,13 +59,9 @@ def resegment_stats(result, options: TimingOptions, initial_duration: float) -> 
     ``kkt_residual`` is :func:`jaxcalli.timing.kkt_residual` at the final durations (relative; 0
     exactly at a constrained optimum), whatever stopped the optimiser.
     """
-    from .timing import kkt_residual
-
     durations, grad = np.asarray(result.durations), np.asarray(result.grad)
     k_T = options.k_T if options.mode == "free" else 0.0
-    residual = kkt_residual(
-        jnp.asarray(durations), jnp.asarray(grad), jnp.ones(durations.shape, bool), options.mode, options.min_segment_time, k_T
-    )
+    residual = _padded_kkt_residual(durations, grad, options.mode, options.min_segment_time, k_T)
     tracking = {}
     if float(options.tracking_weight) > 0:  # files of weight 0 stay as they were
         tracking = {"tracking_weight_per_s": float(options.tracking_weight), "tracking_term": float(result.tracking)}
@@ -126,3 +124,24 @@ def bounds_summary(stats: dict, bounds: dict | None) -> str | None:
         f"active: {', '.join(active)} ({rows} rows of the QP at a bound)" if active else f"none active ({rows} rows at a bound)"
     )
     return f"bounds: peak {', '.join(parts)}; {which}"
+
+
+def _padded_kkt_residual(durations: np.ndarray, grad: np.ndarray, mode: str, t_min: float, k_T: float) -> float:
+    """:func:`jaxcalli.timing.kkt_residual` of ``(S,)`` durations and gradient, padded to their size
+    bucket (:func:`jaxcalli.batched.bucket`, masked) and jitted: one compiled program per bucket,
+    where the eager call compiled about ten small programs for every character's own size (a
+    batch run of the KanjiVG set compiles per character what it cannot share)."""
+    from .batched import bucket
+
+    n = durations.shape[0]
+    pad = bucket(n) - n
+    mask = np.arange(n + pad) < n
+    padded = (np.pad(durations, (0, pad)), np.pad(grad, (0, pad)), mask)
+    return float(_kkt_jit(*padded, mode, t_min, k_T))
+
+
+@functools.partial(jax.jit, static_argnames=("mode",))
+def _kkt_jit(durations, grad, mask, mode, t_min, k_T):
+    from .timing import kkt_residual
+
+    return kkt_residual(durations, grad, mask, mode, t_min, k_T)
