@@ -10,7 +10,7 @@ time (median of repeats, compiled once before).
 
 Rows: L-BFGS to its default ``tol = 1e-3``; L-BFGS to ``1e-6`` (its best: the lowest cost it
 reaches in 1000 iterations); Newton (the default method) to ``1e-6`` starting its end game at KKT
-``1e-1`` (the default ``newton_start``), ``1e-2`` and ``1e-3``.
+``5e-2`` (the default ``newton_start``), ``1e-1`` and ``1e-2``.
 
     python benchmarks/bench_newton.py            # about 10 minutes on 2 cores
     python benchmarks/bench_newton.py --quick    # 一 fixed only (table under results/quick/)
@@ -61,9 +61,9 @@ LINE16 = "line:永和九年在癸丑暮春之初会于会稽山"  # 6,180 durati
 RUNS = (
     ("L-BFGS, tol 1e-3", dict(method="lbfgs", tol=1e-3)),
     ("L-BFGS, tol 1e-6", dict(method="lbfgs", tol=1e-6)),
-    ("Newton (default), from KKT 1e-1, tol 1e-6", dict(method="newton", tol=1e-6)),
+    ("Newton (default), from KKT 5e-2, tol 1e-6", dict(method="newton", tol=1e-6)),
+    ("Newton from KKT 1e-1, tol 1e-6", dict(method="newton", tol=1e-6, newton_start=1e-1)),
     ("Newton from KKT 1e-2, tol 1e-6", dict(method="newton", tol=1e-6, newton_start=1e-2)),
-    ("Newton from KKT 1e-3, tol 1e-6", dict(method="newton", tol=1e-6, newton_start=1e-3)),
 )
 
 

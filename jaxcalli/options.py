@@ -152,9 +152,11 @@ class TimingOptions:
         newton_after: ``"newton"``: L-BFGS iterations with an unchanged set of durations at the
             floor before the Newton steps on the exact Hessian start (:mod:`jaxcalli.timing.newton`).
         newton_start: ``"newton"``: the KKT residual below which the Newton steps may start
-            (default 0.1: a Newton step costs a few QP solves (:mod:`jaxcalli.timing.newton_band`),
-            so starting early pays; on the 16-character line, 6,180 durations, L-BFGS does not
-            reach 0.01 in 500 iterations, and from 0.1 Newton converges in 258).
+            (default 0.05: a Newton step costs a few QP solves (:mod:`jaxcalli.timing.newton_band`),
+            so starting early pays, but from 0.1 the ``vmap``-ed plan of 川 ended in another local
+            minimum than the single plan, 26 mm apart; from 0.05 and 0.03 they agree to 1e-4 mm; on
+            the 16-character line, 6,180 durations, L-BFGS does not reach 0.01 in 500 iterations,
+            and from 0.05 Newton converges in 375).
         tracking_weight: ``w`` (1/s, >= 0) of the predicted-tracking-error term: the re-timed plan
             is the minimum-jerk QP's with ``w P`` in its objective (:mod:`jaxcalli.qp.tip`, ``P`` the
             predicted tip swing over the pen-down segments, m^2 s) and the re-timing minimises that
@@ -187,7 +189,7 @@ class TimingOptions:
     nonmonotone: int = _static(1)
     memory: int = _static(10)
     newton_after: int = _static(5)
-    newton_start: float = 0.1
+    newton_start: float = 0.05
     tracking_weight: float = DEFAULT_TRACKING_WEIGHT
 
     def __post_init__(self) -> None:
