@@ -127,14 +127,12 @@ def bounds_summary(stats: dict, bounds: dict | None) -> str | None:
 
 
 def _padded_kkt_residual(durations: np.ndarray, grad: np.ndarray, mode: str, t_min: float, k_T: float) -> float:
-    """:func:`jaxcalli.timing.kkt_residual` of ``(S,)`` durations and gradient, padded to their size
-    bucket (:func:`jaxcalli.batched.bucket`, masked) and jitted: one compiled program per bucket,
-    where the eager call compiled about ten small programs for every character's own size (a
-    batch run of the KanjiVG set compiles per character what it cannot share)."""
-    from .batched import bucket
-
+    """:func:`jaxcalli.timing.kkt_residual` of ``(S,)`` durations and gradient, padded to the next
+    power of two (masked) and jitted: one compiled program per power of two, where the eager call
+    compiled about ten small programs for every character's own size (a batch run of the KanjiVG
+    set compiles per character what it cannot share)."""
     n = durations.shape[0]
-    pad = bucket(n) - n
+    pad = (1 << max(n - 1, 0).bit_length()) - n
     mask = np.arange(n + pad) < n
     padded = (np.pad(durations, (0, pad)), np.pad(grad, (0, pad)), mask)
     return float(_kkt_jit(*padded, mode, t_min, k_T))
