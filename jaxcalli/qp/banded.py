@@ -176,7 +176,10 @@ def band_cholesky(band: Array) -> Array:
 
 
 def band_solve(factor: Array, rhs: Array) -> Array:
-    """Solve ``L L^T x = rhs`` for the band factor of :func:`band_cholesky`; ``rhs`` ``(n, d)``."""
+    """Solve ``L L^T x = rhs`` for the band factor of :func:`band_cholesky`; ``rhs`` ``(n, d)``.
+
+    ``factor`` may carry trailing axes ``(n, 4, ...)`` that broadcast against ``rhs``'s (one factor
+    per axis: :func:`axes_solve`)."""
     zero = jnp.zeros((BAND,) + rhs.shape[1:], rhs.dtype)
 
     def fwd(prev, inputs):
@@ -202,28 +205,11 @@ def axes_solve(factors: Array, rhs: Array) -> Array:
     broadcasts over the axes), ``rhs`` ``(n, 3)`` or ``(n, ..., 3)`` (several right-hand sides per
     axis, the axes last).
 
-    One pair of ``lax.scan`` sweeps for every axis at once, each step on the ``(..., 3)`` slice (on
-    the CPU a ``vmap`` over the axes, or a scan per axis, costs about twice as much: 33.8 against
-    29.7 us, and 70 against 30 us per group of axes, on 光, issue 21)."""
+    One pair of :func:`band_solve` sweeps for every axis at once, the factors broadcast along the
+    last axis (on the CPU a ``vmap`` over the axes, or a scan per axis, costs about twice as much:
+    33.8 against 29.7 us, and 70 against 30 us per group of axes, on 光, issue 21)."""
     L = jnp.moveaxis(factors, 0, -1)  # (n, 4, d)
-    L = L.reshape(L.shape[:2] + (1,) * (rhs.ndim - 2) + L.shape[-1:])
-    zero = jnp.zeros((BAND,) + rhs.shape[1:], rhs.dtype)
-
-    def fwd(prev, inputs):
-        l, r = inputs  # prev[k] = y[i-1-k]
-        y = (r - l[1] * prev[0] - l[2] * prev[1] - l[3] * prev[2]) / l[0]
-        return jnp.stack([y, prev[0], prev[1]]), y
-
-    _, y = lax.scan(fwd, zero, (L, rhs))
-    upper = jnp.stack([L[:, 0]] + [_shift_up(L[:, d], d) for d in range(1, BAND + 1)], axis=1)  # upper[i, d] = L[i + d, i]
-
-    def bwd(nxt, inputs):
-        u, yi = inputs  # nxt[k] = x[i+1+k]
-        x = (yi - u[1] * nxt[0] - u[2] * nxt[1] - u[3] * nxt[2]) / u[0]
-        return jnp.stack([x, nxt[0], nxt[1]]), x
-
-    _, x = lax.scan(bwd, zero, (upper, y), reverse=True)
-    return x
+    return band_solve(L.reshape(L.shape[:2] + (1,) * (rhs.ndim - 2) + L.shape[-1:]), rhs)
 
 
 def axes_cholesky(bands: Array) -> Array:
