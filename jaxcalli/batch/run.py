@@ -288,7 +288,8 @@ def task_options(options: PlanOptions) -> PlanOptions:
     serves a bucket), one after another in the task's thread (where the compile log counts them;
     ``--workers`` gives the other cores). The ``vmap``-ed loop runs every character of a batch until the slowest stops, and XLA's CPU
     backend runs its scans no faster than one after another: a 16-character KanjiVG sample took
-    105 s of CPU (167 s wall) with ``vmap`` and 73 s (102 s) one character at a time (issue 21). Any
+    11.5 s warm with ``vmap`` and 2.4 s one character at a time (``benchmarks/bench_batch_run.py``,
+    issue 21). Any
     other executor is kept as given. The manifest's options hash is that of the options asked for."""
     import jax
 

@@ -13,8 +13,8 @@ iterations of the second phase, never as the unused branch of a select):
 
   (free total time: ``H_ff d_f = -g_f``), the held durations not moving. Without bounds it comes
   from the Hessian's band in the waypoint times (:func:`~jaxcalli.timing.newton_band.band_direction`:
-  a few banded solves, no dense matrix, any size; on 麩, 769 durations, 3 ms where the dense
-  route below took 110 ms). With bounds ``H`` is forward-over-reverse AD's
+  a few banded solves, no dense matrix, any size; on a line of four characters, 1,240 durations,
+  12 ms where the dense route below takes 151 ms, ``benchmarks/results/newton.md``). With bounds ``H`` is forward-over-reverse AD's
   (:func:`~jaxcalli.timing.hessian.hessian`) and the step a Cholesky factorisation of ``H_ff``,
   up to :data:`~jaxcalli.options.NEWTON_MAX_SEGMENTS` durations (padded); above it that phase
   is left out of the program (projected L-BFGS alone, to the same ``tol`` and ``max_iter``).

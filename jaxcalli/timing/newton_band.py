@@ -13,7 +13,7 @@ the durations. In the waypoint times the same step is a banded system:
   times with the spline's duration held (:func:`~jaxcalli.timing.hessian.knot_fixed_matvec`): the
   whole of ``f``'s Hessian on the plane (:mod:`~jaxcalli.timing.hessian`). ``A = diag(D) - C^T P^{-1} C``
   is dense, but its entries fall off fast away from the diagonal (``experiments/hessian_band.py``:
-  ``1e-11`` of the diagonal at distance 32, ``1e-23`` at 64, on 一 to 麩), so ``A_r`` cut to
+  ``1e-11`` of the diagonal at distance 32, ``1e-18`` at 64, on 一 to 麩), so ``A_r`` cut to
   half-bandwidth :data:`HALF_BAND` gives the step to ``1e-9``. Its band is found by probing:
   :data:`PROBES` products ``A_r V`` with ``V_jc = [j = c mod PROBES]`` (one banded solve of the QP
   matrix with ``3 PROBES`` right-hand sides), entry ``(i, j)`` of the band being ``(A_r V)_{i, j mod PROBES}``;
