@@ -40,7 +40,7 @@ from ._atomic import atomic_write_text
 from ._checks import check_path, check_type
 from .errors import InputError, TrajectoryFileError
 from .sources.reader import json_kind, loads_json, preview
-from .spline import DEGREE, Spline, evaluate_numpy
+from .spline import DEGREE, Spline, evaluate_numpy, unit_knots
 from .trajectory_fields import FieldReader, check_problem, check_strokes, read_limited
 
 __all__ = [
@@ -94,8 +94,10 @@ class Trajectory:
 
     @property
     def knots(self) -> np.ndarray:
-        """``(n + 4,)`` knot vector in seconds."""
-        return np.asarray(self.spline.knots())
+        """``(n + 4,)`` knot vector in seconds (numpy arithmetic: a JAX operation on a shape of one
+        character's own would compile a program per size, in the batch runner's main process one
+        per written file)."""
+        return float(np.asarray(self.spline.duration)) / self.spans * unit_knots(self.spans)
 
     @property
     def control_points(self) -> np.ndarray:

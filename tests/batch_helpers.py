@@ -38,3 +38,15 @@ def records(out: Path, kind: str = "character") -> list[dict]:
 def latest(out: Path) -> dict[str, dict]:
     """The latest character record per key."""
     return {r["key"]: r for r in records(out)}
+
+
+def worker_setup(seconds: float) -> tuple[int, list[int], str | None]:
+    """In a worker process, after ``seconds``: its pid, the CPUs it may run on, and JAX's
+    persistent-cache folder there (a task for the executor tests)."""
+    import os
+    import time
+
+    import jax
+
+    time.sleep(seconds)
+    return os.getpid(), sorted(os.sched_getaffinity(0)), jax.config.jax_compilation_cache_dir

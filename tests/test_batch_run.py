@@ -15,7 +15,7 @@ from jaxcalli.batch.manifest import Manifest
 from jaxcalli.batched import bucket
 from jaxcalli.errors import InputError, PlanCheckError
 
-from .batch_helpers import FAST, SHORT_RESEGMENT, latest, stroke_files
+from .batch_helpers import FAST, SHORT_RESEGMENT, latest, stroke_files, worker_setup
 
 # --------------------------------------------------------------------------- spec
 
@@ -68,6 +68,12 @@ def test_batches_hold_one_bucket_and_run_one_program(count, batch_size):
         padded = {1 << (len(b.entries) + b.padding - 1).bit_length() for b in mine}
         assert len(padded) == 1, [(len(b.entries), b.padding) for b in mine]
     assert batches[0].bucket == (128, 256)  # large buckets first
+    # the first batch of every bucket before any second one: the workers start on different buckets
+    seen, firsts = set(), []
+    for b in batches:
+        firsts.append(b.bucket not in seen)
+        seen.add(b.bucket)
+    assert firsts == sorted(firsts, reverse=True), [b.bucket for b in batches]
 
 
 # --------------------------------------------------------------------------- manifest
@@ -233,6 +239,28 @@ def test_a_real_planning_failure_in_a_bucket_leaves_the_others_planned(tmp_path,
     assert len({tuple(r["bucket"]) for r in recs.values()}) == 1  # c was in the others' bucket
     assert all(recs[k]["status"] == "done" and recs[k]["stats"]["resegment"]["batched"] for k in "abd")
     assert recs["c"]["error"].split(": ")[0].endswith("c.json") and "times[30]" in recs["c"]["error"], recs["c"]["error"]
+
+
+@pytest.mark.skipif(len(getattr(os, "sched_getaffinity", lambda _: ())(0)) < 2, reason="needs two CPUs to pin two workers to")
+def test_local_workers_get_a_cpu_each_and_the_clients_compilation_cache(tmp_path, monkeypatch):
+    import jax
+
+    from jaxcalli.batch.executors import LocalProcesses
+
+    monkeypatch.delenv("JAX_COMPILATION_CACHE_DIR", raising=False)  # the workers' cache must come from the client's config
+    before = jax.config.jax_compilation_cache_dir
+    jax.config.update("jax_compilation_cache_dir", str(tmp_path / "cache"))
+    try:
+        pool = LocalProcesses(2)
+        outcomes = list(pool.run(worker_setup, [(1.5,), (1.5,)]))
+        pool.close()
+    finally:
+        jax.config.update("jax_compilation_cache_dir", before)
+    assert all(error is None for _, _, error in outcomes), outcomes
+    pids, cpus, caches = zip(*(result for _, result, _ in outcomes))
+    assert pool.pinned and len(set(pids)) == 2
+    assert all(len(c) == 1 for c in cpus) and cpus[0] != cpus[1]  # one CPU each, not the same one
+    assert set(caches) == {str(tmp_path / "cache")}
 
 
 def test_the_batched_program_compiles_once_per_bucket(tmp_path):

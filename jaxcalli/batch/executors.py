@@ -8,6 +8,7 @@ still running (``cancel=True`` after Ctrl-C).
 
 from __future__ import annotations
 
+import os
 import signal
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
@@ -41,25 +42,65 @@ class InProcess:
         pass
 
 
-def _ignore_sigint() -> None:
-    """Worker start-up: Ctrl-C is the client's to handle (it stops the workers itself)."""
+_CACHE_SETTINGS = (
+    "jax_compilation_cache_dir",
+    "jax_persistent_cache_min_compile_time_secs",
+    "jax_persistent_cache_min_entry_size_bytes",
+)
+
+
+def _start_worker(cpus: Any, cache: dict) -> None:
+    """Worker start-up: Ctrl-C is the client's to handle (it stops the workers itself); the
+    worker takes a CPU of its own from the queue ``cpus`` (None: it is not pinned) and the
+    client's persistent compilation cache settings (``cache``, empty: none)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if cpus is not None:
+        os.sched_setaffinity(0, {cpus.get()})
+    if cache:
+        import jax
+
+        for name, value in cache.items():
+            jax.config.update(name, value)
+
+
+def _client_cache() -> dict:
+    """This process's persistent compilation cache settings, if JAX has a cache folder set ({} if not)."""
+    import jax
+
+    if not getattr(jax.config, "jax_compilation_cache_dir", None):
+        return {}
+    return {name: getattr(jax.config, name) for name in _CACHE_SETTINGS}
 
 
 class LocalProcesses:
     """Run the calls in ``workers`` local processes (``spawn``: JAX is not fork-safe).
 
-    Each process compiles each bucket's program once and keeps it for the run.
+    Each process compiles each bucket's program once and keeps it for the run; with the client's
+    persistent compilation cache (the ``jaxcalli`` command's, :mod:`jaxcalli.compile_cache`) the
+    workers share it, so a program compiled by one is loaded by the others and by later runs.
+    Where there are no more workers than CPUs this process may run on (and the platform can pin
+    a process), each worker is pinned to a CPU of its own: XLA's CPU backend runs a thread per
+    core in every process, and unpinned the workers' threads fight (two workers on this project's
+    2-core machine planned 10 large KanjiVG characters in 6.3 s unpinned, in 2.9 s pinned, and one
+    worker alone 5 in 3.0 s; issue 21).
     """
 
     def __init__(self, workers: int):
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
+        context = multiprocessing.get_context("spawn")
+        available = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+        cpus = None
+        if hasattr(os, "sched_setaffinity") and 1 < workers <= len(available):
+            cpus = context.Queue()
+            for cpu in available[:workers]:
+                cpus.put(cpu)
         self.workers = workers
-        self.description = f"{workers} local worker processes"
+        self.pinned = cpus is not None
+        self.description = f"{workers} local worker processes" + (", one per CPU" if self.pinned else "")
         self._pool = ProcessPoolExecutor(
-            max_workers=workers, mp_context=multiprocessing.get_context("spawn"), initializer=_ignore_sigint
+            max_workers=workers, mp_context=context, initializer=_start_worker, initargs=(cpus, _client_cache())
         )
 
     def run(self, fn: Callable, calls: Sequence[tuple]) -> Iterator[Outcome]:

@@ -6,7 +6,11 @@ combination compiles a new program. :func:`make_batches` therefore puts only cha
 one ``(bucket(N), bucket(m))`` in a batch, splits each bucket into batches of nearly equal size
 (at most ``batch_size``), and, for ``vmap``, where the sizes would round to different powers of
 two, pads the smaller batches with copies of a character (planned and dropped), so that every
-batch of a bucket runs the same program. Large buckets come first, so the longest tasks start early.
+batch of a bucket runs the same program. The first batch of every bucket comes first, large
+buckets before small ones, then the other batches in the same order: the longest tasks start
+early, and the workers of a run start on different buckets, so that each bucket's program is
+compiled by one worker and loaded from the shared compilation cache by the others
+(:class:`~jaxcalli.batch.executors.LocalProcesses`) rather than compiled by all of them at once.
 """
 
 from __future__ import annotations
@@ -45,7 +49,8 @@ def make_batches(sized: Sequence[tuple[object, int, int]], batch_size: int, *, b
     groups: dict[tuple[int, int], list] = defaultdict(list)
     for entry, n, m in sorted(sized, key=lambda s: (s[1], s[2])):  # equal shapes side by side
         groups[(bucket(n), bucket(m))].append(entry)
-    out = []
+    firsts: list[Batch] = []
+    rest: list[Batch] = []
     for key in sorted(groups, key=lambda k: (-k[0], -k[1])):
         entries = groups[key]
         k = -(-len(entries) // batch_size)
@@ -55,6 +60,6 @@ def make_batches(sized: Sequence[tuple[object, int, int]], batch_size: int, *, b
         start = 0
         for size in sizes:
             pad = target // 2 + 1 - size if batched and power_of_two(size) < target else 0
-            out.append(Batch(key, entries[start : start + size], pad))
+            (rest if start else firsts).append(Batch(key, entries[start : start + size], pad))
             start += size
-    return out
+    return firsts + rest
