@@ -276,6 +276,27 @@ def test_the_batched_program_compiles_once_per_bucket(tmp_path):
     assert all(r["stats"]["times"] == "re-segmented" and r["stats"]["resegment"]["batched"] for r in recs.values())
 
 
+def test_a_second_character_of_a_bucket_compiles_nothing(tmp_path):
+    """Every program of a character's plan is shaped by its bucket, none by its own size: after one
+    character of a bucket, another of a different size in that bucket compiles no XLA program."""
+    import jax
+
+    from jaxcalli.batch.run import task_options
+    from jaxcalli.batch.tasks import Entry, plan_task
+    from jaxcalli.sources import load
+
+    jax.clear_caches()  # so that the first character compiles (or loads) its bucket's programs here
+    stroke_files(tmp_path, ["a", "b"], longer=["b"])
+    entries = [Entry(n, n, load(tmp_path / f"{n}.json")[0]) for n in ("a", "b")]
+    options = task_options(SHORT_RESEGMENT)
+    first = plan_task(entries[:1], options)
+    second = plan_task(entries[1:], options)
+    sizes = [r.trajectory.stats["waypoints"] for r in first.results + second.results]
+    assert sizes[0] != sizes[1], sizes  # two sizes of one bucket
+    assert first.compiles.batched[0] + first.compiles.per_character[0] > 0, first.compiles
+    assert second.compiles == ((0, 0.0), (0, 0.0)), second.compiles
+
+
 def test_planning_here_needs_float64(tmp_path):
     import jax
 

@@ -53,6 +53,12 @@ __all__ = [
 
 _FLOOR_RTOL = 1e-10  # a duration within this (relative) of the floor is at the floor
 
+_ROUNDING_ULPS = 2.0
+"""A trial step must lower ``F`` by more than this many units in the last place of ``F``, on top of
+Armijo's decrease: at the rounding floor of ``F`` a "decrease" is noise, and accepting it let a
+search halve its step 30 times an iteration for hundreds of iterations without moving (KanjiVG's
+娘 in the whole-set run: 500 iterations, 13,089 QP solves, stuck at KKT 1.6e-6; issue 21)."""
+
 
 class LbfgsState(NamedTuple):
     """State of the projected L-BFGS (a pytree; with a batch axis under ``vmap``).
@@ -295,7 +301,9 @@ def iterate(be: SegmentCost, st: LbfgsState, o: TimingOptions, direction: Direct
         F, gT = value_and_grad(st.scale * x, maskf)
         finite = jnp.isfinite(F) & jnp.all(jnp.isfinite(gT))
         F = jnp.where(finite, F, jnp.inf)
-        return x, F, gT * st.scale, finite & (first | (F <= st.F + o.armijo * jnp.sum(st.g * (x - st.u))))
+        noise = _ROUNDING_ULPS * jnp.finfo(st.F.dtype).eps * jnp.abs(st.F)
+        decrease = F <= st.F + o.armijo * jnp.sum(st.g * (x - st.u)) - noise
+        return x, F, gT * st.scale, finite & (first | decrease)
 
     def cond(ls: _Search):
         return (ls.k == 0) | ((~ls.ok) & (ls.k <= o.max_backtracks) & ~first)
