@@ -346,7 +346,10 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     _bench.add_output_args(parser, RESULTS, "一 only, two sweep values, no vmap, no line, cold start of --version")
     args = parser.parse_args(argv)
-    machine = _bench.machine()
+    from jaxcalli.cli.runtime import single_blas_thread
+
+    limited = single_blas_thread()  # as the jaxcalli command runs: the bounded Newton's dense solves
+    machine = _bench.machine() + (", BLAS on one thread (as the jaxcalli command)" if limited else ", OPENBLAS_NUM_THREADS set")
     q = args.quick
     sections = []
 

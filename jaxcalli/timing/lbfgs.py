@@ -54,10 +54,14 @@ __all__ = [
 _FLOOR_RTOL = 1e-10  # a duration within this (relative) of the floor is at the floor
 
 _ROUNDING_ULPS = 2.0
-"""A trial step must lower ``F`` by more than this many units in the last place of ``F``, on top of
-Armijo's decrease: at the rounding floor of ``F`` a "decrease" is noise, and accepting it let a
-search halve its step 30 times an iteration for hundreds of iterations without moving (KanjiVG's
-娘 in the whole-set run: 500 iterations, 13,089 QP solves, stuck at KKT 1.6e-6; issue 21)."""
+_NOISY_STEP = 1e-6
+"""A trial step shorter than ``_NOISY_STEP`` (some 20 halvings of the unit step) must lower ``F`` by
+more than ``_ROUNDING_ULPS`` units in its last place, on top of Armijo's decrease: at the rounding
+floor of ``F`` such a "decrease" is noise, and accepting it let a search halve its step 30 times an
+iteration for hundreds of iterations without moving (KanjiVG's 娘 in the whole-set run: 500
+iterations and 13,089 QP solves at KKT 1.6e-6; now 123 and 259, stopped by the failed search at
+the same point; issue 21). Longer steps are judged by Armijo's test alone: near an optimum their
+decreases may be as small, and still real (the gradient improves)."""
 
 
 class LbfgsState(NamedTuple):
@@ -302,7 +306,7 @@ def iterate(be: SegmentCost, st: LbfgsState, o: TimingOptions, direction: Direct
         finite = jnp.isfinite(F) & jnp.all(jnp.isfinite(gT))
         F = jnp.where(finite, F, jnp.inf)
         noise = _ROUNDING_ULPS * jnp.finfo(st.F.dtype).eps * jnp.abs(st.F)
-        decrease = F <= st.F + o.armijo * jnp.sum(st.g * (x - st.u)) - noise
+        decrease = (F <= st.F + o.armijo * jnp.sum(st.g * (x - st.u))) & ((s >= _NOISY_STEP) | (F < st.F - noise))
         return x, F, gT * st.scale, finite & (first | decrease)
 
     def cond(ls: _Search):
