@@ -54,14 +54,15 @@ __all__ = [
 _FLOOR_RTOL = 1e-10  # a duration within this (relative) of the floor is at the floor
 
 _ROUNDING_ULPS = 2.0
-_NOISY_STEP = 1e-6
-"""A trial step shorter than ``_NOISY_STEP`` (some 20 halvings of the unit step) must lower ``F`` by
+_NOISY_STEP = 1e-8
+"""A trial step shorter than ``_NOISY_STEP`` (27 halvings of the unit step) must lower ``F`` by
 more than ``_ROUNDING_ULPS`` units in its last place, on top of Armijo's decrease: at the rounding
-floor of ``F`` such a "decrease" is noise, and accepting it let a search halve its step 30 times an
+floor of ``F`` such a "decrease" is noise, and accepting it let a search halve its step 33 times an
 iteration for hundreds of iterations without moving (KanjiVG's 娘 in the whole-set run: 500
 iterations and 13,089 QP solves at KKT 1.6e-6; now 123 and 259, stopped by the failed search at
 the same point; issue 21). Longer steps are judged by Armijo's test alone: near an optimum their
-decreases may be as small, and still real (the gradient improves)."""
+decreases may be as small, and still real (the gradient improves): with the rule from 1e-6 洶
+stopped at KKT 1.5e-6 where it converges (7.6e-7)."""
 
 
 class LbfgsState(NamedTuple):
