@@ -303,3 +303,29 @@ def test_bounded_resegmentation(problem, bounded):
     final = timing.segment_cost(problem, r.durations, SPANS, bounds=spec)
     assert abs(float(final) - float(r.value)) <= 1e-9 * float(r.value)
     assert abs(float(r.durations.sum() - _T(problem).sum())) <= 1e-12 * float(_T(problem).sum())
+
+
+def test_a_search_at_the_rounding_floor_stops_instead_of_creeping(monkeypatch):
+    """Asked for an unreachable tolerance, L-BFGS on 一 reaches the rounding floor of its cost; there a
+    step halved below 1e-8 must lower the cost by more than rounding, so the search fails and the run
+    stops, where accepting rounding as a decrease crept on to the iteration cap at ~6 solves an
+    iteration (the whole-set run's 娘: 500 iterations, 13,089 solves; issue 21)."""
+    import jaxcalli as jc
+    from jaxcalli.pipeline import prepare
+    from jaxcalli.timing import lbfgs
+
+    options = jc.PlanOptions()
+    wp = prepare("一", options).waypoints
+    p, spans = planner.make_problem(wp.points, wp.times, wp.weights, w_g=options.w_g)
+    o = timing.TimingOptions(method="lbfgs", tol=1e-15, max_iter=400)
+    r = timing.resegment(p, spans, o, pen_down=wp.pen_down)
+    assert Status.describe(r.status) == "line search failed" and int(r.iterations) < 400
+    assert int(r.evaluations) < 2 * int(r.iterations)
+    monkeypatch.setattr(lbfgs, "_NOISY_STEP", 0.0)  # the rule off: every step judged by Armijo alone
+    jax.clear_caches()  # the constant is read when the program is traced
+    try:
+        creeping = timing.resegment(p, spans, o, pen_down=wp.pen_down)
+    finally:
+        monkeypatch.undo()
+        jax.clear_caches()  # no later test may run the program without the rule
+    assert Status.describe(creeping.status) == "iteration cap" and int(creeping.evaluations) > 4 * int(creeping.iterations)
