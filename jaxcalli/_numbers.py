@@ -10,7 +10,12 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["as_float_array", "check_count", "check_positive", "check_type"]
+__all__ = ["as_float_array", "check_count", "check_positive", "check_type", "power_of_two"]
+
+
+def power_of_two(n: int) -> int:
+    """The smallest power of two ``>= n`` (1 for ``n <= 1``)."""
+    return 1 << max(int(n) - 1, 0).bit_length()
 
 
 def check_count(value: Any, name: str, low: int = 0) -> int:

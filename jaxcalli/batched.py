@@ -47,6 +47,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import timing
 from ._checks import check_count, check_problem, check_type, require_x64
+from ._numbers import power_of_two
 from .assemble import MinJerkSolution, min_jerk_solution
 from .bounds import BoundSpec
 from .errors import InputError, JaxcalliError, SolverError
@@ -79,10 +80,7 @@ def bucket(size: int, buckets: Sequence[int] = BUCKETS) -> int:
 
 def _batch_bucket(size: int, devices: int) -> int:
     """Batch size: ``devices`` times the smallest power of two that holds ``size``."""
-    per_device = 1
-    while per_device * devices < size:
-        per_device *= 2
-    return per_device * devices
+    return power_of_two(-(-size // devices)) * devices
 
 
 class BatchPlan(NamedTuple):

@@ -10,6 +10,7 @@ import functools
 import jax
 import numpy as np
 
+from ._numbers import power_of_two
 from .objective import MinJerkProblem
 from .options import TimingOptions
 from .spline import DEGREE, Spline, evaluate_numpy, evaluate_numpy_orders
@@ -132,7 +133,7 @@ def _padded_kkt_residual(durations: np.ndarray, grad: np.ndarray, mode: str, t_m
     compiled about ten small programs for every character's own size (a batch run of the KanjiVG
     set compiles per character what it cannot share)."""
     n = durations.shape[0]
-    pad = (1 << max(n - 1, 0).bit_length()) - n
+    pad = power_of_two(n) - n
     mask = np.arange(n + pad) < n
     padded = (np.pad(durations, (0, pad)), np.pad(grad, (0, pad)), mask)
     return float(_kkt_jit(*padded, mode, t_min, k_T))

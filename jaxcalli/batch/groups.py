@@ -19,9 +19,10 @@ from collections import defaultdict
 from collections.abc import Sequence
 from typing import NamedTuple
 
+from .._numbers import power_of_two
 from ..batched import bucket
 
-__all__ = ["Batch", "make_batches", "power_of_two"]
+__all__ = ["Batch", "make_batches"]
 
 
 class Batch(NamedTuple):
@@ -30,14 +31,6 @@ class Batch(NamedTuple):
     bucket: tuple[int, int]
     entries: list
     padding: int = 0
-
-
-def power_of_two(n: int) -> int:
-    """The smallest power of two ``>= n``."""
-    p = 1
-    while p < n:
-        p *= 2
-    return p
 
 
 def make_batches(sized: Sequence[tuple[object, int, int]], batch_size: int, *, batched: bool = True) -> list[Batch]:

@@ -13,8 +13,8 @@ iterations of the second phase, never as the unused branch of a select):
 
   (free total time: ``H_ff d_f = -g_f``), the held durations not moving. Without bounds it comes
   from the Hessian's band in the waypoint times (:func:`~jaxcalli.timing.newton_band.band_direction`:
-  a few banded solves, no dense matrix, any size; on a line of four characters, 1,240 durations,
-  12 ms where the dense route below takes 151 ms, ``benchmarks/results/newton.md``). With bounds ``H`` is forward-over-reverse AD's
+  a few banded solves, no dense matrix, any size; on a line of four characters, 1,240 durations, a
+  tenth of the dense route's time: ``benchmarks/results/newton.md``, step table). With bounds ``H`` is forward-over-reverse AD's
   (:func:`~jaxcalli.timing.hessian.hessian`) and the step a Cholesky factorisation of ``H_ff``,
   up to :data:`~jaxcalli.options.NEWTON_MAX_SEGMENTS` durations (padded); above it that phase
   is left out of the program (projected L-BFGS alone, to the same ``tol`` and ``max_iter``).
@@ -46,14 +46,11 @@ from . import lbfgs
 from .cost import SegmentCost
 from .hessian import hessian, objective_of
 from .lbfgs import LbfgsState
+from .newton_band import SHIFTS as _SHIFTS
 from .newton_band import band_direction
 from .result import ResegmentResult
 
 __all__ = ["NewtonState", "advance", "finish", "init", "levenberg_direction", "newton_direction"]
-
-_SHIFTS = 12
-"""Most Cholesky factorisations per Newton step: the plain one, then shifts ``H_ff + delta I``
-growing tenfold (Levenberg) until the step is a descent direction."""
 
 
 class NewtonState(NamedTuple):
@@ -97,7 +94,7 @@ def levenberg_direction(H: Array, g: Array, free: Array, a: Array, mode: str, r:
     """``(S,)`` :func:`newton_direction` of ``H``, or where that is no descent direction for the
     reduced gradient ``r`` (``H_ff`` not positive definite: f is not convex there), of
     ``H + delta I`` with ``delta`` from ``1e-8 max |diag H_ff|`` up tenfold (at most
-    :data:`_SHIFTS` factorisations); NaN if none is."""
+    :data:`~jaxcalli.timing.newton_band.SHIFTS` factorisations); NaN if none is."""
     diag = jnp.max(jnp.where(free, jnp.abs(jnp.diagonal(H)), 0.0))
     eye = jnp.eye(H.shape[0], dtype=H.dtype)
 

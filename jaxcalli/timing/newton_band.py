@@ -43,7 +43,7 @@ from jax import Array, lax
 from .cost import SegmentCost
 from .hessian import KnotFixedPieces, knot_fixed_matvec, knot_fixed_pieces
 
-__all__ = ["HALF_BAND", "PROBES", "REFINE", "band_direction"]
+__all__ = ["HALF_BAND", "PROBES", "REFINE", "SHIFTS", "band_direction"]
 
 HALF_BAND = 32
 """Half-bandwidth of the reduced Hessian kept (also the block size of its factor)."""
@@ -54,7 +54,9 @@ PROBES = 2 * HALF_BAND + 1
 REFINE = 2
 """Iterative refinement steps against the exact reduced Hessian."""
 
-_SHIFTS = 12
+SHIFTS = 12
+"""Most factorisations per Newton step (here and in :func:`~jaxcalli.timing.newton.levenberg_direction`):
+the plain one, then shifts ``+ delta I`` growing tenfold (Levenberg) until the step is a descent direction."""
 
 
 class _Groups:
@@ -223,7 +225,7 @@ def band_direction(be: SegmentCost, T: Array, g: Array, free: Array, mode: str, 
 
     def cond(c):
         k, _, dt = c
-        return (k < _SHIFTS) & ~descent(dt)
+        return (k < SHIFTS) & ~descent(dt)
 
     def body(c):
         k, delta, _ = c
