@@ -261,6 +261,9 @@ def test_local_workers_get_a_cpu_each_and_the_clients_compilation_cache(tmp_path
     assert pool.pinned and len(set(pids)) == 2
     assert all(len(c) == 1 for c in cpus) and cpus[0] != cpus[1]  # one CPU each, not the same one
     assert set(caches) == {str(tmp_path / "cache")}
+    unpinned = LocalProcesses(2, pin=False)  # no process starts before a task is submitted
+    assert not unpinned.pinned and "one per CPU" not in unpinned.description
+    unpinned.close()
 
 
 def test_the_batched_program_compiles_once_per_bucket(tmp_path):

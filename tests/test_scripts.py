@@ -38,6 +38,7 @@ SCRIPTS = [
     ("benchmarks/bench_bounds.py", "bounds.md"),
     ("benchmarks/bench_newton.py", "newton.md"),
     ("benchmarks/bench_kanjivg_all.py", "kanjivg_all.md"),
+    ("benchmarks/bench_workers.py", "workers.md"),
 ]
 
 NOT_RUN = {

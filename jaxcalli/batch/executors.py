@@ -80,19 +80,20 @@ class LocalProcesses:
     workers share it, so a program compiled by one is loaded by the others and by later runs.
     Where there are no more workers than CPUs this process may run on (and the platform can pin
     a process), each worker is pinned to a CPU of its own: XLA's CPU backend runs a thread per
-    core in every process, and unpinned the workers' threads fight (two workers on this project's
-    2-core machine planned 10 large KanjiVG characters in 6.3 s unpinned, in 2.9 s pinned, and one
-    worker alone 5 in 3.0 s; issue 21).
+    core in every process, and unpinned the workers' threads fight (``benchmarks/bench_workers.py``:
+    on this project's 2-core machine, warm, two pinned workers plan 1.42x as fast as one process, two
+    unpinned ones 0.71x). ``pin=False``
+    leaves the workers to the operating system.
     """
 
-    def __init__(self, workers: int):
+    def __init__(self, workers: int, pin: bool = True):
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
         context = multiprocessing.get_context("spawn")
         available = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
         cpus = None
-        if hasattr(os, "sched_setaffinity") and 1 < workers <= len(available):
+        if pin and hasattr(os, "sched_setaffinity") and 1 < workers <= len(available):
             cpus = context.Queue()
             for cpu in available[:workers]:
                 cpus.put(cpu)
