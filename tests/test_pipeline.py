@@ -139,7 +139,7 @@ def test_the_executor_is_honoured_with_bounds_and_vmap_refused_without_padding()
 
 
 def test_a_batch_run_plans_auto_per_character_on_a_cpu_and_keeps_what_was_asked(monkeypatch):
-    assert jax.default_backend() == "cpu"
+    monkeypatch.setattr(jax, "default_backend", lambda: "cpu")  # the rule on a CPU, whatever runs the tests
     assert task_options(jc.PlanOptions()).executor == "loop"  # per-character programs, padded to the bucket
     assert task_options(jc.PlanOptions(executor="threads")).executor == "threads"
     assert task_options(jc.PlanOptions(executor="vmap")).executor == "vmap"

@@ -206,16 +206,16 @@ def axes_solve(factors: Array, rhs: Array) -> Array:
     axis, the axes last).
 
     One pair of :func:`band_solve` sweeps for every axis at once, the factors broadcast along the
-    last axis (on the CPU a ``vmap`` over the axes, or a scan per axis, costs about twice as much:
-    33.8 against 29.7 us, and 70 against 30 us per group of axes, on 光, issue 21)."""
+    last axis (timed by hand on 光 on the CPU, issue 21: a ``vmap`` over the axes 33.8 against
+    29.7 us; a scan per group of axes with the tracking term 70 against 30 us)."""
     L = jnp.moveaxis(factors, 0, -1)  # (n, 4, d)
     return band_solve(L.reshape(L.shape[:2] + (1,) * (rhs.ndim - 2) + L.shape[-1:]), rhs)
 
 
 def axes_cholesky(bands: Array) -> Array:
     """``(d, n, 4)`` :func:`band_cholesky` of each band of ``bands`` ``(d, n, 4)``: one ``lax.scan``
-    each (on the CPU a ``vmap``-ed scan costs about three times as much: 246 against 82 us for the
-    three axes of 光, issue 21)."""
+    each (timed by hand on 光 on the CPU, issue 21: a ``vmap``-ed scan 246 against 82 us for the
+    three axes)."""
     return jnp.stack([band_cholesky(b) for b in bands])
 
 
