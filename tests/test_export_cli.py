@@ -1,7 +1,7 @@
 """`jaxcalli export` and `jaxcalli write ... --export`: whole characters end to end, and bad input.
 
-Planning 一马当先 (four characters, batched) takes ~20 s and 光 ~6 s here, so each is planned
-once per module; everything else runs on the small two-stroke plan of tests/test_export.py.
+Planning 一马当先 (four characters, batched, at the path's times) and 光 take seconds, so each is
+planned once per module; everything else runs on the small two-stroke plan of tests/test_export.py.
 """
 
 import io
@@ -24,9 +24,13 @@ def _files(d):
 
 @pytest.fixture(scope="module")
 def airshow(tmp_path_factory):
-    """`jaxcalli write 一马当先 --export crazyflie,setpoints,skyc` (once)."""
+    """`jaxcalli write 一马当先 --export crazyflie,setpoints,skyc` (once), at the path's own times: the
+    exports take any trajectory, and re-timing a batch (tests/test_cli.py) was 55 of the fixture's 65 s.
+    At these times the Crazyflie refit of 当 halved a piece until it held no sample, and the singular
+    fit ended in scipy's "Internal error in root finding" (fixed in jaxcalli.export.refit._sequence)."""
     out = tmp_path_factory.mktemp("airshow")
-    assert cli.main(["write", "一马当先", "--export", "crazyflie,setpoints,skyc", "--no-plot", "-q", "--out", str(out)]) == 0
+    args = ["write", "一马当先", "--export", "crazyflie,setpoints,skyc", "--no-resegment", "--no-plot", "-q", "--out", str(out)]
+    assert cli.main(args) == 0
     return out
 
 

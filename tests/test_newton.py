@@ -197,7 +197,7 @@ def test_banded_newton_step_is_the_dense_one(mode):
     free_time = timing.TimingOptions(mode="free", tol=1e-8)  # f's free-time minimum: H positive definite there
     T = jnp.asarray(timing.resegment(p, 2 * n, free_time, pen_down=pen).durations)
     f = objective_of(be)
-    g = jax.grad(f)(T) + (o.k_T if mode == "free" else 0.0)
+    g = jax.jit(jax.grad(f))(T) + (o.k_T if mode == "free" else 0.0)  # jitted: op by op it took 24 s
     floor = np.asarray(T) <= o.min_segment_time * (1 + 1e-10)  # held: f's minimum is on their bound
     free = jnp.asarray((np.random.default_rng(2).uniform(size=n - 1) < 0.85) & ~floor)
     H = jax.jit(lambda T_: structured_hessian(be, T_, jnp.ones_like(T_)))(T)

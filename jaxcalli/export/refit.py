@@ -14,8 +14,8 @@ equality constraints that keep the brush's contact with the board:
   equal the trajectory's to 1e-6 s, count included; a fit that changes them is rejected.
 
 Break points: the transitions and the two ends, then greedily the piece with the largest
-deviation (or with a changed contact) is halved, one break at a time, refitting each time. The
-sequence is deterministic, so "the smallest N that meets the tolerance" is the first N of it
+deviation (or with a changed contact) is halved, one break at a time, refitting each time, until
+a piece holds too few samples for a fit (the sequence ends there). The sequence is deterministic, so "the smallest N that meets the tolerance" is the first N of it
 whose deviation is within the tolerance: ``--max-pieces N`` with that N meets it and ``N - 1``
 does not. If the trajectory has no more spans than ``N``, its exact cubic pieces are used.
 
@@ -116,10 +116,19 @@ def _knots(breaks: np.ndarray) -> np.ndarray:
 
 
 def _fit(problem: _Problem, breaks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Knots and ``(n, 3)`` coefficients of the constrained least-squares fit on ``breaks``."""
+    """Knots and ``(n, 3)`` coefficients of the constrained least-squares fit on ``breaks``; the
+    coefficients are not finite where its system is singular (a piece holds too few samples)."""
+    import warnings
+
     import scipy.sparse as sparse
     from scipy.interpolate import BSpline
-    from scipy.sparse.linalg import spsolve
+    from scipy.sparse.linalg import MatrixRankWarning
+    from scipy.sparse.linalg import spsolve as _spsolve
+
+    def spsolve(a, b):
+        with warnings.catch_warnings():  # a singular system is reported by its non-finite solution
+            warnings.simplefilter("ignore", MatrixRankWarning)
+            return _spsolve(a, b)
 
     knots = _knots(breaks)
     n = knots.shape[0] - DEGREE - 1
@@ -186,6 +195,10 @@ def _sequence(problem: _Problem, limit: int):
     breaks = np.unique(np.concatenate([[0.0, duration], problem.transitions]))
     while breaks.shape[0] - 1 <= limit:
         knots, coefficients = _fit(problem, breaks)
+        if not np.all(np.isfinite(coefficients)):
+            # halved until a piece holds too few samples to fit (each halving went to a contact
+            # the fit kept changing, 当 at the path's own times): halving more cannot help
+            return
         distance, wrong_side = _errors(problem, knots, coefficients)
         pieces = from_bspline(knots, coefficients, DEGREE)
         contact = contact_intervals(pieces, problem.board_z)

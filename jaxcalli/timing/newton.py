@@ -1,7 +1,11 @@
 """Projected L-BFGS with a Newton end game on the exact Hessian (``method="newton"``).
 
-Two phases, each a ``lax.while_loop`` (so that under ``vmap`` the Hessian is only computed in the
-iterations of the second phase, never as the unused branch of a select):
+Two phases in one ``lax.while_loop``, each iteration taking its direction from the phase it is in
+and its step from one projected arc search (:func:`~jaxcalli.timing.lbfgs.iterate`: the compiled
+program holds that search, and its QP solve, once). The Newton direction is computed in an inner
+loop whose body runs only where the end game has begun, so that under ``vmap`` the Hessian is
+computed only in the iterations where some entry of the batch is in it, never as the unused
+branch of a select; the entries of a batch each move through their own phases:
 
 * **finding the active set**: projected L-BFGS iterations (:func:`~jaxcalli.timing.lbfgs.iterate`)
   until the set of free durations (those not held at the floor ``T_min``) has stayed the same for
@@ -24,7 +28,7 @@ iterations of the second phase, never as the unused branch of a select):
   ``H + delta I``, ``delta`` grown tenfold until the step is a descent direction
   (:func:`levenberg_direction`; on 光, fixed time: 225 iterations in all instead of 248 with the
   L-BFGS direction there, issue 21); only if no shift gives one is the L-BFGS direction taken. A
-  Newton step whose line search fails sends the loop back to the first phase.
+  Newton step whose line search fails sends the iteration back to the first phase.
 
 The gradient is that of ``options.gradient`` (the envelope formula by default). ``evaluations`` counts a Hessian as one evaluation. Why the two phases: projected
 Newton from the start changes the active set a few durations at a time and ends in a worse local
@@ -33,6 +37,7 @@ minimum on 光 (issue 21); the end game after the active set has settled converg
 
 from __future__ import annotations
 
+import dataclasses
 from typing import NamedTuple
 
 import jax
@@ -137,36 +142,54 @@ def _free(st: LbfgsState, o: TimingOptions) -> Array:
     return lbfgs.reduced(st.u, st.g, st, o)[0]
 
 
-def _quasi_newton(be: SegmentCost, ns: NewtonState, o: TimingOptions) -> NewtonState:
-    st = lbfgs.iterate(be, ns.inner, o)
-    free = _free(st, o)
-    same = jnp.all(free == ns.free_prev) & jnp.isfinite(ns.inner.F)
-    return NewtonState(st, free, jnp.where(same, ns.stable + 1, 0), ns.hessians)
-
-
-def _newton(be: SegmentCost, ns: NewtonState, o: TimingOptions) -> NewtonState:
-    st = ns.inner
+def _end_game_direction(be: SegmentCost, st: LbfgsState, free: Array, r: Array, o: TimingOptions) -> Array:
+    """``(S,)`` the Newton step in ``u`` on the free durations (exact Hessian, shifted where ``f`` is
+    not convex there; see the module doc); NaN where no shift gives a positive definite model."""
     T = st.scale * st.u
     if be.bounds is None:  # the band in the waypoint times: any size (newton_band)
-        H = None
-    else:  # in u = T / T_0
-        H = st.scale[:, None] * hessian(be, T, st.mask.astype(st.u.dtype)) * st.scale[None, :]
+        return band_direction(be, T, st.g / st.scale, free, o.mode, objective_of(be)) / st.scale
+    H = st.scale[:, None] * hessian(be, T, st.mask.astype(st.u.dtype)) * st.scale[None, :]  # in u = T / T_0
+    return levenberg_direction(H, st.g, free, st.scale, o.mode, r)
+
+
+def _ready(ns: NewtonState, o: TimingOptions) -> Array:
+    """Whether this iteration takes the Newton step: the free set settled and the residual small."""
+    return (ns.stable >= o.newton_after) & (ns.inner.residual <= o.newton_start)
+
+
+def _iterate(be: SegmentCost, ns: NewtonState, o: TimingOptions, end_game: bool) -> NewtonState:
+    """One iteration: the Newton step where :func:`_ready` (and ``end_game``), L-BFGS's elsewhere,
+    through one projected arc search (:func:`~jaxcalli.timing.lbfgs.iterate`)."""
+    st = ns.inner
+    ready = _ready(ns, o) if end_game else jnp.asarray(False)
 
     def direction(st: LbfgsState, free, r, o: TimingOptions):
-        if H is None:
-            d = band_direction(be, T, st.g / st.scale, free, o.mode, objective_of(be)) / st.scale
-        else:
-            d = levenberg_direction(H, st.g, free, st.scale, o.mode, r)
-        ok = jnp.all(jnp.isfinite(d)) & (jnp.sum(d * r) < 0)
-        # the L-BFGS direction only where no shift gave a descent (a branch, not both, outside vmap)
-        d = lax.cond(ok, lambda: d, lambda: lbfgs.quasi_newton_direction(st, free, r, o)[0])
-        return d, jnp.asarray(True)
+        d_q, used_pairs = lbfgs.quasi_newton_direction(st, free, r, o)
+        if not end_game:
+            return d_q, used_pairs
+        # A loop whose body runs once where the step is wanted and never elsewhere: under vmap the
+        # Hessian is computed only in the iterations where some entry of the batch is ready (a cond
+        # would compute it in every iteration, as the unused branch of a select). The body reads
+        # the iterate through an optimisation barrier on the loop's state: without it XLA sees a
+        # body that does not depend on the loop and hoists it out, computing the step every iteration.
+        fields = ("problem", "tables", "bounds", "rows", "segments", "tracking_weight")
+        inputs = (st, free, r, {k: getattr(be, k) for k in fields})
+
+        def once(c):
+            todo, _, (st_, free_, r_, be_) = lax.optimization_barrier(c)
+            d = _end_game_direction(dataclasses.replace(be, **be_), st_, free_, r_, o)
+            return jnp.zeros_like(todo), d, (st_, free_, r_, be_)
+
+        d_n = lax.while_loop(lambda c: c[0], once, (ready, jnp.zeros_like(d_q), inputs))[1]
+        ok = jnp.all(jnp.isfinite(d_n)) & (jnp.sum(d_n * r) < 0)  # else the L-BFGS direction
+        return jnp.where(ready & ok, d_n, d_q), ready | used_pairs
 
     new = lbfgs.iterate(be, st, o, direction)
-    accepted = jnp.any(new.u != st.u)
     free = _free(new, o)
-    stable = jnp.where(accepted & jnp.all(free == ns.free_prev), ns.stable + 1, 0)
-    return NewtonState(new, free, stable, ns.hessians + 1)
+    same = jnp.all(free == ns.free_prev)
+    accepted = jnp.any(new.u != st.u)  # a Newton step whose search fails sends the loop back to L-BFGS
+    stable = jnp.where(jnp.where(ready, accepted, jnp.isfinite(st.F)) & same, ns.stable + 1, 0)
+    return NewtonState(new, free, stable, ns.hessians + jnp.where(ready, 1, 0))
 
 
 def advance(be: SegmentCost, ns: NewtonState, mask: Array, o: TimingOptions, stop: Array) -> NewtonState:
@@ -175,23 +198,9 @@ def advance(be: SegmentCost, ns: NewtonState, mask: Array, o: TimingOptions, sto
     def running(s: NewtonState):
         return (s.inner.status == int(Status.RUNNING)) & (s.inner.it < o.max_iter) & (s.inner.it < stop)
 
-    def ready(s: NewtonState):
-        return (s.stable >= o.newton_after) & (s.inner.residual <= o.newton_start)
-
-    def settling(s: NewtonState):
-        return running(s) & ~ready(s)
-
-    def settled(s: NewtonState):
-        return running(s) & ready(s)
-
-    if be.bounds is not None and ns.inner.u.shape[-1] > NEWTON_MAX_SEGMENTS:  # no dense AD Hessian of this size
-        return lax.while_loop(running, lambda s: _quasi_newton(be, s, o), ns)
-
-    def both(s: NewtonState):
-        s = lax.while_loop(settling, lambda s: _quasi_newton(be, s, o), s)
-        return lax.while_loop(settled, lambda s: _newton(be, s, o), s)
-
-    return lax.while_loop(running, both, ns)
+    # bounded above NEWTON_MAX_SEGMENTS: no dense AD Hessian of this size, projected L-BFGS alone
+    end_game = be.bounds is None or ns.inner.u.shape[-1] <= NEWTON_MAX_SEGMENTS
+    return lax.while_loop(running, lambda s: _iterate(be, s, o, end_game), ns)
 
 
 def finish(ns: NewtonState, mask: Array, o: TimingOptions) -> ResegmentResult:

@@ -172,10 +172,8 @@ def _border(T: Array, g: Array, gr: _Groups, f) -> _Border:
 def _plane_step(solve, product, rhs: Array) -> Array:
     """``(G, 1)`` the refined solution of ``A_r y = rhs`` (``solve``: the cut band's; ``product``:
     the exact ``A_r``)."""
-    y = solve(rhs)
-    for _ in range(REFINE):
-        y = y + solve(rhs - product(y))
-    return y
+    # from y = 0 the first pass is the plain solve (``product(0) = 0``): one solve in the program
+    return lax.fori_loop(0, REFINE + 1, lambda _, y: y + solve(rhs - product(y)), jnp.zeros_like(rhs))
 
 
 def _bordered_step(solve, product, rhs: Array, b: _Border, delta: Array) -> tuple[Array, Array]:
@@ -190,11 +188,12 @@ def _bordered_step(solve, product, rhs: Array, b: _Border, delta: Array) -> tupl
         ds = jnp.where(schur > 0, (cs - a @ z[:, 0]) / schur, jnp.nan)
         return z[:, :1] - z[:, 1:] * ds, ds
 
-    y, s = bordered(rhs, b.q)
-    for _ in range(REFINE):
+    def refine(_, c):  # from (0, 0) the first pass is the plain solve: one solve in the program
+        y, s = c
         dy, ds = bordered(rhs - product(y) - b.a * s, b.q - (a @ y[:, 0] + alpha * s))
-        y, s = y + dy, s + ds
-    return y, s
+        return y + dy, s + ds
+
+    return lax.fori_loop(0, REFINE + 1, refine, (jnp.zeros_like(rhs), jnp.zeros((), rhs.dtype)))
 
 
 def band_direction(be: SegmentCost, T: Array, g: Array, free: Array, mode: str, f) -> Array:
@@ -225,12 +224,13 @@ def band_direction(be: SegmentCost, T: Array, g: Array, free: Array, mode: str, 
 
     def cond(c):
         k, _, dt = c
-        return (k < SHIFTS) & ~descent(dt)
+        return (k == 0) | ((k < SHIFTS) & ~descent(dt))
 
-    def body(c):
+    def body(c):  # attempt k: delta 0, then 1e-8 of the peak, growing tenfold (one attempt in the program)
         k, delta, _ = c
-        delta = jnp.where(k == 1, 1e-8 * peak, 10.0 * delta)
+        delta = jnp.where(k == 0, 0.0, jnp.where(k == 1, 1e-8 * peak, 10.0 * delta))
         return k + 1, delta, attempt(delta)
 
-    dt = lax.while_loop(cond, body, (jnp.asarray(1), jnp.zeros((), T.dtype), attempt(jnp.zeros((), T.dtype))))[2]
+    start = (jnp.asarray(0), jnp.zeros((), T.dtype), jnp.full((T.shape[0] + 1,), jnp.nan, T.dtype))
+    dt = lax.while_loop(cond, body, start)[2]
     return jnp.diff(dt)
