@@ -142,7 +142,8 @@ class ProxsuiteSolver:
                 self.store.popitem(last=False)
 
     def solve_one(self, key, H, g, C, lower, upper, eps_abs: float, max_iter: int):
-        """One axis: warm when a QP is kept under ``key``, then polish; cold retry if needed.
+        """One axis: warm when a QP is kept under ``key``, then polish; cold retry if needed (not when
+        an LP finds the constraints infeasible).
 
         Returns ``(solved, x, z, active, iterations)``; ``active`` is None when not solved.
         """
@@ -167,6 +168,10 @@ class ProxsuiteSolver:
             iterations += int(qp.results.info.iter)
             x, z = np.array(qp.results.x), np.array(qp.results.z)
             if qp.results.info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
+                if attempt == "warm" and not lp_feasible(C, lower, upper):
+                    # no cold start can solve it: proxsuite runs an infeasible QP to max_iter, which
+                    # took 2.2 s on a 9-variable one (tests/test_scale_search.py's infeasible curve)
+                    break
                 continue
             polished = _polish(H, g, C, lower, upper, x, z)
             if polished is not None:
