@@ -133,8 +133,10 @@ def _start_one(problem, tables, mask, bounds, rows, segments, options, solver):
     return OPTIMISERS[options.method].init(be, T0, mask, options)
 
 
-def _continue_one(problem, tables, mask, bounds, rows, segments, options, state, stop, solver):
+def _continue_one(problem, tables, mask, bounds, rows, segments, options, state, stop, solver, lanes=1):
     be = _cost(problem, tables, bounds, rows, segments, options, solver)
+    if options.method == "newton":  # its phases run in step over the entries of a batch (newton.advance)
+        return newton.advance(be, state, mask, options, stop, lanes)
     return OPTIMISERS[options.method].advance(be, state, mask, options, stop)
 
 
@@ -161,7 +163,8 @@ def _start_jit(batch: Batch, options, solver):
 
 @functools.partial(jax.jit, static_argnames=("solver",))
 def _continue_jit(batch: Batch, options, state, stop, solver):
-    run = over_batch(_continue_one, (0, 0, 0, 0, 0, 0, None, 0, None, None), batch.padded)
+    one = functools.partial(_continue_one, lanes=batch.masks.shape[0])  # static: the batch's entries
+    run = over_batch(one, (0, 0, 0, 0, 0, 0, None, 0, None, None), batch.padded)
     return run(*batch.fields(), options, state, stop, solver)
 
 

@@ -1,11 +1,12 @@
 """Projected L-BFGS with a Newton end game on the exact Hessian (``method="newton"``).
 
-Two phases in one ``lax.while_loop``, each iteration taking its direction from the phase it is in
-and its step from one projected arc search (:func:`~jaxcalli.timing.lbfgs.iterate`: the compiled
-program holds that search, and its QP solve, once). The Newton direction is computed in an inner
-loop whose body runs only where the end game has begun, so that under ``vmap`` the Hessian is
-computed only in the iterations where some entry of the batch is in it, never as the unused
-branch of a select; the entries of a batch each move through their own phases:
+Two phases. A single problem (or a batch of one) runs them in one ``lax.while_loop``, each
+iteration taking its direction from the phase it is in and its step from one projected arc search
+(:func:`~jaxcalli.timing.lbfgs.iterate`: the compiled program holds that search, and its QP solve,
+once); the Newton direction is computed in an inner loop whose body runs only in the end game. A
+``vmap``-ed batch of several runs them in step, each a loop of its own (see :func:`advance`), so that
+its entries take their Newton steps together; under ``vmap`` the Hessian is computed only in
+iterations where some entry is in the end game, never as the unused branch of a select:
 
 * **finding the active set**: projected L-BFGS iterations (:func:`~jaxcalli.timing.lbfgs.iterate`)
   until the set of free durations (those not held at the floor ``T_min``) has stayed the same for
@@ -152,35 +153,45 @@ def _end_game_direction(be: SegmentCost, st: LbfgsState, free: Array, r: Array, 
     return levenberg_direction(H, st.g, free, st.scale, o.mode, r)
 
 
-def _ready(ns: NewtonState, o: TimingOptions) -> Array:
-    """Whether this iteration takes the Newton step: the free set settled and the residual small."""
-    return (ns.stable >= o.newton_after) & (ns.inner.residual <= o.newton_start)
+def _running(ns: NewtonState, o: TimingOptions, stop: Array) -> Array:
+    return (ns.inner.status == int(Status.RUNNING)) & (ns.inner.it < o.max_iter) & (ns.inner.it < stop)
 
 
-def _iterate(be: SegmentCost, ns: NewtonState, o: TimingOptions, end_game: bool) -> NewtonState:
-    """One iteration: the Newton step where :func:`_ready` (and ``end_game``), L-BFGS's elsewhere,
-    through one projected arc search (:func:`~jaxcalli.timing.lbfgs.iterate`)."""
+def _ready(ns: NewtonState, o: TimingOptions, stop: Array) -> Array:
+    """Whether this iteration takes the Newton step: still running (under ``vmap`` an entry that
+    has stopped must not run the Newton loop for the others), the free set settled and the
+    residual small."""
+    return _running(ns, o, stop) & (ns.stable >= o.newton_after) & (ns.inner.residual <= o.newton_start)
+
+
+def _iterate(be: SegmentCost, ns: NewtonState, o: TimingOptions, stop: Array, phase: str) -> NewtonState:
+    """One iteration through one projected arc search (:func:`~jaxcalli.timing.lbfgs.iterate`), its
+    direction by ``phase``: ``"quasi"`` L-BFGS's, ``"newton"`` the Newton step, ``"either"`` the
+    Newton step where :func:`_ready` and L-BFGS's elsewhere."""
     st = ns.inner
-    ready = _ready(ns, o) if end_game else jnp.asarray(False)
+    ready = _ready(ns, o, stop) if phase == "either" else jnp.asarray(phase == "newton")
 
     def direction(st: LbfgsState, free, r, o: TimingOptions):
         d_q, used_pairs = lbfgs.quasi_newton_direction(st, free, r, o)
-        if not end_game:
+        if phase == "quasi":
             return d_q, used_pairs
-        # A loop whose body runs once where the step is wanted and never elsewhere: under vmap the
-        # Hessian is computed only in the iterations where some entry of the batch is ready (a cond
-        # would compute it in every iteration, as the unused branch of a select). The body reads
-        # the iterate through an optimisation barrier on the loop's state: without it XLA sees a
-        # body that does not depend on the loop and hoists it out, computing the step every iteration.
-        fields = ("problem", "tables", "bounds", "rows", "segments", "tracking_weight")
-        inputs = (st, free, r, {k: getattr(be, k) for k in fields})
+        if phase == "newton":
+            d_n = _end_game_direction(be, st, free, r, o)
+        else:
+            # A loop whose body runs once where the step is wanted and never elsewhere (a cond under
+            # vmap would compute it in every iteration, as the unused branch of a select). The body
+            # reads its inputs through an optimisation barrier on the loop's state: without it XLA
+            # sees a body that does not depend on the loop and hoists it out, computing the step
+            # every iteration (0.8 s instead of 0.09 s for the plan of 光).
+            fields = ("problem", "tables", "bounds", "rows", "segments", "tracking_weight")
+            inputs = (st, free, r, {k: getattr(be, k) for k in fields})
 
-        def once(c):
-            todo, _, (st_, free_, r_, be_) = lax.optimization_barrier(c)
-            d = _end_game_direction(dataclasses.replace(be, **be_), st_, free_, r_, o)
-            return jnp.zeros_like(todo), d, (st_, free_, r_, be_)
+            def once(c):
+                todo, _, (st_, free_, r_, be_) = lax.optimization_barrier(c)
+                d = _end_game_direction(dataclasses.replace(be, **be_), st_, free_, r_, o)
+                return jnp.zeros_like(todo), d, (st_, free_, r_, be_)
 
-        d_n = lax.while_loop(lambda c: c[0], once, (ready, jnp.zeros_like(d_q), inputs))[1]
+            d_n = lax.while_loop(lambda c: c[0], once, (ready, jnp.zeros_like(d_q), inputs))[1]
         ok = jnp.all(jnp.isfinite(d_n)) & (jnp.sum(d_n * r) < 0)  # else the L-BFGS direction
         return jnp.where(ready & ok, d_n, d_q), ready | used_pairs
 
@@ -192,15 +203,29 @@ def _iterate(be: SegmentCost, ns: NewtonState, o: TimingOptions, end_game: bool)
     return NewtonState(new, free, stable, ns.hessians + jnp.where(ready, 1, 0))
 
 
-def advance(be: SegmentCost, ns: NewtonState, mask: Array, o: TimingOptions, stop: Array) -> NewtonState:
-    """Iterate until a stopping test fires, ``max_iter``, or ``stop`` iterations in all (traced)."""
+def advance(be: SegmentCost, ns: NewtonState, mask: Array, o: TimingOptions, stop: Array, lanes: int = 1) -> NewtonState:
+    """Iterate until a stopping test fires, ``max_iter``, or ``stop`` iterations in all (traced).
 
-    def running(s: NewtonState):
-        return (s.inner.status == int(Status.RUNNING)) & (s.inner.it < o.max_iter) & (s.inner.it < stop)
+    ``lanes``: the entries of the ``vmap``-ed batch this runs in (static). With one, each iteration
+    takes the direction of its phase (one loop, one arc search). With more, the phases run in step:
+    an L-BFGS loop until no running entry is still settling, then a Newton loop until none is ready,
+    so that the entries take their Newton steps together (each Newton iteration computes the step
+    for every entry of the batch; with each entry in its own phase 一马当先 took 3.9 s instead of
+    0.48 s), at the price of a second arc search in the program.
+    """
+    running = lambda s: _running(s, o, stop)
+    step = lambda phase: lambda s: _iterate(be, s, o, stop, phase)
+    if be.bounds is not None and ns.inner.u.shape[-1] > NEWTON_MAX_SEGMENTS:  # no dense AD Hessian of this size
+        return lax.while_loop(running, step("quasi"), ns)
+    if lanes == 1:
+        return lax.while_loop(running, step("either"), ns)
+    ready = lambda s: _ready(s, o, stop)
 
-    # bounded above NEWTON_MAX_SEGMENTS: no dense AD Hessian of this size, projected L-BFGS alone
-    end_game = be.bounds is None or ns.inner.u.shape[-1] <= NEWTON_MAX_SEGMENTS
-    return lax.while_loop(running, lambda s: _iterate(be, s, o, end_game), ns)
+    def both(s: NewtonState):
+        s = lax.while_loop(lambda s: running(s) & ~ready(s), step("quasi"), s)
+        return lax.while_loop(ready, step("newton"), s)
+
+    return lax.while_loop(running, both, ns)
 
 
 def finish(ns: NewtonState, mask: Array, o: TimingOptions) -> ResegmentResult:
