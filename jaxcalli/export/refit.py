@@ -15,8 +15,9 @@ equality constraints that keep the brush's contact with the board:
 
 Break points: the transitions and the two ends, then greedily the piece with the largest
 deviation (or with a changed contact) is halved, one break at a time, refitting each time, until
-a piece holds too few samples for a fit (the sequence ends there). The sequence is deterministic, so "the smallest N that meets the tolerance" is the first N of it
-whose deviation is within the tolerance: ``--max-pieces N`` with that N meets it and ``N - 1``
+a piece holds too few samples for a fit (the sequence ends there). The sequence is deterministic,
+so "the smallest N that meets the tolerance" is the first N of it whose deviation is within the
+tolerance: ``--max-pieces N`` with that N meets it and ``N - 1``
 does not. If the trajectory has no more spans than ``N``, its exact cubic pieces are used.
 
 The deviation is the largest distance between the fit and the trajectory on 32 samples per

@@ -145,7 +145,8 @@ class ProxsuiteSolver:
         """One axis: warm when a QP is kept under ``key``, then polish; cold retry if needed (not when
         an LP finds the constraints infeasible).
 
-        Returns ``(solved, x, z, active, iterations)``; ``active`` is None when not solved.
+        Returns ``(solved, x, z, active, iterations, infeasible)``; ``active`` is None when not
+        solved; ``infeasible``: an LP found the constraints infeasible (False: not asked, or feasible).
         """
         from proxsuite import proxqp
 
@@ -171,20 +172,21 @@ class ProxsuiteSolver:
                 if attempt == "warm" and not lp_feasible(C, lower, upper):
                     # no cold start can solve it: proxsuite runs an infeasible QP to max_iter, which
                     # took 2.2 s on a 9-variable one (tests/test_scale_search.py's infeasible curve)
-                    break
+                    self._keep(key, qp)
+                    return False, x, z, None, iterations, True
                 continue
             polished = _polish(H, g, C, lower, upper, x, z)
             if polished is not None:
                 self._keep(key, qp)
-                return True, *polished, iterations
+                return True, *polished, iterations, False
             # proxsuite's stopping test has no complementarity term: a warm start can stop at once
             # on a wrong active set, which polishing rejects; the cold solve's iterate is kept.
             if attempt == "cold":
                 active = _active_from(z)
                 self._keep(key, qp)
-                return True, x, np.where(active != 0, z, 0.0), active, iterations
+                return True, x, np.where(active != 0, z, 0.0), active, iterations, False
         self._keep(key, qp)
-        return False, x, z, None, iterations
+        return False, x, z, None, iterations, False
 
     def host_solve(self, P, g, C, lower, upper, key, *, on_failure: str, eps_abs: float, max_iter: int):
         """Callback body: any leading batch shape (broadcast, as ``vmap_method="expand_dims"`` passes)."""
@@ -209,10 +211,10 @@ class ProxsuiteSolver:
             fingerprint = key[b].tobytes()
             for a in range(d):
                 gl, lo, up = (np.ascontiguousarray(v[b][:, a]) for v in (g, lower, upper))
-                ok, x, z, active, it = self.solve_one((n, r, a, b, fingerprint), H, gl, Cb, lo, up, eps_abs, max_iter)
+                ok, x, z, active, it, infeasible = self.solve_one((n, r, a, b, fingerprint), H, gl, Cb, lo, up, eps_abs, max_iter)
                 iters[b + (a,)] = it
                 if not ok:
-                    code = Status.SOLVER_MAX_ITER if lp_feasible(Cb, lo, up) else Status.INFEASIBLE
+                    code = Status.INFEASIBLE if infeasible or not lp_feasible(Cb, lo, up) else Status.SOLVER_MAX_ITER
                     status[b + (a,)] = int(code)
                     if on_failure == "raise":
                         _raise(code, "xyz"[a] if d == 3 else str(a), it, max_iter, eps_abs)

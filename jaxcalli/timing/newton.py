@@ -183,8 +183,8 @@ def _iterate(be: SegmentCost, ns: NewtonState, o: TimingOptions, stop: Array, ph
             # reads its inputs through an optimisation barrier on the loop's state: without it XLA
             # sees a body that does not depend on the loop and hoists it out, computing the step
             # every iteration (0.8 s instead of 0.09 s for the plan of 光).
-            fields = ("problem", "tables", "bounds", "rows", "segments", "tracking_weight")
-            inputs = (st, free, r, {k: getattr(be, k) for k in fields})
+            arrays = {f.name: getattr(be, f.name) for f in dataclasses.fields(be) if f.name != "solver"}  # solver: static
+            inputs = (st, free, r, arrays)
 
             def once(c):
                 todo, _, (st_, free_, r_, be_) = lax.optimization_barrier(c)
