@@ -10,6 +10,10 @@ Timings: :func:`measure` (warm: best and median of repeats, blocked on JAX resul
 :func:`count_compiles` (XLA compilations in a block). Output: every script takes ``--quick``
 (a tiny input, a few seconds) and ``--out``; :func:`output_path` sends a quick run's files to a
 ``quick/`` folder beside the committed results (git-ignored), so a quick run never overwrites them.
+
+XLA: importing this module (before any JAX work) schedules XLA's CPU programs depth first, as the
+``jaxcalli`` command does (:func:`jaxcalli.cli.runtime.depth_first_xla_schedule`); :func:`machine`
+says which schedule a run had.
 """
 
 from __future__ import annotations
@@ -25,6 +29,10 @@ from typing import Any, NamedTuple
 
 import jax
 import numpy as np
+
+from jaxcalli.cli.runtime import DEPTH_FIRST, depth_first_xla_schedule
+
+depth_first_xla_schedule()  # as the command starts XLA: before the backend does
 
 QUICK = "quick"
 """Folder (beside a script's default output) that a ``--quick`` run writes to; git-ignored."""
@@ -137,10 +145,13 @@ def table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
 
 
 def machine() -> str:
-    """Processor, CPU count, JAX version and the load average when called."""
+    """Processor, CPU count, JAX version, XLA's CPU schedule and the load average when called."""
+    schedule = (
+        "depth first" if DEPTH_FIRST in os.environ.get("XLA_FLAGS", "") else "XLA_FLAGS: " + os.environ.get("XLA_FLAGS", "")
+    )
     return (
         f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
-        f"jax {jax.__version__}, load average {os.getloadavg()[0]:.1f} at start"
+        f"jax {jax.__version__}, XLA CPU schedule {schedule}, load average {os.getloadavg()[0]:.1f} at start"
     )
 
 

@@ -1,22 +1,26 @@
-"""Benchmark: XLA's CPU thread pool of one thread (``JAXCALLI_XLA_THREADS=1``) against one per CPU.
+"""Benchmark: XLA's CPU schedule (breadth first, XLA's default, against depth first, the command's)
+and its thread pool (one thread per CPU against one thread, ``JAXCALLI_XLA_THREADS=1``).
 
-XLA sizes its CPU thread pools from the CPUs the process may run on when its backend starts;
-:func:`jaxcalli.cli.runtime.single_xla_thread` starts it with one thread (the command does with
-``JAXCALLI_XLA_THREADS=1``), XLA's default is one per CPU. The pools are fixed for the life of the
-process, so each setting runs in a fresh process of its own, started as the command starts
+XLA's CPU compiler orders a program breadth first by default, so that its runtime can run independent
+kernels on its thread pool at once; :func:`jaxcalli.cli.runtime.depth_first_xla_schedule` (which the
+command's start-up calls) has it order them depth first. XLA sizes its CPU thread pools from the CPUs
+the process may run on when its backend starts; :func:`jaxcalli.cli.runtime.single_xla_thread` starts
+it with one thread (the command does with ``JAXCALLI_XLA_THREADS=1``). Both are fixed for the life of
+the process, so each setting runs in a fresh process of its own, started as the command starts
 (:func:`jaxcalli.cli.runtime.start_jax`) but with the compilation cache off, so that each row's
 first call compiles its programs (the first call's seconds are a column), and times the same warm work: the re-timing alone
 (:func:`jaxcalli.timing.resegment`, the default Newton method, as ``benchmarks/bench_newton.py``
 sets it up) of 光 (fixed and free total time), of a line of four characters and of the 16-character
 line; complete plans (:func:`jaxcalli.plan_character`) of 光 without and with ``--max-accel 0.1``;
-and 一马当先 through :func:`jaxcalli.plan_characters`. Each row: the median of the repeats, their
-range, and the process's CPU time over the wall time of those repeats (2 on this 2-core machine
+and 一马当先 through :func:`jaxcalli.plan_characters`. Each setting runs in ``--rounds`` processes (2), the settings taken in turn, so that a
+slow spell of the shared machine falls on each. Each row: the median of the repeats, their
+range, and the processes' CPU time over the wall time of those repeats (2 on this 2-core machine
 when a second core is kept busy). The table goes to ``benchmarks/results/xla_threads.md``.
 
-    python benchmarks/bench_xla_threads.py            # about 5 minutes on 2 cores
+    python benchmarks/bench_xla_threads.py            # about 15 minutes on 2 cores
     python benchmarks/bench_xla_threads.py --quick    # 一 only (table under results/quick/)
 
-Wall-clock figures on a shared machine: compare the two columns of one run.
+Wall-clock figures on a shared machine: compare the columns of one row.
 """
 
 from __future__ import annotations
@@ -33,7 +37,13 @@ from pathlib import Path
 import _bench
 
 RESULTS = Path(__file__).parent / "results" / "xla_threads.md"
-SETTINGS = (("a thread per CPU (the default)", None), ("one thread (JAXCALLI_XLA_THREADS=1)", "1"))
+SETTINGS = (
+    ("breadth first (XLA's default), a thread per CPU", {"XLA_FLAGS": "--xla_cpu_enable_concurrency_optimized_scheduler=true"}),
+    ("depth first (the command's default), a thread per CPU", {}),
+    ("depth first, one thread (JAXCALLI_XLA_THREADS=1)", {"JAXCALLI_XLA_THREADS": "1"}),
+)
+"""``(label, environment)`` of each process: the environment's additions to this one's (less its
+``XLA_FLAGS`` and ``JAXCALLI_XLA_THREADS``)."""
 
 
 def _work(quick: bool) -> list[tuple[str, object, int]]:
@@ -80,22 +90,38 @@ def _child(quick: bool) -> None:
             walls.append(time.perf_counter() - start)
         t1 = os.times()
         cpu = (t1.user + t1.system) - (t0.user + t0.system)
-        row = {"label": label, "first": first, "median": statistics.median(walls), "min": min(walls), "max": max(walls)}
-        row["cpu"] = cpu / sum(walls)
-        print(json.dumps(row), flush=True)
+        print(json.dumps({"label": label, "first": first, "walls": walls, "cpu": cpu}), flush=True)
 
 
-def _run(setting: str | None, quick: bool) -> list[dict]:
-    env = {k: v for k, v in os.environ.items() if k != "JAXCALLI_XLA_THREADS"}
+def _run(setting: dict, quick: bool) -> list[dict]:
+    env = {k: v for k, v in os.environ.items() if k not in ("JAXCALLI_XLA_THREADS", "XLA_FLAGS")}
     if not quick:  # every first call compiles (a quick run keeps the caller's cache: it only checks the script)
         env = {k: v for k, v in env.items() if k != "JAX_COMPILATION_CACHE_DIR"} | {"JAXCALLI_NO_COMPILATION_CACHE": "1"}
-    if setting is not None:
-        env["JAXCALLI_XLA_THREADS"] = setting
+    env |= setting
     cmd = [sys.executable, __file__, "--child"] + (["--quick"] if quick else [])
     out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
     if out.returncode != 0:
         raise SystemExit(f"the timing process failed ({out.returncode}):\n{out.stderr[-3000:]}")
     return [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
+
+
+def _merged(rounds: list[list[dict]]) -> list[dict]:
+    """Per row of the work: the median, least and most of the warm calls of every round, the CPU time
+    over the wall time of them all, and the median first call."""
+    rows = []
+    for per_round in zip(*rounds):
+        walls = [w for r in per_round for w in r["walls"]]
+        rows.append(
+            {
+                "label": per_round[0]["label"],
+                "first": statistics.median(r["first"] for r in per_round),
+                "median": statistics.median(walls),
+                "min": min(walls),
+                "max": max(walls),
+                "cpu": sum(r["cpu"] for r in per_round) / sum(walls),
+            }
+        )
+    return rows
 
 
 def _ms(row: dict) -> str:
@@ -106,36 +132,48 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     _bench.add_output_args(parser, RESULTS, "一 only")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument(
+        "--rounds", type=int, default=2, help="processes per setting, the settings taken in turn (default 2; 1 with --quick)"
+    )
     args = parser.parse_args()
     if args.child:
         _child(args.quick)
         return
-    machine = _bench.machine()
-    runs = [_run(setting, args.quick) for _, setting in SETTINGS]
+    machine = _bench.machine().replace(", XLA CPU schedule depth first", "")  # the schedule is a column here
+    rounds = 1 if args.quick else max(1, args.rounds)
+    per_setting: list[list[list[dict]]] = [[] for _ in SETTINGS]
+    for _ in range(rounds):  # in turn, so that a slow spell of the machine falls on every setting
+        for runs, (_, setting) in zip(per_setting, SETTINGS):
+            runs.append(_run(setting, args.quick))
+    runs = [_merged(r) for r in per_setting]
     rows = []
-    for every, one in zip(*runs):
+    for breadth, depth, one in zip(*runs):
         rows.append(
             [
-                every["label"],
-                _ms(every),
+                breadth["label"],
+                _ms(breadth),
+                _ms(depth),
                 _ms(one),
-                f"{one['median'] / every['median']:.2f}",
-                f"{every['first']:.1f} / {one['first']:.1f}",
+                f"{depth['median'] / breadth['median']:.2f}",
+                f"{one['median'] / depth['median']:.2f}",
+                f"{breadth['first']:.1f} / {depth['first']:.1f} / {one['first']:.1f}",
             ]
         )
     headers = [
         "work",
-        f"warm ms, {SETTINGS[0][0]}",
-        f"warm ms, {SETTINGS[1][0]}",
-        "warm time ratio (one / per CPU)",
-        "first call s, compiling (per CPU / one)",
+        *(f"warm ms, {label}" for label, _ in SETTINGS),
+        "warm ratio, depth / breadth first",
+        "warm ratio, one thread / per CPU (depth first)",
+        "first call s, compiling (each setting)",
     ]
     doc = (
-        "# XLA's CPU thread pool: one thread against one per CPU (issue 21)\n\n"
+        "# XLA's CPU schedule and thread pool (issue 21)\n\n"
         f"`python benchmarks/bench_xla_threads.py{' --quick' if args.quick else ''}` on {machine}. Each setting in a "
-        "fresh process started as the `jaxcalli` command starts (`start_jax`), the compilation cache off; warm: median "
-        "of the repeats (their range in brackets) and the process's CPU time over their wall time; first call: the "
-        "row's first call in its process, compiling. Wall times of one run on a shared machine: compare the columns of "
+        f"fresh process started as the `jaxcalli` command starts (`start_jax`), the compilation cache off, {rounds} "
+        f"{'process' if rounds == 1 else 'processes'} a setting, the settings in turn; warm: median of the repeats of "
+        "all of them (their range in brackets) and the processes' CPU time over their wall time; first call: the "
+        "row's first call in its process (the median over the processes), compiling. Wall times of one run on a "
+        "shared machine: compare the columns of "
         "one row.\n\n" + _bench.table(headers, rows) + "\n"
     )
     print(doc)

@@ -14,6 +14,9 @@ OpenBLAS (scipy's, which jaxlib's CPU LAPACK calls: Cholesky, eigenvalues) runs 
 (``OPENBLAS_NUM_THREADS=1``, set before NumPy is first imported): with two pytest-xdist workers on
 two cores its own threads only fight XLA's (issue 21 measured 30 Newton directions of 光 in 2173 ms
 with the default threads, 58 ms with one). Its results are the same.
+
+XLA's CPU compiler schedules depth first (``jaxcalli.cli.runtime.depth_first_xla_schedule``, added to
+``XLA_FLAGS`` before JAX starts, so the subprocesses inherit it), as the command does.
 """
 
 import os
@@ -27,6 +30,10 @@ os.environ.setdefault("JAXCALLI_NO_COMPILATION_CACHE", "1")
 
 import jax
 import pytest
+
+from jaxcalli.cli.runtime import depth_first_xla_schedule
+
+depth_first_xla_schedule()
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_rank_promotion", "raise")

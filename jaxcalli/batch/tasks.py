@@ -79,8 +79,13 @@ _listening = False
 
 
 def configure_worker() -> None:
-    """Enable float64 and count XLA compilations in this process (idempotent)."""
+    """Enable float64, XLA's depth-first CPU schedule where the backend has not started (a worker the
+    command started inherits it: :func:`~jaxcalli.cli.runtime.depth_first_xla_schedule`), and count
+    XLA compilations in this process (idempotent)."""
     global _listening
+    from ..cli.runtime import depth_first_xla_schedule
+
+    depth_first_xla_schedule()
     import jax
 
     jax.config.update("jax_enable_x64", True)

@@ -1,5 +1,5 @@
 """JAX for the command line, started only when a command needs it: float64, the compilation cache,
-one BLAS thread and, on request, an XLA CPU thread pool of one.
+one BLAS thread, XLA's depth-first CPU schedule and, on request, an XLA CPU thread pool of one.
 
 ``jaxcalli --help``, a usage error and a file refused on reading never import JAX (about 2 s of
 CPU): :func:`jaxcalli.cli.main` starts it before a command's work unless the command reads its
@@ -17,8 +17,10 @@ from pathlib import Path
 from .._signals import sigterm_as_interrupt  # re-exported: the pad's and batch's clean stop
 
 __all__ = [
+    "DEPTH_FIRST",
     "XLA_THREADS",
     "check_trajectory_files",
+    "depth_first_xla_schedule",
     "sigterm_as_interrupt",
     "single_blas_thread",
     "single_xla_thread",
@@ -30,11 +32,13 @@ _started = False
 
 def start_jax() -> None:
     """Enable float64 (once, before any JAX work), the persistent compilation cache, one BLAS
-    thread (:func:`single_blas_thread`) and, with ``JAXCALLI_XLA_THREADS=1``, XLA's CPU backend
+    thread (:func:`single_blas_thread`), XLA's depth-first CPU schedule
+    (:func:`depth_first_xla_schedule`) and, with ``JAXCALLI_XLA_THREADS=1``, XLA's CPU backend
     with a thread pool of one (:func:`single_xla_thread`); idempotent."""
     global _started
     if _started:
         return
+    depth_first_xla_schedule()  # before the backend starts: XLA reads its flags then
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -45,6 +49,35 @@ def start_jax() -> None:
     if os.environ.get(XLA_THREADS, "").strip() == "1":
         single_xla_thread()
     _started = True
+
+
+DEPTH_FIRST = "--xla_cpu_enable_concurrency_optimized_scheduler=false"
+"""The ``XLA_FLAGS`` entry of :func:`depth_first_xla_schedule`."""
+
+
+def depth_first_xla_schedule() -> bool:
+    """Have XLA's CPU compiler order each program depth first (its memory-minimising scheduler)
+    instead of breadth first for concurrency, by adding :data:`DEPTH_FIRST` to ``XLA_FLAGS``;
+    returns whether it did: not where ``XLA_FLAGS`` already names the option (the user's choice
+    wins) or the backend has started (XLA read its flags then, and a change would not apply).
+
+    The breadth-first order lets XLA's CPU runtime run independent kernels of a loop body on its
+    thread pool at once; the re-timing's kernels take microseconds, less than handing one to another
+    thread costs. Depth first, the warm re-timing of 光 took 0.77 of the time (fixed total time; 0.88
+    free) and its complete plan 0.89, the 16-character line 1.07 and the rest about the same, with
+    the same numbers out, bit for bit; compiling takes as long (``benchmarks/results/xla_threads.md``).
+    Worker processes inherit the variable."""
+    name = DEPTH_FIRST.split("=")[0]
+    flags = os.environ.get("XLA_FLAGS", "")
+    if name in flags:
+        return False
+    from jax._src import xla_bridge
+
+    started = getattr(xla_bridge, "backends_are_initialized", lambda: False)
+    if started():
+        return False
+    os.environ["XLA_FLAGS"] = f"{flags} {DEPTH_FIRST}".strip()
+    return True
 
 
 XLA_THREADS = "JAXCALLI_XLA_THREADS"
