@@ -91,11 +91,12 @@ def single_xla_thread() -> bool:
 
     XLA sizes its CPU thread pools from the CPUs the process may run on when the backend starts, and
     hands the independent kernels of a program to them. The re-timing's kernels take a few
-    microseconds each, less than handing one to another core costs: with a pool of one, the warm
-    re-timing of a character takes about 0.8 of the time on this project's 2-core machine
-    (``benchmarks/results/xla_threads.md``), but the 16-character line, whose kernels are 20 times
-    larger, 1.15 of it, and XLA compiles on the same pools, so a first call, which compiles, takes
-    1.4 to 1.8 times as long. A long-running process that plans many characters of sizes it has
+    microseconds each, less than handing one to another core costs. With XLA's breadth-first
+    schedule a pool of one took the warm re-timing of a character to about 0.8 of the time; with the
+    command's depth-first one (:func:`depth_first_xla_schedule`), which hands fewer kernels over, it
+    gains little (1.01 on 光, 0.85 on a line of four characters, 1.00 on the 16-character line;
+    ``benchmarks/results/xla_threads.md``), and XLA compiles on the same pools, so a first call,
+    which compiles, takes 1.4 to 1.9 times as long. A long-running process that plans many characters of sizes it has
     compiled gains; a ``jaxcalli write`` of a new character loses, so the command's default leaves
     the pool alone (``JAXCALLI_XLA_THREADS=1`` asks for this). The process is put on one CPU while
     the backend starts and gets all its CPUs back at once: Python threads, BLAS and the batch
