@@ -148,7 +148,7 @@ def _final_one(problem, tables, mask, bounds, rows, segments, T, weight, solver,
 @functools.partial(jax.jit, static_argnames=("solver", "with_grad"))
 def _final_jit(batch: Batch, T, weight, solver, with_grad):
     one = functools.partial(_final_one, solver=solver, with_grad=with_grad)
-    return over_batch(one, (0, 0, 0, 0, 0, 0, 0, None), batch.padded)(*batch.fields(), T, weight)
+    return over_batch(one, (0, 0, 0, 0, 0, 0, 0, None))(*batch.fields(), T, weight)
 
 
 EXECUTORS = OPTION_EXECUTORS
@@ -358,11 +358,11 @@ def _stack(problems, spans, setup: _Setup, devices: int) -> Batch:
     segments = padded_segments(setup.pen_down, n_pad, extra) if setup.resegment else None
     segments = segments if is_tracked(segments, setup.options) else None  # weight 0: today's batch
     if setup.bounds is None:
-        return Batch(stacked, tables, masks, segments=segments, padded=bool(setup.buckets))
+        return Batch(stacked, tables, masks, segments=segments)
     bounds = jax.tree_util.tree_map(lambda a: np.broadcast_to(np.asarray(a), (b_pad,) + np.shape(a)), setup.bounds)
     rows = [band_rows(m, setup.velocity, m_pad, numpy=True) for m in spans_all]
     rows = jax.tree_util.tree_map(lambda *a: np.stack(a), *rows)
-    return Batch(stacked, tables, masks, bounds, rows, segments, padded=bool(setup.buckets))
+    return Batch(stacked, tables, masks, bounds, rows, segments)
 
 
 def _unpad(final: _Final, grad, result, rows_kind, i: int, problem: MinJerkProblem, m: int) -> BatchPlan:

@@ -96,11 +96,11 @@ def single_xla_thread() -> bool:
     command's depth-first one (:func:`depth_first_xla_schedule`), which hands fewer kernels over, it
     gains little (1.01 on 光, 0.85 on a line of four characters, 1.00 on the 16-character line;
     ``benchmarks/results/xla_threads.md``), and XLA compiles on the same pools, so a first call,
-    which compiles, takes 1.4 to 1.9 times as long. A long-running process that plans many characters of sizes it has
-    compiled gains; a ``jaxcalli write`` of a new character loses, so the command's default leaves
-    the pool alone (``JAXCALLI_XLA_THREADS=1`` asks for this). The process is put on one CPU while
-    the backend starts and gets all its CPUs back at once: Python threads, BLAS and the batch
-    runner's workers (which pin themselves) keep them."""
+    which compiles, takes 1.4 to 1.9 times as long. A long-running process that plans many
+    characters of sizes it has compiled may gain; a ``jaxcalli write`` of a new character loses, so
+    the command's default leaves the pool alone (``JAXCALLI_XLA_THREADS=1`` asks for this). The
+    process is put on one CPU while the backend starts and gets all its CPUs back at once: Python
+    threads, BLAS and the batch runner's workers (which pin themselves) keep them."""
     if not hasattr(os, "sched_setaffinity"):
         return False
     import jax

@@ -4,7 +4,8 @@ Every re-segmentation, of one problem or of a padded batch, runs through :func:`
 on a :class:`Batch` (problems stacked on a leading axis, each with its spline tables, segment
 mask and, optionally, its bounds and bound rows). A single problem is a batch of one
 (:func:`resegment`); :func:`jaxcalli.plan_batch` stacks padded problems. The optimiser named by
-``options.method`` runs as two compiled, ``vmap``-ed programs, *start* (the feasible start, its
+``options.method`` runs as two compiled programs (``vmap``-ed over a batch of several, on the entry
+itself for a batch of one: :func:`over_batch`), *start* (the feasible start, its
 value and gradient) and *continue* (iterations until a stopping test fires or a given iteration
 count). Without a progress callback *continue* runs to the end in one call; with one it runs in
 chunks of :data:`PROGRESS_EVERY` iterations and the callback is called between them, on the host.
@@ -73,14 +74,12 @@ _BANDED = get_solver("banded", 4)
 
 
 @functools.partial(
-    jax.tree_util.register_dataclass,
-    data_fields=["problems", "tables", "masks", "bounds", "rows", "segments"],
-    meta_fields=["padded"],
+    jax.tree_util.register_dataclass, data_fields=["problems", "tables", "masks", "bounds", "rows", "segments"], meta_fields=[]
 )
 @dataclasses.dataclass(frozen=True)
 class Batch:
     """Problems stacked on a leading batch axis ``B`` (padded to common sizes), ready for the driver
-    (a pytree; ``padded`` is static).
+    (a pytree).
 
     Attributes:
         problems: :class:`~jaxcalli.objective.MinJerkProblem` with fields ``(B, N_b, ...)``.
@@ -92,9 +91,8 @@ class Batch:
         segments: optional ``(B, N_b - 1)`` float64 pen-down segment masks
             (:func:`~jaxcalli.timing.tracking.pen_down_segments`, 0 on padded segments): the
             re-timing cost carries the tracking term when ``options.tracking_weight`` > 0.
-        padded: whether the problems are padded to size buckets (then every batch, of one too, runs
-            ``vmap``-ed, as one program per bucket); an unpadded batch of one runs unbatched
-            (:func:`over_batch`).
+
+    A batch of one, padded or not, runs unbatched; a batch of several ``vmap``-ed (:func:`over_batch`).
     """
 
     problems: MinJerkProblem
@@ -103,7 +101,6 @@ class Batch:
     bounds: Any = None
     rows: Any = None
     segments: Any = None
-    padded: bool = True
 
     def fields(self) -> tuple:
         """``(problems, tables, masks, bounds, rows, segments)``: the per-problem arguments, in order."""
@@ -120,7 +117,7 @@ def batch_of_one(problem: MinJerkProblem, spans: int, bounds: Any = None, veloci
     rows = band_rows(spans, velocity) if bounds is not None else None
     masks = jnp.ones((1, problem.times.shape[0] - 1))
     segments = None if pen_down is None else pen_down_segments(check_pen_down(pen_down, problem.times.shape[0]))[None]
-    return Batch(add(problem), add(banded.spline_tables(spans)), masks, add(bounds), add(rows), segments, padded=False)
+    return Batch(add(problem), add(banded.spline_tables(spans)), masks, add(bounds), add(rows), segments)
 
 
 def _cost(problem, tables, bounds, rows, segments, options, solver) -> SegmentCost:
@@ -140,15 +137,20 @@ def _continue_one(problem, tables, mask, bounds, rows, segments, options, state,
     return OPTIMISERS[options.method].advance(be, state, mask, options, stop)
 
 
-def over_batch(fn: Callable, in_axes: tuple, vectorise: bool = True) -> Callable:
-    """``jax.vmap(fn, in_axes)``; with ``vectorise`` False a batch of one runs ``fn`` itself on the
-    entry (the batch axis taken off and put back): the same arithmetic as an unbatched call, bit for
-    bit (a ``vmap`` may order sums differently, and many non-converging iterations grow that into
-    visible changes)."""
+def over_batch(fn: Callable, in_axes: tuple) -> Callable:
+    """``jax.vmap(fn, in_axes)`` over a batch of several; a batch of one runs ``fn`` itself on the
+    entry (the batch axis taken off and put back).
+
+    A batch of one is the pipeline's single plan (a character, padded to its size bucket, or a
+    thread of the ``threads`` executor). Unbatched, it is the same arithmetic as a plain call, bit
+    for bit (a ``vmap`` may order sums differently, and many iterations grow that into a different
+    local minimum), and a smaller program: a ``vmap``-ed loop selects every carried value by the
+    entry's own test each iteration. On 光 (issue 21, timed by hand in one session): its complete
+    plan 67 -> 56 ms warm, the first call 8.5 -> 6.5 s, 一马当先 by threads 176 -> 149 ms."""
 
     def mapped(*args):
         sizes = {a.shape[0] for arg, ax in zip(args, in_axes) if ax == 0 for a in jax.tree_util.tree_leaves(arg)}
-        if vectorise or sizes != {1}:
+        if sizes != {1}:
             return jax.vmap(fn, in_axes=in_axes)(*args)
         take = [jax.tree_util.tree_map(lambda a: a[0], arg) if ax == 0 else arg for arg, ax in zip(args, in_axes)]
         return jax.tree_util.tree_map(lambda a: jnp.asarray(a)[None], fn(*take))
@@ -158,19 +160,19 @@ def over_batch(fn: Callable, in_axes: tuple, vectorise: bool = True) -> Callable
 
 @functools.partial(jax.jit, static_argnames=("solver",))
 def _start_jit(batch: Batch, options, solver):
-    return over_batch(_start_one, (0, 0, 0, 0, 0, 0, None, None), batch.padded)(*batch.fields(), options, solver)
+    return over_batch(_start_one, (0, 0, 0, 0, 0, 0, None, None))(*batch.fields(), options, solver)
 
 
 @functools.partial(jax.jit, static_argnames=("solver",))
 def _continue_jit(batch: Batch, options, state, stop, solver):
     one = functools.partial(_continue_one, lanes=batch.masks.shape[0])  # static: the batch's entries
-    run = over_batch(one, (0, 0, 0, 0, 0, 0, None, 0, None, None), batch.padded)
+    run = over_batch(one, (0, 0, 0, 0, 0, 0, None, 0, None, None))
     return run(*batch.fields(), options, state, stop, solver)
 
 
-@functools.partial(jax.jit, static_argnames=("padded",))
-def _finish_jit(state, masks, options, padded):
-    return over_batch(OPTIMISERS[options.method].finish, (0, 0, None), padded)(state, masks, options)
+@jax.jit
+def _finish_jit(state, masks, options):
+    return over_batch(OPTIMISERS[options.method].finish, (0, 0, None))(state, masks, options)
 
 
 @functools.partial(jax.jit, static_argnames=("solver",))
@@ -183,7 +185,7 @@ def _bounded_check_jit(batch: Batch, T, weight, solver):
         return sol.value, jnp.all(sol.status == int(Status.SOLVED)), jnp.sum(sol.active != 0)
 
     b = batch
-    return over_batch(one, (0, 0, 0, 0, 0, 0), b.padded)(b.problems, b.tables, b.bounds, b.rows, b.segments, T)
+    return over_batch(one, (0, 0, 0, 0, 0, 0))(b.problems, b.tables, b.bounds, b.rows, b.segments, T)
 
 
 def run_chunks(start: Callable, advance: Callable, max_iter: int, progress: Progress | None):
@@ -213,7 +215,7 @@ def _optimise(batch: Batch, options: TimingOptions, solver: QPSolver, progress: 
         options.max_iter,
         progress,
     )
-    return jax.device_get(_finish_jit(state, batch.masks, options, batch.padded))
+    return jax.device_get(_finish_jit(state, batch.masks, options))
 
 
 def resegment_batch(
@@ -261,7 +263,7 @@ def _split_jit(batch: Batch, T, weight, solver):
         return banded.objective_at(be.timed(T), tables, sol.x), be.tracking(T, sol)
 
     b = batch
-    return over_batch(one, (0, 0, 0, 0, 0, 0), b.padded)(b.problems, b.tables, b.bounds, b.rows, b.segments, T)
+    return over_batch(one, (0, 0, 0, 0, 0, 0))(b.problems, b.tables, b.bounds, b.rows, b.segments, T)
 
 
 def _split(result: ResegmentResult, batch: Batch, options: TimingOptions, solver: QPSolver) -> ResegmentResult:
