@@ -165,3 +165,26 @@ def _peak_accel(problem, spans):
     x = qp.solve(problem, spans, solver="banded").x
     t = np.linspace(0.0, float(problem.duration), 400)
     return float(np.abs(np.asarray(evaluate(Spline(x, problem.duration), t, order=2))[:, :2]).max())  # max_accel bounds x and y
+
+
+def test_a_batch_of_one_runs_unbatched_and_a_batch_of_several_vmapped():
+    """over_batch: a ``vmap`` of a loop whose test depends on the entry has one test per entry (XLA
+    then runs it while any holds and selects every carried value by its entry's test); a batch of
+    one runs the entry's own loop, on its unbatched value."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxcalli.timing.driver import over_batch
+
+    def halve_until_small(x):
+        return jax.lax.while_loop(lambda v: v > 1.0, lambda v: 0.5 * v, x)
+
+    def loop_shapes(batch):
+        jaxpr = jax.make_jaxpr(over_batch(halve_until_small, (0,)))(batch)
+        (loop,) = [e for e in jaxpr.jaxpr.eqns if e.primitive.name == "while"]
+        return loop.params["cond_jaxpr"].jaxpr.outvars[0].aval.shape, loop.outvars[0].aval.shape
+
+    assert loop_shapes(jnp.asarray([10.0])) == ((), ())  # one test, the entry's own value
+    assert loop_shapes(jnp.asarray([10.0, 3.0])) == ((2,), (2,))  # a test per entry
+    np.testing.assert_array_equal(over_batch(halve_until_small, (0,))(jnp.asarray([10.0])), [0.625])
+    np.testing.assert_array_equal(over_batch(halve_until_small, (0,))(jnp.asarray([10.0, 3.0])), [0.625, 0.75])
