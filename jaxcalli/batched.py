@@ -4,7 +4,8 @@
 
 The airshow flew four UAVs writing four characters at once; :func:`plan_batch` plans them
 together: each character is padded to a common size, the batch goes through the one
-re-segmentation driver (:func:`jaxcalli.timing.driver.resegment_batch`, ``vmap``-ed) and the final
+re-segmentation driver (:func:`jaxcalli.timing.driver.resegment_batch`, ``vmap``-ed; a batch of one,
+such as each character of the per-character executors, runs unbatched) and the final
 minimum-jerk solve (the same :class:`~jaxcalli.qp.QPSolver`), and the batch axis is sharded over
 ``jax.local_devices()`` with :mod:`jax.sharding`, so a larger fleet runs on more devices without
 new code. This module keeps only the bucketing, the padding and the executor choice.
