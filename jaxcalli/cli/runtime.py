@@ -51,6 +51,14 @@ def start_jax() -> None:
     _started = True
 
 
+def _backend_started() -> bool:
+    """Whether JAX's backends have started (XLA has read its flags and sized its pools); False where
+    this JAX cannot tell (a private function of ``jax._src.xla_bridge``)."""
+    from jax._src import xla_bridge
+
+    return bool(getattr(xla_bridge, "backends_are_initialized", lambda: False)())
+
+
 DEPTH_FIRST = "--xla_cpu_enable_concurrency_optimized_scheduler=false"
 """The ``XLA_FLAGS`` entry of :func:`depth_first_xla_schedule`."""
 
@@ -71,10 +79,7 @@ def depth_first_xla_schedule() -> bool:
     flags = os.environ.get("XLA_FLAGS", "")
     if name in flags:
         return False
-    from jax._src import xla_bridge
-
-    started = getattr(xla_bridge, "backends_are_initialized", lambda: False)
-    if started():
+    if _backend_started():
         return False
     os.environ["XLA_FLAGS"] = f"{flags} {DEPTH_FIRST}".strip()
     return True
@@ -104,10 +109,8 @@ def single_xla_thread() -> bool:
     if not hasattr(os, "sched_setaffinity"):
         return False
     import jax
-    from jax._src import xla_bridge
 
-    started = getattr(xla_bridge, "backends_are_initialized", lambda: False)
-    if started():
+    if _backend_started():
         return False
     cpus = os.sched_getaffinity(0)
     try:

@@ -146,7 +146,7 @@ class ProxsuiteSolver:
         an LP finds the constraints infeasible).
 
         Returns ``(solved, x, z, active, iterations, infeasible)``; ``active`` is None when not
-        solved; ``infeasible``: an LP found the constraints infeasible (False: not asked, or feasible).
+        solved; ``infeasible``: the LP's answer where it was asked (a failed warm start), else None.
         """
         from proxsuite import proxqp
 
@@ -154,6 +154,7 @@ class ProxsuiteSolver:
         qp = self._take(key)
         iterations = 0
         x = z = None
+        infeasible = None
         for attempt in ("warm", "cold"):
             if attempt == "warm":
                 if qp is None:
@@ -169,7 +170,9 @@ class ProxsuiteSolver:
             iterations += int(qp.results.info.iter)
             x, z = np.array(qp.results.x), np.array(qp.results.z)
             if qp.results.info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
-                if attempt == "warm" and not lp_feasible(C, lower, upper):
+                if attempt == "warm":
+                    infeasible = not lp_feasible(C, lower, upper)
+                if infeasible:
                     # no cold start can solve it: proxsuite runs an infeasible QP to max_iter, which
                     # took 2.2 s on a 9-variable one (tests/test_scale_search.py's infeasible curve)
                     self._keep(key, qp)
@@ -178,15 +181,15 @@ class ProxsuiteSolver:
             polished = _polish(H, g, C, lower, upper, x, z)
             if polished is not None:
                 self._keep(key, qp)
-                return True, *polished, iterations, False
+                return True, *polished, iterations, infeasible
             # proxsuite's stopping test has no complementarity term: a warm start can stop at once
             # on a wrong active set, which polishing rejects; the cold solve's iterate is kept.
             if attempt == "cold":
                 active = _active_from(z)
                 self._keep(key, qp)
-                return True, x, np.where(active != 0, z, 0.0), active, iterations, False
+                return True, x, np.where(active != 0, z, 0.0), active, iterations, infeasible
         self._keep(key, qp)
-        return False, x, z, None, iterations, False
+        return False, x, z, None, iterations, infeasible
 
     def host_solve(self, P, g, C, lower, upper, key, *, on_failure: str, eps_abs: float, max_iter: int):
         """Callback body: any leading batch shape (broadcast, as ``vmap_method="expand_dims"`` passes)."""
@@ -214,7 +217,9 @@ class ProxsuiteSolver:
                 ok, x, z, active, it, infeasible = self.solve_one((n, r, a, b, fingerprint), H, gl, Cb, lo, up, eps_abs, max_iter)
                 iters[b + (a,)] = it
                 if not ok:
-                    code = Status.INFEASIBLE if infeasible or not lp_feasible(Cb, lo, up) else Status.SOLVER_MAX_ITER
+                    if infeasible is None:  # not asked in solve_one (no warm start)
+                        infeasible = not lp_feasible(Cb, lo, up)
+                    code = Status.INFEASIBLE if infeasible else Status.SOLVER_MAX_ITER
                     status[b + (a,)] = int(code)
                     if on_failure == "raise":
                         _raise(code, "xyz"[a] if d == 3 else str(a), it, max_iter, eps_abs)
