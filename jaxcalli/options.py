@@ -92,6 +92,8 @@ METHODS = ("newton", "lbfgs", "gradient")
 """Re-segmentation optimisers: projected L-BFGS with a Newton end game on the exact Hessian
 (default), projected L-BFGS alone, the paper's projected gradient descent (the baseline)."""
 GRADIENTS = ("ad", "envelope", "forward", "central")
+STARTS = ("holds_at_floor", "given")
+"""``TimingOptions.start``: where the optimiser starts (:mod:`jaxcalli.timing.start`)."""
 
 
 def _static(default: Any) -> Any:
@@ -157,6 +159,14 @@ class TimingOptions:
             minimum than the single plan, 26 mm apart; from 0.05 and 0.03 they agree to 1e-4 mm; on
             the 16-character line, 6,180 durations, L-BFGS does not reach 0.01 in 500 iterations,
             and from 0.05 Newton converges in 375).
+        start: where the optimiser starts (:mod:`jaxcalli.timing.start`): ``"holds_at_floor"``,
+            the given durations with every hold (a segment between two equal waypoints: the
+            path's pauses) at ``min_segment_time``, the time this frees shared by the other
+            segments at fixed total time (every converged re-timing measured in issue 21 puts
+            the holds there; 30-40 % fewer iterations at fixed total time); ``"given"``, the
+            given durations. Default (None): ``"holds_at_floor"`` for ``"newton"`` and
+            ``"lbfgs"``, ``"given"`` for ``"gradient"`` (the paper's method, as published). The
+            result's ``initial_durations`` and ``initial_value`` are the given durations' either way.
         tracking_weight: ``w`` (1/s, >= 0) of the predicted-tracking-error term: the re-timed plan
             is the minimum-jerk QP's with ``w P`` in its objective (:mod:`jaxcalli.qp.tip`, ``P`` the
             predicted tip swing over the pen-down segments, m^2 s) and the re-timing minimises that
@@ -165,7 +175,7 @@ class TimingOptions:
             bit for bit. Needs solver ``"banded"`` or ``"interior"`` (the others raise).
 
     Static fields (``mode``, ``method``, ``max_iter``, ``window``, ``gradient``, ``h``,
-    ``max_backtracks``, ``trial``, ``nonmonotone``, ``memory``, ``newton_after``) compile a new program when
+    ``max_backtracks``, ``trial``, ``nonmonotone``, ``memory``, ``newton_after``, ``start``) compile a new program when
     changed; the numbers are traced.
     """
 
@@ -190,6 +200,7 @@ class TimingOptions:
     memory: int = _static(10)
     newton_after: int = _static(5)
     newton_start: float = 0.05
+    start: str = _static(None)  # None: the method's default, set in __post_init__
     tracking_weight: float = DEFAULT_TRACKING_WEIGHT
 
     def __post_init__(self) -> None:
@@ -200,6 +211,10 @@ class TimingOptions:
             raise InputError(f"method must be one of {METHODS}, got {self.method!r}")
         if self.tol is None:
             object.__setattr__(self, "tol", 1e-6 if self.method == "newton" else 1e-3)
+        if self.start is None:
+            object.__setattr__(self, "start", "given" if self.method == "gradient" else "holds_at_floor")
+        if self.start not in STARTS:
+            raise InputError(f"start must be one of {STARTS}, got {self.start!r}")
         if self.gradient is None:
             object.__setattr__(self, "gradient", "ad" if self.method == "gradient" else "envelope")
         if self.gradient not in GRADIENTS:

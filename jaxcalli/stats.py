@@ -70,6 +70,7 @@ def resegment_stats(result, options: TimingOptions, initial_duration: float) -> 
     return tracking | {
         "mode": options.mode,
         "method": options.method,
+        "start": options.start,
         "gradient": options.gradient,
         "k_T_m2_per_s": options.k_T if options.mode == "free" else None,
         "iterations": int(result.iterations),

@@ -37,6 +37,7 @@ SCRIPTS = [
     ("benchmarks/bench_retiming.py", "retiming.md"),
     ("benchmarks/bench_bounds.py", "bounds.md"),
     ("benchmarks/bench_newton.py", "newton.md"),
+    ("benchmarks/bench_start.py", "start.md"),
     ("benchmarks/bench_kanjivg_all.py", "kanjivg_all.md"),
     ("benchmarks/bench_workers.py", "workers.md"),
     ("benchmarks/bench_xla_threads.py", "xla_threads.md"),

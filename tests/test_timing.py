@@ -317,7 +317,9 @@ def test_a_search_at_the_rounding_floor_stops_instead_of_creeping(monkeypatch):
     options = jc.PlanOptions()
     wp = prepare("一", options).waypoints
     p, spans = planner.make_problem(wp.points, wp.times, wp.weights, w_g=options.w_g)
-    o = timing.TimingOptions(method="lbfgs", tol=1e-15, max_iter=400)
+    # from the given durations: the run of the whole-set case, which reaches the floor in 347 iterations
+    # (with the holds at the floor, L-BFGS alone still descends at iteration 400)
+    o = timing.TimingOptions(method="lbfgs", tol=1e-15, max_iter=400, start="given")
     r = timing.resegment(p, spans, o, pen_down=wp.pen_down)
     assert Status.describe(r.status) == "line search failed" and int(r.iterations) < 400
     assert int(r.evaluations) < 2 * int(r.iterations)

@@ -35,6 +35,7 @@ from .cost import SegmentCost
 from .gradients import gradient
 from .projection import project
 from .result import ResegmentResult
+from .start import start_durations
 
 __all__ = ["DescentState", "advance", "finish", "init", "solves_per_gradient"]
 
@@ -126,19 +127,30 @@ def _stationarity(T, g, mask, o, scale, total):
 
 
 def init(be: SegmentCost, T0: Array, mask: Array, o: TimingOptions) -> DescentState:
-    """Start from the feasible point nearest to the given durations ``T0`` (``mask``: real segments)."""
+    """Start from the feasible point nearest to ``o.start``'s durations for the given ``T0``
+    (:func:`~jaxcalli.timing.start.start_durations`; ``mask``: real segments); ``F_start`` is the
+    value at the given durations, ``T_start`` (evaluated apart where the start is not there)."""
     p = _problem(be, mask, o)
     mask = jnp.asarray(mask, bool)
     tiny = jnp.finfo(T0.dtype).tiny
     total = jnp.sum(T0 * p.maskf)
     T_start = _proj(jnp.where(mask, T0, 0.0), jnp.where(mask, T0, 1.0), mask, o, total)
-    F0, g0 = p.value_and_grad(T_start)
+    if o.start == "given":
+        T_begin = T_start
+        F0, g0 = p.value_and_grad(T_begin)
+        F_given, given_solves = F0, 0
+    else:
+        T1 = start_durations(be.problem.waypoints, T0, mask, o)
+        T_begin = _proj(jnp.where(mask, T1, 0.0), jnp.where(mask, T1, 1.0), mask, o, total)
+        F0, g0 = p.value_and_grad(T_begin)
+        moved = jnp.any(T1 != T0)
+        F_given, given_solves = jnp.where(moved, p.objective(T_start), F0), jnp.where(moved, 1, 0)
     scale = 1.0 / jnp.maximum(jnp.abs(F0), tiny)
     nan = jnp.full((o.max_iter + 1,), jnp.nan, T0.dtype)
-    r0 = _stationarity(T_start, g0, mask, o, scale, total)
-    step0 = o.first_step / jnp.maximum(jnp.max(jnp.abs(T_start * g0 * scale)), tiny) / o.grow
+    r0 = _stationarity(T_begin, g0, mask, o, scale, total)
+    step0 = o.first_step / jnp.maximum(jnp.max(jnp.abs(T_begin * g0 * scale)), tiny) / o.grow
     return DescentState(
-        T=T_start,
+        T=T_begin,
         F=F0,
         g=g0,
         step=step0,
@@ -146,16 +158,16 @@ def init(be: SegmentCost, T0: Array, mask: Array, o: TimingOptions) -> DescentSt
         dgl=jnp.zeros_like(T0),
         it=jnp.asarray(0),
         status=jnp.where(r0 <= o.gtol, int(Status.GRADIENT_SMALL), int(Status.RUNNING)),
-        evals=jnp.asarray(solves_per_gradient(o, T0.shape[0])),
+        evals=jnp.asarray(solves_per_gradient(o, T0.shape[0])) + given_solves,
         history_value=nan.at[0].set(F0),
         history_measure=nan.at[0].set(r0),
         history_step=nan,
         history_best=nan.at[0].set(F0),
         F_best=F0,
-        T_best=T_start,
+        T_best=T_begin,
         g_best=g0,
         T_start=T_start,
-        F_start=F0,
+        F_start=F_given,
         scale=scale,
         total=total,
     )

@@ -35,7 +35,9 @@ from jax import Array, lax
 from ..options import TimingOptions
 from ..status import Status
 from .cost import SegmentCost
+from .projection import project_plane
 from .result import ResegmentResult
+from .start import start_durations
 
 __all__ = [
     "Direction",
@@ -46,7 +48,6 @@ __all__ = [
     "iterate",
     "kkt_residual",
     "objective",
-    "project_plane",
     "quasi_newton_direction",
     "reduced",
 ]
@@ -76,7 +77,9 @@ class LbfgsState(NamedTuple):
         residual: ``()`` KKT residual at ``u``.
         history_value, history_measure, history_step: ``(max_iter + 1,)`` per iteration.
         scale, lower: ``(S,)`` ``T_0`` and the floor in ``u``; ``total``: the total time; ``mask``: real segments.
-        F_start, T_start: the feasible start.
+        F_start, T_start: the given durations projected onto the feasible set, and ``F`` there
+            (``F_start`` NaN until evaluated); ``u_given``: ``T_start / scale``, equal to ``u`` where
+            the optimiser starts there (:mod:`~jaxcalli.timing.start`).
     """
 
     u: Array
@@ -98,6 +101,7 @@ class LbfgsState(NamedTuple):
     mask: Array
     F_start: Array
     T_start: Array
+    u_given: Array
 
 
 def kkt_residual(durations: Array, grad: Array, mask: Array, mode: str, t_min, k_T=0.0) -> Array:
@@ -121,36 +125,6 @@ def kkt_residual(durations: Array, grad: Array, mask: Array, mode: str, t_min, k
     up = jnp.max(jnp.where(floor, jnp.maximum(0.0, mu - grad), 0.0))
     scale = jnp.maximum(jnp.max(jnp.where(mask, jnp.abs(grad), 0.0)), jnp.finfo(grad.dtype).tiny)
     return jnp.maximum(off, up) / scale
-
-
-def project_plane(y: Array, a: Array, lower: Array, mask: Array, total: Array, iterations: int = 64) -> Array:
-    """``argmin |x - y|^2`` s.t. ``x >= lower``, ``a . x = total`` (``a > 0``; masked entries 0).
-
-    ``x = max(lower, y - tau a)``; ``h(tau) = a . x(tau) - total`` is convex, decreasing and
-    piecewise linear, and ``h >= 0`` where every entry is free, so Newton's method from there
-    climbs monotonically to the root and stops exactly after finitely many steps.
-    """
-    a = jnp.where(mask, a, 0.0)
-    y = jnp.where(mask, y, 0.0)
-    lower = jnp.where(mask, lower, 0.0)
-    tau0 = (jnp.sum(a * y) - total) / jnp.sum(a * a)
-
-    def h_and_slope(tau):
-        x = jnp.maximum(lower, y - tau * a)
-        free = (y - tau * a > lower) & mask
-        return jnp.sum(a * x) - total, jnp.sum(jnp.where(free, a * a, 0.0))
-
-    def cond(c):
-        k, tau, h, slope = c
-        return (k < iterations) & (h > 1e-15 * total) & (slope > 0)
-
-    def body(c):
-        k, tau, h, slope = c
-        tau = tau + h / slope
-        return (k + 1, tau, *h_and_slope(tau))
-
-    _, tau, _, _ = lax.while_loop(cond, body, (0, tau0, *h_and_slope(tau0)))
-    return jnp.where(mask, jnp.maximum(lower, y - tau * a), 0.0)
 
 
 def _project(y, st: LbfgsState, o: TimingOptions):
@@ -239,14 +213,18 @@ def quasi_newton_direction(st: LbfgsState, free, r, o: TimingOptions):
 
 
 def init(be: SegmentCost, T0: Array, mask: Array, o: TimingOptions) -> LbfgsState:
-    """Start from the feasible point nearest to ``T0`` (``mask``: real segments).
+    """Start from the feasible point nearest to ``o.start``'s durations for the given ``T0``
+    (:func:`~jaxcalli.timing.start.start_durations`; ``mask``: real segments).
 
     Nothing is evaluated here (``F`` is ``inf``): the first pass of :func:`advance` evaluates the
     start through the line search's own code, so the compiled program holds the QP solve once.
+    Where the start is not the given durations, a pass before it evaluates those (``F_start``,
+    the result's ``initial_value``), through the same code.
     """
     mask = jnp.asarray(mask, bool)
     maskf = mask.astype(T0.dtype)
-    scale = jnp.where(mask, T0, 1.0)
+    T1 = start_durations(be.problem.waypoints, T0, mask, o)
+    scale = jnp.where(mask, T1, 1.0)
     total = jnp.sum(T0 * maskf)
     lower = jnp.where(mask, o.min_segment_time / scale, 0.0)
     S = T0.shape[0]
@@ -272,9 +250,12 @@ def init(be: SegmentCost, T0: Array, mask: Array, o: TimingOptions) -> LbfgsStat
         mask=mask,
         F_start=jnp.asarray(jnp.nan, T0.dtype),
         T_start=T0,
+        u_given=jnp.zeros_like(T0),
     )
     u = _project(st.u, st, o)
-    return st._replace(u=u, T_start=scale * u)
+    moved = jnp.any(T1 != T0)
+    u_given = jnp.where(moved, _project(jnp.where(mask, T0 / scale, 0.0), st, o), u)
+    return st._replace(u=u, T_start=scale * u_given, u_given=u_given)
 
 
 class _Search(NamedTuple):
@@ -297,9 +278,11 @@ def iterate(be: SegmentCost, st: LbfgsState, o: TimingOptions, direction: Direct
     maskf = st.mask.astype(st.u.dtype)
     value_and_grad = objective(be, o)
     first = ~jnp.isfinite(st.F)  # the start is not evaluated yet: this pass does it (iteration 0)
+    # ... after a pass that evaluates the given durations, where the start is not those (init)
+    given = first & jnp.isnan(st.F_start) & jnp.any(st.u_given != st.u)
     free, r = reduced(st.u, st.g, st, o)
     d, used_pairs = (direction or quasi_newton_direction)(st, free, r, o)
-    d = jnp.where(first, 0.0, d)
+    d = jnp.where(first, jnp.where(given, st.u_given - st.u, 0.0), d)
 
     def trial(s):
         x = _project(st.u + s * d, st, o)
@@ -319,9 +302,10 @@ def iterate(be: SegmentCost, st: LbfgsState, o: TimingOptions, direction: Direct
         return _Search(s, x, F, g, ok, ls.k + 1)
 
     ls = lax.while_loop(cond, body, _Search(jnp.asarray(1.0, st.u.dtype), st.u, st.F, st.g, jnp.asarray(False), jnp.asarray(0)))
-    u = jnp.where(ls.ok, ls.x, st.u)
-    F = jnp.where(ls.ok, ls.F, st.F)
-    g = jnp.where(ls.ok, ls.g, st.g)
+    take = ls.ok & ~given  # the given durations' pass only records their value
+    u = jnp.where(take, ls.x, st.u)
+    F = jnp.where(take, ls.F, st.F)
+    g = jnp.where(take, ls.g, st.g)
     s_new, y_new = u - st.u, g - st.g
     keep = ls.ok & ~first & (jnp.sum(s_new * y_new) > 0)
     pairs_s = jnp.where(keep, jnp.roll(st.pairs_s, -1, axis=0).at[-1].set(s_new), st.pairs_s)
@@ -331,15 +315,23 @@ def iterate(be: SegmentCost, st: LbfgsState, o: TimingOptions, direction: Direct
     count = jnp.where(~ls.ok & used_pairs, 0, count)
     it = st.it + jnp.where(first, 0, 1)
     k_T = o.k_T if o.mode == "free" else 0.0
-    residual = kkt_residual(st.scale * u, g / st.scale - k_T, st.mask, o.mode, o.min_segment_time, k_T)
+    residual = jnp.where(
+        given, st.residual, kkt_residual(st.scale * u, g / st.scale - k_T, st.mask, o.mode, o.min_segment_time, k_T)
+    )
     failed = ~ls.ok & (first | ~used_pairs)
     status = jnp.where(
-        failed,
-        int(Status.LINE_SEARCH_FAILED),
+        given,
+        int(Status.RUNNING),
         jnp.where(
-            residual <= o.tol, int(Status.CONVERGED), jnp.where(it >= o.max_iter, int(Status.MAX_ITER), int(Status.RUNNING))
+            failed,
+            int(Status.LINE_SEARCH_FAILED),
+            jnp.where(
+                residual <= o.tol, int(Status.CONVERGED), jnp.where(it >= o.max_iter, int(Status.MAX_ITER), int(Status.RUNNING))
+            ),
         ),
     )
+    # F_start: the given durations' value (inf where it did not evaluate), from their pass or the first one
+    F_start = jnp.where(given, jnp.where(ls.ok, ls.F, jnp.inf), jnp.where(first & jnp.isnan(st.F_start), F, st.F_start))
     return st._replace(
         u=u,
         F=F,
@@ -354,7 +346,7 @@ def iterate(be: SegmentCost, st: LbfgsState, o: TimingOptions, direction: Direct
         history_value=st.history_value.at[it].set(F),
         history_measure=st.history_measure.at[it].set(residual),
         history_step=st.history_step.at[it].set(jnp.where(ls.ok & ~first, ls.s, jnp.nan)),
-        F_start=jnp.where(first, F, st.F_start),
+        F_start=F_start,
     )
 
 

@@ -1,11 +1,13 @@
-"""Projection onto the feasible segment durations (free or fixed total time)."""
+"""Projections onto the feasible segment durations (free or fixed total time): in the descent's
+diagonal metric by sorting (:func:`project`), and L-BFGS's Euclidean one onto the capped plane by
+a scalar Newton iteration (:func:`project_plane`)."""
 
 from __future__ import annotations
 
 import jax.numpy as jnp
-from jax import Array
+from jax import Array, lax
 
-__all__ = ["project"]
+__all__ = ["project", "project_plane"]
 
 
 def project(y: Array, metric: Array, mask: Array, mode: str, t_min: float, total: Array) -> Array:
@@ -35,3 +37,33 @@ def project(y: Array, metric: Array, mask: Array, mode: str, t_min: float, total
     k = jnp.argmax(h <= total)  # first breakpoint where the sum drops to the total
     tau_star = (floor_before[k] + y_from[k] - total) / d_from[k]
     return jnp.where(m, jnp.maximum(t_min, yv - tau_star * d), 0.0)
+
+
+def project_plane(y: Array, a: Array, lower: Array, mask: Array, total: Array, iterations: int = 64) -> Array:
+    """``argmin |x - y|^2`` s.t. ``x >= lower``, ``a . x = total`` (``a > 0``; masked entries 0).
+
+    ``x = max(lower, y - tau a)``; ``h(tau) = a . x(tau) - total`` is convex, decreasing and
+    piecewise linear, and ``h >= 0`` where every entry is free, so Newton's method from there
+    climbs monotonically to the root and stops exactly after finitely many steps.
+    """
+    a = jnp.where(mask, a, 0.0)
+    y = jnp.where(mask, y, 0.0)
+    lower = jnp.where(mask, lower, 0.0)
+    tau0 = (jnp.sum(a * y) - total) / jnp.sum(a * a)
+
+    def h_and_slope(tau):
+        x = jnp.maximum(lower, y - tau * a)
+        free = (y - tau * a > lower) & mask
+        return jnp.sum(a * x) - total, jnp.sum(jnp.where(free, a * a, 0.0))
+
+    def cond(c):
+        k, tau, h, slope = c
+        return (k < iterations) & (h > 1e-15 * total) & (slope > 0)
+
+    def body(c):
+        k, tau, h, slope = c
+        tau = tau + h / slope
+        return (k + 1, tau, *h_and_slope(tau))
+
+    _, tau, _, _ = lax.while_loop(cond, body, (0, tau0, *h_and_slope(tau0)))
+    return jnp.where(mask, jnp.maximum(lower, y - tau * a), 0.0)
