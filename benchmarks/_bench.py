@@ -146,8 +146,14 @@ def table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
 
 def machine() -> str:
     """Processor, CPU count, JAX version, XLA's CPU schedule and the load average when called."""
+    flags = os.environ.get("XLA_FLAGS", "")
+    option = DEPTH_FIRST.split("=")[0]
     schedule = (
-        "depth first" if DEPTH_FIRST in os.environ.get("XLA_FLAGS", "") else "XLA_FLAGS: " + os.environ.get("XLA_FLAGS", "")
+        "depth first"
+        if DEPTH_FIRST in flags
+        else f"as XLA_FLAGS sets it ({flags})"
+        if option in flags
+        else "breadth first (XLA's default)"
     )
     return (
         f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "

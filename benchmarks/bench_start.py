@@ -124,6 +124,9 @@ def main(argv=None) -> int:
         for mode in modes:
             rows += rows_for(source, mode, 2 if args.quick else 3)
             print(_bench.table(HEADER, rows[-2:]), flush=True)
+        # each source compiles programs of its own size: without this, XLA's code mappings passed
+        # Linux's vm.max_map_count after about 40 of them ("LLVM compilation error: Cannot allocate memory")
+        jax.clear_caches()
     if not args.quick:  # the 16-character line, fixed time
         rows += rows_for(LINE16, "fixed", 2)
         print(_bench.table(HEADER, rows[-2:]), flush=True)

@@ -163,10 +163,12 @@ class TimingOptions:
             the given durations with every hold (a segment between two equal waypoints: the
             path's pauses) at ``min_segment_time``, the time this frees shared by the other
             segments at fixed total time (every converged re-timing measured in issue 21 puts
-            the holds there; 30-40 % fewer iterations at fixed total time); ``"given"``, the
-            given durations. Default (None): ``"holds_at_floor"`` for ``"newton"`` and
-            ``"lbfgs"``, ``"given"`` for ``"gradient"`` (the paper's method, as published). The
-            result's ``initial_durations`` and ``initial_value`` are the given durations' either way.
+            the holds there); ``"given"``, the given durations. Default (None):
+            ``"holds_at_floor"`` for ``"newton"`` and ``"lbfgs"`` at fixed total time (0.67 of
+            the iterations, median of 14 runs: ``benchmarks/results/start.md``); ``"given"`` at
+            free total time (no fewer iterations there) and for ``"gradient"`` (the paper's
+            method, as published). The result's ``initial_durations`` and ``initial_value`` are
+            the given durations' either way.
         tracking_weight: ``w`` (1/s, >= 0) of the predicted-tracking-error term: the re-timed plan
             is the minimum-jerk QP's with ``w P`` in its objective (:mod:`jaxcalli.qp.tip`, ``P`` the
             predicted tip swing over the pen-down segments, m^2 s) and the re-timing minimises that
@@ -212,7 +214,7 @@ class TimingOptions:
         if self.tol is None:
             object.__setattr__(self, "tol", 1e-6 if self.method == "newton" else 1e-3)
         if self.start is None:
-            object.__setattr__(self, "start", "given" if self.method == "gradient" else "holds_at_floor")
+            object.__setattr__(self, "start", "holds_at_floor" if self.mode == "fixed" and self.method != "gradient" else "given")
         if self.start not in STARTS:
             raise InputError(f"start must be one of {STARTS}, got {self.start!r}")
         if self.gradient is None:

@@ -57,6 +57,7 @@ def test_the_start_puts_holds_at_the_floor_and_keeps_the_total():
 def test_options_name_the_start():
     assert timing.TimingOptions().start == "holds_at_floor"
     assert timing.TimingOptions(method="lbfgs").start == "holds_at_floor"
+    assert timing.TimingOptions(mode="free").start == "given"  # no fewer iterations there (bench_start)
     assert timing.TimingOptions(method="gradient").start == "given"  # the paper's method, as published
     with pytest.raises(InputError, match="start must be one of"):
         timing.TimingOptions(start="zero")

@@ -1,6 +1,7 @@
-"""Projected L-BFGS on the segment durations (``method="lbfgs"``, the default).
+"""Projected L-BFGS on the segment durations (``method="lbfgs"``, and the first phase of the default ``"newton"``).
 
-The variables are the durations scaled by their starting values, ``u = T / T_0`` (a 0.1 s lift
+The variables are the durations scaled by their starting values (``options.start``'s,
+:mod:`~jaxcalli.timing.start`), ``u = T / T_0`` (a 0.1 s lift
 and a 3 s stroke then move alike), constrained to ``T_i >= T_min`` and, with fixed total time, to
 ``sum T = total``: in ``u``, a box below and a plane ``a . u = total`` with ``a = T_0``. Each
 iteration:
@@ -76,7 +77,8 @@ class LbfgsState(NamedTuple):
         it, status, evals: iterations, :class:`~jaxcalli.status.Status` code, QP solves.
         residual: ``()`` KKT residual at ``u``.
         history_value, history_measure, history_step: ``(max_iter + 1,)`` per iteration.
-        scale, lower: ``(S,)`` ``T_0`` and the floor in ``u``; ``total``: the total time; ``mask``: real segments.
+        scale, lower: ``(S,)`` the start's durations (``u = 1`` there) and the floor in ``u``; ``total``: the total
+            time; ``mask``: real segments.
         F_start, T_start: the given durations projected onto the feasible set, and ``F`` there
             (``F_start`` NaN until evaluated); ``u_given``: ``T_start / scale``, equal to ``u`` where
             the optimiser starts there (:mod:`~jaxcalli.timing.start`).

@@ -10,7 +10,8 @@ iterations where some entry is in the end game, never as the unused branch of a 
 
 * **finding the active set**: projected L-BFGS iterations (:func:`~jaxcalli.timing.lbfgs.iterate`)
   until the set of free durations (those not held at the floor ``T_min``) has stayed the same for
-  ``newton_after`` iterations in a row;
+  ``newton_after`` iterations in a row (from the start of ``options.start``: by default with the
+  path's pauses already at the floor, :mod:`~jaxcalli.timing.start`);
 * **Newton end game**: the Newton step of the quadratic model on the free durations with the
   exact Hessian ``H = d^2 f / dT^2``,
 

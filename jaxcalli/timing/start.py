@@ -15,10 +15,12 @@ iterations finding that out; ``"holds_at_floor"`` starts there:
   free total time: the other segments keep theirs.
 
 It is only a start: a hold still leaves the floor where the gradient raises it. On those sources
-the Newton re-timing then takes 30-40 % fewer iterations at fixed total time (光 127 -> 84) and
-about as many at free total time; it ends in the same local minimum on most, and in a neighbouring
-one on some (``benchmarks/results/start.md``). Problems without holds (no repeated
-waypoint) start exactly as before.
+and the 16-character line the Newton re-timing then takes 0.67 of the iterations at fixed total
+time (median of 14 runs, 0.56-0.80; 光 127 -> 84) and as many at free total time (median 1.00),
+so it is the default at fixed total time only; the runs end in the same local minimum on 6 of the
+14 (1e-9) and in neighbouring ones on the others, -1.0e-3 to +2.6e-4 relative
+(``benchmarks/results/start.md``). Problems without holds (no repeated waypoint) start exactly as
+before.
 """
 
 from __future__ import annotations
