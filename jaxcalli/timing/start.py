@@ -40,7 +40,7 @@ rounding, 7e-18 m in z on 光)."""
 
 def holds(waypoints: Array, mask: Array) -> Array:
     """``(N - 1,)`` bool: the real segments (``mask``) between two equal waypoints (``(N, 3)``, m;
-    equal to :data:`SAME_POINT`)."""
+    equal: within :data:`SAME_POINT` in every coordinate)."""
     still = jnp.max(jnp.abs(jnp.diff(waypoints, axis=0)), axis=-1) <= SAME_POINT
     return jnp.asarray(mask, bool) & still
 
