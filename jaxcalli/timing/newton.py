@@ -3,7 +3,7 @@
 Two phases. A single problem (or a batch of one) runs them in one ``lax.while_loop``, each
 iteration taking its direction from the phase it is in and its step from one projected arc search
 (:func:`~jaxcalli.timing.lbfgs.iterate`: the compiled program holds that search, and its QP solve,
-once); the Newton direction is computed in an inner loop whose body runs only in the end game. A
+once); the Newton direction is computed in a ``lax.cond`` branch taken only in the end game. A
 ``vmap``-ed batch of several runs them in step, each a loop of its own (see :func:`advance`), so that
 its entries take their Newton steps together; under ``vmap`` the Hessian is computed only in
 iterations where some entry is in the end game, never as the unused branch of a select:
@@ -39,7 +39,6 @@ minimum on 光 (issue 21); the end game after the active set has settled converg
 
 from __future__ import annotations
 
-import dataclasses
 from typing import NamedTuple
 
 import jax
@@ -178,21 +177,9 @@ def _iterate(be: SegmentCost, ns: NewtonState, o: TimingOptions, stop: Array, ph
             return d_q, used_pairs
         if phase == "newton":
             d_n = _end_game_direction(be, st, free, r, o)
-        else:
-            # A loop whose body runs once where the step is wanted and never elsewhere (a cond under
-            # vmap would compute it in every iteration, as the unused branch of a select). The body
-            # reads its inputs through an optimisation barrier on the loop's state: without it XLA
-            # sees a body that does not depend on the loop and hoists it out, computing the step
-            # every iteration (0.8 s instead of 0.09 s for the plan of 光).
-            arrays = {f.name: getattr(be, f.name) for f in dataclasses.fields(be) if f.name != "solver"}  # solver: static
-            inputs = (st, free, r, arrays)
-
-            def once(c):
-                todo, _, (st_, free_, r_, be_) = lax.optimization_barrier(c)
-                d = _end_game_direction(dataclasses.replace(be, **be_), st_, free_, r_, o)
-                return jnp.zeros_like(todo), d, (st_, free_, r_, be_)
-
-            d_n = lax.while_loop(lambda c: c[0], once, (ready, jnp.zeros_like(d_q), inputs))[1]
+        else:  # "either" runs unbatched only (lanes == 1: driver.over_batch), so a cond computes the
+            # step in the iterations that take it (under vmap it would be a select, computing it always)
+            d_n = lax.cond(ready, lambda: _end_game_direction(be, st, free, r, o), lambda: jnp.zeros_like(d_q))
         ok = jnp.all(jnp.isfinite(d_n)) & (jnp.sum(d_n * r) < 0)  # else the L-BFGS direction
         return jnp.where(ready & ok, d_n, d_q), ready | used_pairs
 
