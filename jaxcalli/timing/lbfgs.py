@@ -36,7 +36,7 @@ from jax import Array, lax
 from ..options import TimingOptions
 from ..status import Status
 from .cost import SegmentCost
-from .projection import project_plane
+from .projection import FLOOR_RTOL, project_plane
 from .result import ResegmentResult
 from .start import start_durations
 
@@ -53,7 +53,6 @@ __all__ = [
     "reduced",
 ]
 
-_FLOOR_RTOL = 1e-10  # a duration within this (relative) of the floor is at the floor
 
 _ROUNDING_ULPS = 2.0
 _NOISY_STEP = 1e-8
@@ -116,7 +115,7 @@ def kkt_residual(durations: Array, grad: Array, mask: Array, mode: str, t_min, k
     gradient would raise.
     """
     mask = jnp.asarray(mask, bool)
-    floor = mask & (durations <= t_min * (1.0 + _FLOOR_RTOL))
+    floor = mask & (durations <= t_min * (1.0 + FLOOR_RTOL))
     free = mask & ~floor
     if mode == "fixed":
         mu = jnp.nanmedian(jnp.where(free, grad, jnp.nan))
@@ -155,7 +154,7 @@ def objective(be: SegmentCost, o: TimingOptions):
 
 def reduced(st_u, g, st: LbfgsState, o: TimingOptions):
     """Free set ``(S,)`` and the reduced gradient (zero on the active set, on the plane's tangent)."""
-    floor = st.mask & (st_u <= st.lower * (1.0 + _FLOOR_RTOL))
+    floor = st.mask & (st_u <= st.lower * (1.0 + FLOOR_RTOL))
     a = st.scale
     if o.mode == "free":
         free = st.mask & ~(floor & (g > 0))

@@ -7,7 +7,11 @@ from __future__ import annotations
 import jax.numpy as jnp
 from jax import Array, lax
 
-__all__ = ["project", "project_plane"]
+__all__ = ["FLOOR_RTOL", "project", "project_plane"]
+
+FLOOR_RTOL = 1e-10
+"""A duration within this (relative) of the floor ``min_segment_time`` is at the floor (the active
+set of L-BFGS and the KKT residual; a hold there is left as it is by the start)."""
 
 
 def project(y: Array, metric: Array, mask: Array, mode: str, t_min: float, total: Array) -> Array:

@@ -29,10 +29,10 @@ import jax.numpy as jnp
 from jax import Array
 
 from ..options import STARTS, TimingOptions
+from .projection import FLOOR_RTOL
 
 __all__ = ["SAME_POINT", "STARTS", "holds", "start_durations"]
 
-_AT_FLOOR_RTOL = 1e-10  # a hold within this (relative) of the floor is left as it is
 SAME_POINT = 1e-9
 """m: two waypoints this close in every coordinate are one point (the path's own pauses differ by
 rounding, 7e-18 m in z on 光)."""
@@ -55,7 +55,7 @@ def start_durations(waypoints: Array, T0: Array, mask: Array, o: TimingOptions) 
     mask = jnp.asarray(mask, bool)
     t_min = jnp.asarray(o.min_segment_time, T0.dtype)
     hold = holds(waypoints, mask)
-    lower = hold & (T0 > t_min * (1.0 + _AT_FLOOR_RTOL))
+    lower = hold & (T0 > t_min * (1.0 + FLOOR_RTOL))
     T = jnp.where(lower, t_min, T0)
     if o.mode == "fixed":
         moving = jnp.sum(jnp.where(mask & ~hold, T0, 0.0))
