@@ -45,7 +45,7 @@ import _bench  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxcalli as jc  # noqa: E402
-from jaxcalli.batched import BUCKETS, bucket  # noqa: E402
+from jaxcalli.batched import BUCKETS, padded_sizes  # noqa: E402
 from jaxcalli.errors import InfeasibleError, PlanCheckError  # noqa: E402
 from jaxcalli.pipeline import prepare  # noqa: E402
 
@@ -223,7 +223,8 @@ def stages(char, repeats) -> str:
     wp = prep.waypoints
     problem, spans = jc.make_problem(wp.points, wp.times, wp.weights, w_g=options.w_g, spans=prep.spans)
     n = problem.times.shape[0]
-    for label, buckets in ((f"N {n} -> {bucket(n)}, m {spans} -> {bucket(spans)} (the pipeline's)", BUCKETS), ("real size", ())):
+    n_b, m_b = padded_sizes(n, spans)
+    for label, buckets in ((f"N {n} -> {n_b}, m {spans} -> {m_b} (the pipeline's)", BUCKETS), ("real size", ())):
         seconds = _warm(lambda b=buckets: jc.plan_batch([problem], [spans], buckets=b, pen_down=[wp.pen_down]), repeats)
         rows.append([f"plan_batch (re-timing and final solve) of {char}, {label}", f"{1e3 * seconds:.1f}", ""])
     return _bench.table([f"stage of the warm plan of {char}", "ms (median)", "share"], rows)

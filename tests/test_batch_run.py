@@ -12,7 +12,7 @@ import jaxcalli as jc
 import jaxcalli.batch as jb
 from jaxcalli.batch.groups import make_batches
 from jaxcalli.batch.manifest import Manifest
-from jaxcalli.batched import bucket
+from jaxcalli.batched import padded_sizes
 from jaxcalli.errors import InputError, PlanCheckError
 
 from .batch_helpers import FAST, SHORT_RESEGMENT, latest, stroke_files, worker_setup
@@ -60,7 +60,7 @@ def test_batches_hold_one_bucket_and_run_one_program(count, batch_size):
     batches = make_batches(sizes, batch_size)
     entries = [e for b in batches for e in b.entries]
     assert sorted(entries) == sorted(s[0] for s in sizes)  # every character exactly once
-    shape = {s[0]: (bucket(s[1]), bucket(s[2])) for s in sizes}
+    shape = {s[0]: padded_sizes(s[1], s[2]) for s in sizes}
     for key in {b.bucket for b in batches}:
         mine = [b for b in batches if b.bucket == key]
         assert all(shape[e] == key and len(b.entries) <= batch_size for b in mine for e in b.entries)
@@ -142,7 +142,7 @@ def test_run_writes_readable_plans_and_resumes(tmp_path):
         t = np.linspace(0.0, traj.duration, 50)
         assert np.allclose(BSpline(traj.knots, traj.control_points, 3)(t), traj.position(t))
         assert r["options_hash"] == jb.options_hash(FAST) and r["stats"]["duration_s"] == pytest.approx(traj.duration)
-        assert r["bucket"] == [bucket(r["stats"]["waypoints"]), bucket(r["stats"]["spans"])]
+        assert r["bucket"] == list(padded_sizes(r["stats"]["waypoints"], r["stats"]["spans"]))
     again = _run(listing, out)
     assert (again.planned, again.skipped) == (0, 3)
     (out / "b.trajectory.json").unlink()  # a lost file is planned again

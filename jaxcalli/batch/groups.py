@@ -1,9 +1,9 @@
 """Characters grouped into batches by size bucket, so that each compiled program is reused.
 
 :func:`jaxcalli.plan_batch` pads a batch to the buckets of its largest waypoint count ``N`` and
-span count ``m`` (:func:`jaxcalli.batched.bucket`) and its size to a power of two; a new
+span count ``m`` (:func:`jaxcalli.batched.padded_sizes`) and its size to a power of two; a new
 combination compiles a new program. :func:`make_batches` therefore puts only characters of
-one ``(bucket(N), bucket(m))`` in a batch, splits each bucket into batches of nearly equal size
+one ``padded_sizes(N, m)`` in a batch, splits each bucket into batches of nearly equal size
 (at most ``batch_size``), and, for ``vmap``, where the sizes would round to different powers of
 two, pads the smaller batches with copies of a character (planned and dropped), so that every
 batch of a bucket runs the same program. The first batch of every bucket comes first, large
@@ -20,7 +20,7 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 from .._numbers import power_of_two
-from ..batched import bucket
+from ..batched import padded_sizes
 
 __all__ = ["Batch", "make_batches"]
 
@@ -41,7 +41,7 @@ def make_batches(sized: Sequence[tuple[object, int, int]], batch_size: int, *, b
         raise ValueError(f"batch_size must be >= 1, got {batch_size}")
     groups: dict[tuple[int, int], list] = defaultdict(list)
     for entry, n, m in sorted(sized, key=lambda s: (s[1], s[2])):  # equal shapes side by side
-        groups[(bucket(n), bucket(m))].append(entry)
+        groups[padded_sizes(n, m)].append(entry)
     firsts: list[Batch] = []
     rest: list[Batch] = []
     for key in sorted(groups, key=lambda k: (-k[0], -k[1])):
