@@ -45,7 +45,7 @@ import _bench  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxcalli as jc  # noqa: E402
-from jaxcalli.batched import BUCKETS, padded_sizes  # noqa: E402
+from jaxcalli.buckets import BUCKETS, padded_sizes  # noqa: E402
 from jaxcalli.errors import InfeasibleError, PlanCheckError  # noqa: E402
 from jaxcalli.pipeline import prepare  # noqa: E402
 

@@ -27,14 +27,9 @@ Padding, and why every result equals its unbatched plan:
   :attr:`~jaxcalli.qp.QPSolver.pads` False) are not padded: each character is its own program
   (executors ``"loop"`` and ``"threads"``; ``"vmap"`` is refused with a reason).
 
-Buckets (:func:`padded_sizes`): ``N_b`` is ``N`` rounded up to :data:`BUCKETS` (steps of at most
-1.5x), ``m_b`` the bucket of ``max(m, 2 (N_b - 1))``: at least the default span count of the
-bucket's largest character (:func:`~jaxcalli.default_spans`), so that every character of an ``N``
-bucket with default spans shares one ``m_b`` (without the floor, the one ``N`` above a bucket's
-lower edge, ``2 (N - 1)`` spans, made a bucket of its own: 11 of the KanjiVG set's 21 buckets held
-1 to 19 characters, each compiling its own programs). The batch size is rounded up to a power of
-two that the device count divides. A compiled program is reused by any new character that falls
-in the same buckets.
+Buckets (:mod:`jaxcalli.buckets`): ``N`` and ``m`` rounded up to :data:`BUCKETS`, ``m`` at least to
+the span bucket of the waypoint bucket; the batch size to a power of two that the device count
+divides. A compiled program is reused by any new character that falls in the same buckets.
 """
 
 from __future__ import annotations
@@ -53,9 +48,9 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import timing
 from ._checks import check_count, check_problem, check_type, require_x64
-from ._numbers import power_of_two
 from .assemble import MinJerkSolution, min_jerk_solution
 from .bounds import BoundSpec
+from .buckets import BUCKETS, batch_bucket, bucket, padded_sizes
 from .errors import InputError, JaxcalliError, SolverError
 from .objective import MinJerkProblem, jerk_integral
 from .options import EXECUTORS as OPTION_EXECUTORS
@@ -70,33 +65,6 @@ from .timing.driver import Batch, Progress, over_batch, resegment_batch, unbatch
 from .timing.tracking import is_tracked, padded_segments, pen_down_flags
 
 __all__ = ["BUCKETS", "EXECUTORS", "BatchPlan", "bucket", "choose_executor", "padded_sizes", "plan_batch"]
-
-BUCKETS = (16, 24, 32, 48, 64, 96, 128, 192, 256, 384, 512, 768, 1024, 1536, 2048, 3072, 4096)
-"""Padded sizes for waypoint and span counts; beyond the last, multiples of 1024."""
-
-
-def bucket(size: int, buckets: Sequence[int] = BUCKETS) -> int:
-    """The smallest bucket ``>= size``."""
-    for b in buckets:
-        if b >= size:
-            return int(b)
-    step = 1024
-    return int(-(-size // step) * step)
-
-
-def padded_sizes(waypoints: int, spans: int, buckets: Sequence[int] = BUCKETS) -> tuple[int, int]:
-    """The padded ``(N_b, m_b)`` of a batch whose largest waypoint count is ``waypoints`` and largest
-    span count ``spans``: ``N_b = bucket(N)``, ``m_b = bucket(max(m, 2 (N_b - 1)))`` (the module doc);
-    ``buckets=()``: no padding, ``(N, m)``."""
-    if not buckets:
-        return int(waypoints), int(spans)
-    n_pad = bucket(waypoints, buckets)
-    return n_pad, bucket(max(spans, 2 * (n_pad - 1)), buckets)
-
-
-def _batch_bucket(size: int, devices: int) -> int:
-    """Batch size: ``devices`` times the smallest power of two that holds ``size``."""
-    return power_of_two(-(-size // devices)) * devices
 
 
 class BatchPlan(NamedTuple):
@@ -353,7 +321,7 @@ def _stack(problems, spans, setup: _Setup, devices: int) -> Batch:
     n_pad, m_pad = padded_sizes(max(sizes), max(spans), setup.buckets)
     if not setup.buckets and (len(set(sizes)) > 1 or len(set(spans)) > 1):
         raise InputError("problems of different sizes cannot share one unpadded program")  # choose_executor prevents it
-    b_pad = _batch_bucket(len(problems), devices)
+    b_pad = batch_bucket(len(problems), devices)
     extra = b_pad - len(problems)
     padded = [_pad(p, n_pad) for p in problems] + [_pad(problems[0], n_pad)] * extra
     spans_all = list(spans) + [spans[0]] * extra

@@ -128,7 +128,8 @@ def _plan_batch(problems: list, batch: list[Prepared], step: Step, options: Plan
     as it starts and as it ends (also when it raises). Each character's pen-down flags go with it:
     the re-timing's tracking term (``TimingOptions.tracking_weight`` > 0) counts only the segments
     with the brush on the board (at weight 0 they are not used)."""
-    from .batched import BUCKETS, plan_batch
+    from .batched import plan_batch
+    from .buckets import BUCKETS
 
     many = step.resegment and len(batch) > 1
     if many:

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from jaxcalli import batched as batch
-from jaxcalli import planner, timing
+from jaxcalli import buckets, planner, timing
 from jaxcalli.errors import InputError
 
 SIZES = (7, 5, 7)
@@ -40,24 +40,26 @@ def test_bucket():
     assert batch.bucket(4097) == 5120
     assert all(b2 <= 1.5 * b1 for b1, b2 in zip(batch.BUCKETS, batch.BUCKETS[1:]))
     assert (
-        batch._batch_bucket(3, 1) == 4
-        and batch._batch_bucket(3, 2) == 4
-        and batch._batch_bucket(5, 3) == 6
-        and batch._batch_bucket(7, 3) == 12
+        buckets.batch_bucket(3, 1) == 4
+        and buckets.batch_bucket(3, 2) == 4
+        and buckets.batch_bucket(5, 3) == 6
+        and buckets.batch_bucket(7, 3) == 12
     )
 
 
 def test_spans_pad_to_at_least_the_default_spans_of_the_waypoint_bucket():
     """``m_b`` is the bucket of ``max(m, 2 (N_b - 1))``: the one ``N`` past a bucket's lower edge
     (``2 (N - 1)`` spans, one bucket lower) shares its bucket-mates' ``m_b``."""
-    assert batch.padded_sizes(1025, 2048) == (1536, 3072) == batch.padded_sizes(1536, 3070)
-    assert batch.padded_sizes(1024, 2046) == (1024, 2048)
-    assert batch.padded_sizes(769, 1536) == (1024, 2048) and batch.padded_sizes(257, 512) == (384, 768)
-    assert batch.padded_sizes(6, 8) == (16, 32)  # few spans asked for: padded all the same
-    assert batch.padded_sizes(10, 100) == (16, 128)  # more spans than 2 (N_b - 1) (a long, slow path): their own bucket
-    assert batch.padded_sizes(6, 8, ()) == (6, 8)  # no buckets: no padding
+    assert buckets.padded_sizes(1025, 2048) == (1536, 3072) == buckets.padded_sizes(1536, 3070)
+    assert buckets.padded_sizes(1024, 2046) == (1024, 2048)
+    assert buckets.padded_sizes(769, 1536) == (1024, 2048) and buckets.padded_sizes(257, 512) == (384, 768)
+    assert buckets.padded_sizes(6, 8) == (16, 32)  # few spans asked for: padded all the same
+    assert buckets.padded_sizes(10, 100) == (16, 128)  # more spans than 2 (N_b - 1) (a long, slow path): their own bucket
+    assert buckets.padded_sizes(6, 8, ()) == (6, 8)  # no buckets: no padding
     for n in range(2, 3000, 7):  # every N of a bucket with default spans (2 (N - 1)) shares one m_b
-        assert batch.padded_sizes(n, max(4, 2 * (n - 1)))[1] == batch.padded_sizes(batch.bucket(n), 2 * (batch.bucket(n) - 1))[1]
+        assert (
+            buckets.padded_sizes(n, max(4, 2 * (n - 1)))[1] == buckets.padded_sizes(batch.bucket(n), 2 * (batch.bucket(n) - 1))[1]
+        )
 
 
 def test_resegmented_batch_equals_unbatched(batched):

@@ -12,7 +12,7 @@ import jaxcalli as jc
 import jaxcalli.batch as jb
 from jaxcalli.batch.groups import make_batches
 from jaxcalli.batch.manifest import Manifest
-from jaxcalli.batched import padded_sizes
+from jaxcalli.buckets import padded_sizes
 from jaxcalli.errors import InputError, PlanCheckError
 
 from .batch_helpers import FAST, SHORT_RESEGMENT, latest, stroke_files, worker_setup

@@ -1,7 +1,7 @@
 """Characters grouped into batches by size bucket, so that each compiled program is reused.
 
 :func:`jaxcalli.plan_batch` pads a batch to the buckets of its largest waypoint count ``N`` and
-span count ``m`` (:func:`jaxcalli.batched.padded_sizes`) and its size to a power of two; a new
+span count ``m`` (:func:`jaxcalli.buckets.padded_sizes`) and its size to a power of two; a new
 combination compiles a new program. :func:`make_batches` therefore puts only characters of
 one ``padded_sizes(N, m)`` in a batch, splits each bucket into batches of nearly equal size
 (at most ``batch_size``), and, for ``vmap``, where the sizes would round to different powers of
@@ -20,7 +20,7 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 from .._numbers import power_of_two
-from ..batched import padded_sizes
+from ..buckets import padded_sizes
 
 __all__ = ["Batch", "make_batches"]
 
