@@ -169,15 +169,14 @@ def test_a_failing_character_is_recorded_retried_once_and_the_run_goes_on(tmp_pa
 
 def _fake_planner(fail: str, *, when: str = "planning"):
     """plan_prepared as the pipeline documents it (one Plan or PlanFailure per character), with a
-    failure for ``fail`` when ``planning``, or prepare raising for it when ``loading`` (after the
-    sizing: inside the batch); records the batches plan_prepared was given."""
+    failure for ``fail`` when ``planning``, or prepare raising for it when ``loading``; records the
+    batches plan_prepared was given."""
     import jaxcalli.pipeline as pipeline
 
-    real_plan, real_prepare, calls, seen = pipeline.plan_prepared, pipeline.prepare, [], []
+    real_plan, real_prepare, calls = pipeline.plan_prepared, pipeline.prepare, []
 
     def prepare(source, options, *, name, label, progress=None):
-        seen.append(name)
-        if when == "loading" and name == fail and seen.count(fail) > 1:
+        if when == "loading" and name == fail:
             raise jc.SourceError(f"{fail}: unreadable")
         return real_prepare(source, options, name=name, label=label, progress=progress)
 
@@ -204,13 +203,29 @@ def test_a_character_failing_inside_a_batch_costs_only_itself(tmp_path, monkeypa
 
 
 def test_a_character_failing_to_load_in_a_batch_costs_only_itself(tmp_path, monkeypatch):
+    """A task's entries that bring no prepared path (not sized in this run) are prepared in the
+    task: one that fails there costs only itself."""
+    from jaxcalli.batch.tasks import Entry, plan_task
+    from jaxcalli.sources import load
+
+    stroke_files(tmp_path, ["a", "b", "c"])
+    entries = [Entry(n, n, load(tmp_path / f"{n}.json")[0]) for n in "abc"]
+    prepare, fake, calls = _fake_planner("b", when="loading")
+    monkeypatch.setattr("jaxcalli.pipeline.plan_prepared", fake)
+    monkeypatch.setattr("jaxcalli.pipeline.prepare", prepare)
+    results = plan_task(entries, FAST).results
+    assert [r.reason for r in results] == [None, "SourceError", None] and results[1].error == "b: unreadable"
+    assert calls == [["a", "c"]]  # the others of its batch are planned together, once
+
+
+def test_a_character_failing_to_load_costs_only_itself(tmp_path, monkeypatch):
     listing = stroke_files(tmp_path / "in", ["a", "b", "c"])
     prepare, fake, calls = _fake_planner("b", when="loading")
     monkeypatch.setattr("jaxcalli.pipeline.plan_prepared", fake)
     monkeypatch.setattr("jaxcalli.pipeline.prepare", prepare)
     s = _run(listing, tmp_path / "out", batch_size=4)
     assert s.planned == 2 and s.failed == {"SourceError": 1}
-    assert calls == [["a", "c"]]  # the others of its batch are planned together, once
+    assert calls == [["a", "c"]]  # recorded at the sizing; the others planned together, once
     assert latest(tmp_path / "out")["b"]["error"] == "b: unreadable"
 
 
@@ -340,3 +355,21 @@ def test_command_plans_a_list_and_prints_the_summary(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "done: 2 planned, 1 failed" in err and "failed: 1 x SourceError" in err
     assert sorted(p.name for p in (tmp_path / "out").glob("*.trajectory.json")) == ["a.trajectory.json", "b.trajectory.json"]
+
+
+def test_planning_uses_the_path_the_sizing_built(tmp_path, monkeypatch):
+    """A sized entry carries its prepared path to the planning task, which then builds no path of its
+    own (``prepare`` is not called) and plans what an unsized entry of the same file plans."""
+    import jaxcalli.pipeline as pipeline
+    from jaxcalli.batch.tasks import Entry, plan_task, size_task
+    from jaxcalli.sources import load
+
+    stroke_files(tmp_path, ["a"])
+    entry = Entry("a", "a", load(tmp_path / "a.json")[0])
+    (sized,) = size_task([entry], FAST)
+    assert sized.reason is None and sized.prepared is not None and sized.waypoints == len(sized.prepared.waypoints.times)
+    fresh = plan_task([entry], FAST).results[0].trajectory
+    monkeypatch.setattr(pipeline, "prepare", lambda *a, **k: pytest.fail("the path was built again"))
+    reused = plan_task([entry._replace(prepared=sized.prepared)], FAST).results[0].trajectory
+    np.testing.assert_array_equal(reused.spline.control_points, fresh.spline.control_points)
+    assert float(reused.spline.duration) == float(fresh.spline.duration)

@@ -263,7 +263,8 @@ class _RunState:
 
 
 def _size(executor, todo: list[Entry], options: PlanOptions, state: _RunState) -> list[tuple[Entry, int, int]]:
-    """``(entry, N, m)`` of every character that can be planned; the others are recorded as failed."""
+    """``(entry, N, m)`` of every character that can be planned, each entry with its prepared path;
+    the others are recorded as failed."""
     chunks = [todo[i : i + SIZE_CHUNK] for i in range(0, len(todo), SIZE_CHUNK)]
     sized = []
     with state.report.bar(len(todo), "sizing") as bar:
@@ -275,7 +276,7 @@ def _size(executor, todo: list[Entry], options: PlanOptions, state: _RunState) -
                 if r.reason is not None:
                     state.fail(r.key, r.reason, r.error)
                 else:
-                    sized.append((by_key[r.key], r.waypoints, r.spans))
+                    sized.append((by_key[r.key]._replace(prepared=r.prepared), r.waypoints, r.spans))
             bar.update(len(chunks[i]))
     return sized
 

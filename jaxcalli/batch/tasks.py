@@ -28,21 +28,26 @@ __all__ = ["CharResult", "CompileLog", "Entry", "SizeResult", "TaskResult", "con
 
 
 class Entry(NamedTuple):
-    """One character sent to a worker: its key, label and source (a built-in character or a Character)."""
+    """One character sent to a worker: its key, label and source (a built-in character or a
+    Character), and, once sized, its ``prepared`` path (:class:`~jaxcalli.pipeline.Prepared`, which
+    the planning task then uses instead of building it again)."""
 
     key: str
     label: str
     source: str | Character
+    prepared: Any = None
 
 
 class SizeResult(NamedTuple):
-    """The problem size of one character: waypoints ``N`` and spline spans ``m``, or why it cannot be planned."""
+    """The problem size of one character: waypoints ``N`` and spline spans ``m`` and the ``prepared``
+    path they were counted on, or why it cannot be planned."""
 
     key: str
     waypoints: int = 0
     spans: int = 0
     reason: str | None = None
     error: str | None = None
+    prepared: Any = None
 
 
 class CharResult(NamedTuple):
@@ -127,7 +132,8 @@ def describe_error(e: BaseException) -> tuple[str, str]:
 
 def size_task(entries: Sequence[Entry], options) -> list[SizeResult]:
     """Waypoint and span counts of each entry (:func:`jaxcalli.pipeline.prepare`: load, lay out,
-    build the path), or its error."""
+    build the path) with the prepared path, or its error. The path is returned so that planning
+    does not build it again (a KanjiVG character's takes about 20 ms, a tenth of its plan)."""
     configure_worker()
     from ..pipeline import prepare
 
@@ -135,7 +141,7 @@ def size_task(entries: Sequence[Entry], options) -> list[SizeResult]:
     for e in entries:
         try:
             prep = prepare(e.source, options, name=e.key, label=e.label)
-            out.append(SizeResult(e.key, len(prep.waypoints.times), prep.spans))
+            out.append(SizeResult(e.key, len(prep.waypoints.times), prep.spans, prepared=prep))
         except Exception as err:  # recorded, the run goes on
             out.append(SizeResult(e.key, reason=describe_error(err)[0], error=describe_error(err)[1]))
     return out
@@ -175,12 +181,16 @@ def _track_phase(event) -> None:
 
 def _plan_entries(entries: list[Entry], options, padding: int) -> dict[str, Any]:
     """``key -> Plan or exception`` for every entry: each prepared on its own (a failure is its
-    own), then all planned together, with ``padding`` copies of the first prepared one."""
+    own; an entry sized in this run brings its prepared path), then all planned together, with
+    ``padding`` copies of the first prepared one."""
     from ..pipeline import PlanFailure, plan_prepared, prepare
 
     outcome: dict[str, Any] = {}
     prepared = []
     for e in entries:
+        if e.prepared is not None:
+            prepared.append(e.prepared)
+            continue
         try:
             prepared.append(prepare(e.source, options, name=e.key, label=e.label))
         except Exception as err:
