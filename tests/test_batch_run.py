@@ -367,8 +367,8 @@ def test_planning_uses_the_path_the_sizing_built(tmp_path, monkeypatch):
     stroke_files(tmp_path, ["a"])
     entry = Entry("a", "a", load(tmp_path / "a.json")[0])
     (sized,) = size_task([entry], FAST)
-    assert sized.reason is None and sized.prepared is not None and sized.waypoints == len(sized.prepared.waypoints.times)
     fresh = plan_task([entry], FAST).results[0].trajectory
+    assert sized.reason is None and (sized.waypoints, sized.spans) == (fresh.stats["waypoints"], fresh.spans)
     monkeypatch.setattr(pipeline, "prepare", lambda *a, **k: pytest.fail("the path was built again"))
     reused = plan_task([entry._replace(prepared=sized.prepared)], FAST).results[0].trajectory
     np.testing.assert_array_equal(reused.spline.control_points, fresh.spline.control_points)

@@ -39,15 +39,23 @@ class Entry(NamedTuple):
 
 
 class SizeResult(NamedTuple):
-    """The problem size of one character: waypoints ``N`` and spline spans ``m`` and the ``prepared``
-    path they were counted on, or why it cannot be planned."""
+    """One character's ``prepared`` path (:class:`~jaxcalli.pipeline.Prepared`), whose waypoints
+    ``N`` and spline spans ``m`` are its size, or why it cannot be planned."""
 
     key: str
-    waypoints: int = 0
-    spans: int = 0
+    prepared: Any = None
     reason: str | None = None
     error: str | None = None
-    prepared: Any = None
+
+    @property
+    def waypoints(self) -> int:
+        """``N`` (0 without a path)."""
+        return 0 if self.prepared is None else len(self.prepared.waypoints.times)
+
+    @property
+    def spans(self) -> int:
+        """``m`` (0 without a path)."""
+        return 0 if self.prepared is None else int(self.prepared.spans)
 
 
 class CharResult(NamedTuple):
@@ -131,9 +139,10 @@ def describe_error(e: BaseException) -> tuple[str, str]:
 
 
 def size_task(entries: Sequence[Entry], options) -> list[SizeResult]:
-    """Waypoint and span counts of each entry (:func:`jaxcalli.pipeline.prepare`: load, lay out,
-    build the path) with the prepared path, or its error. The path is returned so that planning
-    does not build it again (a KanjiVG character's takes about 20 ms, a tenth of its plan)."""
+    """The prepared path of each entry (:func:`jaxcalli.pipeline.prepare`: load, lay out, build the
+    path), whose waypoint and span counts size it, or its error. The path goes back to the runner so
+    that planning does not build it again (a KanjiVG character's took about 20 ms, profiled by hand:
+    a tenth of its plan)."""
     configure_worker()
     from ..pipeline import prepare
 
@@ -141,9 +150,10 @@ def size_task(entries: Sequence[Entry], options) -> list[SizeResult]:
     for e in entries:
         try:
             prep = prepare(e.source, options, name=e.key, label=e.label)
-            out.append(SizeResult(e.key, len(prep.waypoints.times), prep.spans, prepared=prep))
+            out.append(SizeResult(e.key, prep))
         except Exception as err:  # recorded, the run goes on
-            out.append(SizeResult(e.key, reason=describe_error(err)[0], error=describe_error(err)[1]))
+            reason, message = describe_error(err)
+            out.append(SizeResult(e.key, reason=reason, error=message))
     return out
 
 
